@@ -24,6 +24,7 @@ find_package(CLI11 REQUIRED)
 find_package(zstd REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(embree 3 REQUIRED)
+find_package(apriltag 3 REQUIRED)
 # VTK's IO modules only: rendering and Qt stay in ui/.
 find_package(VTK 9 REQUIRED COMPONENTS
   CommonCore CommonDataModel IOXML)

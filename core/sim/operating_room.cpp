@@ -1,43 +1,20 @@
-// Scene layout, motion and the two sensor models (headset ToF, robot-held depth camera).
+// The room's layout, the scripted motions (femur, headset, drill, occluders, digitizer) and the ground truth. The
+// sensors are rendered in ir_render.cpp (ToF, stereo IR) and camera_render.cpp (depth, colour).
 #include "sim/operating_room.h"
 
 #include <algorithm>
 #include <cmath>
-#include <random>
-#include <thread>
 
 #include "base/error.h"
+#include "model/primitives.h"
+#include "sim/room_math.h"
+#include "sim/tag_texture.h"
 
 namespace hipnav::sim {
-namespace {
 
+using detail::easeInOut;
+using detail::kPi;
 using geometry::Rigid3;
-using sensors::ImageU16;
-
-constexpr double kPi = 3.14159265358979323846;
-
-// Independent, reproducible random streams per (seed, stream, frame).
-std::mt19937_64 frameRng(std::uint64_t seed, std::uint64_t stream, std::uint64_t sequence) {
-  std::uint64_t z = seed * 0x9E3779B97F4A7C15ull + (stream << 48) + sequence;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return std::mt19937_64(z ^ (z >> 31));
-}
-
-// Nearest intersection of a ray with a sphere; <0 when it misses.
-double raySphere(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, const Eigen::Vector3d& centre, double radius) {
-  const Eigen::Vector3d oc = origin - centre;
-  const double b = oc.dot(dir);
-  const double c = oc.squaredNorm() - radius * radius;
-  const double disc = b * b - c;
-  if (disc < 0) return -1;
-  const double t = -b - std::sqrt(disc);
-  return t > 0 ? t : -1;
-}
-
-double easeInOut(double x) { return 0.5 - 0.5 * std::cos(kPi * std::clamp(x, 0.0, 1.0)); }
-
-}  // namespace
 
 Rigid3 lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up_hint) {
   const Eigen::Vector3d z = (target - eye).normalized();
@@ -50,56 +27,200 @@ Rigid3 lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const E
   return Rigid3(r, eye);
 }
 
+namespace {
+
+// A frame whose +z is `facing` and whose +y is as close to `up` as possible.
+Eigen::Matrix3d facingRotation(const Eigen::Vector3d& facing, const Eigen::Vector3d& up) {
+  const Eigen::Vector3d z = facing.normalized();
+  const Eigen::Vector3d y = (up - up.dot(z) * z).normalized();
+  Eigen::Matrix3d r;
+  r << y.cross(z), y, z;
+  return r;
+}
+
+}  // namespace
+
+OperatingRoom::Solid OperatingRoom::makeSolid(model::TriangleMesh mesh, const Eigen::Vector3f& albedo, bool seen_by_tof) {
+  Solid solid;
+  solid.albedo = albedo;
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3d n = (mesh.vertices[static_cast<size_t>(t[1])] - mesh.vertices[static_cast<size_t>(t[0])])
+                                  .cross(mesh.vertices[static_cast<size_t>(t[2])] - mesh.vertices[static_cast<size_t>(t[0])]);
+    solid.normals.push_back(n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::UnitZ());
+  }
+  if (seen_by_tof) solid.raycaster_object = raycaster_.addMesh(mesh);
+  solid.mesh = std::move(mesh);
+  return solid;
+}
+
+std::vector<OperatingRoom::Tag> OperatingRoom::makeTags(const model::MarkerDefinition& marker) const {
+  std::vector<Tag> tags;
+  for (const auto& placement : marker.tags) {
+    const TagImage image = aprilTagImage(marker.family, placement.id);
+    Tag tag;
+    tag.texture = image.pixels;
+    // size_mm spans the black border's cells; the texture adds the rest of the cells (the white quiet zone).
+    const double half = 0.5 * placement.size_mm * image.pixels.width / image.width_at_border;
+    const Eigen::Vector3d corners_tag[4] = {{-half, half, 0}, {half, half, 0}, {half, -half, 0}, {-half, -half, 0}};
+    for (int i = 0; i < 4; ++i) tag.corners[static_cast<size_t>(i)] = placement.marker_from_tag * corners_tag[i];
+    tags.push_back(std::move(tag));
+  }
+  return tags;
+}
+
 OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario)) {
-  femur_ = model::loadMesh(scenario_.femur_model);
+  const Scenario& s = scenario_;
+  femur_ = makeSolid(model::loadMesh(s.femur_model), {0.86f, 0.82f, 0.72f}, true);  // a printed bone phantom
   // The patient lies supine: the femur's anterior (+x) faces the ceiling (world +z), superior (+z) is world +y.
   Eigen::Matrix3d r;
   r << 0, 1, 0, 0, 0, 1, 1, 0, 0;
   world_from_femur0_ = Rigid3(r, Eigen::Vector3d::Zero());
   // With keyframes the first one is the pose at t = 0: the table and the sensors' aim follow it.
-  if (scenario_.motion.kind == MotionSpec::Kind::keyframes) world_from_femur0_ = scenario_.motion.keyframes.front().world_from_femur;
+  if (s.motion.kind == MotionSpec::Kind::keyframes) world_from_femur0_ = s.motion.keyframes.front().world_from_femur;
   double lowest = INFINITY;
-  for (const auto& v : femur_.vertices) lowest = std::min(lowest, (world_from_femur0_ * v).z());
+  for (const auto& v : femur_.mesh.vertices) lowest = std::min(lowest, (world_from_femur0_ * v).z());
   table_height_mm_ = lowest - 2.0;
+  light_world_ = Eigen::Vector3d(0.2, -0.3, 1.0).normalized();
 
   // Each target's plane faces anteriorly (target +z = femur +x), its x along the femur's superior axis.
   Eigen::Matrix3d target_axes;
   target_axes << 0, 0, 1, 0, -1, 0, 1, 0, 0;
   Eigen::Vector3d target_centre_world = Eigen::Vector3d::Zero();
-  for (const auto& placement : scenario_.ir_targets) {
+  for (const auto& placement : s.ir_targets) {
     femur_from_target_.emplace_back(target_axes, placement.position_in_femur_mm);
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (const auto& s : placement.definition.spheres_mm) centroid += s / static_cast<double>(placement.definition.spheres_mm.size());
+    for (const auto& p : placement.definition.spheres_mm) centroid += p / static_cast<double>(placement.definition.spheres_mm.size());
     target_centre_world += world_from_femur0_ * (femur_from_target_.back() * centroid);
   }
-  if (!scenario_.ir_targets.empty()) target_centre_world /= static_cast<double>(scenario_.ir_targets.size());
+  if (!s.ir_targets.empty()) target_centre_world /= static_cast<double>(s.ir_targets.size());
+  // What the cameras see of each target: the spheres (grey in visible light; the ToF models them analytically),
+  // and its frame: a strut from the hub to each sphere and a post into the bone.
+  for (const auto& placement : s.ir_targets) {
+    const auto& def = placement.definition;
+    const double radius = def.sphere_diameter_mm / 2;
+    model::TriangleMesh spheres, frame;
+    Eigen::Vector3d hub = Eigen::Vector3d::Zero();
+    for (const auto& p : def.spheres_mm) hub += p / static_cast<double>(def.spheres_mm.size());
+    hub.z() -= radius + 2;
+    for (const auto& p : def.spheres_mm) {
+      model::appendMesh(spheres, model::makeSphere(radius), Rigid3::translation(p));
+      const Eigen::Vector3d base(p.x(), p.y(), hub.z());
+      const Eigen::Vector3d strut = base - hub;
+      if (strut.norm() > 1)
+        model::appendMesh(frame, model::makeCylinder(2.5, 0, strut.norm(), 8),
+                          Rigid3(facingRotation(strut, std::abs(strut.normalized().z()) < 0.9 ? Eigen::Vector3d::UnitZ()
+                                                                                             : Eigen::Vector3d::UnitX()),
+                                 hub));
+    }
+    model::appendMesh(frame, model::makeCylinder(4, -50, 0, 12), Rigid3::translation(hub));
+    ir_target_spheres_.push_back(makeSolid(std::move(spheres), {0.75f, 0.75f, 0.73f}, false));
+    ir_target_frames_.push_back(makeSolid(std::move(frame), {0.18f, 0.18f, 0.2f}, true));
+  }
+  const Eigen::Vector3d head_world = world_from_femur0_ * femoralHeadInFemur();
 
-  // The headset looks down at the target from the front and slightly from the feet.
+  // The headset looks down at the target from the front and slightly from the feet. Its sensors sit at fixed
+  // offsets from the headset's own frame (holo).
   const Eigen::Vector3d tof_dir = Eigen::Vector3d(0.0, -std::sin(0.35), std::cos(0.35));
-  world_from_tof_ = lookAt(target_centre_world + scenario_.tof.distance_mm * tof_dir, target_centre_world,
-                           Eigen::Vector3d::UnitY());
-  // The robot holds the depth camera above the hip, looking at the femoral head.
-  const Eigen::Vector3d head_world = world_from_femur0_ * Eigen::Vector3d(13.46, 15.86, 85.85);
+  const Eigen::Vector3d eye = target_centre_world + s.tof.distance_mm * tof_dir;
+  world_from_tof0_ = lookAt(eye, target_centre_world, Eigen::Vector3d::UnitY());
+  calibration_.holo_from_tof = Rigid3::fromAxisAngle(Eigen::Vector3d(0.05, 0, 0), Eigen::Vector3d(0, -12, 6));
+  calibration_.holo_from_pv = Rigid3::fromAxisAngle(Eigen::Vector3d(0.03, 0.01, 0), Eigen::Vector3d(16, -20, 10));
+  // The stereo pair: its left camera half a baseline left of the ToF sensor.
+  calibration_.holo_from_stereo_left = calibration_.holo_from_tof * Rigid3::translation({-s.stereo.baseline_mm / 2, 0, 0});
+
+  // The robot holds the depth camera above the hip, looking at the femoral head; its colour camera is 25 mm to
+  // the side (as on an Xtion Pro Live). The robot's base stands beside the table, towards the head.
   const Eigen::Vector3d cam_dir = Eigen::Vector3d(0.35, 0.25, 1.0).normalized();
-  world_from_cam_ = lookAt(head_world + scenario_.depth_camera.distance_mm * cam_dir, head_world, Eigen::Vector3d::UnitY());
+  world_from_cam_ = lookAt(head_world + s.depth_camera.distance_mm * cam_dir, head_world, Eigen::Vector3d::UnitY());
+  calibration_.cam_from_cam_rgb = Rigid3::translation({25, 0, 0});
+  world_from_base_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitZ())),
+                            head_world + Eigen::Vector3d(450, 250, -300));
+
+  // marker2 on a bracket of the robot base, turned towards the headset; marker1 on the table beside the hip.
+  const Eigen::Vector3d marker2_position = world_from_base_.translation() + Eigen::Vector3d(-150, 0, 320);
+  world_from_marker2_ = Rigid3(facingRotation(eye - marker2_position, Eigen::Vector3d::UnitZ()), marker2_position);
+  calibration_.base_from_marker2 = world_from_base_.inverse() * world_from_marker2_;
+  world_from_marker1_ = Rigid3(Eigen::Matrix3d::Identity(),
+                               Eigen::Vector3d(head_world.x() - 100, head_world.y() + 100, table_height_mm_ + 3));
+  world_from_tof_glance_ = lookAt(eye, marker2_position, Eigen::Vector3d::UnitY());
 
   // The digitizer's base stands on the table beside the femur, turned to face it.
   world_from_digitizer_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ())),
                                  Eigen::Vector3d(250, 0, table_height_mm_));
-  // The stereo pair sits on the headset, its left camera half a baseline left of the ToF sensor.
-  world_from_stereo_left_ = world_from_tof_ * Rigid3::translation({-scenario_.stereo.baseline_mm / 2, 0, 0});
-  stereo_intrinsics_ = {640, 480, scenario_.stereo.focal_px, scenario_.stereo.focal_px, 319.5, 239.5, {}};
+  stereo_intrinsics_ = {640, 480, s.stereo.focal_px, s.stereo.focal_px, 319.5, 239.5, {}};
 
-  tof_sensor_ = scenario_.tof.sensor == "hololens2" ? sensors::hololens2Ahat() : sensors::hololens1ShortThrow();
+  tof_sensor_ = s.tof.sensor == "hololens2" ? sensors::hololens2Ahat() : sensors::hololens1ShortThrow();
   // Modelled as a pinhole with a central valid circle (the real sensor's maps come from the device).
-  const double f = scenario_.tof.sensor == "hololens2" ? 220.0 : 190.0;
+  const double f = s.tof.sensor == "hololens2" ? 220.0 : 190.0;
   sensors::PinholeIntrinsics tof_k{tof_sensor_.width, tof_sensor_.height, f, f, (tof_sensor_.width - 1) / 2.0,
                                    (tof_sensor_.height - 1) / 2.0, {}};
   tof_map_ = std::make_shared<sensors::UnprojectionMap>(
       sensors::pinholeUnprojectionMap(tof_k, 0.48 * std::min(tof_sensor_.width, tof_sensor_.height)));
   depth_intrinsics_ = {640, 480, 570.3, 570.3, 319.5, 239.5, {}};  // Xtion Pro Live, as OpenNI reports it
+  auto centred = [](const ColorCameraSpec& c) {
+    return sensors::PinholeIntrinsics{c.width, c.height, c.focal_px, c.focal_px, (c.width - 1) / 2.0, (c.height - 1) / 2.0, {}};
+  };
+  color_intrinsics_ = centred(s.color_camera);
+  pv_intrinsics_ = centred(s.pv_camera);
 
-  femur_object_ = raycaster_.addMesh(femur_, world_from_femur0_);
+  // The drill (drill frame: tip at the origin, +z the drilling direction): a 3.2 mm guide wire, the chuck, the
+  // body, and the post that carries the cube.
+  if (s.drill.enabled) {
+    model::TriangleMesh drill = model::makeCylinder(1.6, -80, 0, 12);
+    model::appendMesh(drill, model::makeCylinder(8, -95, -80));
+    model::appendMesh(drill, model::makeCylinder(22, -250, -95));
+    const Rigid3& drill_from_cube = s.drill.drill_from_cube;
+    const Eigen::Vector3d post_end = drill_from_cube * Eigen::Vector3d(0, 0, -20);  // the cube's bottom face
+    const Eigen::Vector3d post_foot(0, 0, post_end.z());
+    const Eigen::Vector3d post = post_end - post_foot;
+    if (post.norm() > 1) {
+      model::appendMesh(drill, model::makeCylinder(4, 0, post.norm(), 8),
+                        Rigid3(facingRotation(post, Eigen::Vector3d::UnitZ().cross(post).norm() > 1e-6
+                                                        ? Eigen::Vector3d::UnitZ()
+                                                        : Eigen::Vector3d::UnitX()),
+                               post_foot));
+    }
+    drill_ = makeSolid(std::move(drill), {0.55f, 0.56f, 0.58f}, true);
+    const auto& cube = s.drill.cube;
+    cube_body_ = makeSolid(model::makeBox(cube.body_size_mm.value_or(Eigen::Vector3d(1, 1, 1)) - Eigen::Vector3d::Constant(0.1),
+                                          cube.body_centre_mm),
+                           {0.92f, 0.92f, 0.92f}, true);
+    cube_tags_ = makeTags(cube);
+  }
+  auto plate = [&](const MarkerPlacement& m) {
+    const auto& d = m.definition;
+    return makeSolid(model::makeBox(d.body_size_mm.value_or(Eigen::Vector3d(1, 1, 1)) - Eigen::Vector3d::Constant(0.1),
+                                    d.body_centre_mm),
+                     {0.92f, 0.92f, 0.92f}, false);
+  };
+  if (s.marker1.enabled) {
+    marker1_body_ = plate(s.marker1);
+    marker1_tags_ = makeTags(s.marker1.definition);
+  }
+  if (s.marker2.enabled) {
+    marker2_body_ = plate(s.marker2);
+    marker2_tags_ = makeTags(s.marker2.definition);
+  }
+  // Occluders in their own frame: x along the path, z towards the camera. A gloved hand with its forearm coming in
+  // from the side, or a retractor-like rod.
+  for (size_t i = 0; i < s.occluders.size(); ++i) {
+    model::TriangleMesh mesh;
+    if (s.occluders[i].kind == "hand") {
+      mesh = model::makeBox({85, 100, 28});
+      model::appendMesh(mesh, model::makeCylinder(32, 40, 300),
+                        Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0)));  // the forearm along -y
+    } else {
+      model::appendMesh(mesh, model::makeCylinder(6, -150, 150, 12), Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0)));
+    }
+    occluder_sample_begin_.push_back(occluder_samples_.size());
+    for (const auto& p : model::sampleSurface(mesh, 400, 1).points) occluder_samples_.push_back(p);
+    occluders_.push_back(makeSolid(std::move(mesh), s.occluders[i].kind == "hand" ? Eigen::Vector3f(0.52f, 0.42f, 0.74f)
+                                                                                    : Eigen::Vector3f(0.65f, 0.66f, 0.68f),
+                                   true));
+    occluder_names_.push_back(s.occluders[i].kind + std::to_string(i));
+  }
+  occluder_sample_begin_.push_back(occluder_samples_.size());
+  raycaster_.setPose(femur_.raycaster_object, world_from_femur0_);
 }
 
 OperatingRoom::~OperatingRoom() = default;
@@ -158,14 +279,105 @@ Rigid3 OperatingRoom::worldFromFemur(double t, int* move, bool* settled) const {
   return world_from_femur0_;
 }
 
+Rigid3 OperatingRoom::worldFromTof(double t) const {
+  const HeadsetSpec& h = scenario_.headset;
+  if (h.glance_marker2_s <= 0 || t >= h.glance_marker2_s + h.turn_s) return world_from_tof0_;
+  if (t <= h.glance_marker2_s) return world_from_tof_glance_;
+  return geometry::interpolate(world_from_tof_glance_, world_from_tof0_, easeInOut((t - h.glance_marker2_s) / h.turn_s));
+}
+
+// The drill script in the femur frame, around the planned axis (entry, direction) with u, v perpendicular to it.
+void OperatingRoom::drillPose(double t, const Rigid3& world_from_femur, Truth& truth) const {
+  const DrillSpec& d = scenario_.drill;
+  if (!d.enabled) return;
+  truth.drill_present = true;
+  const Eigen::Vector3d& entry = scenario_.entry_mm;
+  const Eigen::Vector3d dir = scenario_.direction.normalized();
+  // The femur's anterior (+x) is up for a supine patient: the cube rides above the drill.
+  const Eigen::Vector3d anterior = Eigen::Vector3d::UnitX();
+  const Eigen::Vector3d u = (anterior - anterior.dot(dir) * dir).normalized();
+  const Eigen::Vector3d v = dir.cross(u);
+  auto pose = [&](double back_mm, double offset_mm, double angle_deg, const Eigen::Vector3d& offset_dir) {
+    const Eigen::Vector3d axis = Eigen::AngleAxisd(angle_deg * kPi / 180, v) * dir;
+    const Eigen::Vector3d tip = entry - back_mm * dir + offset_mm * offset_dir;
+    // Drill -y (towards the cube) as close to anterior as the axis allows.
+    return Rigid3(facingRotation(axis, -anterior), tip);
+  };
+  const Rigid3 start = pose(d.start_distance_mm, d.start_offset_mm, d.start_angle_deg, (u + v).normalized());
+  const Rigid3 aligned = pose(0, d.final_offset_mm, d.final_angle_deg, v);
+  const double t_aligned = d.start_s + d.approach_s, t_advance = t_aligned + d.hold_s;
+  Rigid3 femur_from_drill;
+  if (t < d.start_s) {
+    femur_from_drill = start;
+    truth.drill_phase = "waiting";
+  } else if (t < t_aligned) {
+    femur_from_drill = geometry::interpolate(start, aligned, easeInOut((t - d.start_s) / d.approach_s));
+    truth.drill_phase = "approach";
+  } else if (t < t_advance) {
+    femur_from_drill = aligned;
+    truth.drill_phase = "hold";
+  } else {
+    const double s = d.advance_mm > 0 ? std::clamp((t - t_advance) / d.advance_s, 0.0, 1.0) : 1.0;
+    femur_from_drill = aligned * Rigid3::translation({0, 0, s * d.advance_mm});
+    truth.drill_phase = s < 1 ? "advance" : "done";
+  }
+  // Physiological tremor (8-12 Hz, a few tenths of a mm for a supported hand), smooth and seeded.
+  detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kDrillRandom, 0);
+  double p[6];
+  for (double& x : p) x = 2 * kPi * rng.uniform();
+  const double w1 = 2 * kPi * 8.3, w2 = 2 * kPi * 10.7;
+  const Eigen::Vector3d shake = d.tremor_mm * Eigen::Vector3d(std::sin(w1 * t + p[0]), std::sin(w2 * t + p[1]),
+                                                              0.5 * std::sin(w1 * t + p[2]));
+  const Eigen::Vector3d tilt = d.tremor_deg * kPi / 180 *
+                               Eigen::Vector3d(std::sin(w2 * t + p[3]), std::sin(w1 * t + p[4]), 0.3 * std::sin(w2 * t + p[5]));
+  femur_from_drill = Rigid3::translation(shake) * femur_from_drill * Rigid3::fromAxisAngle(tilt);
+  truth.world_from_drill = world_from_femur * femur_from_drill;
+  truth.world_from_cube = truth.world_from_drill * d.drill_from_cube;
+}
+
+void OperatingRoom::placeOccluders(double t, Truth& truth) const {
+  const Eigen::Vector3d camera = world_from_cam_.translation();
+  const Eigen::Vector3d head = truth.world_from_femur * femoralHeadInFemur();
+  const Eigen::Vector3d along = world_from_cam_.rotation().toRotationMatrix().col(0);
+  for (size_t i = 0; i < scenario_.occluders.size(); ++i) {
+    const OccluderSpec& o = scenario_.occluders[i];
+    if (t < o.start_s || t > o.start_s + o.duration_s) continue;
+    const double s = (t - o.start_s) / o.duration_s - 0.5;
+    const Eigen::Vector3d centre = head + o.position * (camera - head) + s * o.travel_mm * along;
+    const Eigen::Vector3d z = (camera - head).normalized();
+    const Rigid3 pose(facingRotation(z, z.cross(along)), centre);  // x along the path, z towards the camera
+    truth.world_from_occluder[occluder_names_[i]] = pose;
+    // In the cone whose base is a 50 mm sphere around the femoral head (the registration's region of interest).
+    const Eigen::Vector3d axis = head - camera;
+    const double length = axis.norm(), sin_half = std::min(1.0, 50.0 / length);
+    for (size_t k = occluder_sample_begin_[i]; k < occluder_sample_begin_[i + 1] && !truth.cone_blocked; ++k) {
+      const Eigen::Vector3d p = pose * occluder_samples_[k] - camera;
+      const double along_axis = p.dot(axis) / length;
+      if (along_axis <= 0 || along_axis >= length) continue;
+      const double off_axis = (p - along_axis * axis / length).norm();
+      if (off_axis <= along_axis * sin_half / std::sqrt(1 - sin_half * sin_half)) truth.cone_blocked = true;
+    }
+  }
+}
+
 Truth OperatingRoom::truth(double t_s) const {
   Truth truth;
   truth.t_s = t_s;
   truth.world_from_femur = worldFromFemur(t_s, &truth.hexapod_move, &truth.settled);
-  truth.world_from_tof = world_from_tof_;
+  truth.world_from_tof = worldFromTof(t_s);
+  truth.world_from_holo = truth.world_from_tof * calibration_.holo_from_tof.inverse();
+  truth.world_from_pv = truth.world_from_holo * calibration_.holo_from_pv;
+  truth.world_from_stereo_left = truth.world_from_holo * calibration_.holo_from_stereo_left;
   truth.world_from_cam = world_from_cam_;
-  truth.world_from_stereo_left = world_from_stereo_left_;
+  truth.world_from_cam_rgb = world_from_cam_ * calibration_.cam_from_cam_rgb;
+  truth.world_from_ee = world_from_cam_ * scenario_.robot.ee_from_cam.inverse();
+  truth.world_from_base = world_from_base_;
+  truth.world_from_marker1 = world_from_marker1_;
+  truth.world_from_marker2 = world_from_marker2_;
+  truth.marker1_present = scenario_.marker1.enabled && (scenario_.marker1.removed_s < 0 || t_s < scenario_.marker1.removed_s);
   truth.world_from_digitizer = world_from_digitizer_;
+  drillPose(t_s, truth.world_from_femur, truth);
+  placeOccluders(t_s, truth);
   // The digitizer script: rest on fiducial i for dwell_s, then move to the next one in move_s.
   const DigitizerSpec& d = scenario_.digitizer;
   const auto& fiducials = scenario_.fiducials_mm;
@@ -188,222 +400,32 @@ Truth OperatingRoom::truth(double t_s) const {
   return truth;
 }
 
-sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
-  const double t = static_cast<double>(sequence) / tof_sensor_.rate_hz;
-  const Truth state = truth(t);
-  raycaster_.setPose(femur_object_, state.world_from_femur);
-  std::mt19937_64 rng = frameRng(scenario_.seed, 1, sequence);
-  std::normal_distribution<double> gauss(0, 1);
-  std::uniform_real_distribution<double> uniform(0, 1);
-  const TofSpec& spec = scenario_.tof;
-  const double max_value = tof_sensor_.reflectivity_bits == 8 ? 255 : 65535;
-  const double saturation = tof_sensor_.reflectivity_bits == 8 ? 250 : 64000;
-  const double scale = max_value / 255.0;
-
-  // Spheres in the sensor frame, and where they project (the map is a pinhole, see the constructor).
-  struct Sphere {
-    Eigen::Vector3d centre;
-    double radius;
-    double col, row, radius_px;
-  };
-  std::vector<Sphere> spheres;
-  const Rigid3 tof_from_world = world_from_tof_.inverse();
-  const auto& map = *tof_map_;
-  const double f = 1.0 / (map.u.at(0, 1) - map.u.at(0, 0));
-  for (size_t i = 0; i < scenario_.ir_targets.size(); ++i) {
-    const auto& def = scenario_.ir_targets[i].definition;
-    const Rigid3 tof_from_target = tof_from_world * state.world_from_ir_target.at(def.name);
-    for (const auto& s : def.spheres_mm) {
-      Sphere sphere;
-      sphere.centre = tof_from_target * s;
-      sphere.radius = def.sphere_diameter_mm / 2;
-      sphere.col = map.valid_centre_col + f * sphere.centre.x() / sphere.centre.z();
-      sphere.row = map.valid_centre_row + f * sphere.centre.y() / sphere.centre.z();
-      if (sphere.centre.z() <= sphere.radius + 1.0) continue;  // at or behind the sensor: never seen
-      // Off axis a sphere projects to an ellipse stretched by up to (1 + rho^2): bound it generously.
-      const double rho2 = (sphere.centre.x() * sphere.centre.x() + sphere.centre.y() * sphere.centre.y()) /
-                          (sphere.centre.z() * sphere.centre.z());
-      sphere.radius_px = (1 + rho2) * f * sphere.radius /
-                         std::sqrt(std::max(1.0, sphere.centre.squaredNorm() - sphere.radius * sphere.radius));
-      spheres.push_back(sphere);
-    }
+void OperatingRoom::updateRaycaster(const Truth& truth) {
+  raycaster_.setPose(femur_.raycaster_object, truth.world_from_femur);
+  for (size_t i = 0; i < ir_target_frames_.size(); ++i)
+    raycaster_.setPose(ir_target_frames_[i].raycaster_object,
+                       truth.world_from_ir_target.at(scenario_.ir_targets[i].definition.name));
+  if (drill_.raycaster_object >= 0) {
+    raycaster_.setPose(drill_.raycaster_object, truth.world_from_drill);
+    raycaster_.setPose(cube_body_.raycaster_object, truth.world_from_cube);
   }
-  const Eigen::Vector3d origin = world_from_tof_.translation();
-  // Background (bone, table) along one ray: depth along the optical axis and reflectivity; depth 0 = no return.
-  auto background = [&](const Eigen::Vector3d& dir_tof, double& z, double& reflectivity) {
-    const Eigen::Vector3d dir_world = world_from_tof_.rotate(dir_tof.normalized());
-    const RayHit hit = raycaster_.cast(origin, dir_world, 3000);
-    double distance = hit.hit ? hit.distance_mm : INFINITY;
-    Eigen::Vector3d normal = hit.normal_world;
-    double albedo = 0.6;  // bone
-    if (dir_world.z() < 0) {  // the table top
-      const double d_table = (table_height_mm_ - origin.z()) / dir_world.z();
-      if (d_table < distance) {
-        distance = d_table;
-        normal = Eigen::Vector3d::UnitZ();
-        albedo = 0.3;
-      }
-    }
-    if (!std::isfinite(distance) || distance > 3000) {
-      z = 0;
-      reflectivity = 0;
-      return;
-    }
-    z = distance * dir_tof.normalized().z();
-    const double cosine = std::abs(normal.dot(dir_world));
-    reflectivity = std::min(200.0, albedo * 220.0 * cosine * std::pow(600.0 / distance, 2));  // by range
-  };
-
-  sensors::TofFrame frame;
-  frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
-  frame.sensor = tof_sensor_;
-  frame.unprojection = tof_map_;
-  frame.reflectivity = ImageU16(tof_sensor_.width, tof_sensor_.height);
-  frame.depth_mm = ImageU16(tof_sensor_.width, tof_sensor_.height);
-  constexpr int kSub = 4;  // 4x4 sub-rays on sphere silhouettes
-  for (int row = 0; row < tof_sensor_.height; ++row)
-    for (int col = 0; col < tof_sensor_.width; ++col) {
-      if (!map.isValidPixel(row, col)) continue;
-      const Eigen::Vector3d dir(map.u.at(row, col), map.v.at(row, col), 1.0);
-      const Sphere* near = nullptr;  // the nearest sphere whose silhouette may touch this pixel
-      for (const auto& s : spheres) {
-        const double dc = col - s.col, dr = row - s.row;
-        if (dc * dc + dr * dr <= (s.radius_px + 1.5) * (s.radius_px + 1.5) && (!near || s.centre.z() < near->centre.z()))
-          near = &s;
-      }
-      double z = 0, reflectivity = 0;
-      bool sphere_depth_invalid = false;
-      if (!near) {
-        background(dir, z, reflectivity);
-      } else {
-        // Coverage of the pixel by the sphere, and the depths seen by the covered and uncovered parts.
-        int covered = 0;
-        double z_sphere = 0;
-        for (int a = 0; a < kSub; ++a)
-          for (int b = 0; b < kSub; ++b) {
-            const double dcol = (b + 0.5) / kSub - 0.5, drow = (a + 0.5) / kSub - 0.5;
-            const Eigen::Vector3d sub(dir.x() + dcol / f, dir.y() + drow / f, 1.0);
-            const double hit = raySphere(Eigen::Vector3d::Zero(), sub.normalized(), near->centre, near->radius);
-            if (hit > 0) {
-              ++covered;
-              z_sphere += hit * sub.normalized().z();
-            }
-          }
-        double z_back = 0, r_back = 0;
-        background(dir, z_back, r_back);
-        if (covered > 0 && z_back > 0 && z_back < z_sphere / covered) covered = 0;  // bone or table in front
-        const double coverage = covered / double(kSub * kSub);
-        if (covered == 0) {
-          z = z_back;
-          reflectivity = r_back;
-        } else {
-          z_sphere /= covered;
-          reflectivity = coverage * (saturation / scale + 5 * uniform(rng)) + (1 - coverage) * r_back;
-          if (coverage < 1 && z_back > 0 && uniform(rng) < spec.flying_pixel_fraction)
-            z = coverage * z_sphere + (1 - coverage) * z_back;  // a flying pixel between sphere and background
-          else
-            z = coverage >= 0.5 || z_back == 0 ? z_sphere : z_back;
-          sphere_depth_invalid = reflectivity * scale >= saturation && uniform(rng) < spec.saturated_invalid_fraction;
-        }
-      }
-      if (z > 0 && !sphere_depth_invalid) {
-        const double noisy = z + spec.depth_noise_mm * (z / 600.0) * gauss(rng);
-        frame.depth_mm.at(row, col) = static_cast<std::uint16_t>(std::clamp(std::lround(noisy), 0L, 65535L));
-      }
-      const double noisy_r = reflectivity + (reflectivity > 0 && reflectivity < 240 ? 3.0 * gauss(rng) : 0.0);
-      frame.reflectivity.at(row, col) =
-          static_cast<std::uint16_t>(std::clamp(std::lround(noisy_r * scale), 0L, static_cast<long>(max_value)));
-    }
-
-  // Spurious specular spots: small, bright, anywhere in the valid circle; depth stays that of the surface.
-  for (int k = 0; k < spec.spurious_reflections; ++k) {
-    const double angle = 2 * kPi * uniform(rng), radius = map.valid_radius_px * std::sqrt(uniform(rng));
-    const double cc = map.valid_centre_col + radius * std::cos(angle), cr = map.valid_centre_row + radius * std::sin(angle);
-    const double spot = 0.6 + 0.9 * uniform(rng);
-    for (int row = static_cast<int>(cr - 2); row <= static_cast<int>(cr + 2); ++row)
-      for (int col = static_cast<int>(cc - 2); col <= static_cast<int>(cc + 2); ++col) {
-        if (row < 0 || col < 0 || row >= tof_sensor_.height || col >= tof_sensor_.width) continue;
-        if (!map.isValidPixel(row, col) || std::hypot(row - cr, col - cc) > spot) continue;
-        frame.reflectivity.at(row, col) = static_cast<std::uint16_t>(std::min(max_value, saturation + 5 * uniform(rng) * scale));
-      }
+  for (size_t i = 0; i < occluders_.size(); ++i) {
+    const auto it = truth.world_from_occluder.find(occluder_names_[i]);
+    raycaster_.setVisible(occluders_[i].raycaster_object, it != truth.world_from_occluder.end());
+    if (it != truth.world_from_occluder.end()) raycaster_.setPose(occluders_[i].raycaster_object, it->second);
   }
-  return frame;
-}
-
-sensors::StereoIrFrame OperatingRoom::renderStereo(std::uint64_t sequence) {
-  const double t = static_cast<double>(sequence) / scenario_.stereo.rate_hz;
-  const Truth state = truth(t);
-  std::mt19937_64 rng = frameRng(scenario_.seed, 3, sequence);
-  std::normal_distribution<double> gauss(0, 1);
-  std::uniform_real_distribution<double> uniform(0, 1);
-  const StereoSpec& spec = scenario_.stereo;
-  const sensors::PinholeIntrinsics& k = stereo_intrinsics_;
-
-  sensors::StereoIrFrame frame;
-  frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
-  frame.left_intrinsics = frame.right_intrinsics = k;
-  frame.right_from_left = Rigid3::translation({-spec.baseline_mm, 0, 0});
-  // Only the emitter-lit spheres are bright: bone and table return little IR at an exposure set for the spheres.
-  auto render = [&](const Rigid3& cam_from_world) {
-    sensors::ImageU8 image(k.width, k.height);
-    for (auto& v : image.data) v = static_cast<std::uint8_t>(std::clamp(12 + spec.noise * gauss(rng), 0.0, 255.0));
-    for (size_t i = 0; i < scenario_.ir_targets.size(); ++i) {
-      const auto& def = scenario_.ir_targets[i].definition;
-      const Rigid3 cam_from_target = cam_from_world * state.world_from_ir_target.at(def.name);
-      for (const auto& s : def.spheres_mm) {
-        const Eigen::Vector3d c = cam_from_target * s;
-        const double radius = def.sphere_diameter_mm / 2;
-        if (c.z() <= radius + 1.0) continue;  // at or behind the camera
-        const double col0 = k.cx + k.fx * c.x() / c.z(), row0 = k.cy + k.fy * c.y() / c.z();
-        const double rho2 = (c.x() * c.x() + c.y() * c.y()) / (c.z() * c.z());
-        const double r_px = (1 + rho2) * k.fx * radius / std::sqrt(std::max(1.0, c.squaredNorm() - radius * radius));
-        // Bounds clamped as doubles before any cast: a sphere far outside the view costs nothing.
-        const int row_lo = static_cast<int>(std::clamp(row0 - r_px - 2, 0.0, double(k.height)));
-        const int row_hi = static_cast<int>(std::clamp(row0 + r_px + 2, -1.0, double(k.height - 1)));
-        const int col_lo = static_cast<int>(std::clamp(col0 - r_px - 2, 0.0, double(k.width)));
-        const int col_hi = static_cast<int>(std::clamp(col0 + r_px + 2, -1.0, double(k.width - 1)));
-        constexpr int kSub = 4;
-        for (int row = row_lo; row <= row_hi; ++row)
-          for (int col = col_lo; col <= col_hi; ++col) {
-            int covered = 0;
-            for (int a = 0; a < kSub; ++a)
-              for (int b = 0; b < kSub; ++b) {
-                const Eigen::Vector3d dir = Eigen::Vector3d((col + (b + 0.5) / kSub - 0.5 - k.cx) / k.fx,
-                                                            (row + (a + 0.5) / kSub - 0.5 - k.cy) / k.fy, 1.0)
-                                                .normalized();
-                if (raySphere(Eigen::Vector3d::Zero(), dir, c, radius) > 0) ++covered;
-              }
-            if (covered == 0) continue;
-            const double coverage = covered / double(kSub * kSub);
-            auto& v = image.at(row, col);
-            v = static_cast<std::uint8_t>(std::clamp(coverage * 255.0 + (1 - coverage) * v, 0.0, 255.0));
-          }
-      }
-    }
-    std::uniform_int_distribution<int> pick_row(0, k.height - 1), pick_col(0, k.width - 1);
-    for (int n = 0; n < spec.spurious_reflections; ++n) {
-      const int row = pick_row(rng), col = pick_col(rng);
-      image.at(row, col) = 255;
-      if (col + 1 < k.width) image.at(row, col + 1) = 240;
-    }
-    return image;
-  };
-  const Rigid3 left_from_world = world_from_stereo_left_.inverse();
-  frame.left = render(left_from_world);
-  frame.right = render(frame.right_from_left * left_from_world);
-  return frame;
 }
 
 sensors::DigitizerSample OperatingRoom::renderDigitizer(std::uint64_t sequence) {
   const DigitizerSpec& d = scenario_.digitizer;
   const double t = static_cast<double>(sequence) / d.rate_hz;
   const Truth state = truth(t);
-  std::mt19937_64 rng = frameRng(scenario_.seed, 4, sequence);
-  std::normal_distribution<double> gauss(0, d.noise_mm / std::sqrt(3.0));  // 3-D RMS = noise_mm
+  detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kDigitizerRandom, sequence);
+  const double sigma = d.noise_mm / std::sqrt(3.0);  // 3-D RMS = noise_mm
   sensors::DigitizerSample sample;
   sample.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
   sample.tip_mm = world_from_digitizer_.inverse() * state.digitizer_tip_world +
-                  Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+                  sigma * Eigen::Vector3d(rng.gauss(), rng.gauss(), rng.gauss());
   // The operator presses once per fiducial, halfway through the dwell.
   if (!state.digitizer_fiducial.empty()) {
     const double phase = std::fmod(t - d.start_s, d.dwell_s + d.move_s);
@@ -412,53 +434,15 @@ sensors::DigitizerSample OperatingRoom::renderDigitizer(std::uint64_t sequence) 
   return sample;
 }
 
-sensors::DepthFrame OperatingRoom::renderDepth(std::uint64_t sequence) {
-  const double t = static_cast<double>(sequence) / scenario_.depth_camera.rate_hz;
+sensors::RobotState OperatingRoom::renderRobot(std::uint64_t sequence) {
+  const double t = static_cast<double>(sequence) / scenario_.robot.rate_hz;
   const Truth state = truth(t);
-  raycaster_.setPose(femur_object_, state.world_from_femur);
-  const DepthCameraSpec& spec = scenario_.depth_camera;
-  const double cos_limit = std::cos(spec.grazing_limit_deg * kPi / 180);
-  const sensors::PinholeIntrinsics& k = depth_intrinsics_;
-
-  sensors::DepthFrame frame;
-  frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
-  frame.intrinsics = k;
-  frame.depth_mm = ImageU16(k.width, k.height);
-  const Eigen::Vector3d origin = world_from_cam_.translation();
-  // Each row has its own random stream, so the frame is the same however the rows are shared between threads.
-  auto renderRows = [&](int first_row, int end_row) {
-    for (int row = first_row; row < end_row; ++row) {
-      std::mt19937_64 rng = frameRng(scenario_.seed, 16 + static_cast<std::uint64_t>(row), sequence);
-      std::normal_distribution<double> gauss(0, 1);
-      std::uniform_real_distribution<double> uniform(0, 1);
-      for (int col = 0; col < k.width; ++col) {
-        const Eigen::Vector3d dir_cam = Eigen::Vector3d((col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0).normalized();
-        const Eigen::Vector3d dir = world_from_cam_.rotate(dir_cam);
-        const RayHit hit = raycaster_.cast(origin, dir, 3500);
-        double distance = hit.hit ? hit.distance_mm : INFINITY;
-        Eigen::Vector3d normal = hit.normal_world;
-        if (dir.z() < 0) {
-          const double d_table = (table_height_mm_ - origin.z()) / dir.z();
-          if (d_table < distance) {
-            distance = d_table;
-            normal = Eigen::Vector3d::UnitZ();
-          }
-        }
-        if (!std::isfinite(distance) || distance > 3500) continue;
-        if (std::abs(normal.dot(dir)) < cos_limit || uniform(rng) < spec.missing_fraction) continue;
-        double z = distance * dir_cam.z();
-        z += spec.noise_coefficient_per_mm * z * z * gauss(rng);
-        const double step = spec.quantisation_at_5m_mm * (z / 5000.0) * (z / 5000.0);
-        if (step > 0) z = std::round(z / step) * step;
-        frame.depth_mm.at(row, col) = static_cast<std::uint16_t>(std::clamp(std::lround(z), 0L, 65535L));
-      }
-    }
-  };
-  // The two halves on two threads: one frame fits the 33 ms budget of a 30 Hz camera on this 2-core machine.
-  std::thread other([&] { renderRows(k.height / 2, k.height); });
-  renderRows(0, k.height / 2);
-  other.join();
-  return frame;
+  sensors::RobotState robot;
+  robot.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  // The flange pose as the controller reports it (its forward kinematics is exact to well under our noise).
+  // Joint angles need the arm's kinematic model (core/robot); until then the list is empty.
+  robot.base_from_ee = state.world_from_base.inverse() * state.world_from_ee;
+  return robot;
 }
 
 }  // namespace hipnav::sim

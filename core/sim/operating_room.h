@@ -1,26 +1,53 @@
-// The simulated operating room: the femur phantom on a hexapod, IR targets, the headset ToF sensor and the
-// robot-held depth camera, with exact ground truth. Frames depend only on (seed, stream, sequence): the same
+// The simulated operating room: the femur phantom on a hexapod, IR targets, AprilTag markers, the drill, the
+// headset (ToF, stereo IR, photo-video camera), the robot-held depth camera with its colour camera, occluders and a
+// digitizer, with exact ground truth. Frames depend only on (seed, stream, sequence): the same
 // scenario gives the same frames, bit for bit, whatever order or thread they are rendered on.
 #pragma once
 
+#include <array>
 #include <map>
 #include <memory>
 #include <string>
 
 #include "model/mesh.h"
 #include "sensors/frames.h"
+#include "sim/rasterizer.h"
 #include "sim/raycaster.h"
 #include "sim/scenario.h"
 
 namespace hipnav::sim {
 
+// Fixed transforms between devices' frames that a real rig would have calibrated once (and the workstation may
+// read); everything else in Truth is for evaluation only.
+struct RigCalibration {
+  geometry::Rigid3 holo_from_tof;
+  geometry::Rigid3 holo_from_pv;
+  geometry::Rigid3 holo_from_stereo_left;
+  geometry::Rigid3 cam_from_cam_rgb;
+  geometry::Rigid3 base_from_marker2;  // marker2's mounting on the robot base
+};
+
 // Ground truth at one instant (world frame, mm).
 struct Truth {
   double t_s = 0;
   geometry::Rigid3 world_from_femur;
+  geometry::Rigid3 world_from_holo;
   geometry::Rigid3 world_from_tof;
-  geometry::Rigid3 world_from_cam;
+  geometry::Rigid3 world_from_pv;
   geometry::Rigid3 world_from_stereo_left;
+  geometry::Rigid3 world_from_cam;
+  geometry::Rigid3 world_from_cam_rgb;
+  geometry::Rigid3 world_from_ee;
+  geometry::Rigid3 world_from_base;
+  geometry::Rigid3 world_from_marker1;
+  geometry::Rigid3 world_from_marker2;
+  bool marker1_present = false;
+  bool drill_present = false;
+  std::string drill_phase;  // waiting, approach, hold, advance, done ("" without a drill)
+  geometry::Rigid3 world_from_drill;  // tip at the origin, +z the drilling direction
+  geometry::Rigid3 world_from_cube;
+  std::map<std::string, geometry::Rigid3> world_from_occluder;  // those in the room now ("hand0", "instrument1")
+  bool cone_blocked = false;  // an occluder inside the cone from the depth camera to the femoral head
   geometry::Rigid3 world_from_digitizer;
   Eigen::Vector3d digitizer_tip_world = Eigen::Vector3d::Zero();  // noise-free
   std::string digitizer_fiducial;  // the fiducial the tip rests on ("" while moving)
@@ -41,36 +68,105 @@ class OperatingRoom {
   const sensors::TofSensorModel& tofSensor() const { return tof_sensor_; }
   std::shared_ptr<const sensors::UnprojectionMap> tofUnprojection() const { return tof_map_; }
   const sensors::PinholeIntrinsics& depthIntrinsics() const { return depth_intrinsics_; }
+  const sensors::PinholeIntrinsics& colorIntrinsics() const { return color_intrinsics_; }
+  const sensors::PinholeIntrinsics& pvIntrinsics() const { return pv_intrinsics_; }
+  const RigCalibration& calibration() const { return calibration_; }
+  // The femoral head centre in the femur frame (the depth camera's aim and the occlusion cone's end).
+  static Eigen::Vector3d femoralHeadInFemur() { return {13.46, 15.86, 85.85}; }
 
-  // Frame `sequence` of each stream, at t = sequence / rate. Not thread-safe (the raycaster's poses move).
+  // Frame `sequence` of each stream, at t = sequence / rate. Different streams may render concurrently (each
+  // camera keeps its own buffers; only the ToF moves the raycaster); one stream's frames must render one at a time.
   sensors::TofFrame renderTof(std::uint64_t sequence);
   sensors::DepthFrame renderDepth(std::uint64_t sequence);
   sensors::StereoIrFrame renderStereo(std::uint64_t sequence);
   sensors::DigitizerSample renderDigitizer(std::uint64_t sequence);
+  sensors::ColorFrame renderColor(std::uint64_t sequence);  // cam_rgb
+  sensors::ColorFrame renderPv(std::uint64_t sequence);     // the headset's photo-video camera
+  sensors::RobotState renderRobot(std::uint64_t sequence);
+  // Any renderer as a Frame (for the live source's stream table).
+  template <auto Render>
+  sensors::Frame renderFrame(std::uint64_t sequence) { return (this->*Render)(sequence); }
+  double colorRateHz() const { return scenario_.color_camera.rate_hz; }
+  double pvRateHz() const { return scenario_.pv_camera.rate_hz; }
+  double robotRateHz() const { return scenario_.robot.rate_hz; }
   double digitizerRateHz() const { return scenario_.digitizer.rate_hz; }
   double stereoRateHz() const { return scenario_.stereo.rate_hz; }
   double tableHeightMm() const { return table_height_mm_; }  // world z of the table top
-  double tofRateHz() const { return tof_sensor_.rate_hz; }
+  double tofRateHz() const { return scenario_.tof.rate_hz > 0 ? scenario_.tof.rate_hz : tof_sensor_.rate_hz; }
   double depthRateHz() const { return scenario_.depth_camera.rate_hz; }
 
  private:
+  struct CameraState;
+  struct CameraStateDeleter {
+    void operator()(CameraState* state) const;
+  };
+  // A solid the cameras see: a mesh with its triangles' normals (object frame) and colour.
+  struct Solid {
+    model::TriangleMesh mesh;
+    std::vector<Eigen::Vector3d> normals;
+    Eigen::Vector3f albedo;  // linear RGB in [0, 1]
+    int raycaster_object = -1;
+  };
+  struct Tag {
+    sensors::ImageU8 texture;
+    std::array<Eigen::Vector3d, 4> corners;  // of the whole texture, in its marker's frame
+  };
+  // One object as a camera sees it in this frame: per triangle, the normal (camera frame, turned to face the
+  // camera) and the lit shade.
+  struct FrameObject {
+    Eigen::Vector3f albedo;
+    std::vector<Eigen::Vector3f> normals;
+    std::vector<float> shades;
+    std::vector<std::array<std::uint8_t, 3>> colors;  // 255 * albedo * shade, rounded
+  };
+
   geometry::Rigid3 worldFromFemur(double t_s, int* move, bool* settled) const;
+  geometry::Rigid3 worldFromTof(double t_s) const;
+  void drillPose(double t_s, const geometry::Rigid3& world_from_femur, Truth& truth) const;
+  void placeOccluders(double t_s, Truth& truth) const;
+  Solid makeSolid(model::TriangleMesh mesh, const Eigen::Vector3f& albedo, bool seen_by_tof);
+  std::vector<Tag> makeTags(const model::MarkerDefinition& marker) const;
+  // Draws the table, the solids and the tags into `raster`; objects[id] describes each object id drawn (0: none).
+  void rasterizeScene(Rasterizer& raster, const geometry::Rigid3& world_from_camera, const Truth& truth,
+                      std::vector<FrameObject>& objects) const;
+  void updateRaycaster(const Truth& truth);
+  sensors::ColorFrame renderColorCamera(const ColorCameraSpec& spec, CameraState& camera,
+                                        const geometry::Rigid3& world_from_camera, const Truth& truth,
+                                        std::uint64_t random_stream, std::uint64_t sequence);
 
   Scenario scenario_;
-  model::TriangleMesh femur_;
+  Solid femur_;
+  Solid drill_;
+  Solid cube_body_;
+  Solid marker1_body_;
+  Solid marker2_body_;
+  std::vector<Solid> ir_target_spheres_, ir_target_frames_;  // per target: the spheres, the struts and post
+  std::vector<Solid> occluders_;
+  std::vector<std::string> occluder_names_;
+  std::vector<Eigen::Vector3d> occluder_samples_;  // surface points per occluder, for the cone test
+  std::vector<size_t> occluder_sample_begin_;
+  std::vector<Tag> cube_tags_, marker1_tags_, marker2_tags_;
   geometry::Rigid3 world_from_femur0_;
-  geometry::Rigid3 world_from_tof_;
+  geometry::Rigid3 world_from_tof0_;      // looking at the IR targets
+  geometry::Rigid3 world_from_tof_glance_;  // looking at marker2
   geometry::Rigid3 world_from_cam_;
-  geometry::Rigid3 world_from_stereo_left_;
+  geometry::Rigid3 world_from_base_;
+  geometry::Rigid3 world_from_marker1_;
+  geometry::Rigid3 world_from_marker2_;
   geometry::Rigid3 world_from_digitizer_;
+  RigCalibration calibration_;
   sensors::PinholeIntrinsics stereo_intrinsics_;
+  sensors::PinholeIntrinsics color_intrinsics_;
+  sensors::PinholeIntrinsics pv_intrinsics_;
+  Eigen::Vector3d light_world_;  // unit, towards the operating lamp
   std::vector<geometry::Rigid3> femur_from_target_;
   sensors::TofSensorModel tof_sensor_;
   std::shared_ptr<const sensors::UnprojectionMap> tof_map_;
   sensors::PinholeIntrinsics depth_intrinsics_;
   double table_height_mm_ = 0;  // world z of the table top
   Raycaster raycaster_;
-  int femur_object_ = -1;
+  // One per pinhole camera: the rasteriser and image buffers, kept between frames (tens of MB, camera_render.cpp).
+  std::unique_ptr<CameraState, CameraStateDeleter> depth_state_, color_state_, pv_state_;
 };
 
 // A camera pose at `eye` looking at `target` (camera +z forward, +y down in the image, x right), world frame.

@@ -5,6 +5,7 @@
 
 #include "base/error.h"
 #include "base/json_reader.h"
+#include "geometry/pose_json.h"
 #include "plan/plan.h"
 
 namespace hipnav::sim {
@@ -19,10 +20,56 @@ void collect(const JsonObjectReader& r, std::vector<std::string>& warnings) {
   for (const auto& key : r.unreadKeys()) warnings.push_back(r.file() + ": " + key + ": unknown field (ignored)");
 }
 
+constexpr double kPi = 3.14159265358979323846;
+
 double positive(const JsonObjectReader& r, const char* key, double fallback, double max) {
   const double v = r.number(key, fallback);
   if (!(v > 0) || v > max) r.fail(key, "must be in (0, " + std::to_string(max) + "]");
   return v;
+}
+
+double inRange(const JsonObjectReader& r, const char* key, double fallback, double min, double max) {
+  const double v = r.number(key, fallback);
+  if (v < min || v > max) r.fail(key, "must be in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+  return v;
+}
+
+int wholeNumber(const JsonObjectReader& r, const char* key, int fallback, int min, int max) {
+  const double v = r.number(key, fallback);
+  if (v < min || v > max || v != std::floor(v))
+    r.fail(key, "must be a whole number in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+  return static_cast<int>(v);
+}
+
+void readColorCamera(const JsonObjectReader& r, ColorCameraSpec& c) {
+  c.enabled = r.boolean("enabled", c.enabled);
+  c.width = wholeNumber(r, "width", c.width, 16, 4096);
+  c.height = wholeNumber(r, "height", c.height, 16, 4096);
+  c.focal_px = positive(r, "focal_px", c.focal_px, 20000);
+  c.rate_hz = positive(r, "rate_hz", c.rate_hz, 240);
+  c.supersample = wholeNumber(r, "supersample", c.supersample, 1, 4);
+  c.blur_px = inRange(r, "blur_px", c.blur_px, 0, 20);
+  c.noise = inRange(r, "noise", c.noise, 0, 100);
+}
+
+MarkerPlacement readMarker(const JsonObjectReader& r, MarkerPlacement m, const std::filesystem::path& base) {
+  m.enabled = r.boolean("enabled", m.enabled);
+  if (r.has("definition")) {
+    m.definition_file = resolve(r.string("definition"), base);
+    try {
+      m.definition = model::loadMarker(m.definition_file);
+    } catch (const Error& e) {
+      r.fail("definition", e.what());
+    }
+  }
+  m.removed_s = r.number("removed_s", m.removed_s);
+  return m;
+}
+
+std::vector<std::pair<std::string, Eigen::Vector3d>> planFiducials(const plan::Plan& p) {
+  std::vector<std::pair<std::string, Eigen::Vector3d>> list;
+  for (const auto& f : p.fiducials) list.emplace_back(f.name, f.position_mm);
+  return list;
 }
 
 }  // namespace
@@ -38,6 +85,26 @@ Scenario defaultScenario(const std::filesystem::path& resource_dir) {
   // On a post 45 mm anterior of the proximal shaft, below the greater trochanter (femur frame, +x anterior).
   target.position_in_femur_mm = {80, -60, -10};
   s.ir_targets.push_back(target);
+
+  s.pv_camera.width = 960;  // a HoloLens 2 photo-video profile (960x540 at 30 Hz), about 65 degrees wide
+  s.pv_camera.height = 540;
+  s.pv_camera.focal_px = 760;
+  s.marker1.definition_file = resource_dir / "tools/marker1.json";
+  s.marker1.definition = model::loadMarker(s.marker1.definition_file);
+  s.marker2.definition_file = resource_dir / "tools/marker2.json";
+  s.marker2.definition = model::loadMarker(s.marker2.definition_file);
+  s.drill.plan = s.digitizer.plan;
+  s.drill.cube_file = resource_dir / "tools/drill_cube.json";
+  s.drill.cube = model::loadMarker(s.drill.cube_file);
+  // The cube sits on a post 60 mm above the drill's axis, 150 mm behind the tip, bottom face towards the axis.
+  s.drill.drill_from_cube = geometry::Rigid3(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, -60, -150)) *
+                            geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0));
+  const plan::Plan demo = plan::loadPlan(s.drill.plan, {.check_model = false}).plan;
+  s.entry_mm = demo.entry_mm;
+  s.direction = demo.direction;
+  // The camera 90 mm out along the flange's axis, 40 mm off it, turned 90 degrees about it.
+  s.robot.ee_from_cam = geometry::Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ())),
+                                         Eigen::Vector3d(0, 40, 90));
   return s;
 }
 
@@ -76,16 +143,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
         const JsonObjectReader k(frames[i], name, motion->fieldPath("keyframes") + "[" + std::to_string(i) + "]");
         Keyframe frame;
         frame.t_s = k.number("t_s");
-        const nlohmann::json& values = k.array("world_from_femur");
-        if (values.size() != 16) k.fail("world_from_femur", "expected 16 numbers (4x4 row-major)");
-        std::array<double, 16> matrix{};
-        for (size_t j = 0; j < 16; ++j)
-          matrix[j] = readFiniteNumber(values[j], name, k.fieldPath("world_from_femur") + "[" + std::to_string(j) + "]");
-        try {
-          frame.world_from_femur = geometry::Rigid3::fromRowMajor(matrix, 1e-4);
-        } catch (const InvalidInput& e) {
-          k.fail("world_from_femur", e.what());
-        }
+        frame.world_from_femur = geometry::readRowMajorPose(k.array("world_from_femur"), name, k.fieldPath("world_from_femur"));
         if (!m.keyframes.empty() && frame.t_s <= m.keyframes.back().t_s) k.fail("t_s", "keyframe times must increase");
         m.keyframes.push_back(frame);
         collect(k, loaded.warnings);
@@ -134,6 +192,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
     t.sensor = tof->string("sensor", t.sensor);
     if (t.sensor != "hololens1" && t.sensor != "hololens2") tof->fail("sensor", "use hololens1 or hololens2");
     t.distance_mm = positive(*tof, "distance_mm", t.distance_mm, 3000);
+    if (tof->has("rate_hz")) t.rate_hz = positive(*tof, "rate_hz", 30, 120);
     t.depth_noise_mm = tof->number("depth_noise_mm", t.depth_noise_mm);
     if (t.depth_noise_mm < 0 || t.depth_noise_mm > 50) tof->fail("depth_noise_mm", "must be in [0, 50]");
     t.spurious_reflections = static_cast<int>(tof->number("spurious_reflections", t.spurious_reflections));
@@ -175,9 +234,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
     collect(*dig, loaded.warnings);
     if (d.enabled) {
       try {
-        s.fiducials_mm.clear();
-        for (const auto& f : plan::loadPlan(d.plan, {.check_model = false}).plan.fiducials)
-          s.fiducials_mm.emplace_back(f.name, f.position_mm);
+        s.fiducials_mm = planFiducials(plan::loadPlan(d.plan, {.check_model = false}).plan);
       } catch (const Error& e) {
         dig->fail("plan", e.what());
       }
@@ -198,6 +255,87 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
       cam->fail("", "noise, quantisation and missing_fraction must be >= 0 (missing_fraction <= 1)");
     collect(*cam, loaded.warnings);
   }
+  if (auto cam = root.optionalObject("color_camera")) {
+    readColorCamera(*cam, s.color_camera);
+    collect(*cam, loaded.warnings);
+  }
+  if (auto cam = root.optionalObject("pv_camera")) {
+    readColorCamera(*cam, s.pv_camera);
+    collect(*cam, loaded.warnings);
+  }
+  if (auto drill = root.optionalObject("drill")) {
+    DrillSpec& d = s.drill;
+    d.enabled = drill->boolean("enabled", d.enabled);
+    if (drill->has("plan")) {
+      d.plan = resolve(drill->string("plan"), base);
+      try {
+        const plan::Plan p = plan::loadPlan(d.plan, {.check_model = false}).plan;
+        s.entry_mm = p.entry_mm;
+        s.direction = p.direction;
+      } catch (const Error& e) {
+        drill->fail("plan", e.what());
+      }
+    }
+    if (drill->has("cube")) {
+      d.cube_file = resolve(drill->string("cube"), base);
+      try {
+        d.cube = model::loadMarker(d.cube_file);
+      } catch (const Error& e) {
+        drill->fail("cube", e.what());
+      }
+    }
+    if (drill->has("drill_from_cube"))
+      d.drill_from_cube = geometry::readRowMajorPose(drill->array("drill_from_cube"), name, drill->fieldPath("drill_from_cube"));
+    d.start_s = inRange(*drill, "start_s", d.start_s, 0, 3600);
+    d.approach_s = positive(*drill, "approach_s", d.approach_s, 600);
+    d.hold_s = inRange(*drill, "hold_s", d.hold_s, 0, 3600);
+    d.advance_mm = inRange(*drill, "advance_mm", d.advance_mm, 0, 100);
+    d.advance_s = positive(*drill, "advance_s", d.advance_s, 600);
+    d.start_distance_mm = inRange(*drill, "start_distance_mm", d.start_distance_mm, 0, 1000);
+    d.start_offset_mm = inRange(*drill, "start_offset_mm", d.start_offset_mm, 0, 500);
+    d.start_angle_deg = inRange(*drill, "start_angle_deg", d.start_angle_deg, 0, 90);
+    d.final_offset_mm = inRange(*drill, "final_offset_mm", d.final_offset_mm, 0, 100);
+    d.final_angle_deg = inRange(*drill, "final_angle_deg", d.final_angle_deg, 0, 90);
+    d.tremor_mm = inRange(*drill, "tremor_mm", d.tremor_mm, 0, 10);
+    d.tremor_deg = inRange(*drill, "tremor_deg", d.tremor_deg, 0, 10);
+    collect(*drill, loaded.warnings);
+  }
+  if (root.has("occluders")) {
+    const nlohmann::json& list = root.array("occluders");
+    for (size_t i = 0; i < list.size(); ++i) {
+      const JsonObjectReader o(list[i], name, "occluders[" + std::to_string(i) + "]");
+      OccluderSpec occluder;
+      occluder.kind = o.string("kind", occluder.kind);
+      if (occluder.kind != "hand" && occluder.kind != "instrument") o.fail("kind", "use hand or instrument");
+      occluder.start_s = inRange(o, "start_s", occluder.start_s, 0, 3600);
+      occluder.duration_s = positive(o, "duration_s", occluder.duration_s, 3600);
+      occluder.travel_mm = inRange(o, "travel_mm", occluder.travel_mm, 0, 3000);
+      occluder.position = inRange(o, "position", occluder.position, 0.05, 0.95);
+      collect(o, loaded.warnings);
+      s.occluders.push_back(occluder);
+    }
+  }
+  if (auto m = root.optionalObject("marker1")) {
+    s.marker1 = readMarker(*m, s.marker1, base);
+    collect(*m, loaded.warnings);
+  }
+  if (auto m = root.optionalObject("marker2")) {
+    s.marker2 = readMarker(*m, s.marker2, base);
+    collect(*m, loaded.warnings);
+  }
+  if (auto h = root.optionalObject("headset")) {
+    s.headset.glance_marker2_s = inRange(*h, "glance_marker2_s", s.headset.glance_marker2_s, 0, 3600);
+    s.headset.turn_s = positive(*h, "turn_s", s.headset.turn_s, 60);
+    collect(*h, loaded.warnings);
+  }
+  if (auto r = root.optionalObject("robot")) {
+    s.robot.enabled = r->boolean("enabled", s.robot.enabled);
+    s.robot.rate_hz = positive(*r, "rate_hz", s.robot.rate_hz, 1000);
+    if (r->has("ee_from_cam"))
+      s.robot.ee_from_cam = geometry::readRowMajorPose(r->array("ee_from_cam"), name, r->fieldPath("ee_from_cam"));
+    collect(*r, loaded.warnings);
+  }
+
   for (size_t i = 0; i < s.ir_targets.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (s.ir_targets[i].definition.name == s.ir_targets[j].definition.name)

@@ -9,6 +9,7 @@
 
 #include "geometry/rigid3.h"
 #include "model/ir_target.h"
+#include "model/marker.h"
 
 namespace hipnav::sim {
 
@@ -41,6 +42,7 @@ struct IrTargetPlacement {
 struct TofSpec {
   bool enabled = true;
   std::string sensor = "hololens1";  // hololens1 (448x450, 30 Hz, 8-bit) or hololens2 (512x512, 45 Hz, 16-bit)
+  double rate_hz = 0;                // 0: the sensor's rate; lower to model a headset that drops frames
   double distance_mm = 600;          // from the sensor to the femur target
   double depth_noise_mm = 1.5;       // 1-sigma range noise at 600 mm, growing linearly with range
   int spurious_reflections = 4;      // small specular spots per frame (instruments, drapes)
@@ -79,6 +81,72 @@ struct DepthCameraSpec {
   double missing_fraction = 0.01;        // random dropouts
 };
 
+// A colour camera: the depth camera's RGB camera (cam_rgb) or the headset's photo-video camera (pv). Rendered by
+// rasterisation with `supersample`^2 samples per pixel, then optics blur and sensor noise.
+struct ColorCameraSpec {
+  bool enabled = true;
+  int width = 640;
+  int height = 480;
+  double focal_px = 525;
+  double rate_hz = 30;
+  int supersample = 2;
+  double blur_px = 0.6;  // Gaussian sigma of the optics' blur
+  double noise = 2.0;    // sensor noise sigma, grey levels of 255
+};
+
+// The drill: a guide-wire bit (tip at the drill frame's origin, axis +z = the drilling direction) on a body that
+// carries the marker cube. The surgeon's script, in the femur frame: hold it away, approach the planned entry
+// while turning it onto the planned direction, hold, then drill in.
+struct DrillSpec {
+  bool enabled = true;
+  std::filesystem::path plan;          // whose entry and direction are approached (default: plans/demo.plan.json)
+  model::MarkerDefinition cube;
+  std::filesystem::path cube_file;     // default: resources/tools/drill_cube.json
+  geometry::Rigid3 drill_from_cube;    // where the cube is clamped (the truth pivot calibration recovers)
+  double start_s = 1.0;
+  double approach_s = 8.0;
+  double hold_s = 3.0;
+  double advance_mm = 0;      // drilled depth after the hold
+  double advance_s = 4.0;
+  double start_distance_mm = 120;  // tip back from the entry along the planned axis
+  double start_offset_mm = 40;     // and off it, laterally
+  double start_angle_deg = 25;     // axis away from the planned direction
+  double final_offset_mm = 1.0;    // the residual once aligned: tip to entry
+  double final_angle_deg = 1.0;    // and axis to direction
+  double tremor_mm = 0.15;         // hand tremor (about 8 Hz), on the tip
+  double tremor_deg = 0.15;        // and on the axis
+};
+
+// Something passing between the depth camera and the femur (a hand, an instrument), along the camera's x axis
+// through the point `position` of the way from the femoral head to the camera.
+struct OccluderSpec {
+  std::string kind = "hand";  // hand (palm and forearm) or instrument (a 12 mm rod)
+  double start_s = 5.0;
+  double duration_s = 3.0;
+  double travel_mm = 300;
+  double position = 0.5;
+};
+
+struct MarkerPlacement {
+  bool enabled = true;
+  model::MarkerDefinition definition;
+  std::filesystem::path definition_file;
+  double removed_s = -1;  // marker1 is taken away from then on (-1: never)
+};
+
+// The headset: where it looks. It first glances at marker2 for `glance_marker2_s` (0: never), turns in turn_s,
+// then looks at the femur's IR targets.
+struct HeadsetSpec {
+  double glance_marker2_s = 0;
+  double turn_s = 1.0;
+};
+
+struct RobotSpec {
+  bool enabled = true;         // publishes its flange pose (stream "robot")
+  double rate_hz = 50;
+  geometry::Rigid3 ee_from_cam;  // hand-eye: the camera on the flange (what hand-eye calibration recovers)
+};
+
 struct Scenario {
   std::string name;
   std::uint64_t seed = 1;
@@ -90,7 +158,17 @@ struct Scenario {
   StereoSpec stereo;
   DepthCameraSpec depth_camera;
   DigitizerSpec digitizer;
+  ColorCameraSpec color_camera;  // cam_rgb, beside the depth camera
+  ColorCameraSpec pv_camera;     // pv, on the headset
+  DrillSpec drill;
+  std::vector<OccluderSpec> occluders;
+  MarkerPlacement marker1;
+  MarkerPlacement marker2;
+  HeadsetSpec headset;
+  RobotSpec robot;
   std::vector<std::pair<std::string, Eigen::Vector3d>> fiducials_mm;  // from digitizer.plan, femur frame
+  Eigen::Vector3d entry_mm = Eigen::Vector3d::Zero();                  // from drill.plan, femur frame
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
 };
 
 // Reads a scenario; paths are relative to the scenario file, `resource_dir` supplies the defaults.

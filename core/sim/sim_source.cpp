@@ -4,7 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <exception>
 #include <mutex>
+#include <thread>
+
+#include "base/error.h"
 
 namespace hipnav::sim {
 
@@ -12,77 +16,103 @@ SimSource::SimSource(Scenario scenario, SimSourceOptions options) : room_(std::m
 
 SimSource::~SimSource() { stopAndJoin(); }
 
+std::vector<SimSource::SimStream> SimSource::simStreams() const {
+  const Scenario& s = room_.scenario();
+  using K = sensors::StreamKind;
+  std::vector<SimStream> list;
+  auto add = [&](bool enabled, const char* name, K kind, double rate, sensors::Frame (OperatingRoom::*render)(std::uint64_t)) {
+    if (enabled) list.push_back({name, kind, rate, render});
+  };
+  // Wrappers give every renderer the same signature.
+  add(s.tof.enabled, "tof", K::tof, room_.tofRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderTof>);
+  add(s.stereo.enabled, "stereo_ir", K::stereo_ir, room_.stereoRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderStereo>);
+  add(s.depth_camera.enabled, "depth", K::depth, room_.depthRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderDepth>);
+  add(s.color_camera.enabled, "color", K::color, room_.colorRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderColor>);
+  add(s.pv_camera.enabled, "pv", K::color, room_.pvRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderPv>);
+  add(s.robot.enabled, "robot", K::robot, room_.robotRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderRobot>);
+  add(s.digitizer.enabled, "digitizer", K::digitizer, room_.digitizerRateHz(),
+      &OperatingRoom::renderFrame<&OperatingRoom::renderDigitizer>);
+  return list;
+}
+
 std::vector<sensors::StreamInfo> SimSource::streams() const {
   std::vector<sensors::StreamInfo> list;
-  if (room_.scenario().tof.enabled) list.push_back({"tof", sensors::StreamKind::tof, room_.tofRateHz()});
-  if (room_.scenario().stereo.enabled)
-    list.push_back({"stereo_ir", sensors::StreamKind::stereo_ir, room_.stereoRateHz()});
-  if (room_.scenario().depth_camera.enabled) list.push_back({"depth", sensors::StreamKind::depth, room_.depthRateHz()});
-  if (room_.scenario().digitizer.enabled)
-    list.push_back({"digitizer", sensors::StreamKind::digitizer, room_.digitizerRateHz()});
+  for (const auto& s : simStreams()) list.push_back({s.name, s.kind, s.rate_hz});
   return list;
 }
 
 double SimSource::frameTime(const std::string& stream, std::uint64_t sequence) const {
-  const double rate = stream == "tof"         ? room_.tofRateHz()
-                      : stream == "depth"     ? room_.depthRateHz()
-                      : stream == "digitizer" ? room_.digitizerRateHz()
-                                              : room_.stereoRateHz();
-  return static_cast<double>(sequence) / rate;
+  for (const auto& s : simStreams())
+    if (s.name == stream) return static_cast<double>(sequence) / s.rate_hz;
+  throw InvalidInput("the simulator has no stream '" + stream + "'");
 }
+
+namespace {
+
+std::int64_t hostNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
 
 void SimSource::run(std::stop_token stop) {
   const double duration = options_.duration_s > 0 ? options_.duration_s : room_.scenario().duration_s;
-  struct Stream {
-    const char* name;
-    bool enabled;
-    double rate_hz;
-    std::uint64_t sequence = 0;
-  };
-  const Scenario& s = room_.scenario();
-  Stream streams[] = {{"tof", s.tof.enabled, room_.tofRateHz()},
-                      {"stereo_ir", s.stereo.enabled, room_.stereoRateHz()},
-                      {"depth", s.depth_camera.enabled, room_.depthRateHz()},
-                      {"digitizer", s.digitizer.enabled, room_.digitizerRateHz()}};
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  auto hostNow = [] {
-    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-        .count();
-  };
-  std::mutex mutex;
-  std::condition_variable_any sleeper;
-  while (!stop.stop_requested()) {
-    Stream* next = nullptr;
-    double due = INFINITY;
-    for (auto& st : streams) {
-      const double t = st.enabled ? static_cast<double>(st.sequence) / st.rate_hz : INFINITY;
-      if (t < due) {
-        due = t;
-        next = &st;
+  const std::vector<SimStream> streams = simStreams();
+  if (!options_.realtime) {
+    // Offline: one thread, every frame in simulated-time order, host time = simulated time.
+    std::vector<std::uint64_t> sequence(streams.size(), 0);
+    while (!stop.stop_requested()) {
+      size_t next = streams.size();
+      double due = INFINITY;
+      for (size_t i = 0; i < streams.size(); ++i) {
+        const double t = static_cast<double>(sequence[i]) / streams[i].rate_hz;
+        if (t < due) {
+          due = t;
+          next = i;
+        }
       }
+      if (next == streams.size() || due >= duration) return;
+      publish(streams[next].name, std::make_shared<sensors::Frame>((room_.*(streams[next].render))(sequence[next]++)));
     }
-    if (!next || due >= duration) return;
-    if (options_.realtime) {
-      if (elapsed() - due > 1.0 / next->rate_hz) {  // a whole frame period behind: lost, like a real sensor's
-        ++next->sequence;
-        ++skipped_;
-        continue;
-      }
-      std::unique_lock lock(mutex);
-      const auto wake =
-          start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(due));
-      if (sleeper.wait_until(lock, stop, wake, [] { return false; }) || stop.stop_requested()) return;
-    }
-    const std::uint64_t sequence = next->sequence++;
-    const std::string name = next->name;
-    auto frame = name == "tof"         ? std::make_shared<sensors::Frame>(room_.renderTof(sequence))
-                 : name == "depth"     ? std::make_shared<sensors::Frame>(room_.renderDepth(sequence))
-                 : name == "digitizer" ? std::make_shared<sensors::Frame>(room_.renderDigitizer(sequence))
-                                       : std::make_shared<sensors::Frame>(room_.renderStereo(sequence));
-    if (options_.realtime) sensors::headerOf(*frame).host_time_ns = hostNow();
-    publish(name, std::move(frame));
+    return;
   }
+  // Live: each stream on its own thread, paced by the wall clock like a separate device, so a slow renderer
+  // (the colour cameras) never starves the others and both cores are used. The renderers share only const state,
+  // except the raycaster, which the ToF alone uses.
+  const auto start = std::chrono::steady_clock::now();
+  std::mutex failure_mutex;
+  std::exception_ptr failure;
+  std::atomic<bool> failed{false};
+  auto pace = [&](const SimStream& stream) {
+    try {
+      std::mutex mutex;
+      std::condition_variable_any sleeper;
+      for (std::uint64_t sequence = 0; !stop.stop_requested() && !failed; ++sequence) {
+        const double due = static_cast<double>(sequence) / stream.rate_hz;
+        if (due >= duration) return;
+        const double late = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - due;
+        if (late > 1.0 / stream.rate_hz) {  // a whole frame period behind: lost, like a real sensor's
+          ++skipped_;
+          continue;
+        }
+        std::unique_lock lock(mutex);
+        const auto wake = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(due));
+        if (sleeper.wait_until(lock, stop, wake, [] { return false; }) || stop.stop_requested()) return;
+        auto frame = std::make_shared<sensors::Frame>((room_.*(stream.render))(sequence));
+        sensors::headerOf(*frame).host_time_ns = hostNowNs();
+        publish(stream.name, std::move(frame));
+      }
+    } catch (...) {
+      std::lock_guard lock(failure_mutex);
+      if (!failure) failure = std::current_exception();
+      failed = true;
+    }
+  };
+  {
+    std::vector<std::jthread> threads;
+    for (const auto& stream : streams) threads.emplace_back([&pace, &stream] { pace(stream); });
+  }  // joined here
+  if (failure) std::rethrow_exception(failure);
 }
 
 }  // namespace hipnav::sim

@@ -1,4 +1,4 @@
-// The live simulator: an OperatingRoom behind the Source interface, publishing ToF and depth frames at their rates.
+// The live simulator: an OperatingRoom behind the Source interface, publishing every enabled stream at its rate.
 #pragma once
 
 #include "sensors/source.h"
@@ -12,9 +12,10 @@ struct SimSourceOptions {
   double duration_s = 0;    // 0: the scenario's duration; the source finishes after it
 };
 
-// Frames carry the simulated time as device time and the steady clock at publication as host time. When
-// rendering falls behind real time, due frames are skipped (their sequence numbers too), as a real sensor's frames
-// are lost: the stream stays current rather than late. Frame content equals OperatingRoom::render*(sequence).
+// Frames carry the simulated time as device time and the steady clock at publication as host time. Live, each
+// stream renders on its own thread; when one falls behind real time, its due frames are skipped (their sequence
+// numbers too), as a real sensor's frames are lost: the stream stays current rather than late. Offline, one thread
+// publishes every frame in simulated-time order. Frame content equals OperatingRoom::render*(sequence).
 class SimSource : public sensors::Source {
  public:
   // Throws like OperatingRoom's constructor.
@@ -26,12 +27,22 @@ class SimSource : public sensors::Source {
   Truth truth(double t_s) const { return room_.truth(t_s); }
   // The simulated time of frame `sequence` of a stream (what its truth is evaluated at).
   double frameTime(const std::string& stream, std::uint64_t sequence) const;
+  // The rig's fixed calibrations, which a real workstation would have on file.
+  const RigCalibration& calibration() const { return room_.calibration(); }
   std::uint64_t skippedFrames() const { return skipped_.load(); }
 
  protected:
   void run(std::stop_token stop) override;
 
  private:
+  struct SimStream {
+    std::string name;
+    sensors::StreamKind kind;
+    double rate_hz;
+    sensors::Frame (OperatingRoom::*render)(std::uint64_t sequence);
+  };
+  std::vector<SimStream> simStreams() const;
+
   OperatingRoom room_;
   SimSourceOptions options_;
   std::atomic<std::uint64_t> skipped_{0};

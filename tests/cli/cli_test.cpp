@@ -142,16 +142,22 @@ TEST(Cli, SimWritesARecordingAndItsGroundTruth) {
                          (dir / "rec").string());
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const std::string truth = hipnav::testing::readFile(dir / "rec/truth.jsonl");
-  EXPECT_EQ(std::count(truth.begin(), truth.end(), '\n'), 12);  // 6 ToF + 6 depth frames at 30 Hz
+  // 6 frames each of ToF, depth, colour and pv at 30 Hz, 10 robot states at 50 Hz.
+  EXPECT_EQ(std::count(truth.begin(), truth.end(), '\n'), 34);
   const auto first = nlohmann::json::parse(truth.substr(0, truth.find('\n')));
   EXPECT_EQ(first["frame"], 0);
   EXPECT_EQ(first["world_from_femur"].size(), 16u);
   EXPECT_EQ(first["world_from_ir_target"]["ir_target_femur"].size(), 16u);
+  for (const char* key : {"world_from_holo", "world_from_pv", "world_from_cam_rgb", "world_from_ee", "world_from_base",
+                          "world_from_marker1", "world_from_marker2", "world_from_drill", "world_from_cube"})
+    EXPECT_EQ(first[key].size(), 16u) << key;
+  EXPECT_EQ(first["drill_phase"], "waiting");
   const CliRun info = cli("rec info --json " + (dir / "rec").string());
   const auto j = nlohmann::json::parse(info.output);
   EXPECT_EQ(j["streams"][0]["name"], "tof");
   EXPECT_EQ(j["streams"][0]["frames"], 6);
   EXPECT_EQ(j["metadata"]["scenario"], "demo");
+  EXPECT_EQ(j["metadata"]["calibration"]["base_from_marker2"].size(), 16u);
   // The same scenario again gives the same recording content.
   ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/demo.json").string() + " --duration 0.2 --out " +
                 (dir / "again").string()).exit_code, 0);

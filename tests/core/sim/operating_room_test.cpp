@@ -133,8 +133,16 @@ TEST(OperatingRoom, DigitizerTouchesEveryFiducialWithItsNoise) {
   for (size_t i = 0; i < pressed.size(); ++i) EXPECT_EQ(pressed[i], s.fiducials_mm[i].first);
 }
 
+// Only the femur on the table: no drill, markers or IR target in the depth camera's view.
+Scenario femurOnly() {
+  Scenario s = noiseFree();
+  s.drill.enabled = s.marker1.enabled = s.marker2.enabled = false;
+  s.ir_targets.clear();
+  return s;
+}
+
 TEST(OperatingRoom, DepthPixelsBackProjectOntoTheFemurOrTheTable) {
-  OperatingRoom room(noiseFree());
+  OperatingRoom room(femurOnly());
   const sensors::DepthFrame frame = room.renderDepth(5);
   const Truth truth = room.truth(5 / room.depthRateHz());
   const model::TriangleMesh femur = model::loadMesh(room.scenario().femur_model);

@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
+#include "base/error.h"
 #include "session/recording.h"
 #include "session/session_recorder.h"
 #include "support/frames.h"
@@ -33,18 +36,20 @@ TEST(SimSource, LiveFramesEqualOfflineRendersAndTheirRecording) {
   ASSERT_GE(live.size(), 6u);  // some frames may be skipped when rendering falls behind on a busy machine
 
   OperatingRoom offline(scenario);
+  std::set<std::string> seen;
   for (const auto& item : live) {
-    const auto& header = sensors::headerOf(*item.frame);
-    if (item.stream == "tof") {
-      const auto expected = offline.renderTof(header.sequence);
-      const auto& got = std::get<sensors::TofFrame>(*item.frame);
-      EXPECT_EQ(got.reflectivity, expected.reflectivity);
-      EXPECT_EQ(got.depth_mm, expected.depth_mm);
-      EXPECT_EQ(got.header.device_time_ns, expected.header.device_time_ns);
-    } else {
-      EXPECT_EQ(std::get<sensors::DepthFrame>(*item.frame).depth_mm, offline.renderDepth(header.sequence).depth_mm);
-    }
+    const std::uint64_t sequence = sensors::headerOf(*item.frame).sequence;
+    const sensors::Frame expected = item.stream == "tof"     ? sensors::Frame(offline.renderTof(sequence))
+                                    : item.stream == "depth" ? sensors::Frame(offline.renderDepth(sequence))
+                                    : item.stream == "color" ? sensors::Frame(offline.renderColor(sequence))
+                                    : item.stream == "pv"    ? sensors::Frame(offline.renderPv(sequence))
+                                                             : sensors::Frame(offline.renderRobot(sequence));
+    sensors::Frame got = *item.frame;
+    sensors::headerOf(got).host_time_ns = sensors::headerOf(expected).host_time_ns;  // live: the wall clock
+    hipnav::testing::expectSameFrame(got, expected);
+    seen.insert(item.stream);
   }
+  EXPECT_EQ(seen, (std::set<std::string>{"tof", "depth", "color", "pv", "robot"}));
 
   session::RecordingReader reader = session::RecordingReader::open(dir / "rec");
   size_t i = 0;
@@ -66,8 +71,8 @@ TEST(SimSource, ASessionRecorderKeepsEveryPublishedFrame) {
   source.start();
   while (source.state() == sensors::SourceState::running) std::this_thread::sleep_for(10ms);
   recorder.stop();
-  const std::uint64_t published = source.statistics("tof").published + source.statistics("depth").published +
-                                  source.statistics("stereo_ir").published;
+  std::uint64_t published = 0;
+  for (const auto& stream : source.streams()) published += source.statistics(stream.name).published;
   EXPECT_EQ(recorder.statistics().frames + recorder.statistics().dropped, published);
   EXPECT_EQ(recorder.statistics().dropped, 0u);
   session::RecordingReader reader = session::RecordingReader::open(dir / "rec");
@@ -75,17 +80,24 @@ TEST(SimSource, ASessionRecorderKeepsEveryPublishedFrame) {
   std::uint64_t frames = 0;
   for (const auto& s : reader.streams()) frames += s.frames;
   EXPECT_EQ(frames, recorder.statistics().frames);
-  EXPECT_EQ(reader.streams().size(), 3u);
+  EXPECT_EQ(reader.streams().size(), source.streams().size());
 }
 
 TEST(SimSource, StreamsFollowTheScenario) {
   Scenario scenario = defaultScenario(hipnav::testing::sourceDir() / "resources");
-  scenario.depth_camera.enabled = false;
+  std::vector<std::string> names;
+  for (const auto& s : SimSource(scenario).streams()) names.push_back(s.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"tof", "depth", "color", "pv", "robot"}));
+  scenario.depth_camera.enabled = scenario.color_camera.enabled = scenario.pv_camera.enabled = false;
+  scenario.robot.enabled = false;
+  scenario.tof.rate_hz = 23;  // a HoloLens 1 that drops depth frames
   SimSource source(scenario);
   const auto streams = source.streams();
   ASSERT_EQ(streams.size(), 1u);
   EXPECT_EQ(streams[0].name, "tof");
-  EXPECT_DOUBLE_EQ(streams[0].nominal_rate_hz, 30.0);
+  EXPECT_DOUBLE_EQ(streams[0].nominal_rate_hz, 23.0);
+  EXPECT_DOUBLE_EQ(source.frameTime("tof", 23), 1.0);
+  EXPECT_THROW(source.frameTime("depth", 0), InvalidInput);
 }
 
 }  // namespace

@@ -1,0 +1,205 @@
+// The pinhole cameras: the robot-held depth camera and the colour cameras (cam_rgb, the headset's pv), rendered by
+// rasterisation (sim/rasterizer.h) of the table, the femur, the drill with its cube, the markers and occluders.
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+#include "sim/operating_room.h"
+#include "sim/room_math.h"
+
+namespace hipnav::sim {
+namespace {
+
+using geometry::Rigid3;
+
+constexpr float kAmbient = 0.35f, kDiffuse = 0.65f;
+// Printed tags: the ink reflects a little, the paper not quite all.
+constexpr float kInk = 0.06f;
+const Eigen::Vector3f kDrape(0.22f, 0.40f, 0.62f);
+const Eigen::Vector3f kFarBackground(0.10f, 0.10f, 0.11f);
+
+}  // namespace
+
+struct OperatingRoom::CameraState {
+  CameraState(const sensors::PinholeIntrinsics& k, int supersample) : raster(k, supersample) {}
+  Rasterizer raster;
+  cv::Mat samples, image, noise, noisy;  // colour cameras
+};
+
+void OperatingRoom::CameraStateDeleter::operator()(CameraState* state) const { delete state; }
+
+void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_camera, const Truth& truth,
+                                   std::vector<FrameObject>& objects) const {
+  const Rigid3 camera_from_world = world_from_camera.inverse();
+  const Eigen::Matrix3d r_cw = camera_from_world.rotation().toRotationMatrix();
+  const Eigen::Vector3f light = (r_cw * light_world_).cast<float>();
+  auto shade = [&](const Eigen::Vector3f& n) { return kAmbient + kDiffuse * std::max(0.0f, n.dot(light)); };
+  objects.assign(2, {});
+  objects[0].albedo = kFarBackground;
+  // The table top, an infinite plane (object 1).
+  const Eigen::Vector3d table_n = r_cw * Eigen::Vector3d::UnitZ();
+  const double table_offset = table_height_mm_ - world_from_camera.translation().z();
+  raster.clearToPlane(table_n, table_offset, 1);
+  Eigen::Vector3f table_facing = table_n.cast<float>();
+  if (table_offset > 0) table_facing = -table_facing;  // the camera is below the table: it sees the underside
+  objects[1] = {kDrape, {table_facing}, {shade(table_facing)}};
+
+  auto addSolid = [&](const Solid& solid, const Rigid3& world_from_object) {
+    const Rigid3 camera_from_object = camera_from_world * world_from_object;
+    FrameObject object;
+    object.albedo = solid.albedo;
+    object.normals.reserve(solid.normals.size());
+    object.shades.reserve(solid.normals.size());
+    const Eigen::Matrix3d r = camera_from_object.rotation().toRotationMatrix();
+    for (size_t i = 0; i < solid.normals.size(); ++i) {
+      Eigen::Vector3f n = (r * solid.normals[i]).cast<float>();
+      const Eigen::Vector3d p = camera_from_object * solid.mesh.vertices[static_cast<size_t>(solid.mesh.triangles[i][0])];
+      if (n.cast<double>().dot(p) > 0) n = -n;  // turned towards the camera (the winding does not matter)
+      object.normals.push_back(n);
+      object.shades.push_back(shade(n));
+    }
+    raster.drawMesh(solid.mesh, camera_from_object, static_cast<std::uint16_t>(objects.size()));
+    objects.push_back(std::move(object));
+  };
+  auto addTags = [&](const std::vector<Tag>& tags, const Rigid3& world_from_marker) {
+    const Rigid3 camera_from_marker = camera_from_world * world_from_marker;
+    for (const auto& tag : tags) {
+      std::array<Eigen::Vector3d, 4> corners;
+      for (size_t i = 0; i < 4; ++i) corners[i] = camera_from_marker * tag.corners[i];
+      const Eigen::Vector3f n = (corners[3] - corners[0]).cross(corners[1] - corners[0]).normalized().cast<float>();
+      if (n.cast<double>().dot(corners[0]) > 0) continue;  // seen from behind: the carrier hides it
+      raster.drawTexturedQuad(corners, tag.texture, static_cast<std::uint16_t>(objects.size()));
+      objects.push_back({Eigen::Vector3f::Constant(0.92f), {n, n}, {shade(n), shade(n)}});
+    }
+  };
+  addSolid(femur_, truth.world_from_femur);
+  for (size_t i = 0; i < ir_target_spheres_.size(); ++i) {
+    const Rigid3& pose = truth.world_from_ir_target.at(scenario_.ir_targets[i].definition.name);
+    addSolid(ir_target_spheres_[i], pose);
+    addSolid(ir_target_frames_[i], pose);
+  }
+  if (truth.drill_present) {
+    addSolid(drill_, truth.world_from_drill);
+    addSolid(cube_body_, truth.world_from_cube);
+    addTags(cube_tags_, truth.world_from_cube);
+  }
+  if (truth.marker1_present) {
+    addSolid(marker1_body_, truth.world_from_marker1);
+    addTags(marker1_tags_, truth.world_from_marker1);
+  }
+  if (scenario_.marker2.enabled) {
+    addSolid(marker2_body_, truth.world_from_marker2);
+    addTags(marker2_tags_, truth.world_from_marker2);
+  }
+  for (size_t i = 0; i < occluders_.size(); ++i) {
+    const auto it = truth.world_from_occluder.find(occluder_names_[i]);
+    if (it != truth.world_from_occluder.end()) addSolid(occluders_[i], it->second);
+  }
+}
+
+sensors::DepthFrame OperatingRoom::renderDepth(std::uint64_t sequence) {
+  const double t = static_cast<double>(sequence) / scenario_.depth_camera.rate_hz;
+  const Truth state = truth(t);
+  const DepthCameraSpec& spec = scenario_.depth_camera;
+  const float cos_limit = static_cast<float>(std::cos(spec.grazing_limit_deg * detail::kPi / 180));
+  const sensors::PinholeIntrinsics& k = depth_intrinsics_;
+  if (!depth_state_) depth_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(k, 1));
+  Rasterizer& raster = depth_state_->raster;
+  std::vector<FrameObject> objects;
+  rasterizeScene(raster, state.world_from_cam, state, objects);
+
+  sensors::DepthFrame frame;
+  frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  frame.intrinsics = k;
+  frame.depth_mm = sensors::ImageU16(k.width, k.height);
+  for (int row = 0; row < k.height; ++row) {
+    // Each row has its own random stream: the frame does not depend on how rows are scheduled.
+    detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kDepthRowRandom + static_cast<std::uint64_t>(row), sequence);
+    for (int col = 0; col < k.width; ++col) {
+      const RasterSample& s = raster.sample(row, col);
+      if (s.object == 0) continue;  // nothing within range
+      const Eigen::Vector3f ray = raster.rayDirection(row, col).cast<float>();
+      const FrameObject& object = objects[s.object];
+      const float cosine = std::abs(object.normals[s.triangle].dot(ray));
+      if (cosine < cos_limit || rng.uniform() < spec.missing_fraction) continue;
+      double z = 1.0 / s.inv_z;
+      if (z > 3500) continue;  // beyond the sensor's range
+      z += spec.noise_coefficient_per_mm * z * z * rng.gauss();
+      const double step = spec.quantisation_at_5m_mm * (z / 5000.0) * (z / 5000.0);
+      if (step > 0) z = std::round(z / step) * step;
+      frame.depth_mm.at(row, col) = static_cast<std::uint16_t>(std::clamp(std::lround(z), 0L, 65535L));
+    }
+  }
+  return frame;
+}
+
+sensors::ColorFrame OperatingRoom::renderColorCamera(const ColorCameraSpec& spec, CameraState& camera,
+                                                     const Rigid3& world_from_camera, const Truth& state,
+                                                     std::uint64_t random_stream, std::uint64_t sequence) {
+  Rasterizer& raster = camera.raster;
+  const sensors::PinholeIntrinsics& k = raster.intrinsics();
+  std::vector<FrameObject> objects;
+  rasterizeScene(raster, world_from_camera, state, objects);
+  for (auto& object : objects) {
+    object.colors.resize(std::max<size_t>(1, object.shades.size()));
+    for (size_t i = 0; i < object.colors.size(); ++i) {
+      const float light = object.shades.empty() ? 1.0f : object.shades[i];
+      for (int c = 0; c < 3; ++c)
+        object.colors[i][static_cast<size_t>(c)] = static_cast<std::uint8_t>(std::min(255.0f, 255.0f * object.albedo[c] * light + 0.5f));
+    }
+  }
+
+  // Shade every sample, then integrate over each pixel (box filter), blur by the optics, add sensor noise.
+  cv::Mat& samples = camera.samples;
+  samples.create(raster.height(), raster.width(), CV_8UC3);
+  for (int row = 0; row < raster.height(); ++row) {
+    auto* out = samples.ptr<std::uint8_t>(row);
+    for (int col = 0; col < raster.width(); ++col) {
+      const RasterSample& s = raster.sample(row, col);
+      const auto& color = objects[s.object].colors[s.triangle];
+      if (s.texel == 255) {
+        std::copy_n(color.data(), 3, out + 3 * col);
+      } else {
+        const float ink = kInk + (1 - kInk) * (s.texel / 255.0f);
+        for (int c = 0; c < 3; ++c) out[3 * col + c] = static_cast<std::uint8_t>(color[static_cast<size_t>(c)] * ink + 0.5f);
+      }
+    }
+  }
+  cv::Mat& image = camera.image;
+  if (spec.supersample > 1) cv::resize(samples, image, cv::Size(k.width, k.height), 0, 0, cv::INTER_AREA);
+  else samples.copyTo(image);
+  if (spec.blur_px > 0) cv::GaussianBlur(image, image, cv::Size(0, 0), spec.blur_px);
+  if (spec.noise > 0) {
+    cv::RNG rng(detail::frameRng(scenario_.seed, random_stream, sequence).next());
+    camera.noise.create(image.size(), CV_16SC3);
+    rng.fill(camera.noise, cv::RNG::NORMAL, 0, spec.noise);
+    image.convertTo(camera.noisy, CV_16SC3);
+    camera.noisy += camera.noise;
+    camera.noisy.convertTo(image, CV_8UC3);  // saturating
+  }
+  sensors::ColorFrame frame;
+  const double t = state.t_s;
+  frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  frame.intrinsics = k;
+  frame.rgb = sensors::ImageU8(k.width, k.height, 3);
+  for (int row = 0; row < k.height; ++row)
+    std::copy_n(image.ptr<std::uint8_t>(row), 3 * k.width, &frame.rgb.at(row, 0));
+  return frame;
+}
+
+sensors::ColorFrame OperatingRoom::renderColor(std::uint64_t sequence) {
+  const Truth state = truth(static_cast<double>(sequence) / scenario_.color_camera.rate_hz);
+  if (!color_state_) color_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(color_intrinsics_, scenario_.color_camera.supersample));
+  return renderColorCamera(scenario_.color_camera, *color_state_, state.world_from_cam_rgb, state,
+                           detail::kColorRandom, sequence);
+}
+
+sensors::ColorFrame OperatingRoom::renderPv(std::uint64_t sequence) {
+  const Truth state = truth(static_cast<double>(sequence) / scenario_.pv_camera.rate_hz);
+  if (!pv_state_) pv_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(pv_intrinsics_, scenario_.pv_camera.supersample));
+  return renderColorCamera(scenario_.pv_camera, *pv_state_, state.world_from_pv, state, detail::kPvRandom, sequence);
+}
+
+}  // namespace hipnav::sim

@@ -1,0 +1,73 @@
+// A z-buffer triangle rasteriser for the simulator's pinhole cameras (depth camera, colour cameras). It samples
+// exactly what a ray cast through each (sub)pixel centre would hit, several times faster than Embree for these
+// views (tests/benchmarks/sim_bench.cpp), and gives texture coordinates for the AprilTag markers.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "geometry/rigid3.h"
+#include "model/mesh.h"
+#include "sensors/frames.h"
+
+namespace hipnav::sim {
+
+// What covers one sample: the object and its triangle, the depth and, on a textured quad, the texel.
+struct RasterSample {
+  float inv_z = 0;             // 1 / camera z (mm); 0 = nothing (the far background)
+  std::uint32_t triangle = 0;  // index into that object's triangles (planes: 0)
+  std::uint16_t object = 0;    // 0 = nothing, else the id passed to draw*
+  std::uint8_t texel = 255;    // texture value (untextured: 255)
+};
+
+class Rasterizer {
+ public:
+  // Samples on a grid `supersample` times finer than the camera's pixels (sample (X, Y) is at pixel
+  // ((X + 0.5) / s - 0.5, (Y + 0.5) / s - 0.5)). Lens distortion is ignored (the intrinsics' coefficients).
+  Rasterizer(const sensors::PinholeIntrinsics& intrinsics, int supersample = 1);
+
+  const sensors::PinholeIntrinsics& intrinsics() const { return intrinsics_; }
+  int width() const { return width_; }    // in samples
+  int height() const { return height_; }
+  int supersample() const { return supersample_; }
+  const std::vector<RasterSample>& samples() const { return samples_; }
+  const RasterSample& sample(int row, int col) const { return samples_[static_cast<size_t>(row) * width_ + col]; }
+  // The unit ray through a sample, camera frame.
+  Eigen::Vector3d rayDirection(int row, int col) const;
+
+  void clear();
+  // clear() then drawPlane() in one pass.
+  void clearToPlane(const Eigen::Vector3d& normal_cam, double offset_mm, std::uint16_t object);
+  // The infinite plane {x : normal . x = offset} (camera frame), where it lies in front of the camera.
+  void drawPlane(const Eigen::Vector3d& normal_cam, double offset_mm, std::uint16_t object);
+  // A mesh at cam_from_mesh. Triangles reaching closer than near_mm to the camera plane are skipped (no clipping:
+  // no object of the room comes that close to a camera).
+  void drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object);
+  // A planar quad with a grey texture stretched over it: corners (camera frame) at texture (0,0), (1,0), (1,1),
+  // (0,1), texture x to the right, y down, nearest-texel lookup (tags are scaled by nearest neighbour).
+  void drawTexturedQuad(const std::array<Eigen::Vector3d, 4>& corners_cam, const sensors::ImageU8& texture,
+                        std::uint16_t object);
+
+  static constexpr double kNearMm = 10.0;
+
+ private:
+  struct Vertex {
+    float x, y;   // sample coordinates
+    float w;      // 1 / z
+    float u, v;   // texture coordinates
+  };
+  void drawTriangle(const Vertex& a, const Vertex& b, const Vertex& c, std::uint16_t object, std::uint32_t triangle,
+                    const sensors::ImageU8* texture);
+  Vertex project(const Eigen::Vector3d& p_cam, float u = 0, float v = 0) const;
+
+  sensors::PinholeIntrinsics intrinsics_;
+  int supersample_;
+  int width_, height_;
+  double fx_, fy_, cx_, cy_;  // in sample units
+  std::vector<RasterSample> samples_;
+  std::vector<Eigen::Vector3d> transformed_;  // scratch
+};
+
+}  // namespace hipnav::sim
