@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include "sim/operating_room.h"
 #include "sim/room_math.h"
@@ -23,9 +24,10 @@ const Eigen::Vector3f kFarBackground(0.10f, 0.10f, 0.11f);
 }  // namespace
 
 struct OperatingRoom::CameraState {
-  CameraState(const sensors::PinholeIntrinsics& k, int supersample) : raster(k, supersample) {}
+  explicit CameraState(const sensors::PinholeIntrinsics& k) : raster(k) {}
   Rasterizer raster;
-  cv::Mat samples, image, noise, noisy;  // colour cameras
+  std::vector<std::uint16_t> sum;  // colour cameras: the passes' colours, summed
+  cv::Mat image, noise, noisy;
 };
 
 void OperatingRoom::CameraStateDeleter::operator()(CameraState* state) const { delete state; }
@@ -105,7 +107,7 @@ sensors::DepthFrame OperatingRoom::renderDepth(std::uint64_t sequence) {
   const DepthCameraSpec& spec = scenario_.depth_camera;
   const float cos_limit = static_cast<float>(std::cos(spec.grazing_limit_deg * detail::kPi / 180));
   const sensors::PinholeIntrinsics& k = depth_intrinsics_;
-  if (!depth_state_) depth_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(k, 1));
+  if (!depth_state_) depth_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(k));
   Rasterizer& raster = depth_state_->raster;
   std::vector<FrameObject> objects;
   rasterizeScene(raster, state.world_from_cam, state, objects);
@@ -140,36 +142,47 @@ sensors::ColorFrame OperatingRoom::renderColorCamera(const ColorCameraSpec& spec
                                                      std::uint64_t random_stream, std::uint64_t sequence) {
   Rasterizer& raster = camera.raster;
   const sensors::PinholeIntrinsics& k = raster.intrinsics();
+  const int n = spec.samples_per_pixel;
+  camera.sum.assign(3 * raster.samples().size(), 0);
   std::vector<FrameObject> objects;
-  rasterizeScene(raster, world_from_camera, state, objects);
-  for (auto& object : objects) {
-    object.colors.resize(std::max<size_t>(1, object.shades.size()));
-    for (size_t i = 0; i < object.colors.size(); ++i) {
-      const float light = object.shades.empty() ? 1.0f : object.shades[i];
-      for (int c = 0; c < 3; ++c)
-        object.colors[i][static_cast<size_t>(c)] = static_cast<std::uint8_t>(std::min(255.0f, 255.0f * object.albedo[c] * light + 0.5f));
-    }
-  }
-
-  // Shade every sample, then integrate over each pixel (box filter), blur by the optics, add sensor noise.
-  cv::Mat& samples = camera.samples;
-  samples.create(raster.height(), raster.width(), CV_8UC3);
-  for (int row = 0; row < raster.height(); ++row) {
-    auto* out = samples.ptr<std::uint8_t>(row);
-    for (int col = 0; col < raster.width(); ++col) {
-      const RasterSample& s = raster.sample(row, col);
-      const auto& color = objects[s.object].colors[s.triangle];
-      if (s.texel == 255) {
-        std::copy_n(color.data(), 3, out + 3 * col);
-      } else {
-        const float ink = kInk + (1 - kInk) * (s.texel / 255.0f);
-        for (int c = 0; c < 3; ++c) out[3 * col + c] = static_cast<std::uint8_t>(color[static_cast<size_t>(c)] * ink + 0.5f);
+  // n-rooks: pass i samples column (i + 0.5) / n - 0.5 of the pixel and row (r_i + 0.5) / n - 0.5, with the rows a
+  // permutation: the rotated grid for 4 samples, else a golden-ratio stride coprime with n.
+  int stride = std::max(1, static_cast<int>(std::lround(0.618 * n)));
+  while (std::gcd(stride, n) != 1) ++stride;
+  for (int pass = 0; pass < n; ++pass) {
+    static constexpr int kRotatedGrid[4] = {1, 3, 0, 2};
+    const int row = n == 4 ? kRotatedGrid[pass] : (pass * stride) % n;
+    raster.setSampleOffset((pass + 0.5) / n - 0.5, (row + 0.5) / n - 0.5);
+    rasterizeScene(raster, world_from_camera, state, objects);
+    for (auto& object : objects) {
+      object.colors.resize(std::max<size_t>(1, object.shades.size()));
+      for (size_t i = 0; i < object.colors.size(); ++i) {
+        const float light = object.shades.empty() ? 1.0f : object.shades[i];
+        for (int c = 0; c < 3; ++c)
+          object.colors[i][static_cast<size_t>(c)] =
+              static_cast<std::uint8_t>(std::min(255.0f, 255.0f * object.albedo[c] * light + 0.5f));
       }
     }
+    std::uint16_t* out = camera.sum.data();
+    for (const RasterSample& s : raster.samples()) {
+      const auto& color = objects[s.object].colors[s.triangle];
+      if (s.texel == 255) {
+        for (int c = 0; c < 3; ++c) out[c] = static_cast<std::uint16_t>(out[c] + color[static_cast<size_t>(c)]);
+      } else {
+        const float ink = kInk + (1 - kInk) * (s.texel / 255.0f);
+        for (int c = 0; c < 3; ++c)
+          out[c] = static_cast<std::uint16_t>(out[c] + static_cast<int>(color[static_cast<size_t>(c)] * ink + 0.5f));
+      }
+      out += 3;
+    }
   }
+  raster.setSampleOffset(0, 0);
+  // The pixel integrates its samples (a box filter), then the optics blur and the sensor adds noise.
   cv::Mat& image = camera.image;
-  if (spec.supersample > 1) cv::resize(samples, image, cv::Size(k.width, k.height), 0, 0, cv::INTER_AREA);
-  else samples.copyTo(image);
+  image.create(k.height, k.width, CV_8UC3);
+  const std::uint16_t* sum = camera.sum.data();
+  for (std::uint8_t* p = image.data; p != image.data + 3 * raster.samples().size(); ++p, ++sum)
+    *p = static_cast<std::uint8_t>((*sum + n / 2) / n);
   if (spec.blur_px > 0) cv::GaussianBlur(image, image, cv::Size(0, 0), spec.blur_px);
   if (spec.noise > 0) {
     cv::RNG rng(detail::frameRng(scenario_.seed, random_stream, sequence).next());
@@ -191,14 +204,14 @@ sensors::ColorFrame OperatingRoom::renderColorCamera(const ColorCameraSpec& spec
 
 sensors::ColorFrame OperatingRoom::renderColor(std::uint64_t sequence) {
   const Truth state = truth(static_cast<double>(sequence) / scenario_.color_camera.rate_hz);
-  if (!color_state_) color_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(color_intrinsics_, scenario_.color_camera.supersample));
+  if (!color_state_) color_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(color_intrinsics_));
   return renderColorCamera(scenario_.color_camera, *color_state_, state.world_from_cam_rgb, state,
                            detail::kColorRandom, sequence);
 }
 
 sensors::ColorFrame OperatingRoom::renderPv(std::uint64_t sequence) {
   const Truth state = truth(static_cast<double>(sequence) / scenario_.pv_camera.rate_hz);
-  if (!pv_state_) pv_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(pv_intrinsics_, scenario_.pv_camera.supersample));
+  if (!pv_state_) pv_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(pv_intrinsics_));
   return renderColorCamera(scenario_.pv_camera, *pv_state_, state.world_from_pv, state, detail::kPvRandom, sequence);
 }
 

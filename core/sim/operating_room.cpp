@@ -122,7 +122,10 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   // offsets from the headset's own frame (holo).
   const Eigen::Vector3d tof_dir = Eigen::Vector3d(0.0, -std::sin(0.35), std::cos(0.35));
   const Eigen::Vector3d eye = target_centre_world + s.tof.distance_mm * tof_dir;
-  world_from_tof0_ = lookAt(eye, target_centre_world, Eigen::Vector3d::UnitY());
+  // The surgeon looks between the IR target and the planned entry, where the drill will work.
+  const Eigen::Vector3d gaze =
+      s.drill.enabled ? Eigen::Vector3d(0.5 * (target_centre_world + world_from_femur0_ * s.entry_mm)) : target_centre_world;
+  world_from_tof0_ = lookAt(eye, gaze, Eigen::Vector3d::UnitY());
   calibration_.holo_from_tof = Rigid3::fromAxisAngle(Eigen::Vector3d(0.05, 0, 0), Eigen::Vector3d(0, -12, 6));
   calibration_.holo_from_pv = Rigid3::fromAxisAngle(Eigen::Vector3d(0.03, 0.01, 0), Eigen::Vector3d(16, -20, 10));
   // The stereo pair: its left camera half a baseline left of the ToF sensor.

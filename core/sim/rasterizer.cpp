@@ -8,18 +8,21 @@
 
 namespace hipnav::sim {
 
-Rasterizer::Rasterizer(const sensors::PinholeIntrinsics& intrinsics, int supersample)
-    : intrinsics_(intrinsics), supersample_(supersample) {
-  if (supersample < 1 || supersample > 8) throw InvalidInput("rasterizer: supersample must be in [1, 8]");
+Rasterizer::Rasterizer(const sensors::PinholeIntrinsics& intrinsics) : intrinsics_(intrinsics) {
   if (intrinsics.width <= 0 || intrinsics.height <= 0 || !(intrinsics.fx > 0) || !(intrinsics.fy > 0))
     throw InvalidInput("rasterizer: the intrinsics need a positive size and focal length");
-  width_ = intrinsics.width * supersample;
-  height_ = intrinsics.height * supersample;
-  fx_ = intrinsics.fx * supersample;
-  fy_ = intrinsics.fy * supersample;
-  cx_ = (intrinsics.cx + 0.5) * supersample - 0.5;
-  cy_ = (intrinsics.cy + 0.5) * supersample - 0.5;
+  width_ = intrinsics.width;
+  height_ = intrinsics.height;
+  fx_ = intrinsics.fx;
+  fy_ = intrinsics.fy;
+  setSampleOffset(0, 0);
   samples_.resize(static_cast<size_t>(width_) * height_);
+}
+
+void Rasterizer::setSampleOffset(double dx, double dy) {
+  // Sampling at col + dx sees what projects there: the same as sampling pixel centres with cx moved by -dx.
+  cx_ = intrinsics_.cx - dx;
+  cy_ = intrinsics_.cy - dy;
 }
 
 Eigen::Vector3d Rasterizer::rayDirection(int row, int col) const {

@@ -1,6 +1,7 @@
 // A z-buffer triangle rasteriser for the simulator's pinhole cameras (depth camera, colour cameras). It samples
-// exactly what a ray cast through each (sub)pixel centre would hit, several times faster than Embree for these
-// views (tests/benchmarks/sim_bench.cpp), and gives texture coordinates for the AprilTag markers.
+// exactly what a ray cast through one point of each pixel would hit, several times faster than Embree for these
+// views (tests/benchmarks/sim_bench.cpp), and gives texture coordinates for the AprilTag markers. Anti-aliasing
+// is the caller's: several passes at different sample offsets, averaged.
 #pragma once
 
 #include <Eigen/Core>
@@ -24,14 +25,15 @@ struct RasterSample {
 
 class Rasterizer {
  public:
-  // Samples on a grid `supersample` times finer than the camera's pixels (sample (X, Y) is at pixel
-  // ((X + 0.5) / s - 0.5, (Y + 0.5) / s - 0.5)). Lens distortion is ignored (the intrinsics' coefficients).
-  Rasterizer(const sensors::PinholeIntrinsics& intrinsics, int supersample = 1);
+  // One sample per pixel, at the pixel centre (OpenCV's convention: pixel (col, row) centred at (col, row)).
+  // Lens distortion is ignored (the intrinsics' coefficients).
+  explicit Rasterizer(const sensors::PinholeIntrinsics& intrinsics);
 
   const sensors::PinholeIntrinsics& intrinsics() const { return intrinsics_; }
-  int width() const { return width_; }    // in samples
+  int width() const { return width_; }
   int height() const { return height_; }
-  int supersample() const { return supersample_; }
+  // Moves every sample to (col + dx, row + dy), |dx|, |dy| < 0.5, for the next draws.
+  void setSampleOffset(double dx, double dy);
   const std::vector<RasterSample>& samples() const { return samples_; }
   const RasterSample& sample(int row, int col) const { return samples_[static_cast<size_t>(row) * width_ + col]; }
   // The unit ray through a sample, camera frame.
@@ -63,9 +65,8 @@ class Rasterizer {
   Vertex project(const Eigen::Vector3d& p_cam, float u = 0, float v = 0) const;
 
   sensors::PinholeIntrinsics intrinsics_;
-  int supersample_;
   int width_, height_;
-  double fx_, fy_, cx_, cy_;  // in sample units
+  double fx_, fy_, cx_, cy_;  // the projection onto sample positions
   std::vector<RasterSample> samples_;
   std::vector<Eigen::Vector3d> transformed_;  // scratch
 };

@@ -47,7 +47,7 @@ void readColorCamera(const JsonObjectReader& r, ColorCameraSpec& c) {
   c.height = wholeNumber(r, "height", c.height, 16, 4096);
   c.focal_px = positive(r, "focal_px", c.focal_px, 20000);
   c.rate_hz = positive(r, "rate_hz", c.rate_hz, 240);
-  c.supersample = wholeNumber(r, "supersample", c.supersample, 1, 4);
+  c.samples_per_pixel = wholeNumber(r, "samples_per_pixel", c.samples_per_pixel, 1, 16);
   c.blur_px = inRange(r, "blur_px", c.blur_px, 0, 20);
   c.noise = inRange(r, "noise", c.noise, 0, 100);
 }

@@ -82,14 +82,15 @@ struct DepthCameraSpec {
 };
 
 // A colour camera: the depth camera's RGB camera (cam_rgb) or the headset's photo-video camera (pv). Rendered by
-// rasterisation with `supersample`^2 samples per pixel, then optics blur and sensor noise.
+// rasterisation with `samples_per_pixel` samples per pixel in an n-rooks pattern (every sample on its own row
+// and column, so no edge direction is aliased to the pixel grid), then optics blur and sensor noise.
 struct ColorCameraSpec {
   bool enabled = true;
   int width = 640;
   int height = 480;
   double focal_px = 525;
   double rate_hz = 30;
-  int supersample = 2;
+  int samples_per_pixel = 4;
   double blur_px = 0.6;  // Gaussian sigma of the optics' blur
   double noise = 2.0;    // sensor noise sigma, grey levels of 255
 };

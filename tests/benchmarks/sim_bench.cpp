@@ -59,7 +59,7 @@ struct DepthView {
 
 void BM_DepthImageRasterizer(benchmark::State& state) {
   DepthView view;
-  Rasterizer raster(view.k, 1);
+  Rasterizer raster(view.k);
   std::vector<float> depth(640 * 480);
   for (auto _ : state) {
     raster.clear();

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "base/error.h"
+#include "sim/room_math.h"
 #include "sim/scenario.h"
 #include "support/temp_dir.h"
 
@@ -271,6 +272,186 @@ TEST(Scenario, FilesNameOnlyWhatDiffersAndBadFieldsAreNamed) {
       EXPECT_NEAR(s.scenario.duration_s, 35.7, 1e-9);
     }
   }
+}
+
+TEST(OperatingRoom, TheDrillApproachesTheEntryAndAlignsAsScripted) {
+  Scenario s = defaultScenario(sourceDir() / "resources");
+  s.motion.kind = MotionSpec::Kind::gentle;  // the drill follows the moving femur
+  s.drill.advance_mm = 10;
+  const DrillSpec& d = s.drill;
+  OperatingRoom room(s);
+  auto errors = [&](double t, double* distance, double* angle_deg) {
+    const Truth truth = room.truth(t);
+    const geometry::Rigid3 femur_from_drill = truth.world_from_femur.inverse() * truth.world_from_drill;
+    *distance = (femur_from_drill.translation() - s.entry_mm).norm();
+    *angle_deg = std::acos(std::clamp(femur_from_drill.rotate(Eigen::Vector3d::UnitZ()).dot(s.direction), -1.0, 1.0)) * 180 / 3.14159265358979;
+    // The cube rides on the drill; the tip is the drill frame's origin.
+    EXPECT_TRUE((truth.world_from_drill * d.drill_from_cube).isApprox(truth.world_from_cube, 1e-12, 1e-9));
+    return truth.drill_phase;
+  };
+  double distance, angle;
+  const double tremor_mm = 1.5 * d.tremor_mm, tremor_deg = 1.5 * d.tremor_deg;  // sum of the tremor's axes
+  EXPECT_EQ(errors(0.5 * d.start_s, &distance, &angle), "waiting");
+  EXPECT_NEAR(distance, std::hypot(d.start_distance_mm, d.start_offset_mm), tremor_mm);
+  EXPECT_NEAR(angle, d.start_angle_deg, tremor_deg);
+  EXPECT_EQ(errors(d.start_s + 0.5 * d.approach_s, &distance, &angle), "approach");
+  EXPECT_GT(distance, 5);
+  EXPECT_EQ(errors(d.start_s + d.approach_s + 0.5 * d.hold_s, &distance, &angle), "hold");
+  EXPECT_NEAR(distance, d.final_offset_mm, tremor_mm);
+  EXPECT_NEAR(angle, d.final_angle_deg, tremor_deg);
+  EXPECT_EQ(errors(d.start_s + d.approach_s + d.hold_s + 0.5 * d.advance_s, &distance, &angle), "advance");
+  EXPECT_EQ(errors(d.start_s + d.approach_s + d.hold_s + d.advance_s + 0.1, &distance, &angle), "done");
+  EXPECT_NEAR(distance, std::hypot(d.final_offset_mm, d.advance_mm), 0.5);  // drilled 10 mm in along its axis
+  // The tremor is there: the pose differs between two instants of the hold.
+  const double hold = d.start_s + d.approach_s + 1.0;
+  const Truth a = room.truth(hold), b = room.truth(hold + 0.03);
+  const double moved = ((a.world_from_femur.inverse() * a.world_from_drill).translation() -
+                        (b.world_from_femur.inverse() * b.world_from_drill).translation()).norm();
+  EXPECT_GT(moved, 0.01);
+  EXPECT_LT(moved, 2 * tremor_mm);
+}
+
+TEST(OperatingRoom, AnOccluderCrossesTheCameraConeAndTheDepthImage) {
+  Scenario s = femurOnly();
+  s.occluders.push_back({});
+  const OccluderSpec& o = s.occluders.front();
+  OperatingRoom room(s);
+  auto near_pixels = [&](double t) {  // depth pixels well in front of the femur (at ~700 mm)
+    const sensors::DepthFrame frame = room.renderDepth(static_cast<std::uint64_t>(t * room.depthRateHz()));
+    int n = 0;
+    for (auto z : frame.depth_mm.data) n += z > 0 && z < 500;
+    return n;
+  };
+  EXPECT_FALSE(room.truth(o.start_s - 0.1).cone_blocked);
+  EXPECT_TRUE(room.truth(o.start_s - 0.1).world_from_occluder.empty());
+  EXPECT_EQ(near_pixels(o.start_s - 0.1), 0);
+  const double middle = o.start_s + o.duration_s / 2;
+  const Truth during = room.truth(middle);
+  EXPECT_TRUE(during.cone_blocked);
+  ASSERT_EQ(during.world_from_occluder.count("hand0"), 1u);
+  // Halfway along the camera-head segment, as specified.
+  const Eigen::Vector3d head = during.world_from_femur * OperatingRoom::femoralHeadInFemur();
+  const Eigen::Vector3d expected = head + o.position * (during.world_from_cam.translation() - head);
+  EXPECT_LT((during.world_from_occluder.at("hand0").translation() - expected).norm(), 1e-6);
+  EXPECT_GT(near_pixels(middle), 20000);  // a hand at 350 mm covers a good part of the view
+  EXPECT_FALSE(room.truth(o.start_s + o.duration_s + 0.1).cone_blocked);
+  // At the ends of its path it is beside the cone.
+  EXPECT_FALSE(room.truth(o.start_s + 0.01).cone_blocked);
+}
+
+TEST(OperatingRoom, TheHeadsetGlancesAtMarker2ThenWatchesTheSurgicalSite) {
+  Scenario s = defaultScenario(sourceDir() / "resources");
+  s.headset.glance_marker2_s = 2.0;
+  OperatingRoom room(s);
+  auto offAxisDeg = [](const geometry::Rigid3& world_from_camera, const Eigen::Vector3d& p_world) {
+    const Eigen::Vector3d p = world_from_camera.inverse() * p_world;
+    return std::atan2(std::hypot(p.x(), p.y()), p.z()) * 180 / 3.14159265358979;
+  };
+  const Truth glance = room.truth(1.0), after = room.truth(3.5);
+  EXPECT_LT(offAxisDeg(glance.world_from_tof, glance.world_from_marker2.translation()), 0.01);
+  EXPECT_GT(offAxisDeg(after.world_from_tof, after.world_from_marker2.translation()), 15);
+  const Eigen::Vector3d target = after.world_from_ir_target.begin()->second.translation();
+  EXPECT_LT(offAxisDeg(after.world_from_tof, target), 15);
+  EXPECT_LT(offAxisDeg(after.world_from_pv, after.world_from_femur * s.entry_mm), 20);
+  // The headset's sensors keep their calibrated offsets as it turns.
+  for (const Truth* t : {&glance, &after}) {
+    EXPECT_TRUE((t->world_from_holo * room.calibration().holo_from_tof).isApprox(t->world_from_tof, 1e-12, 1e-9));
+    EXPECT_TRUE((t->world_from_holo * room.calibration().holo_from_pv).isApprox(t->world_from_pv, 1e-12, 1e-9));
+  }
+  EXPECT_TRUE((glance.world_from_base * room.calibration().base_from_marker2).isApprox(glance.world_from_marker2, 1e-12, 1e-9));
+}
+
+TEST(OperatingRoom, TheRobotReportsTheFlangeThatHoldsTheCamera) {
+  const Scenario s = defaultScenario(sourceDir() / "resources");
+  OperatingRoom room(s);
+  const sensors::RobotState state = room.renderRobot(25);
+  EXPECT_EQ(state.header.device_time_ns, 500'000'000);  // 50 Hz
+  const Truth truth = room.truth(0.5);
+  EXPECT_TRUE((truth.world_from_base * state.base_from_ee * s.robot.ee_from_cam).isApprox(truth.world_from_cam, 1e-12, 1e-9));
+  // Reachable by a 0.82 m arm: the flange within reach of the shoulder (360 mm above the base).
+  const Eigen::Vector3d shoulder_to_flange = state.base_from_ee.translation() - Eigen::Vector3d(0, 0, 360);
+  EXPECT_LT(shoulder_to_flange.norm(), 800);
+}
+
+TEST(Scenario, NewSectionsParseAndTheirBadFieldsAreNamed) {
+  TempDir dir;
+  writeFile(dir / "s.json", R"({"version": 1,
+      "color_camera": {"samples_per_pixel": 8, "noise": 1.0},
+      "pv_camera": {"enabled": false},
+      "drill": {"start_s": 2, "approach_s": 5, "final_offset_mm": 4.0},
+      "occluders": [{"kind": "instrument", "start_s": 1, "duration_s": 2}],
+      "marker1": {"removed_s": 6},
+      "headset": {"glance_marker2_s": 1.5},
+      "robot": {"rate_hz": 100},
+      "tof": {"rate_hz": 23}})");
+  const LoadedScenario loaded = loadScenario(dir / "s.json", sourceDir() / "resources");
+  EXPECT_TRUE(loaded.warnings.empty()) << loaded.warnings.front();
+  const Scenario& s = loaded.scenario;
+  EXPECT_EQ(s.color_camera.samples_per_pixel, 8);
+  EXPECT_FALSE(s.pv_camera.enabled);
+  EXPECT_EQ(s.drill.final_offset_mm, 4.0);
+  ASSERT_EQ(s.occluders.size(), 1u);
+  EXPECT_EQ(s.occluders[0].kind, "instrument");
+  EXPECT_EQ(s.marker1.removed_s, 6);
+  EXPECT_EQ(s.headset.glance_marker2_s, 1.5);
+  EXPECT_EQ(s.robot.rate_hz, 100);
+  EXPECT_EQ(s.tof.rate_hz, 23);
+  OperatingRoom room(s);
+  EXPECT_TRUE(room.truth(5).marker1_present);
+  EXPECT_FALSE(room.truth(6).marker1_present);
+  EXPECT_DOUBLE_EQ(room.tofRateHz(), 23);
+
+  struct Bad {
+    const char* json;
+    const char* field;
+  };
+  for (const Bad& bad : {Bad{R"({"version": 1, "occluders": [{"kind": "foot"}]})", "occluders[0].kind"},
+                         Bad{R"({"version": 1, "color_camera": {"samples_per_pixel": 17}})", "color_camera.samples_per_pixel"},
+                         Bad{R"({"version": 1, "pv_camera": {"width": 10.5}})", "pv_camera.width"},
+                         Bad{R"({"version": 1, "drill": {"plan": "nope.json"}})", "drill.plan"},
+                         Bad{R"({"version": 1, "drill": {"start_angle_deg": 120}})", "drill.start_angle_deg"},
+                         Bad{R"({"version": 1, "marker2": {"definition": "nope.json"}})", "marker2.definition"},
+                         Bad{R"({"version": 1, "robot": {"ee_from_cam": [1, 0, 0]}})", "robot.ee_from_cam"}}) {
+    writeFile(dir / "bad.json", bad.json);
+    try {
+      loadScenario(dir / "bad.json", sourceDir() / "resources");
+      ADD_FAILURE() << bad.json;
+    } catch (const FormatError& e) {
+      EXPECT_EQ(e.field(), bad.field) << e.what();
+    }
+  }
+}
+
+TEST(SimRandom, GaussHasUnitVarianceAndNormalTails) {
+  detail::SimRandom rng(42);
+  const int n = 2'000'000;
+  double sum = 0, sum_sq = 0, sum_4 = 0;
+  int beyond2 = 0, beyond3 = 0, beyond4 = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = rng.gauss();
+    sum += x;
+    sum_sq += x * x;
+    sum_4 += x * x * x * x;
+    beyond2 += std::abs(x) > 2;
+    beyond3 += std::abs(x) > 3;
+    beyond4 += std::abs(x) > 4;
+  }
+  EXPECT_NEAR(sum / n, 0, 0.003);
+  EXPECT_NEAR(sum_sq / n, 1, 0.004);
+  EXPECT_NEAR(sum_4 / n, 3, 0.03);  // kurtosis of a normal
+  EXPECT_NEAR(beyond2 / double(n), 0.04550, 0.0005);
+  EXPECT_NEAR(beyond3 / double(n), 0.00270, 0.0001);
+  EXPECT_NEAR(beyond4 / double(n), 6.33e-5, 1.5e-5);  // the tail beyond the Ziggurat's base layer
+  double u_sum = 0;
+  for (int i = 0; i < 100000; ++i) {
+    const double u = rng.uniform();
+    ASSERT_GE(u, 0);
+    ASSERT_LT(u, 1);
+    u_sum += u;
+  }
+  EXPECT_NEAR(u_sum / 100000, 0.5, 0.005);
+  detail::SimRandom a(7), b(7);
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(a.next(), b.next());
 }
 
 TEST(IrTarget, ShippedDefinitionsHaveDistinctDistances) {
