@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <numeric>
 
 #include "sim/operating_room.h"
@@ -33,7 +34,8 @@ struct OperatingRoom::CameraState {
 void OperatingRoom::CameraStateDeleter::operator()(CameraState* state) const { delete state; }
 
 void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_camera, const Truth& truth,
-                                   std::vector<FrameObject>& objects) const {
+                                   std::vector<FrameObject>& objects, int passes,
+                                   const std::function<void(int pass)>& resolve) const {
   const Rigid3 camera_from_world = world_from_camera.inverse();
   const Eigen::Matrix3d r_cw = camera_from_world.rotation().toRotationMatrix();
   const Eigen::Vector3f light = (r_cw * light_world_).cast<float>();
@@ -43,11 +45,18 @@ void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_
   // The table top, an infinite plane (object 1).
   const Eigen::Vector3d table_n = r_cw * Eigen::Vector3d::UnitZ();
   const double table_offset = table_height_mm_ - world_from_camera.translation().z();
-  raster.clearToPlane(table_n, table_offset, 1);
   Eigen::Vector3f table_facing = table_n.cast<float>();
   if (table_offset > 0) table_facing = -table_facing;  // the camera is below the table: it sees the underside
-  objects[1] = {kDrape, {table_facing}, {shade(table_facing)}};
+  objects[1] = {kDrape, {table_facing}, {shade(table_facing)}, {}};
 
+  // What to draw, with each object's normals and shades: computed once, drawn once per pass.
+  struct Draw {
+    const Solid* solid = nullptr;
+    Rigid3 camera_from_object;
+    const Tag* tag = nullptr;
+    std::array<Eigen::Vector3d, 4> corners;
+  };
+  std::vector<Draw> draws;
   auto addSolid = [&](const Solid& solid, const Rigid3& world_from_object) {
     const Rigid3 camera_from_object = camera_from_world * world_from_object;
     FrameObject object;
@@ -62,7 +71,7 @@ void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_
       object.normals.push_back(n);
       object.shades.push_back(shade(n));
     }
-    raster.drawMesh(solid.mesh, camera_from_object, static_cast<std::uint16_t>(objects.size()));
+    draws.push_back({&solid, camera_from_object, nullptr, {}});
     objects.push_back(std::move(object));
   };
   auto addTags = [&](const std::vector<Tag>& tags, const Rigid3& world_from_marker) {
@@ -72,8 +81,8 @@ void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_
       for (size_t i = 0; i < 4; ++i) corners[i] = camera_from_marker * tag.corners[i];
       const Eigen::Vector3f n = (corners[3] - corners[0]).cross(corners[1] - corners[0]).normalized().cast<float>();
       if (n.cast<double>().dot(corners[0]) > 0) continue;  // seen from behind: the carrier hides it
-      raster.drawTexturedQuad(corners, tag.texture, static_cast<std::uint16_t>(objects.size()));
-      objects.push_back({Eigen::Vector3f::Constant(0.92f), {n, n}, {shade(n), shade(n)}});
+      draws.push_back({nullptr, {}, &tag, corners});
+      objects.push_back({Eigen::Vector3f::Constant(0.92f), {n, n}, {shade(n), shade(n)}, {}});
     }
   };
   addSolid(femur_, truth.world_from_femur);
@@ -99,6 +108,25 @@ void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_
     const auto it = truth.world_from_occluder.find(occluder_names_[i]);
     if (it != truth.world_from_occluder.end()) addSolid(occluders_[i], it->second);
   }
+
+  // n-rooks: pass i samples column (i + 0.5) / n - 0.5 of the pixel and row (r_i + 0.5) / n - 0.5, with the rows a
+  // permutation: the rotated grid for 4 samples, else a golden-ratio stride coprime with n.
+  const int n = passes;
+  int stride = std::max(1, static_cast<int>(std::lround(0.618 * n)));
+  while (std::gcd(stride, n) != 1) ++stride;
+  for (int pass = 0; pass < n; ++pass) {
+    static constexpr int kRotatedGrid[4] = {1, 3, 0, 2};
+    const int row = n == 4 ? kRotatedGrid[pass] : (pass * stride) % n;
+    raster.setSampleOffset((pass + 0.5) / n - 0.5, (row + 0.5) / n - 0.5);
+    raster.clearToPlane(table_n, table_offset, 1);
+    for (size_t i = 0; i < draws.size(); ++i) {
+      const auto id = static_cast<std::uint16_t>(i + 2);
+      if (draws[i].solid) raster.drawMesh(draws[i].solid->mesh, draws[i].camera_from_object, id, draws[i].solid->cull);
+      else raster.drawTexturedQuad(draws[i].corners, draws[i].tag->texture, id);
+    }
+    resolve(pass);
+  }
+  raster.setSampleOffset(0, 0);
 }
 
 sensors::DepthFrame OperatingRoom::renderDepth(std::uint64_t sequence) {
@@ -110,7 +138,7 @@ sensors::DepthFrame OperatingRoom::renderDepth(std::uint64_t sequence) {
   if (!depth_state_) depth_state_ = std::unique_ptr<CameraState, CameraStateDeleter>(new CameraState(k));
   Rasterizer& raster = depth_state_->raster;
   std::vector<FrameObject> objects;
-  rasterizeScene(raster, state.world_from_cam, state, objects);
+  rasterizeScene(raster, state.world_from_cam, state, objects, 1, [](int) {});
 
   sensors::DepthFrame frame;
   frame.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
@@ -145,24 +173,17 @@ sensors::ColorFrame OperatingRoom::renderColorCamera(const ColorCameraSpec& spec
   const int n = spec.samples_per_pixel;
   camera.sum.assign(3 * raster.samples().size(), 0);
   std::vector<FrameObject> objects;
-  // n-rooks: pass i samples column (i + 0.5) / n - 0.5 of the pixel and row (r_i + 0.5) / n - 0.5, with the rows a
-  // permutation: the rotated grid for 4 samples, else a golden-ratio stride coprime with n.
-  int stride = std::max(1, static_cast<int>(std::lround(0.618 * n)));
-  while (std::gcd(stride, n) != 1) ++stride;
-  for (int pass = 0; pass < n; ++pass) {
-    static constexpr int kRotatedGrid[4] = {1, 3, 0, 2};
-    const int row = n == 4 ? kRotatedGrid[pass] : (pass * stride) % n;
-    raster.setSampleOffset((pass + 0.5) / n - 0.5, (row + 0.5) / n - 0.5);
-    rasterizeScene(raster, world_from_camera, state, objects);
-    for (auto& object : objects) {
-      object.colors.resize(std::max<size_t>(1, object.shades.size()));
-      for (size_t i = 0; i < object.colors.size(); ++i) {
-        const float light = object.shades.empty() ? 1.0f : object.shades[i];
-        for (int c = 0; c < 3; ++c)
-          object.colors[i][static_cast<size_t>(c)] =
-              static_cast<std::uint8_t>(std::min(255.0f, 255.0f * object.albedo[c] * light + 0.5f));
+  rasterizeScene(raster, world_from_camera, state, objects, n, [&](int pass) {
+    if (pass == 0)
+      for (auto& object : objects) {
+        object.colors.resize(std::max<size_t>(1, object.shades.size()));
+        for (size_t i = 0; i < object.colors.size(); ++i) {
+          const float light = object.shades.empty() ? 1.0f : object.shades[i];
+          for (int c = 0; c < 3; ++c)
+            object.colors[i][static_cast<size_t>(c)] =
+                static_cast<std::uint8_t>(std::min(255.0f, 255.0f * object.albedo[c] * light + 0.5f));
+        }
       }
-    }
     std::uint16_t* out = camera.sum.data();
     for (const RasterSample& s : raster.samples()) {
       const auto& color = objects[s.object].colors[s.triangle];
@@ -175,8 +196,7 @@ sensors::ColorFrame OperatingRoom::renderColorCamera(const ColorCameraSpec& spec
       }
       out += 3;
     }
-  }
-  raster.setSampleOffset(0, 0);
+  });
   // The pixel integrates its samples (a box filter), then the optics blur and the sensor adds noise.
   cv::Mat& image = camera.image;
   image.create(k.height, k.width, CV_8UC3);

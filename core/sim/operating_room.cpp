@@ -49,6 +49,8 @@ OperatingRoom::Solid OperatingRoom::makeSolid(model::TriangleMesh mesh, const Ei
     solid.normals.push_back(n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::UnitZ());
   }
   if (seen_by_tof) solid.raycaster_object = raycaster_.addMesh(mesh);
+  const model::MeshInfo info = model::analyzeMesh(mesh);
+  if (info.closed()) solid.cull = info.volume_mm3 > 0 ? 1 : -1;
   solid.mesh = std::move(mesh);
   return solid;
 }

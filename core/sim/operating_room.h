@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -106,6 +107,7 @@ class OperatingRoom {
     std::vector<Eigen::Vector3d> normals;
     Eigen::Vector3f albedo;  // linear RGB in [0, 1]
     int raycaster_object = -1;
+    int cull = 0;  // closed and outward-facing: +1 (back faces are hidden), inward: -1, open: 0 (draw all)
   };
   struct Tag {
     sensors::ImageU8 texture;
@@ -126,9 +128,10 @@ class OperatingRoom {
   void placeOccluders(double t_s, Truth& truth) const;
   Solid makeSolid(model::TriangleMesh mesh, const Eigen::Vector3f& albedo, bool seen_by_tof);
   std::vector<Tag> makeTags(const model::MarkerDefinition& marker) const;
-  // Draws the table, the solids and the tags into `raster`; objects[id] describes each object id drawn (0: none).
+  // Draws the table, the solids and the tags into `raster` `passes` times at n-rooks sample offsets, calling
+  // resolve(pass) after each; objects[id] describes each object id drawn (0: none).
   void rasterizeScene(Rasterizer& raster, const geometry::Rigid3& world_from_camera, const Truth& truth,
-                      std::vector<FrameObject>& objects) const;
+                      std::vector<FrameObject>& objects, int passes, const std::function<void(int pass)>& resolve) const;
   void updateRaycaster(const Truth& truth);
   sensors::ColorFrame renderColorCamera(const ColorCameraSpec& spec, CameraState& camera,
                                         const geometry::Rigid3& world_from_camera, const Truth& truth,

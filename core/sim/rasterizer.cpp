@@ -65,7 +65,8 @@ Rasterizer::Vertex Rasterizer::project(const Eigen::Vector3d& p, float u, float 
   return {static_cast<float>(cx_ + fx_ * p.x() * w), static_cast<float>(cy_ + fy_ * p.y() * w), static_cast<float>(w), u, v};
 }
 
-void Rasterizer::drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object) {
+void Rasterizer::drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object,
+                          int cull_winding) {
   transformed_.resize(mesh.vertices.size());
   const Eigen::Matrix3d r = cam_from_mesh.rotation().toRotationMatrix();
   const Eigen::Vector3d t = cam_from_mesh.translation();
@@ -76,6 +77,7 @@ void Rasterizer::drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid
     const Eigen::Vector3d& p1 = transformed_[static_cast<size_t>(tri[1])];
     const Eigen::Vector3d& p2 = transformed_[static_cast<size_t>(tri[2])];
     if (p0.z() < kNearMm || p1.z() < kNearMm || p2.z() < kNearMm) continue;
+    if (cull_winding != 0 && cull_winding * (p1 - p0).cross(p2 - p0).dot(p0) > 0) continue;  // faces away
     drawTriangle(project(p0), project(p1), project(p2), object, static_cast<std::uint32_t>(i), nullptr);
   }
 }

@@ -45,8 +45,10 @@ class Rasterizer {
   // The infinite plane {x : normal . x = offset} (camera frame), where it lies in front of the camera.
   void drawPlane(const Eigen::Vector3d& normal_cam, double offset_mm, std::uint16_t object);
   // A mesh at cam_from_mesh. Triangles reaching closer than near_mm to the camera plane are skipped (no clipping:
-  // no object of the room comes that close to a camera).
-  void drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object);
+  // no object of the room comes that close to a camera). cull_winding +1 skips triangles whose counter-clockwise
+  // side faces away (the back of a closed, outward-wound mesh: hidden anyway), -1 the opposite, 0 none.
+  void drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object,
+                int cull_winding = 0);
   // A planar quad with a grey texture stretched over it: corners (camera frame) at texture (0,0), (1,0), (1,1),
   // (0,1), texture x to the right, y down, nearest-texel lookup (tags are scaled by nearest neighbour).
   void drawTexturedQuad(const std::array<Eigen::Vector3d, 4>& corners_cam, const sensors::ImageU8& texture,

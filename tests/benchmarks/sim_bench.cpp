@@ -63,7 +63,7 @@ void BM_DepthImageRasterizer(benchmark::State& state) {
   std::vector<float> depth(640 * 480);
   for (auto _ : state) {
     raster.clear();
-    raster.drawMesh(view.femur, view.cam_from_femur, 1);
+    raster.drawMesh(view.femur, view.cam_from_femur, 1, 1);  // closed and outward-wound: back faces culled
     for (size_t i = 0; i < depth.size(); ++i) depth[i] = raster.samples()[i].inv_z > 0 ? 1 / raster.samples()[i].inv_z : 0;
     benchmark::DoNotOptimize(depth.data());
   }
