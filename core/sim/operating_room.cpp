@@ -84,17 +84,24 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   table_height_mm_ = lowest - 2.0;
   light_world_ = Eigen::Vector3d(0.2, -0.3, 1.0).normalized();
 
-  // Each target's plane faces anteriorly (target +z = femur +x), its x along the femur's superior axis.
-  Eigen::Matrix3d target_axes;
-  target_axes << 0, 0, 1, 0, -1, 0, 1, 0, 0;
+  // A femur target's plane faces anteriorly (target +z = femur +x), its x along the femur's superior axis; a drill
+  // target's faces the drill's -y (up, with the cube), its x along the drill's axis.
+  Eigen::Matrix3d femur_target_axes, drill_target_axes;
+  femur_target_axes << 0, 0, 1, 0, -1, 0, 1, 0, 0;
+  drill_target_axes << 0, -1, 0, 0, 0, -1, 1, 0, 0;
   Eigen::Vector3d target_centre_world = Eigen::Vector3d::Zero();
+  int femur_targets = 0;
   for (const auto& placement : s.ir_targets) {
-    femur_from_target_.emplace_back(target_axes, placement.position_in_femur_mm);
+    parent_from_target_.emplace_back(placement.on_drill ? drill_target_axes : femur_target_axes, placement.position_mm);
+    if (placement.on_drill) continue;
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     for (const auto& p : placement.definition.spheres_mm) centroid += p / static_cast<double>(placement.definition.spheres_mm.size());
-    target_centre_world += world_from_femur0_ * (femur_from_target_.back() * centroid);
+    target_centre_world += world_from_femur0_ * (parent_from_target_.back() * centroid);
+    ++femur_targets;
   }
-  if (!s.ir_targets.empty()) target_centre_world /= static_cast<double>(s.ir_targets.size());
+  // The headset aims at the femur's targets (at the femoral head when there are none).
+  if (femur_targets > 0) target_centre_world /= femur_targets;
+  else target_centre_world = world_from_femur0_ * femoralHeadInFemur();
   // What the cameras see of each target: the spheres (grey in visible light; the ToF models them analytically),
   // and its frame: a strut from the hub to each sphere and a post into the bone.
   for (const auto& placement : s.ir_targets) {
@@ -401,7 +408,8 @@ Truth OperatingRoom::truth(double t_s) const {
     }
   }
   for (size_t i = 0; i < scenario_.ir_targets.size(); ++i)
-    truth.world_from_ir_target[scenario_.ir_targets[i].definition.name] = truth.world_from_femur * femur_from_target_[i];
+    truth.world_from_ir_target[scenario_.ir_targets[i].definition.name] =
+        (scenario_.ir_targets[i].on_drill ? truth.world_from_drill : truth.world_from_femur) * parent_from_target_[i];
   return truth;
 }
 

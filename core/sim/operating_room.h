@@ -162,7 +162,7 @@ class OperatingRoom {
   sensors::PinholeIntrinsics color_intrinsics_;
   sensors::PinholeIntrinsics pv_intrinsics_;
   Eigen::Vector3d light_world_;  // unit, towards the operating lamp
-  std::vector<geometry::Rigid3> femur_from_target_;
+  std::vector<geometry::Rigid3> parent_from_target_;  // femur_from_target or drill_from_target
   sensors::TofSensorModel tof_sensor_;
   std::shared_ptr<const sensors::UnprojectionMap> tof_map_;
   sensors::PinholeIntrinsics depth_intrinsics_;

@@ -83,7 +83,7 @@ Scenario defaultScenario(const std::filesystem::path& resource_dir) {
   target.definition_file = resource_dir / "tools/ir_target_femur.json";
   target.definition = model::loadIrTarget(target.definition_file);
   // On a post 45 mm anterior of the proximal shaft, below the greater trochanter (femur frame, +x anterior).
-  target.position_in_femur_mm = {80, -60, -10};
+  target.position_mm = {80, -60, -10};
   s.ir_targets.push_back(target);
 
   s.pv_camera.width = 960;  // a HoloLens 2 photo-video profile (960x540 at 30 Hz), about 65 degrees wide
@@ -180,7 +180,12 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
       } catch (const Error& e) {
         t.fail("definition", e.what());
       }
-      placement.position_in_femur_mm = t.vector3("position_in_femur_mm");
+      const std::string parent = t.string("attached_to", "femur");
+      if (parent != "femur" && parent != "drill") t.fail("attached_to", "use femur or drill");
+      placement.on_drill = parent == "drill";
+      // position_in_femur_mm: the name of version 1's first release, still read for femur targets.
+      placement.position_mm = !placement.on_drill && t.has("position_in_femur_mm") ? t.vector3("position_in_femur_mm")
+                                                                                   : t.vector3("position_mm");
       collect(t, loaded.warnings);
       s.ir_targets.push_back(placement);
     }
@@ -336,6 +341,9 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
     collect(*r, loaded.warnings);
   }
 
+  for (size_t i = 0; i < s.ir_targets.size(); ++i)
+    if (s.ir_targets[i].on_drill && !s.drill.enabled)
+      root.fail("ir_targets[" + std::to_string(i) + "].attached_to", "the target is on the drill, but the drill is disabled");
   for (size_t i = 0; i < s.ir_targets.size(); ++i)
     for (size_t j = 0; j < i; ++j)
       if (s.ir_targets[i].definition.name == s.ir_targets[j].definition.name)

@@ -33,10 +33,13 @@ struct MotionSpec {
   std::vector<Keyframe> keyframes;  // world_from_femur, interpolated (slerp + lerp)
 };
 
+// A target on the femur (its sphere plane facing anteriorly, x along the femur's superior axis) or on the drill
+// (facing the drill's -y, where the cube rides; x along the drill's axis).
 struct IrTargetPlacement {
   model::IrTargetDefinition definition;
   std::filesystem::path definition_file;
-  Eigen::Vector3d position_in_femur_mm = Eigen::Vector3d::Zero();  // where its origin sits on the femur
+  bool on_drill = false;
+  Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();  // its origin in the femur's (or the drill's) frame
 };
 
 struct TofSpec {

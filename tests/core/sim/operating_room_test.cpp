@@ -194,9 +194,15 @@ TEST(OperatingRoom, TheSameSeedGivesTheSameFramesBitForBit) {
   EXPECT_EQ(a7.depth_mm, b7.depth_mm);
   EXPECT_NE(a3.depth_mm, a7.depth_mm);
   EXPECT_EQ(a.renderDepth(2).depth_mm, b.renderDepth(2).depth_mm);
+  const auto b_pv = b.renderPv(40);
+  EXPECT_EQ(a.renderColor(40).rgb, b.renderColor(40).rgb);
+  EXPECT_EQ(a.renderPv(40).rgb, b_pv.rgb);
+  EXPECT_EQ(a.renderStereo(5).left, b.renderStereo(5).left);
+  EXPECT_EQ(a.renderRobot(9).base_from_ee.matrix(), b.renderRobot(9).base_from_ee.matrix());
   s.seed = 2;
   OperatingRoom c(s);
   EXPECT_NE(c.renderTof(7).depth_mm, a7.depth_mm);
+  EXPECT_NE(c.renderPv(40).rgb, b_pv.rgb);
 }
 
 TEST(OperatingRoom, HexapodPresetMovesByKnownSteps) {
@@ -309,6 +315,47 @@ TEST(OperatingRoom, TheDrillApproachesTheEntryAndAlignsAsScripted) {
                         (b.world_from_femur.inverse() * b.world_from_drill).translation()).norm();
   EXPECT_GT(moved, 0.01);
   EXPECT_LT(moved, 2 * tremor_mm);
+}
+
+TEST(OperatingRoom, AnIrTargetOnTheDrillMovesWithItAndShinesInTheTof) {
+  TempDir dir;
+  writeFile(dir / "s.json", R"({"version": 1, "ir_targets": [
+      {"definition": ")" + (sourceDir() / "resources/tools/ir_target_femur.json").string() + R"(", "position_mm": [80, -60, -10]},
+      {"definition": ")" + (sourceDir() / "resources/tools/ir_target_drill.json").string() + R"(", "attached_to": "drill",
+       "position_mm": [0, -45, -230]}]})");
+  Scenario s = loadScenario(dir / "s.json", sourceDir() / "resources").scenario;
+  s.tof.spurious_reflections = 0;
+  OperatingRoom room(s);
+  const double hold = s.drill.start_s + s.drill.approach_s + 1.0;
+  const auto sequence = static_cast<std::uint64_t>(hold * room.tofRateHz());
+  const Truth truth = room.truth(static_cast<double>(sequence) / room.tofRateHz());
+  const geometry::Rigid3 drill_from_target = truth.world_from_drill.inverse() * truth.world_from_ir_target.at("ir_target_drill");
+  EXPECT_TRUE(drill_from_target.translation().isApprox(Eigen::Vector3d(0, -45, -230), 1e-9));
+  EXPECT_NEAR(drill_from_target.rotate(Eigen::Vector3d::UnitZ()).dot(-Eigen::Vector3d::UnitY()), 1, 1e-12);
+  // Every sphere of both targets saturates the ToF where it projects.
+  const sensors::TofFrame frame = room.renderTof(sequence);
+  const auto& map = *frame.unprojection;
+  const double f = 1.0 / (map.u.at(0, 1) - map.u.at(0, 0));
+  int seen = 0;
+  for (const auto& placement : s.ir_targets)
+    for (const auto& p : placement.definition.spheres_mm) {
+      const Eigen::Vector3d c = truth.world_from_tof.inverse() * (truth.world_from_ir_target.at(placement.definition.name) * p);
+      const int col = static_cast<int>(std::lround(map.valid_centre_col + f * c.x() / c.z()));
+      const int row = static_cast<int>(std::lround(map.valid_centre_row + f * c.y() / c.z()));
+      ASSERT_TRUE(map.isValidPixel(row, col)) << placement.definition.name;
+      seen += frame.reflectivity.at(row, col) >= 250;
+    }
+  EXPECT_EQ(seen, 8);
+  // A drill target without a drill is refused.
+  writeFile(dir / "no_drill.json", R"({"version": 1, "drill": {"enabled": false}, "ir_targets": [
+      {"definition": ")" + (sourceDir() / "resources/tools/ir_target_drill.json").string() + R"(", "attached_to": "drill",
+       "position_mm": [0, -45, -230]}]})");
+  try {
+    loadScenario(dir / "no_drill.json", sourceDir() / "resources");
+    ADD_FAILURE();
+  } catch (const FormatError& e) {
+    EXPECT_EQ(e.field(), "ir_targets[0].attached_to");
+  }
 }
 
 TEST(OperatingRoom, AnOccluderCrossesTheCameraConeAndTheDepthImage) {
