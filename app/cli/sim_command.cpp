@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
+#include "geometry/pose_json.h"
 #include "commands.h"
 #include "session/recording.h"
 #include "sim/operating_room.h"
@@ -18,39 +19,39 @@
 namespace hipnav::cli {
 namespace {
 
-nlohmann::json rowMajor(const geometry::Rigid3& pose) { return pose.rowMajor(); }
+using geometry::rowMajorJson;
 
 nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std::uint64_t frame) {
   nlohmann::json targets = nlohmann::json::object();
-  for (const auto& [name, pose] : truth.world_from_ir_target) targets[name] = rowMajor(pose);
+  for (const auto& [name, pose] : truth.world_from_ir_target) targets[name] = rowMajorJson(pose);
   nlohmann::json occluders = nlohmann::json::object();
-  for (const auto& [name, pose] : truth.world_from_occluder) occluders[name] = rowMajor(pose);
+  for (const auto& [name, pose] : truth.world_from_occluder) occluders[name] = rowMajorJson(pose);
   nlohmann::json line = {{"t_s", truth.t_s},
                          {"frame", frame},
                          {"stream", stream},
-                         {"world_from_femur", rowMajor(truth.world_from_femur)},
-                         {"world_from_holo", rowMajor(truth.world_from_holo)},
-                         {"world_from_tof", rowMajor(truth.world_from_tof)},
-                         {"world_from_pv", rowMajor(truth.world_from_pv)},
-                         {"world_from_stereo_left", rowMajor(truth.world_from_stereo_left)},
-                         {"world_from_cam", rowMajor(truth.world_from_cam)},
-                         {"world_from_cam_rgb", rowMajor(truth.world_from_cam_rgb)},
-                         {"world_from_ee", rowMajor(truth.world_from_ee)},
-                         {"world_from_base", rowMajor(truth.world_from_base)},
-                         {"world_from_marker2", rowMajor(truth.world_from_marker2)},
-                         {"world_from_digitizer", rowMajor(truth.world_from_digitizer)},
+                         {"world_from_femur", rowMajorJson(truth.world_from_femur)},
+                         {"world_from_holo", rowMajorJson(truth.world_from_holo)},
+                         {"world_from_tof", rowMajorJson(truth.world_from_tof)},
+                         {"world_from_pv", rowMajorJson(truth.world_from_pv)},
+                         {"world_from_stereo_left", rowMajorJson(truth.world_from_stereo_left)},
+                         {"world_from_cam", rowMajorJson(truth.world_from_cam)},
+                         {"world_from_cam_rgb", rowMajorJson(truth.world_from_cam_rgb)},
+                         {"world_from_ee", rowMajorJson(truth.world_from_ee)},
+                         {"world_from_base", rowMajorJson(truth.world_from_base)},
+                         {"world_from_marker2", rowMajorJson(truth.world_from_marker2)},
+                         {"world_from_digitizer", rowMajorJson(truth.world_from_digitizer)},
                          {"world_from_ir_target", targets},
                          {"world_from_occluder", occluders},
                          {"cone_blocked", truth.cone_blocked},
                          {"hexapod_move", truth.hexapod_move},
                          {"settled", truth.settled}};
-  if (truth.marker1_present) line["world_from_marker1"] = rowMajor(truth.world_from_marker1);
+  if (truth.marker1_present) line["world_from_marker1"] = rowMajorJson(truth.world_from_marker1);
   if (truth.drill_present) {
-    line["world_from_drill"] = rowMajor(truth.world_from_drill);
-    line["world_from_cube"] = rowMajor(truth.world_from_cube);
+    line["world_from_drill"] = rowMajorJson(truth.world_from_drill);
+    line["world_from_cube"] = rowMajorJson(truth.world_from_cube);
     line["drill_phase"] = truth.drill_phase;
   }
-  if (!truth.digitizer_fiducial.empty() || truth.digitizer_tip_world != Eigen::Vector3d::Zero()) {
+  if (truth.digitizer_present) {
     line["digitizer_tip_world_mm"] = {truth.digitizer_tip_world.x(), truth.digitizer_tip_world.y(),
                                       truth.digitizer_tip_world.z()};
     line["digitizer_fiducial"] = truth.digitizer_fiducial;
@@ -59,11 +60,11 @@ nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std
 }
 
 nlohmann::json calibrationJson(const sim::RigCalibration& c) {
-  return {{"holo_from_tof", rowMajor(c.holo_from_tof)},
-          {"holo_from_pv", rowMajor(c.holo_from_pv)},
-          {"holo_from_stereo_left", rowMajor(c.holo_from_stereo_left)},
-          {"cam_from_cam_rgb", rowMajor(c.cam_from_cam_rgb)},
-          {"base_from_marker2", rowMajor(c.base_from_marker2)}};
+  return {{"holo_from_tof", rowMajorJson(c.holo_from_tof)},
+          {"holo_from_pv", rowMajorJson(c.holo_from_pv)},
+          {"holo_from_stereo_left", rowMajorJson(c.holo_from_stereo_left)},
+          {"cam_from_cam_rgb", rowMajorJson(c.cam_from_cam_rgb)},
+          {"base_from_marker2", rowMajorJson(c.base_from_marker2)}};
 }
 
 }  // namespace

@@ -16,10 +16,12 @@ const TagPlacement* MarkerDefinition::findTag(int id) const {
   return nullptr;
 }
 
-const std::vector<std::string>& aprilTagFamilies() {
-  static const std::vector<std::string> families = {"tag36h11",        "tag36h10",        "tag25h9",
-                                                    "tag16h5",         "tagStandard41h12", "tagStandard52h13",
-                                                    "tagCircle21h7",   "tagCircle49h12",   "tagCustom48h12"};
+const std::vector<AprilTagFamily>& aprilTagFamilies() {
+  // The code counts of apriltag 3.3's families (checked against the library in tests/core/sim).
+  static const std::vector<AprilTagFamily> families = {
+      {"tag36h11", 587},         {"tag36h10", 2320},        {"tag25h9", 35},
+      {"tag16h5", 30},           {"tagStandard41h12", 2115}, {"tagStandard52h13", 48714},
+      {"tagCircle21h7", 38},     {"tagCircle49h12", 65535},  {"tagCustom48h12", 42211}};
   return families;
 }
 
@@ -33,16 +35,16 @@ MarkerDefinition loadMarker(const std::filesystem::path& file) {
   root.string("description", "");
   marker.family = root.string("family", marker.family);
   const auto& families = aprilTagFamilies();
-  if (std::find(families.begin(), families.end(), marker.family) == families.end())
-    root.fail("family", "unknown AprilTag family '" + marker.family + "'");
+  const auto family = std::find_if(families.begin(), families.end(), [&](const AprilTagFamily& f) { return f.name == marker.family; });
+  if (family == families.end()) root.fail("family", "unknown AprilTag family '" + marker.family + "'");
   const nlohmann::json& tags = root.array("tags");
   if (tags.empty() || tags.size() > 64) root.fail("tags", "needs 1 to 64 tags");
   for (size_t i = 0; i < tags.size(); ++i) {
     const JsonObjectReader t(tags[i], name, "tags[" + std::to_string(i) + "]");
     TagPlacement tag;
     tag.id = t.integer("id");
-    // 586 is the largest id of the families above (tag36h11 has 587 codes).
-    if (tag.id < 0 || tag.id > 586) t.fail("id", "must be in [0, 586]");
+    if (tag.id < 0 || tag.id >= family->codes)
+      t.fail("id", marker.family + " has ids 0 to " + std::to_string(family->codes - 1));
     if (marker.findTag(tag.id)) t.fail("id", "tag " + std::to_string(tag.id) + " appears twice");
     tag.size_mm = t.number("size_mm");
     if (!(tag.size_mm > 0) || tag.size_mm > 500) t.fail("size_mm", "must be in (0, 500] mm");

@@ -31,10 +31,14 @@ struct MarkerDefinition {
   const TagPlacement* findTag(int id) const;
 };
 
-// The AprilTag families the apriltag library provides (tag36h11, tag25h9, tag16h5, tagStandard41h12, ...).
-const std::vector<std::string>& aprilTagFamilies();
+// The AprilTag families the apriltag library provides and their number of codes (tag36h11: 587, ...).
+struct AprilTagFamily {
+  std::string name;
+  int codes;
+};
+const std::vector<AprilTagFamily>& aprilTagFamilies();
 
-// Loads and validates a definition: a known family, 1 to 64 tags with distinct ids in [0, 586], sizes in
+// Loads and validates a definition: a known family, 1 to 64 tags with distinct ids the family has, sizes in
 // (0, 500] mm. Throws FileError / FormatError naming the field.
 MarkerDefinition loadMarker(const std::filesystem::path& file);
 

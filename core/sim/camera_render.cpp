@@ -58,6 +58,7 @@ void OperatingRoom::rasterizeScene(Rasterizer& raster, const Rigid3& world_from_
   };
   std::vector<Draw> draws;
   auto addSolid = [&](const Solid& solid, const Rigid3& world_from_object) {
+    if (solid.mesh.triangles.empty()) return;  // a bare tag's carrier
     const Rigid3 camera_from_object = camera_from_world * world_from_object;
     FrameObject object;
     object.albedo = solid.albedo;

@@ -29,10 +29,13 @@ Rigid3 lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const E
 
 namespace {
 
-// A frame whose +z is `facing` and whose +y is as close to `up` as possible.
+// A frame whose +z is `facing` and whose +y is as close to `up` as possible (any perpendicular when `up` is
+// parallel to `facing`).
 Eigen::Matrix3d facingRotation(const Eigen::Vector3d& facing, const Eigen::Vector3d& up) {
   const Eigen::Vector3d z = facing.normalized();
-  const Eigen::Vector3d y = (up - up.dot(z) * z).normalized();
+  Eigen::Vector3d y = up - up.dot(z) * z;
+  if (y.norm() < 1e-6 * up.norm()) y = z.unitOrthogonal();
+  y.normalize();
   Eigen::Matrix3d r;
   r << y.cross(z), y, z;
   return r;
@@ -53,6 +56,13 @@ OperatingRoom::Solid OperatingRoom::makeSolid(model::TriangleMesh mesh, const Ei
   if (info.closed()) solid.cull = info.volume_mm3 > 0 ? 1 : -1;
   solid.mesh = std::move(mesh);
   return solid;
+}
+
+OperatingRoom::Solid OperatingRoom::carrier(const model::MarkerDefinition& marker, bool seen_by_tof) {
+  if (!marker.body_size_mm) return {};  // a bare tag: nothing to draw but the tags
+  // 0.05 mm inside the faces, so the tags printed on them are in front.
+  return makeSolid(model::makeBox(*marker.body_size_mm - Eigen::Vector3d::Constant(0.1), marker.body_centre_mm),
+                   {0.92f, 0.92f, 0.92f}, seen_by_tof);
 }
 
 std::vector<OperatingRoom::Tag> OperatingRoom::makeTags(const model::MarkerDefinition& marker) const {
@@ -182,7 +192,9 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
     model::appendMesh(drill, model::makeCylinder(8, -95, -80));
     model::appendMesh(drill, model::makeCylinder(22, -250, -95));
     const Rigid3& drill_from_cube = s.drill.drill_from_cube;
-    const Eigen::Vector3d post_end = drill_from_cube * Eigen::Vector3d(0, 0, -20);  // the cube's bottom face
+    const auto& cube = s.drill.cube;
+    const double cube_bottom = cube.body_size_mm ? cube.body_centre_mm.z() - cube.body_size_mm->z() / 2 : 0;
+    const Eigen::Vector3d post_end = drill_from_cube * Eigen::Vector3d(0, 0, cube_bottom);  // the cube's bottom face
     const Eigen::Vector3d post_foot(0, 0, post_end.z());
     const Eigen::Vector3d post = post_end - post_foot;
     if (post.norm() > 1) {
@@ -193,24 +205,15 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
                                post_foot));
     }
     drill_ = makeSolid(std::move(drill), {0.55f, 0.56f, 0.58f}, true);
-    const auto& cube = s.drill.cube;
-    cube_body_ = makeSolid(model::makeBox(cube.body_size_mm.value_or(Eigen::Vector3d(1, 1, 1)) - Eigen::Vector3d::Constant(0.1),
-                                          cube.body_centre_mm),
-                           {0.92f, 0.92f, 0.92f}, true);
+    cube_body_ = carrier(cube, true);
     cube_tags_ = makeTags(cube);
   }
-  auto plate = [&](const MarkerPlacement& m) {
-    const auto& d = m.definition;
-    return makeSolid(model::makeBox(d.body_size_mm.value_or(Eigen::Vector3d(1, 1, 1)) - Eigen::Vector3d::Constant(0.1),
-                                    d.body_centre_mm),
-                     {0.92f, 0.92f, 0.92f}, false);
-  };
   if (s.marker1.enabled) {
-    marker1_body_ = plate(s.marker1);
+    marker1_body_ = carrier(s.marker1.definition, false);
     marker1_tags_ = makeTags(s.marker1.definition);
   }
   if (s.marker2.enabled) {
-    marker2_body_ = plate(s.marker2);
+    marker2_body_ = carrier(s.marker2.definition, false);
     marker2_tags_ = makeTags(s.marker2.definition);
   }
   // Occluders in their own frame: x along the path, z towards the camera. A gloved hand with its forearm coming in
@@ -224,14 +227,11 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
     } else {
       model::appendMesh(mesh, model::makeCylinder(6, -150, 150, 12), Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0)));
     }
-    occluder_sample_begin_.push_back(occluder_samples_.size());
-    for (const auto& p : model::sampleSurface(mesh, 400, 1).points) occluder_samples_.push_back(p);
     occluders_.push_back(makeSolid(std::move(mesh), s.occluders[i].kind == "hand" ? Eigen::Vector3f(0.52f, 0.42f, 0.74f)
                                                                                     : Eigen::Vector3f(0.65f, 0.66f, 0.68f),
                                    true));
     occluder_names_.push_back(s.occluders[i].kind + std::to_string(i));
   }
-  occluder_sample_begin_.push_back(occluder_samples_.size());
   raycaster_.setPose(femur_.raycaster_object, world_from_femur0_);
 }
 
@@ -305,8 +305,9 @@ void OperatingRoom::drillPose(double t, const Rigid3& world_from_femur, Truth& t
   truth.drill_present = true;
   const Eigen::Vector3d& entry = scenario_.entry_mm;
   const Eigen::Vector3d dir = scenario_.direction.normalized();
-  // The femur's anterior (+x) is up for a supine patient: the cube rides above the drill.
-  const Eigen::Vector3d anterior = Eigen::Vector3d::UnitX();
+  // The femur's anterior (+x) is up for a supine patient: the cube rides above the drill (for a plan drilling
+  // straight down, on the superior side).
+  const Eigen::Vector3d anterior = std::abs(dir.x()) < 0.95 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitZ();
   const Eigen::Vector3d u = (anterior - anterior.dot(dir) * dir).normalized();
   const Eigen::Vector3d v = dir.cross(u);
   auto pose = [&](double back_mm, double offset_mm, double angle_deg, const Eigen::Vector3d& offset_dir) {
@@ -352,6 +353,7 @@ void OperatingRoom::placeOccluders(double t, Truth& truth) const {
   const Eigen::Vector3d head = truth.world_from_femur * femoralHeadInFemur();
   const Eigen::Vector3d along = world_from_cam_.rotation().toRotationMatrix().col(0);
   for (size_t i = 0; i < scenario_.occluders.size(); ++i) {
+    // In the room from start_s to start_s + duration_s, crossing the cone at mid-time.
     const OccluderSpec& o = scenario_.occluders[i];
     if (t < o.start_s || t > o.start_s + o.duration_s) continue;
     const double s = (t - o.start_s) / o.duration_s - 0.5;
@@ -359,17 +361,45 @@ void OperatingRoom::placeOccluders(double t, Truth& truth) const {
     const Eigen::Vector3d z = (camera - head).normalized();
     const Rigid3 pose(facingRotation(z, z.cross(along)), centre);  // x along the path, z towards the camera
     truth.world_from_occluder[occluder_names_[i]] = pose;
-    // In the cone whose base is a 50 mm sphere around the femoral head (the registration's region of interest).
-    const Eigen::Vector3d axis = head - camera;
-    const double length = axis.norm(), sin_half = std::min(1.0, 50.0 / length);
-    for (size_t k = occluder_sample_begin_[i]; k < occluder_sample_begin_[i + 1] && !truth.cone_blocked; ++k) {
-      const Eigen::Vector3d p = pose * occluder_samples_[k] - camera;
-      const double along_axis = p.dot(axis) / length;
-      if (along_axis <= 0 || along_axis >= length) continue;
-      const double off_axis = (p - along_axis * axis / length).norm();
-      if (off_axis <= along_axis * sin_half / std::sqrt(1 - sin_half * sin_half)) truth.cone_blocked = true;
-    }
+    if (!truth.cone_blocked) truth.cone_blocked = blocksCone(occluders_[i].mesh, pose, camera, head);
   }
+}
+
+// Whether a solid enters the cone from `camera` to a 50 mm sphere around `head` (the registration's region of
+// interest): rays from the camera to the axis and four rings of the sphere's disk, against its triangles
+// (Moller-Trumbore), up to the disk.
+bool OperatingRoom::blocksCone(const model::TriangleMesh& mesh, const Rigid3& world_from_object, const Eigen::Vector3d& camera,
+                               const Eigen::Vector3d& head) {
+  const Rigid3 object_from_world = world_from_object.inverse();
+  const Eigen::Vector3d origin = object_from_world * camera;
+  const Eigen::Vector3d axis = head - camera;
+  const Eigen::Vector3d e1 = axis.unitOrthogonal(), e2 = axis.normalized().cross(e1);
+  auto hits = [&](const Eigen::Vector3d& end_world) {
+    const Eigen::Vector3d d = object_from_world.rotate(end_world - camera);  // t in (0, 1) up to the disk
+    for (const auto& tri : mesh.triangles) {
+      const Eigen::Vector3d& a = mesh.vertices[static_cast<size_t>(tri[0])];
+      const Eigen::Vector3d ab = mesh.vertices[static_cast<size_t>(tri[1])] - a, ac = mesh.vertices[static_cast<size_t>(tri[2])] - a;
+      const Eigen::Vector3d pv = d.cross(ac);
+      const double det = ab.dot(pv);
+      if (std::abs(det) < 1e-12) continue;
+      const Eigen::Vector3d tv = origin - a;
+      const double u = tv.dot(pv) / det;
+      if (u < 0 || u > 1) continue;
+      const Eigen::Vector3d qv = tv.cross(ab);
+      const double v = d.dot(qv) / det;
+      if (v < 0 || u + v > 1) continue;
+      const double t = ac.dot(qv) / det;
+      if (t > 0 && t < 1) return true;
+    }
+    return false;
+  };
+  if (hits(head)) return true;
+  for (int ring = 1; ring <= 4; ++ring)
+    for (int k = 0; k < 24; ++k) {
+      const double a = 2 * kPi * (k + 0.5 * ring) / 24;
+      if (hits(head + 12.5 * ring * (std::cos(a) * e1 + std::sin(a) * e2))) return true;
+    }
+  return false;
 }
 
 Truth OperatingRoom::truth(double t_s) const {
@@ -388,6 +418,7 @@ Truth OperatingRoom::truth(double t_s) const {
   truth.world_from_marker2 = world_from_marker2_;
   truth.marker1_present = scenario_.marker1.enabled && (scenario_.marker1.removed_s < 0 || t_s < scenario_.marker1.removed_s);
   truth.world_from_digitizer = world_from_digitizer_;
+  truth.digitizer_present = scenario_.digitizer.enabled && !scenario_.fiducials_mm.empty();
   drillPose(t_s, truth.world_from_femur, truth);
   placeOccluders(t_s, truth);
   // The digitizer script: rest on fiducial i for dwell_s, then move to the next one in move_s.
@@ -418,10 +449,8 @@ void OperatingRoom::updateRaycaster(const Truth& truth) {
   for (size_t i = 0; i < ir_target_frames_.size(); ++i)
     raycaster_.setPose(ir_target_frames_[i].raycaster_object,
                        truth.world_from_ir_target.at(scenario_.ir_targets[i].definition.name));
-  if (drill_.raycaster_object >= 0) {
-    raycaster_.setPose(drill_.raycaster_object, truth.world_from_drill);
-    raycaster_.setPose(cube_body_.raycaster_object, truth.world_from_cube);
-  }
+  if (drill_.raycaster_object >= 0) raycaster_.setPose(drill_.raycaster_object, truth.world_from_drill);
+  if (cube_body_.raycaster_object >= 0) raycaster_.setPose(cube_body_.raycaster_object, truth.world_from_cube);
   for (size_t i = 0; i < occluders_.size(); ++i) {
     const auto it = truth.world_from_occluder.find(occluder_names_[i]);
     raycaster_.setVisible(occluders_[i].raycaster_object, it != truth.world_from_occluder.end());

@@ -49,6 +49,7 @@ struct Truth {
   geometry::Rigid3 world_from_cube;
   std::map<std::string, geometry::Rigid3> world_from_occluder;  // those in the room now ("hand0", "instrument1")
   bool cone_blocked = false;  // an occluder inside the cone from the depth camera to the femoral head
+  bool digitizer_present = false;
   geometry::Rigid3 world_from_digitizer;
   Eigen::Vector3d digitizer_tip_world = Eigen::Vector3d::Zero();  // noise-free
   std::string digitizer_fiducial;  // the fiducial the tip rests on ("" while moving)
@@ -127,7 +128,10 @@ class OperatingRoom {
   void drillPose(double t_s, const geometry::Rigid3& world_from_femur, Truth& truth) const;
   void placeOccluders(double t_s, Truth& truth) const;
   Solid makeSolid(model::TriangleMesh mesh, const Eigen::Vector3f& albedo, bool seen_by_tof);
+  Solid carrier(const model::MarkerDefinition& marker, bool seen_by_tof);  // empty for a bare tag
   std::vector<Tag> makeTags(const model::MarkerDefinition& marker) const;
+  static bool blocksCone(const model::TriangleMesh& mesh, const geometry::Rigid3& world_from_object,
+                         const Eigen::Vector3d& camera, const Eigen::Vector3d& head);
   // Draws the table, the solids and the tags into `raster` `passes` times at n-rooks sample offsets, calling
   // resolve(pass) after each; objects[id] describes each object id drawn (0: none).
   void rasterizeScene(Rasterizer& raster, const geometry::Rigid3& world_from_camera, const Truth& truth,
@@ -146,8 +150,6 @@ class OperatingRoom {
   std::vector<Solid> ir_target_spheres_, ir_target_frames_;  // per target: the spheres, the struts and post
   std::vector<Solid> occluders_;
   std::vector<std::string> occluder_names_;
-  std::vector<Eigen::Vector3d> occluder_samples_;  // surface points per occluder, for the cone test
-  std::vector<size_t> occluder_sample_begin_;
   std::vector<Tag> cube_tags_, marker1_tags_, marker2_tags_;
   geometry::Rigid3 world_from_femur0_;
   geometry::Rigid3 world_from_tof0_;      // looking at the IR targets

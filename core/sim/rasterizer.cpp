@@ -46,23 +46,10 @@ void Rasterizer::clearToPlane(const Eigen::Vector3d& n, double offset, std::uint
   }
 }
 
-void Rasterizer::drawPlane(const Eigen::Vector3d& n, double offset, std::uint16_t object) {
-  if (std::abs(offset) < 1e-9) return;  // the camera lies in the plane: it sees it edge-on
-  const double a = n.x() / (fx_ * offset), b = n.y() / (fy_ * offset);
-  const double c = (n.z() - n.x() * cx_ / fx_ - n.y() * cy_ / fy_) / offset;
-  for (int row = 0; row < height_; ++row) {
-    RasterSample* line = &samples_[static_cast<size_t>(row) * width_];
-    const double start = b * row + c;
-    for (int col = 0; col < width_; ++col) {
-      const float inv_z = static_cast<float>(start + a * col);
-      if (inv_z > 0 && inv_z > line[col].inv_z) line[col] = {inv_z, 0, object, 255};
-    }
-  }
-}
-
-Rasterizer::Vertex Rasterizer::project(const Eigen::Vector3d& p, float u, float v) const {
+Rasterizer::Vertex Rasterizer::project(const Eigen::Vector3d& p, const Eigen::Vector2d& uv) const {
   const double w = 1.0 / p.z();
-  return {static_cast<float>(cx_ + fx_ * p.x() * w), static_cast<float>(cy_ + fy_ * p.y() * w), static_cast<float>(w), u, v};
+  return {static_cast<float>(cx_ + fx_ * p.x() * w), static_cast<float>(cy_ + fy_ * p.y() * w), static_cast<float>(w),
+          static_cast<float>(uv.x()), static_cast<float>(uv.y())};
 }
 
 void Rasterizer::drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object,
@@ -76,19 +63,44 @@ void Rasterizer::drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid
     const Eigen::Vector3d& p0 = transformed_[static_cast<size_t>(tri[0])];
     const Eigen::Vector3d& p1 = transformed_[static_cast<size_t>(tri[1])];
     const Eigen::Vector3d& p2 = transformed_[static_cast<size_t>(tri[2])];
-    if (p0.z() < kNearMm || p1.z() < kNearMm || p2.z() < kNearMm) continue;
     if (cull_winding != 0 && cull_winding * (p1 - p0).cross(p2 - p0).dot(p0) > 0) continue;  // faces away
-    drawTriangle(project(p0), project(p1), project(p2), object, static_cast<std::uint32_t>(i), nullptr);
+    drawClipped({p0, p1, p2}, {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()}, object,
+                static_cast<std::uint32_t>(i), nullptr);
   }
+}
+
+void Rasterizer::drawClipped(const std::array<Eigen::Vector3d, 3>& p, const std::array<Eigen::Vector2d, 3>& uv,
+                             std::uint16_t object, std::uint32_t triangle, const sensors::ImageU8* texture) {
+  if (p[0].z() >= kNearMm && p[1].z() >= kNearMm && p[2].z() >= kNearMm) {
+    drawTriangle(project(p[0], uv[0]), project(p[1], uv[1]), project(p[2], uv[2]), object, triangle, texture);
+    return;
+  }
+  // Sutherland-Hodgman against the plane z = near: the part in front is a triangle or a quad.
+  std::array<Eigen::Vector3d, 4> q;
+  std::array<Eigen::Vector2d, 4> quv;
+  int n = 0;
+  for (int i = 0; i < 3; ++i) {
+    const auto j = static_cast<size_t>((i + 1) % 3), k = static_cast<size_t>(i);
+    const bool in_k = p[k].z() >= kNearMm, in_j = p[j].z() >= kNearMm;
+    if (in_k) {
+      q[static_cast<size_t>(n)] = p[k];
+      quv[static_cast<size_t>(n++)] = uv[k];
+    }
+    if (in_k != in_j) {  // the edge crosses the plane
+      const double s = (kNearMm - p[k].z()) / (p[j].z() - p[k].z());
+      q[static_cast<size_t>(n)] = p[k] + s * (p[j] - p[k]);
+      quv[static_cast<size_t>(n++)] = uv[k] + s * (uv[j] - uv[k]);
+    }
+  }
+  if (n >= 3) drawTriangle(project(q[0], quv[0]), project(q[1], quv[1]), project(q[2], quv[2]), object, triangle, texture);
+  if (n == 4) drawTriangle(project(q[0], quv[0]), project(q[2], quv[2]), project(q[3], quv[3]), object, triangle, texture);
 }
 
 void Rasterizer::drawTexturedQuad(const std::array<Eigen::Vector3d, 4>& c, const sensors::ImageU8& texture,
                                   std::uint16_t object) {
-  for (const auto& p : c)
-    if (p.z() < kNearMm) return;
-  const Vertex v0 = project(c[0], 0, 0), v1 = project(c[1], 1, 0), v2 = project(c[2], 1, 1), v3 = project(c[3], 0, 1);
-  drawTriangle(v0, v1, v2, object, 0, &texture);
-  drawTriangle(v0, v2, v3, object, 1, &texture);
+  const Eigen::Vector2d t0(0, 0), t1(1, 0), t2(1, 1), t3(0, 1);
+  drawClipped({c[0], c[1], c[2]}, {t0, t1, t2}, object, 0, &texture);
+  drawClipped({c[0], c[2], c[3]}, {t0, t2, t3}, object, 1, &texture);
 }
 
 void Rasterizer::drawTriangle(const Vertex& a, const Vertex& b, const Vertex& c, std::uint16_t object,
@@ -116,10 +128,10 @@ void Rasterizer::drawTriangle(const Vertex& a, const Vertex& b, const Vertex& c,
     double lo = x0, hi = x1;
     bool empty = false;
     const double edges[3][2] = {{A0, B0 * y + C0}, {A1, B1 * y + C1}, {A2, B2 * y + C2}};
-    for (const auto& [A, c] : edges) {
-      if (A > 0) lo = std::max(lo, -c / A - 1);
-      else if (A < 0) hi = std::min(hi, -c / A + 1);
-      else if (c < 0) empty = true;
+    for (const auto& [slope, offset] : edges) {
+      if (slope > 0) lo = std::max(lo, -offset / slope - 1);
+      else if (slope < 0) hi = std::min(hi, -offset / slope + 1);
+      else if (offset < 0) empty = true;
     }
     if (empty || lo > hi) continue;
     const int xs = static_cast<int>(std::ceil(lo)), xe = static_cast<int>(std::floor(hi));

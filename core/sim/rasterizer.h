@@ -40,12 +40,10 @@ class Rasterizer {
   Eigen::Vector3d rayDirection(int row, int col) const;
 
   void clear();
-  // clear() then drawPlane() in one pass.
+  // Clears, then draws the infinite plane {x : normal . x = offset} (camera frame) where it lies in front of the
+  // camera: the table, under everything else.
   void clearToPlane(const Eigen::Vector3d& normal_cam, double offset_mm, std::uint16_t object);
-  // The infinite plane {x : normal . x = offset} (camera frame), where it lies in front of the camera.
-  void drawPlane(const Eigen::Vector3d& normal_cam, double offset_mm, std::uint16_t object);
-  // A mesh at cam_from_mesh. Triangles reaching closer than near_mm to the camera plane are skipped (no clipping:
-  // no object of the room comes that close to a camera). cull_winding +1 skips triangles whose counter-clockwise
+  // A mesh at cam_from_mesh, clipped at kNearMm in front of the camera. cull_winding +1 skips triangles whose counter-clockwise
   // side faces away (the back of a closed, outward-wound mesh: hidden anyway), -1 the opposite, 0 none.
   void drawMesh(const model::TriangleMesh& mesh, const geometry::Rigid3& cam_from_mesh, std::uint16_t object,
                 int cull_winding = 0);
@@ -64,7 +62,10 @@ class Rasterizer {
   };
   void drawTriangle(const Vertex& a, const Vertex& b, const Vertex& c, std::uint16_t object, std::uint32_t triangle,
                     const sensors::ImageU8* texture);
-  Vertex project(const Eigen::Vector3d& p_cam, float u = 0, float v = 0) const;
+  // A camera-frame triangle with texture coordinates, clipped at the near plane.
+  void drawClipped(const std::array<Eigen::Vector3d, 3>& p, const std::array<Eigen::Vector2d, 3>& uv,
+                   std::uint16_t object, std::uint32_t triangle, const sensors::ImageU8* texture);
+  Vertex project(const Eigen::Vector3d& p_cam, const Eigen::Vector2d& uv) const;
 
   sensors::PinholeIntrinsics intrinsics_;
   int width_, height_;

@@ -171,6 +171,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
   if (root.has("ir_targets")) {
     s.ir_targets.clear();
     const nlohmann::json& targets = root.array("ir_targets");
+    if (targets.size() > 16) root.fail("ir_targets", "at most 16 targets");
     for (size_t i = 0; i < targets.size(); ++i) {
       const JsonObjectReader t(targets[i], name, "ir_targets[" + std::to_string(i) + "]");
       IrTargetPlacement placement;
@@ -307,6 +308,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
   }
   if (root.has("occluders")) {
     const nlohmann::json& list = root.array("occluders");
+    if (list.size() > 32) root.fail("occluders", "at most 32 occluders");
     for (size_t i = 0; i < list.size(); ++i) {
       const JsonObjectReader o(list[i], name, "occluders[" + std::to_string(i) + "]");
       OccluderSpec occluder;

@@ -76,6 +76,8 @@ TEST(Marker, BadDefinitionsAreRefusedNamingTheField) {
         Bad{R"({"version": 1, "name": "m", "tags": []})", "tags"},
         Bad{R"({"version": 1, "name": "m", "tags": [{"id": 1, "size_mm": 10}, {"id": 1, "size_mm": 10}]})", "tags[1].id"},
         Bad{R"({"version": 1, "name": "m", "tags": [{"id": -1, "size_mm": 10}]})", "tags[0].id"},
+        Bad{R"({"version": 1, "name": "m", "tags": [{"id": 587, "size_mm": 10}]})", "tags[0].id"},
+        Bad{R"({"version": 1, "name": "m", "family": "tag16h5", "tags": [{"id": 30, "size_mm": 10}]})", "tags[0].id"},
         Bad{R"({"version": 1, "name": "m", "tags": [{"id": 1, "size_mm": 0}]})", "tags[0].size_mm"},
         Bad{R"({"version": 1, "name": "m", "tags": [{"id": 1, "size_mm": 10, "marker_from_tag": [2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}]})",
             "tags[0].marker_from_tag"},

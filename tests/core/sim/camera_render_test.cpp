@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "base/error.h"
@@ -28,9 +29,12 @@ TEST(Rasterizer, DepthEqualsEmbreeRayCastingThroughEachPixelCentre) {
   const model::TriangleMesh femur = model::loadMesh(sourceDir() / "resources/models/femur_right_mm.stl");
   const sensors::PinholeIntrinsics k{640, 480, 570.3, 570.3, 319.5, 239.5, {}};
   const Rigid3 cam_from_femur = Rigid3::translation({5, -10, 650}) * Rigid3::fromAxisAngle(Eigen::Vector3d(1.2, 0.3, 0.1));
+  // With back faces culled as the room draws the closed femur (+1: outward winding), and without.
+  for (int cull : {0, 1}) {
+  SCOPED_TRACE("cull " + std::to_string(cull));
   Rasterizer raster(k);
   raster.clear();
-  raster.drawMesh(femur, cam_from_femur, 1);
+  raster.drawMesh(femur, cam_from_femur, 1, cull);
   Raycaster raycaster;
   raycaster.addMesh(femur, cam_from_femur);
   int both = 0, only_one = 0;
@@ -51,6 +55,33 @@ TEST(Rasterizer, DepthEqualsEmbreeRayCastingThroughEachPixelCentre) {
   EXPECT_GT(both, 5000);
   EXPECT_LT(only_one, both / 500);
   EXPECT_LT(worst, 0.01);  // mm
+  }
+  // Culling the wrong side leaves only the far surfaces: deeper than Embree's nearest hit.
+  Rasterizer inside_out(k);
+  inside_out.clear();
+  inside_out.drawMesh(femur, cam_from_femur, 1, -1);
+  Rasterizer normal(k);
+  normal.clear();
+  normal.drawMesh(femur, cam_from_femur, 1, 1);
+  int deeper = 0;
+  for (size_t i = 0; i < normal.samples().size(); ++i)
+    deeper += normal.samples()[i].object && inside_out.samples()[i].inv_z < normal.samples()[i].inv_z * 0.999f;
+  EXPECT_GT(deeper, 5000);
+}
+
+TEST(Rasterizer, TrianglesCrossingTheNearPlaneAreClipped) {
+  const sensors::PinholeIntrinsics k{200, 100, 100, 100, 99.5, 49.5, {}};
+  Rasterizer raster(k);
+  raster.clear();
+  // A floor quad 20 mm below the camera from 5 mm (behind the near plane) to 500 mm ahead.
+  model::TriangleMesh floor;
+  floor.vertices = {{-100, 20, 5}, {100, 20, 5}, {100, 20, 500}, {-100, 20, 500}};
+  floor.triangles = {{0, 1, 2}, {0, 2, 3}};
+  raster.drawMesh(floor, {}, 1);
+  // Row 89 sees the floor at z = 100 * 20 / 39.5 = 50.6 mm, in front of the near plane: drawn.
+  ASSERT_EQ(raster.sample(89, 100).object, 1);
+  EXPECT_NEAR(1.0 / raster.sample(89, 100).inv_z, 100 * 20 / 39.5, 1e-3);
+  EXPECT_EQ(raster.sample(10, 100).object, 0);  // above the horizon: nothing
 }
 
 TEST(Rasterizer, TexturesAndPlanesLandWhereTheyProject) {
@@ -94,8 +125,12 @@ TEST(TagTexture, TheLibrarysTagsEqualThePublishedImages) {
       for (int col = 0; col < 10; ++col)
         EXPECT_EQ(tag.pixels.at(row, col), reference.at<std::uint8_t>(row, col)) << name << " " << row << "," << col;
   }
-  EXPECT_THROW(aprilTagImage("tag36h11", 587), InvalidInput);  // the family has 587 codes
   EXPECT_THROW(aprilTagImage("tag99h1", 0), InvalidInput);
+  // The marker files' family table agrees with the library's code counts.
+  for (const auto& family : model::aprilTagFamilies()) {
+    EXPECT_NO_THROW(aprilTagImage(family.name, family.codes - 1)) << family.name;
+    EXPECT_THROW(aprilTagImage(family.name, family.codes), InvalidInput) << family.name;
+  }
 }
 
 struct Detection {
@@ -154,7 +189,8 @@ std::map<int, std::array<Eigen::Vector2d, 4>> projectedCorners(const OperatingRo
   return out;
 }
 
-// Detected corners against the true ones (each to its nearest: the corner order is the tracker's business).
+// Detected corners against the true ones, in order: the library's p[0..3] are the tag frame's (-h, -h), (h, -h),
+// (h, h), (-h, h) (bottom-left, bottom-right, top-right, top-left as the tag is read).
 struct CornerErrors {
   std::set<int> ids;
   double worst_px = 0;
@@ -176,11 +212,10 @@ CornerErrors compare(const std::vector<Detection>& detections, const std::map<in
         }))
       continue;
     e.ids.insert(d.id);
-    for (const auto& c : d.corners) {
-      double nearest = INFINITY;
-      for (const auto& t : it->second) nearest = std::min(nearest, (c - t).norm());
-      e.worst_px = std::max(e.worst_px, nearest);
-      sum_sq += nearest * nearest;
+    for (size_t i = 0; i < 4; ++i) {
+      const double error = (d.corners[i] - it->second[i]).norm();
+      e.worst_px = std::max(e.worst_px, error);
+      sum_sq += error * error;
       ++n;
     }
   }
@@ -246,6 +281,19 @@ TEST(ColorCameras, NoiseAndBlurFollowTheSpec) {
   EXPECT_NEAR(sum / n, 0, 0.1);
   EXPECT_NEAR(std::sqrt(sum_sq / n), 4.0, 0.2);
   EXPECT_EQ(a.rgb, flat.renderColor(0).rgb);  // and the same frame again is the same
+
+  // blur_px is the sigma of a Gaussian, in pixels: without noise, blurring the sharp frame gives the blurred one.
+  s.color_camera.noise = 0;
+  s.color_camera.blur_px = 0;
+  OperatingRoom sharp_room(s);
+  s.color_camera.blur_px = 1.5;
+  OperatingRoom blurred_room(s);
+  const sensors::ColorFrame sharp = sharp_room.renderColor(0), blurred = blurred_room.renderColor(0);
+  cv::Mat sharp_mat(480, 640, CV_8UC3, const_cast<std::uint8_t*>(sharp.rgb.data.data())), expected;
+  cv::GaussianBlur(sharp_mat, expected, cv::Size(0, 0), 1.5);
+  const cv::Mat got(480, 640, CV_8UC3, const_cast<std::uint8_t*>(blurred.rgb.data.data()));
+  EXPECT_LE(cv::norm(got, expected, cv::NORM_INF), 1.0);
+  EXPECT_GT(cv::norm(sharp_mat, expected, cv::NORM_INF), 40.0);  // and the blur is visible at the tags' edges
 }
 
 }  // namespace

@@ -384,6 +384,22 @@ TEST(OperatingRoom, AnOccluderCrossesTheCameraConeAndTheDepthImage) {
   EXPECT_FALSE(room.truth(o.start_s + o.duration_s + 0.1).cone_blocked);
   // At the ends of its path it is beside the cone.
   EXPECT_FALSE(room.truth(o.start_s + 0.01).cone_blocked);
+  // Close to the camera, where the cone is narrow, an instrument still blocks it.
+  Scenario near = femurOnly();
+  near.occluders.push_back({"instrument", 1.0, 2.0, 300, 0.9});
+  OperatingRoom near_room(near);
+  EXPECT_TRUE(near_room.truth(2.0).cone_blocked);
+  EXPECT_FALSE(near_room.truth(1.05).cone_blocked);
+}
+
+TEST(OperatingRoom, ADrillAlongAnyPlannedDirectionHasAFrame) {
+  Scenario s = defaultScenario(sourceDir() / "resources");
+  s.direction = -Eigen::Vector3d::UnitX();  // straight down, posterior: the usual "cube up" reference is the axis
+  s.drill.final_angle_deg = 0;
+  OperatingRoom room(s);
+  const Truth truth = room.truth(s.drill.start_s + s.drill.approach_s + 0.5);
+  const geometry::Rigid3 femur_from_drill = truth.world_from_femur.inverse() * truth.world_from_drill;
+  EXPECT_NEAR(femur_from_drill.rotate(Eigen::Vector3d::UnitZ()).dot(s.direction), 1, 1e-4);
 }
 
 TEST(OperatingRoom, TheHeadsetGlancesAtMarker2ThenWatchesTheSurgicalSite) {
