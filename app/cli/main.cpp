@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   cli::addModelCommands(app, action);
   cli::addRecordingCommands(app, action);
   cli::addSimCommand(app, action);
+  cli::addIrCommands(app, action);
   cli::addDemoCommand(app, action);
 
   try {

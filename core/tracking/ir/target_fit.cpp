@@ -1,0 +1,242 @@
+// Identification by inter-sphere distances (backtracking over the spheres, one may be hidden) and the rigid fit.
+#include "tracking/ir/target_fit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "base/error.h"
+#include "geometry/paired_point.h"
+
+namespace hipnav::tracking::ir {
+
+void TargetFitOptions::validate() const {
+  if (!(distance_tolerance_mm > 0) || !(max_rms_mm > 0)) throw InvalidInput("target fit: tolerances must be positive");
+  if (max_search_steps < 1) throw InvalidInput("target fit: max_search_steps must be >= 1");
+}
+
+const char* targetStatusName(TargetStatus status) {
+  switch (status) {
+    case TargetStatus::ok: return "ok";
+    case TargetStatus::lost: return "lost";
+    case TargetStatus::ambiguous: return "ambiguous";
+    case TargetStatus::bad_fit: return "bad_fit";
+  }
+  return "?";
+}
+
+namespace {
+
+struct Candidate {
+  std::vector<int> points;  // per sphere, -1 hidden
+  int seen = 0;
+  double rms = 0;
+  geometry::Rigid3 pose;
+};
+
+// All assignments whose pairwise distances agree with the design, by depth-first search over the spheres.
+class Matcher {
+ public:
+  Matcher(const std::vector<Eigen::Vector3d>& points, const std::vector<bool>& used, const model::IrTargetDefinition& target,
+          const TargetFitOptions& options)
+      : points_(points), used_(used), target_(target), options_(options), n_(target.spheres_mm.size()),
+        assignment_(n_, -1) {
+    const size_t m = points.size();
+    distance_.resize(m * m);
+    for (size_t i = 0; i < m; ++i)
+      for (size_t j = 0; j < m; ++j) distance_[i * m + j] = (points[i] - points[j]).norm();
+  }
+
+  std::vector<Candidate> run() {
+    search(0, 0);
+    return found_;
+  }
+  bool exhausted() const { return steps_ >= options_.max_search_steps; }
+
+ private:
+  void search(size_t sphere, int hidden) {
+    if (++steps_ >= options_.max_search_steps) return;
+    if (sphere == n_) {
+      if (static_cast<int>(n_) - hidden >= 3) found_.push_back({assignment_, static_cast<int>(n_) - hidden, 0, {}});
+      return;
+    }
+    const size_t m = points_.size();
+    for (size_t p = 0; p < m; ++p) {
+      if (used_[p]) continue;
+      bool fits = true;
+      for (size_t s = 0; s < sphere && fits; ++s) {
+        const int q = assignment_[s];
+        if (q < 0) continue;
+        if (q == static_cast<int>(p)) fits = false;
+        else {
+          const double design = (target_.spheres_mm[sphere] - target_.spheres_mm[s]).norm();
+          fits = std::abs(distance_[p * m + static_cast<size_t>(q)] - design) <= options_.distance_tolerance_mm;
+        }
+      }
+      if (!fits) continue;
+      assignment_[sphere] = static_cast<int>(p);
+      search(sphere + 1, hidden);
+      assignment_[sphere] = -1;
+    }
+    const bool may_hide = options_.allow_one_hidden && n_ >= 4 && hidden == 0;
+    if (may_hide) search(sphere + 1, hidden + 1);
+  }
+
+  const std::vector<Eigen::Vector3d>& points_;
+  const std::vector<bool>& used_;
+  const model::IrTargetDefinition& target_;
+  const TargetFitOptions& options_;
+  size_t n_;
+  std::vector<int> assignment_;
+  std::vector<double> distance_;
+  std::vector<Candidate> found_;
+  int steps_ = 0;
+};
+
+bool fit(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target, Candidate& c) {
+  std::vector<Eigen::Vector3d> design, measured;
+  for (size_t s = 0; s < c.points.size(); ++s)
+    if (c.points[s] >= 0) {
+      design.push_back(target.spheres_mm[s]);
+      measured.push_back(points[static_cast<size_t>(c.points[s])]);
+    }
+  try {
+    const auto r = geometry::registerPairedPoints(design, measured);
+    c.pose = r.fixed_from_moving;
+    c.rms = r.fre_mm;
+    return true;
+  } catch (const InvalidInput&) {
+    return false;  // collinear points: no pose
+  }
+}
+
+TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Eigen::Vector3d>& points,
+                   const std::vector<bool>& used, const TargetFitOptions& options) {
+  TargetPose result;
+  result.target = target.name;
+  result.point_of_sphere.assign(target.spheres_mm.size(), -1);
+  Matcher matcher(points, used, target, options);
+  std::vector<Candidate> candidates = matcher.run();
+  if (matcher.exhausted()) {
+    result.reason = "too many candidate points (" + std::to_string(points.size()) + ") to search";
+    return result;
+  }
+  std::erase_if(candidates, [&](Candidate& c) { return !fit(points, target, c); });
+  if (candidates.empty()) {
+    result.reason = points.size() < 3 ? std::to_string(points.size()) + " sphere point(s), at least 3 needed"
+                                      : "no 3 of " + std::to_string(points.size()) +
+                                            " points have the target's inter-sphere distances";
+    return result;
+  }
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+    return a.seen != b.seen ? a.seen > b.seen : a.rms < b.rms;
+  });
+  const Candidate& best = candidates.front();
+  result.point_of_sphere = best.points;
+  result.spheres_used = best.seen;
+  result.sensor_from_target = best.pose;
+  result.rms_mm = best.rms;
+  // Another assignment as complete and nearly as good, on other points: which one is the target is a guess.
+  for (size_t i = 1; i < candidates.size(); ++i) {
+    const Candidate& other = candidates[i];
+    if (other.seen < best.seen) break;
+    std::vector<int> a = best.points, b = other.points;
+    std::sort(a.begin(), a.end());
+    std::sort(b.begin(), b.end());
+    if (a != b && other.rms < 1.5 * best.rms + 0.3) {
+      result.status = TargetStatus::ambiguous;
+      result.reason = "two sets of points fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(other.rms) + " mm)";
+      return result;
+    }
+  }
+  if (best.rms > options.max_rms_mm) {
+    result.status = TargetStatus::bad_fit;
+    result.reason = "fit RMS " + std::to_string(best.rms) + " mm above " + std::to_string(options.max_rms_mm) + " mm";
+    return result;
+  }
+  result.status = TargetStatus::ok;
+  return result;
+}
+
+}  // namespace
+
+std::vector<TargetPose> fitTargets(const std::vector<Eigen::Vector3d>& points,
+                                   const std::vector<model::IrTargetDefinition>& targets, const TargetFitOptions& options) {
+  options.validate();
+  std::vector<bool> used(points.size(), false);
+  std::vector<TargetPose> poses;
+  for (const auto& target : targets) {
+    TargetPose pose = poseFor(target, points, used, options);
+    if (pose.status == TargetStatus::ok)
+      for (int p : pose.point_of_sphere)
+        if (p >= 0) used[static_cast<size_t>(p)] = true;
+    poses.push_back(std::move(pose));
+  }
+  return poses;
+}
+
+namespace {
+
+struct LineFrame {
+  Eigen::Vector3d origin;
+  Eigen::Matrix3d axes;
+};
+
+// The closest point of the two lines a0-a1 and b0-b1, and the frame x = line a, z = a x b.
+bool lineFrame(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Eigen::Vector3d& b0, const Eigen::Vector3d& b1,
+               LineFrame& out, double* gap = nullptr) {
+  const Eigen::Vector3d u = (a1 - a0).normalized(), v = (b1 - b0).normalized();
+  const Eigen::Vector3d w0 = a0 - b0;
+  const double b = u.dot(v), d = u.dot(w0), e = v.dot(w0);
+  const double denom = 1 - b * b;
+  if (denom < 1e-9) return false;  // parallel
+  const double s = (b * e - d) / denom, t = (e - b * d) / denom;
+  const Eigen::Vector3d pa = a0 + s * u, pb = b0 + t * v;
+  if (gap) *gap = (pa - pb).norm();
+  out.origin = 0.5 * (pa + pb);
+  const Eigen::Vector3d z = u.cross(v).normalized();
+  out.axes << u, z.cross(u), z;
+  return true;
+}
+
+}  // namespace
+
+TargetPose linesPose(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target,
+                     const TargetPose& identified) {
+  TargetPose result = identified;
+  if (target.spheres_mm.size() != 4 || identified.spheres_used != 4) {
+    result.status = TargetStatus::lost;
+    result.reason = "the lines method needs all 4 spheres";
+    return result;
+  }
+  // The pairing of opposite spheres: the one whose two lines pass closest in the design.
+  const int pairings[3][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}};
+  const auto& d = target.spheres_mm;
+  int best = -1;
+  double best_gap = INFINITY;
+  LineFrame design;
+  for (int i = 0; i < 3; ++i) {
+    LineFrame f;
+    double gap;
+    const auto& p = pairings[i];
+    if (lineFrame(d[static_cast<size_t>(p[0])], d[static_cast<size_t>(p[1])], d[static_cast<size_t>(p[2])],
+                  d[static_cast<size_t>(p[3])], f, &gap) && gap < best_gap) {
+      best_gap = gap;
+      best = i;
+      design = f;
+    }
+  }
+  auto at = [&](int sphere) { return points[static_cast<size_t>(identified.point_of_sphere[static_cast<size_t>(sphere)])]; };
+  LineFrame measured;
+  if (best < 0 || !lineFrame(at(pairings[best][0]), at(pairings[best][1]), at(pairings[best][2]), at(pairings[best][3]), measured)) {
+    result.status = TargetStatus::lost;
+    result.reason = "the lines through opposite spheres are parallel";
+    return result;
+  }
+  // sensor_from_target maps the design's line frame onto the measured one.
+  const geometry::Rigid3 sensor_from_lines(measured.axes, measured.origin), target_from_lines(design.axes, design.origin);
+  result.sensor_from_target = sensor_from_lines * target_from_lines.inverse();
+  return result;
+}
+
+}  // namespace hipnav::tracking::ir

@@ -1,0 +1,122 @@
+#include "tracking/ir/tof_tracker.h"
+
+#include <chrono>
+
+#include "base/error.h"
+
+namespace hipnav::tracking::ir {
+
+const char* irMethodName(IrMethod method) { return method == IrMethod::rigid ? "rigid" : "lines"; }
+
+void TofTrackerOptions::validate() const {
+  if (!(min_distance_mm > 0) || !(max_distance_mm >= min_distance_mm))
+    throw InvalidInput("ToF tracker: need 0 < min_distance_mm <= max_distance_mm");
+  if (!(min_roundness >= 0 && min_roundness <= 1)) throw InvalidInput("ToF tracker: min_roundness must be in [0, 1]");
+  if (centre_margin_px < 1 || centre_margin_px > 10) throw InvalidInput("ToF tracker: centre_margin_px must be in [1, 10]");
+  if (custom_threshold && threshold.low > threshold.high) throw InvalidInput("ToF tracker: threshold low > high");
+  fit.validate();
+}
+
+TofTargetTracker::TofTargetTracker(std::vector<model::IrTargetDefinition> targets, TofTrackerOptions options)
+    : targets_(std::move(targets)), options_(options) {
+  options_.validate();
+  if (targets_.empty()) throw InvalidInput("ToF tracker: no targets to track");
+  for (const auto& t : targets_)
+    if (t.sphere_diameter_mm != targets_.front().sphere_diameter_mm)
+      throw InvalidInput("ToF tracker: targets '" + targets_.front().name + "' and '" + t.name +
+                         "' have different sphere sizes; track them with two trackers");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+std::string frameProblem(const sensors::TofFrame& frame) {
+  if (!frame.unprojection) return "the frame has no unprojection map";
+  const auto& map = *frame.unprojection;
+  const int w = frame.reflectivity.width, h = frame.reflectivity.height;
+  if (w < 2 || h < 2 || frame.reflectivity.channels != 1) return "the reflectivity image is empty or not one channel";
+  if (frame.depth_mm.width != w || frame.depth_mm.height != h || frame.depth_mm.channels != 1)
+    return "depth " + std::to_string(frame.depth_mm.width) + "x" + std::to_string(frame.depth_mm.height) +
+           " does not match reflectivity " + std::to_string(w) + "x" + std::to_string(h);
+  if (map.u.width != w || map.u.height != h || map.v.width != w || map.v.height != h)
+    return "the unprojection map is " + std::to_string(map.u.width) + "x" + std::to_string(map.u.height) +
+           ", the frame " + std::to_string(w) + "x" + std::to_string(h);
+  if (frame.reflectivity.data.size() != frame.reflectivity.pixelCount() || frame.depth_mm.data.size() != frame.depth_mm.pixelCount())
+    return "the image buffers do not match their sizes";
+  return "";
+}
+
+}  // namespace
+
+IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
+  const auto start = Clock::now();
+  IrTrackingResult result;
+  auto lostAll = [&](const std::string& reason) {
+    for (const auto& t : targets_) {
+      TargetPose pose;
+      pose.target = t.name;
+      pose.reason = reason;
+      pose.point_of_sphere.assign(t.spheres_mm.size(), -1);
+      result.targets.push_back(pose);
+    }
+  };
+  if (const std::string problem = frameProblem(frame); !problem.empty()) {
+    lostAll(problem);
+    return result;
+  }
+  const auto& map = *frame.unprojection;
+  if (map_ != &map || map_owner_ != frame.unprojection) {
+    map_owner_ = frame.unprojection;
+    map_ = &map;
+    region_ = validRegion(map);
+    const int cc = static_cast<int>(map.valid_centre_col), cr = static_cast<int>(map.valid_centre_row);
+    const double du = std::abs(map.u.at(cr, std::min(cc + 1, map.u.width - 1)) - map.u.at(cr, cc));
+    filter_ = sphereBlobFilter(targets_.front().sphere_diameter_mm, du > 0 ? 1.0 / du : 200.0, options_.min_distance_mm,
+                               options_.max_distance_mm);
+    filter_.min_roundness = options_.min_roundness;
+  }
+
+  auto t = Clock::now();
+  const ThresholdRange range = options_.custom_threshold ? options_.threshold : defaultThreshold(frame.sensor.reflectivity_bits);
+  binarize(frame.reflectivity, range, region_, runs_);
+  result.times.binarize_ms = msSince(t);
+
+  t = Clock::now();
+  findBlobs(runs_, region_, blobs_);
+  const std::vector<Blob> kept = filterBlobs(blobs_, filter_);
+  result.blobs_found = static_cast<int>(blobs_.size());
+  result.blobs_kept = static_cast<int>(kept.size());
+  result.times.blobs_ms = msSince(t);
+
+  t = Clock::now();
+  const double radius = targets_.front().sphere_diameter_mm / 2;
+  for (const Blob& blob : kept) {
+    const SphereCentre c = options_.method == IrMethod::rigid
+                               ? sphereCentreFromDepth(frame, blob, weightedCentre(frame.reflectivity, blob, options_.centre_margin_px), radius,
+                                                      range.low)
+                               : seedSphereCentre(frame, blob);
+    if (c.ok) result.points_mm.push_back(c.centre_mm);
+  }
+  result.times.unproject_ms = msSince(t);
+
+  t = Clock::now();
+  if (kept.empty()) {
+    lostAll(blobs_.empty() ? "no bright blobs" : std::to_string(blobs_.size()) + " bright blobs, none sphere-like");
+  } else {
+    // The seed's reconstruction had no fit-quality gate: `lines` keeps identified targets whatever their RMS.
+    TargetFitOptions fit = options_.fit;
+    if (options_.method == IrMethod::lines) fit.max_rms_mm = 1e9;
+    result.targets = fitTargets(result.points_mm, targets_, fit);
+    if (options_.method == IrMethod::lines)
+      for (size_t i = 0; i < result.targets.size(); ++i)
+        if (result.targets[i].status == TargetStatus::ok)
+          result.targets[i] = linesPose(result.points_mm, targets_[i], result.targets[i]);
+  }
+  result.times.reconstruct_ms = msSince(t);
+  result.times.total_ms = msSince(start);
+  return result;
+}
+
+}  // namespace hipnav::tracking::ir
