@@ -1,4 +1,4 @@
-// Run-length binarization and union-find labelling: each pixel is read once, and only the few bright ones are
+// PixelRun-length binarization and union-find labelling: each pixel is read once, and only the few bright ones are
 // looked at twice.
 #include "tracking/ir/blobs.h"
 
@@ -47,7 +47,7 @@ ValidRegion wholeImage(int width, int height) {
 namespace {
 
 template <typename T>
-void binarizeImage(const sensors::Image<T>& image, ThresholdRange range, const ValidRegion& region, std::vector<Run>& runs) {
+void binarizeImage(const sensors::Image<T>& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs) {
   if (image.width != region.width || image.height != region.height || image.channels != 1)
     throw InvalidInput("binarize: the image is " + std::to_string(image.width) + "x" + std::to_string(image.height) +
                        "x" + std::to_string(image.channels) + ", the valid region " + std::to_string(region.width) +
@@ -91,10 +91,10 @@ struct Moments {
 
 }  // namespace
 
-void binarize(const sensors::ImageU16& image, ThresholdRange range, const ValidRegion& region, std::vector<Run>& runs) {
+void binarize(const sensors::ImageU16& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs) {
   binarizeImage(image, range, region, runs);
 }
-void binarize(const sensors::ImageU8& image, ThresholdRange range, const ValidRegion& region, std::vector<Run>& runs) {
+void binarize(const sensors::ImageU8& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs) {
   binarizeImage(image, range, region, runs);
 }
 
@@ -106,7 +106,7 @@ double Blob::roundness() const {
   return major > 0 ? std::sqrt(std::max(0.0, minor) / major) : 1.0;
 }
 
-void findBlobs(const std::vector<Run>& runs, const ValidRegion& region, std::vector<Blob>& blobs) {
+void findBlobs(const std::vector<PixelRun>& runs, const ValidRegion& region, std::vector<Blob>& blobs) {
   blobs.clear();
   std::vector<int> parent(runs.size());
   std::iota(parent.begin(), parent.end(), 0);
@@ -147,7 +147,7 @@ void findBlobs(const std::vector<Run>& runs, const ValidRegion& region, std::vec
       moments.emplace_back();
     }
     Moments& m = moments[static_cast<size_t>(b)];
-    const Run& r = runs[i];
+    const PixelRun& r = runs[i];
     const double n = r.end - r.begin, first = r.begin, last = r.end - 1.0;
     const double sum_c = n * (first + last) / 2;
     const double sum_cc = (last * (last + 1) * (2 * last + 1) - (first - 1) * first * (2 * first - 1)) / 6;

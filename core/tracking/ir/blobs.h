@@ -33,7 +33,7 @@ struct ValidRegion {
 ValidRegion validRegion(const sensors::UnprojectionMap& map);  // the map's valid circle
 ValidRegion wholeImage(int width, int height);
 
-struct Run {
+struct PixelRun {
   int row;
   int begin;  // first column
   int end;    // one past the last
@@ -41,8 +41,8 @@ struct Run {
 
 // Step 1: the runs of pixels with low <= value <= high inside `region`, row by row. Rows of the image outside
 // the region's height are ignored; the image must be region.width x region.height (InvalidInput otherwise).
-void binarize(const sensors::ImageU16& image, ThresholdRange range, const ValidRegion& region, std::vector<Run>& runs);
-void binarize(const sensors::ImageU8& image, ThresholdRange range, const ValidRegion& region, std::vector<Run>& runs);
+void binarize(const sensors::ImageU16& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs);
+void binarize(const sensors::ImageU8& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs);
 
 struct Blob {
   int area = 0;  // pixels
@@ -55,7 +55,7 @@ struct Blob {
 };
 
 // Step 2: 8-connected components of the runs (runs must be in row order, as binarize() gives them).
-void findBlobs(const std::vector<Run>& runs, const ValidRegion& region, std::vector<Blob>& blobs);
+void findBlobs(const std::vector<PixelRun>& runs, const ValidRegion& region, std::vector<Blob>& blobs);
 
 // Which blobs can be a marker sphere. The area range comes from the sphere's size seen between two distances.
 struct BlobFilter {

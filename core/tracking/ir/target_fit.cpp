@@ -30,6 +30,7 @@ namespace {
 struct Candidate {
   std::vector<int> points;  // per sphere, -1 hidden
   int seen = 0;
+  double distance_error = 0;  // sum of squared differences from the design's distances (a cheap pre-score)
   double rms = 0;
   geometry::Rigid3 pose;
 };
@@ -38,9 +39,9 @@ struct Candidate {
 class Matcher {
  public:
   Matcher(const std::vector<Eigen::Vector3d>& points, const std::vector<bool>& used, const model::IrTargetDefinition& target,
-          const TargetFitOptions& options)
+          const TargetFitOptions& options, bool may_hide)
       : points_(points), used_(used), target_(target), options_(options), n_(target.spheres_mm.size()),
-        assignment_(n_, -1) {
+        assignment_(n_, -1), may_hide_(may_hide) {
     const size_t m = points.size();
     distance_.resize(m * m);
     for (size_t i = 0; i < m; ++i)
@@ -57,7 +58,17 @@ class Matcher {
   void search(size_t sphere, int hidden) {
     if (++steps_ >= options_.max_search_steps) return;
     if (sphere == n_) {
-      if (static_cast<int>(n_) - hidden >= 3) found_.push_back({assignment_, static_cast<int>(n_) - hidden, 0, {}});
+      if (static_cast<int>(n_) - hidden < 3) return;
+      Candidate c{assignment_, static_cast<int>(n_) - hidden, 0, 0, {}};
+      const size_t m = points_.size();
+      for (size_t a = 0; a < n_; ++a)
+        for (size_t b = a + 1; b < n_; ++b)
+          if (assignment_[a] >= 0 && assignment_[b] >= 0) {
+            const double e = distance_[static_cast<size_t>(assignment_[a]) * m + static_cast<size_t>(assignment_[b])] -
+                             (target_.spheres_mm[a] - target_.spheres_mm[b]).norm();
+            c.distance_error += e * e;
+          }
+      found_.push_back(std::move(c));
       return;
     }
     const size_t m = points_.size();
@@ -78,8 +89,7 @@ class Matcher {
       search(sphere + 1, hidden);
       assignment_[sphere] = -1;
     }
-    const bool may_hide = options_.allow_one_hidden && n_ >= 4 && hidden == 0;
-    if (may_hide) search(sphere + 1, hidden + 1);
+    if (may_hide_ && n_ >= 4 && hidden == 0) search(sphere + 1, hidden + 1);
   }
 
   const std::vector<Eigen::Vector3d>& points_;
@@ -91,6 +101,7 @@ class Matcher {
   std::vector<double> distance_;
   std::vector<Candidate> found_;
   int steps_ = 0;
+  bool may_hide_;
 };
 
 bool fit(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target, Candidate& c) {
@@ -115,39 +126,49 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Ei
   TargetPose result;
   result.target = target.name;
   result.point_of_sphere.assign(target.spheres_mm.size(), -1);
-  Matcher matcher(points, used, target, options);
-  std::vector<Candidate> candidates = matcher.run();
-  if (matcher.exhausted()) {
-    result.reason = "too many candidate points (" + std::to_string(points.size()) + ") to search";
-    return result;
+  // All spheres first; only when no complete set exists, sets with one sphere hidden.
+  std::vector<Candidate> candidates;
+  for (bool hide : {false, true}) {
+    if (hide && (!options.allow_one_hidden || !candidates.empty())) break;
+    Matcher matcher(points, used, target, options, hide);
+    candidates = matcher.run();
+    if (matcher.exhausted()) {
+      result.reason = "too many candidate points (" + std::to_string(points.size()) + ") to search";
+      return result;
+    }
   }
-  std::erase_if(candidates, [&](Candidate& c) { return !fit(points, target, c); });
-  if (candidates.empty()) {
+  // Cheapest first by the distance pre-score; only the best two are fitted (the second for ambiguity).
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+    return a.seen != b.seen ? a.seen > b.seen : a.distance_error < b.distance_error;
+  });
+  std::vector<Candidate> fitted;
+  for (auto& c : candidates) {
+    if (fitted.size() == 2) break;
+    if (!fitted.empty()) {
+      std::vector<int> a = fitted.front().points, b = c.points;
+      std::sort(a.begin(), a.end());
+      std::sort(b.begin(), b.end());
+      if (a == b) continue;  // the same points in another order
+    }
+    if (fit(points, target, c)) fitted.push_back(c);
+  }
+  if (fitted.empty()) {
     result.reason = points.size() < 3 ? std::to_string(points.size()) + " sphere point(s), at least 3 needed"
                                       : "no 3 of " + std::to_string(points.size()) +
                                             " points have the target's inter-sphere distances";
     return result;
   }
-  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
-    return a.seen != b.seen ? a.seen > b.seen : a.rms < b.rms;
-  });
-  const Candidate& best = candidates.front();
+  if (fitted.size() == 2 && fitted[1].rms < fitted[0].rms) std::swap(fitted[0], fitted[1]);
+  const Candidate& best = fitted.front();
   result.point_of_sphere = best.points;
   result.spheres_used = best.seen;
   result.sensor_from_target = best.pose;
   result.rms_mm = best.rms;
   // Another assignment as complete and nearly as good, on other points: which one is the target is a guess.
-  for (size_t i = 1; i < candidates.size(); ++i) {
-    const Candidate& other = candidates[i];
-    if (other.seen < best.seen) break;
-    std::vector<int> a = best.points, b = other.points;
-    std::sort(a.begin(), a.end());
-    std::sort(b.begin(), b.end());
-    if (a != b && other.rms < 1.5 * best.rms + 0.3) {
-      result.status = TargetStatus::ambiguous;
-      result.reason = "two sets of points fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(other.rms) + " mm)";
-      return result;
-    }
+  if (fitted.size() == 2 && fitted[1].seen == best.seen && fitted[1].rms < 1.5 * best.rms + 0.3) {
+    result.status = TargetStatus::ambiguous;
+    result.reason = "two sets of points fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(fitted[1].rms) + " mm)";
+    return result;
   }
   if (best.rms > options.max_rms_mm) {
     result.status = TargetStatus::bad_fit;

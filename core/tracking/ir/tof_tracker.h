@@ -61,7 +61,7 @@ class TofTargetTracker {
   std::shared_ptr<const sensors::UnprojectionMap> map_owner_;
   ValidRegion region_;
   BlobFilter filter_;
-  std::vector<Run> runs_;
+  std::vector<PixelRun> runs_;
   std::vector<Blob> blobs_;
 };
 

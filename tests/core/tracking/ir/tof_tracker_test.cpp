@@ -1,60 +1,158 @@
-// The ToF target tracker on simulated frames: pose against ground truth, and bad frames.
+// The ToF target tracker on simulated frames: pose against ground truth, the seed's hexapod experiment, and bad
+// frames.
 #include "tracking/ir/tof_tracker.h"
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include "sim/operating_room.h"
 #include "support/temp_dir.h"
+#include "tracking/ir/ir_evaluation.h"
 
 namespace hipnav::tracking::ir {
 namespace {
 
 using hipnav::testing::sourceDir;
 
-TEST(TofTargetTracker, ProbeAccuracy) {
+sim::Scenario baseScenario() {
   sim::Scenario s = sim::defaultScenario(sourceDir() / "resources");
-  s.motion.kind = sim::MotionSpec::Kind::gentle;
   s.drill.enabled = false;
+  return s;
+}
+
+// Tracks `frames` ToF frames (every `step`-th) and evaluates them against the truth.
+IrEvaluation trackAndEvaluate(sim::OperatingRoom& room, IrMethod method, std::uint64_t frames, std::uint64_t step = 1,
+                              bool settled_only = false) {
+  TofTrackerOptions options;
+  options.method = method;
+  const auto& target = room.scenario().ir_targets.front().definition;
+  TofTargetTracker tracker({target}, options);
+  std::vector<MeasuredPose> measured;
+  std::vector<TruePose> truth;
+  for (std::uint64_t seq = 0; seq < frames; seq += step) {
+    const sim::Truth t = room.truth(static_cast<double>(seq) / room.tofRateHz());
+    if (settled_only && !t.settled) continue;
+    const IrTrackingResult r = tracker.track(room.renderTof(seq));
+    measured.push_back({seq, r.targets.front().status == TargetStatus::ok, r.targets.front().sensor_from_target});
+    truth.push_back({seq, t.world_from_tof.inverse() * t.world_from_ir_target.at(target.name), t.hexapod_move, t.settled});
+  }
+  return evaluateIrTracking(measured, truth);
+}
+
+TEST(TofTargetTracker, TracksTheSimulatedTargetWithinItsNoise) {
+  sim::Scenario s = baseScenario();
+  s.motion.kind = sim::MotionSpec::Kind::gentle;
   sim::OperatingRoom room(s);
-  for (IrMethod method : {IrMethod::rigid, IrMethod::lines}) {
-    TofTrackerOptions options;
-    options.method = method;
-    TofTargetTracker tracker({s.ir_targets.front().definition}, options);
-    double sum_t = 0, sum_r = 0, max_t = 0;
-    int ok = 0;
-    for (std::uint64_t seq = 0; seq < 60; ++seq) {
-      const auto frame = room.renderTof(seq);
-      const auto truth = room.truth(seq / room.tofRateHz());
-      const auto result = tracker.track(frame);
-      const auto& pose = result.targets.front();
-      if (seq < 3) {
-        const geometry::Rigid3 tof_from_target = truth.world_from_tof.inverse() * truth.world_from_ir_target.begin()->second;
-        for (const auto& sphere : s.ir_targets.front().definition.spheres_mm) {
-          const Eigen::Vector3d c = tof_from_target * sphere;
-          double best = 1e9; Eigen::Vector3d bp;
-          for (const auto& p : result.points_mm) if ((p - c).norm() < best) { best = (p - c).norm(); bp = p; }
-          const Eigen::Vector3d d = bp - c;
-          const Eigen::Vector3d ray = c.normalized();
-          std::printf("  sphere at z %.1f: error %.2f mm (along ray %.2f, lateral %.2f)\n", c.z(), best, d.dot(ray), (d - d.dot(ray) * ray).norm());
-        }
-      }
-      if (pose.status != TargetStatus::ok) {
-        std::printf("frame %d: %s %s (blobs %d kept %d points %zu)\n", int(seq), targetStatusName(pose.status), pose.reason.c_str(),
-                    result.blobs_found, result.blobs_kept, result.points_mm.size());
-        continue;
-      }
-      ++ok;
-      const geometry::Rigid3 expected = truth.world_from_tof.inverse() * truth.world_from_ir_target.begin()->second;
-      const double dt = (pose.sensor_from_target.translation() - expected.translation()).norm();
-      const double dr = Eigen::AngleAxisd(pose.sensor_from_target.rotation() * expected.rotation().inverse()).angle() * 57.3;
-      sum_t += dt;
-      sum_r += dr;
-      max_t = std::max(max_t, dt);
-      if (seq == 0) std::printf("times: bin %.3f blobs %.3f unproj %.3f rec %.3f total %.3f ms\n", result.times.binarize_ms,
-                                result.times.blobs_ms, result.times.unproject_ms, result.times.reconstruct_ms, result.times.total_ms);
-    }
-    std::printf("%s: ok %d/60, mean translation error %.3f mm (max %.3f), rotation %.3f deg\n", irMethodName(method), ok,
-                sum_t / ok, max_t, sum_r / ok);
+  const IrEvaluation rigid = trackAndEvaluate(room, IrMethod::rigid, 90);
+  EXPECT_GE(rigid.detectionRate(), 0.98);
+  EXPECT_LT(rigid.translation_mm.mean, 0.8);
+  EXPECT_LT(rigid.rotation_deg.mean, 1.5);
+  const IrEvaluation lines = trackAndEvaluate(room, IrMethod::lines, 90);
+  // The seed's sphere centres lie on the surface: about a radius (5.75 mm) too close.
+  EXPECT_GT(lines.translation_mm.mean, 3.0);
+}
+
+// The first seed's experiment: 44 hexapod moves of 2 mm steps at 600 mm, default noise. Seed: 0.76 mm.
+TEST(TofTargetTracker, HexapodDisplacementsBeatTheSeed) {
+  const auto loaded = sim::loadScenario(sourceDir() / "resources/scenarios/hexapod-translations.json", sourceDir() / "resources");
+  sim::OperatingRoom room(loaded.scenario);
+  const auto frames = static_cast<std::uint64_t>(loaded.scenario.duration_s * room.tofRateHz());
+  const IrEvaluation rigid = trackAndEvaluate(room, IrMethod::rigid, frames, 1, true);
+  const IrEvaluation lines = trackAndEvaluate(room, IrMethod::lines, frames, 1, true);
+  RecordProperty("rigid_displacement_mean_mm", std::to_string(rigid.displacement_mm.mean));
+  RecordProperty("lines_displacement_mean_mm", std::to_string(lines.displacement_mm.mean));
+  EXPECT_EQ(rigid.displacement_mm.n, 44);
+  EXPECT_LE(rigid.displacement_mm.mean, 0.25);
+  EXPECT_LE(rigid.displacement_mm.mean, 0.5 * lines.displacement_mm.mean);
+  EXPECT_GE(rigid.detectionRate(), 0.99);
+}
+
+TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
+  sim::Scenario s = baseScenario();
+  s.tof.spurious_reflections = 0;
+  sim::OperatingRoom room(s);
+  TofTargetTracker tracker({s.ir_targets.front().definition});
+  const sensors::TofFrame good = room.renderTof(0);
+  ASSERT_EQ(tracker.track(good).targets.front().status, TargetStatus::ok);
+
+  auto expectLost = [&](const sensors::TofFrame& frame, const std::string& reason_part) {
+    const auto start = std::chrono::steady_clock::now();
+    const IrTrackingResult r = tracker.track(frame);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ASSERT_EQ(r.targets.size(), 1u);
+    EXPECT_NE(r.targets.front().status, TargetStatus::ok) << reason_part;
+    EXPECT_NE(r.targets.front().reason.find(reason_part), std::string::npos) << r.targets.front().reason;
+    EXPECT_LT(seconds, 1.0);  // generous: a shared machine; the point is no runaway search
+  };
+  sensors::TofFrame dark = good;
+  for (auto& v : dark.reflectivity.data) v = std::min<std::uint16_t>(v, 200);
+  expectLost(dark, "no bright blobs");
+  sensors::TofFrame saturated = good;
+  for (auto& v : saturated.reflectivity.data) v = 255;
+  expectLost(saturated, "none sphere-like");
+  sensors::TofFrame no_depth = good;
+  for (auto& v : no_depth.depth_mm.data) v = 0;
+  expectLost(no_depth, "0 sphere point(s)");
+  sensors::TofFrame small = good;
+  small.depth_mm = sensors::ImageU16(100, 100);
+  expectLost(small, "does not match reflectivity");
+  sensors::TofFrame no_map = good;
+  no_map.unprojection.reset();
+  expectLost(no_map, "no unprojection map");
+  // 200 spurious spots: the target is still found among them, or lost with a reason, quickly.
+  s.tof.spurious_reflections = 200;
+  sim::OperatingRoom busy_room(s);
+  const auto start = std::chrono::steady_clock::now();
+  const IrTrackingResult busy = tracker.track(busy_room.renderTof(0));
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
+  EXPECT_GT(busy.blobs_found, 150);
+  if (busy.targets.front().status != TargetStatus::ok) EXPECT_FALSE(busy.targets.front().reason.empty());
+}
+
+TEST(TofTargetTracker, SeveralTargetsAtOnceIncludingOneOnTheDrill) {
+  sim::Scenario s = sim::defaultScenario(sourceDir() / "resources");
+  sim::IrTargetPlacement drill_target;
+  drill_target.definition = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json");
+  drill_target.on_drill = true;
+  drill_target.position_mm = {0, -45, -230};
+  s.ir_targets.push_back(drill_target);
+  sim::OperatingRoom room(s);
+  TofTargetTracker tracker({s.ir_targets[0].definition, s.ir_targets[1].definition});
+  const auto seq = static_cast<std::uint64_t>((s.drill.start_s + s.drill.approach_s + 1) * room.tofRateHz());
+  const IrTrackingResult r = tracker.track(room.renderTof(seq));
+  const sim::Truth truth = room.truth(static_cast<double>(seq) / room.tofRateHz());
+  ASSERT_EQ(r.targets.size(), 2u);
+  for (const auto& pose : r.targets) {
+    ASSERT_EQ(pose.status, TargetStatus::ok) << pose.target << ": " << pose.reason;
+    const geometry::Rigid3 expected = truth.world_from_tof.inverse() * truth.world_from_ir_target.at(pose.target);
+    EXPECT_LT((pose.sensor_from_target.translation() - expected.translation()).norm(), 2.5) << pose.target;
+  }
+}
+
+// How the error grows with distance and with depth noise (printed for the README; loose bounds asserted).
+TEST(TofTargetTracker, ErrorGrowsWithDistanceAndDepthNoise) {
+  std::vector<double> by_distance;
+  for (double distance : {300.0, 600.0, 1000.0}) {
+    sim::Scenario s = baseScenario();
+    s.motion.kind = sim::MotionSpec::Kind::gentle;
+    s.tof.distance_mm = distance;
+    sim::OperatingRoom room(s);
+    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60);
+    std::printf("distance %4.0f mm: position %.3f mm (SD %.3f), rotation %.3f deg, tracked %.0f %%\n", distance,
+                e.translation_mm.mean, e.translation_mm.sd, e.rotation_deg.mean, 100 * e.detectionRate());
+    by_distance.push_back(e.translation_mm.mean);
+  }
+  EXPECT_LT(by_distance[0], by_distance[2]);
+  for (double noise : {0.5, 1.5, 3.0}) {
+    sim::Scenario s = baseScenario();
+    s.motion.kind = sim::MotionSpec::Kind::gentle;
+    s.tof.depth_noise_mm = noise;
+    sim::OperatingRoom room(s);
+    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60);
+    std::printf("depth noise %.1f mm: position %.3f mm (SD %.3f), rotation %.3f deg, tracked %.0f %%\n", noise,
+                e.translation_mm.mean, e.translation_mm.sd, e.rotation_deg.mean, 100 * e.detectionRate());
+    EXPECT_LT(e.translation_mm.mean, 0.6 * noise + 0.6);
   }
 }
 
