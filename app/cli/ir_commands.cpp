@@ -13,6 +13,7 @@
 #include "geometry/pose_json.h"
 #include "session/recording.h"
 #include "tracking/ir/ir_evaluation.h"
+#include "tracking/ir/stereo_tracker.h"
 #include "tracking/ir/tof_tracker.h"
 
 namespace hipnav::cli {
@@ -37,22 +38,26 @@ double median(std::vector<double> v) {
 }
 
 int runTrackIr(const TrackOptions& o) {
-  if (o.sensor != "tof") throw InvalidInput("track-ir: --sensor " + o.sensor + " is not implemented yet (tof only)");
+  const bool stereo = o.sensor == "stereo";
   std::vector<model::IrTargetDefinition> targets;
   for (const auto& file : o.targets) targets.push_back(model::loadIrTarget(file));
   tracking::ir::TofTrackerOptions options;
   options.method = o.method == "lines" ? IrMethod::lines : IrMethod::rigid;
-  tracking::ir::TofTargetTracker tracker(targets, options);
+  tracking::ir::TofTargetTracker tof_tracker(targets, options);
+  tracking::ir::StereoTrackerOptions stereo_options;
+  stereo_options.method = options.method;
+  tracking::ir::StereoTargetTracker stereo_tracker(targets, stereo_options);
 
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  const sensors::StreamKind kind = stereo ? sensors::StreamKind::stereo_ir : sensors::StreamKind::tof;
   std::string stream = o.stream;
   if (stream.empty())
     for (const auto& s : reader.streams())
-      if (s.info.kind == sensors::StreamKind::tof) {
+      if (s.info.kind == kind) {
         stream = s.info.name;
         break;
       }
-  if (stream.empty()) throw InvalidInput(o.recording + ": no ToF stream to track in");
+  if (stream.empty()) throw InvalidInput(o.recording + ": no " + std::string(sensors::streamKindName(kind)) + " stream to track in");
   std::ofstream out(o.out);
   if (!out) throw FileError(o.out, "cannot open for writing");
 
@@ -61,16 +66,18 @@ int runTrackIr(const TrackOptions& o) {
   int frames = 0;
   while (auto record = reader.next()) {
     if (record->stream != stream) continue;
-    const auto* frame = std::get_if<sensors::TofFrame>(record->frame.get());
-    if (!frame) throw FormatError(o.recording, stream, "not a ToF stream");
-    const auto result = tracker.track(*frame);
+    const auto* tof = std::get_if<sensors::TofFrame>(record->frame.get());
+    const auto* pair = std::get_if<sensors::StereoIrFrame>(record->frame.get());
+    if (stereo ? !pair : !tof) throw FormatError(o.recording, stream, std::string("not a ") + (stereo ? "stereo IR" : "ToF") + " stream");
+    const auto result = stereo ? stereo_tracker.track(*pair) : tof_tracker.track(*tof);
+    const sensors::FrameHeader& header = sensors::headerOf(*record->frame);
     ++frames;
     const auto& t = result.times;
     const double step[5] = {t.binarize_ms, t.blobs_ms, t.unproject_ms, t.reconstruct_ms, t.total_ms};
     for (int i = 0; i < 5; ++i) times[i].push_back(step[i]);
     for (const auto& pose : result.targets) {
-      nlohmann::json line = {{"t_s", static_cast<double>(frame->header.device_time_ns) * 1e-9},
-                             {"frame", frame->header.sequence},
+      nlohmann::json line = {{"t_s", static_cast<double>(header.device_time_ns) * 1e-9},
+                             {"frame", header.sequence},
                              {"target", pose.target},
                              {"status", tracking::ir::targetStatusName(pose.status)}};
       if (!pose.reason.empty()) line["reason"] = pose.reason;
@@ -148,7 +155,9 @@ int runIrEval(const EvalOptions& o) {
     if (r.string("stream") != o.stream) continue;
     const auto& targets = j.at("world_from_ir_target");
     if (!targets.contains(target)) throw FormatError(truth_file.string(), r.fieldPath("world_from_ir_target"), "no target '" + target + "'");
-    const geometry::Rigid3 world_from_sensor = geometry::readRowMajorPose(j.at("world_from_" + o.stream), truth_file.string(), r.fieldPath("world_from_" + o.stream));
+    // The stereo pair's poses are in its left camera's frame.
+    const std::string sensor_key = o.stream == "stereo_ir" ? "world_from_stereo_left" : "world_from_" + o.stream;
+    const geometry::Rigid3 world_from_sensor = geometry::readRowMajorPose(j.at(sensor_key), truth_file.string(), r.fieldPath(sensor_key));
     const geometry::Rigid3 world_from_target = geometry::readRowMajorPose(targets.at(target), truth_file.string(), r.fieldPath("world_from_ir_target"));
     tracking::ir::TruePose t;
     t.frame = static_cast<std::uint64_t>(r.integer("frame"));
@@ -194,7 +203,8 @@ void addIrCommands(CLI::App& app, Action& action) {
   track.targets = {(resourceDir() / "tools/ir_target_femur.json").string(), (resourceDir() / "tools/ir_target_drill.json").string()};
   CLI::App* t = app.add_subcommand("track-ir", "Track IR marker targets in a recording's ToF frames");
   t->add_option("DIR", track.recording, "Recording folder (or its session.hnrec)")->required();
-  t->add_option("--sensor", track.sensor, "tof (stereo: not yet)")->check(CLI::IsMember({"tof", "stereo"}));
+  t->add_option("--sensor", track.sensor, "tof (default) or stereo (the stereo_ir pair; poses in its left camera)")
+      ->check(CLI::IsMember({"tof", "stereo"}));
   t->add_option("--method", track.method, "rigid (default) or lines (the seed's reconstruction)")
       ->check(CLI::IsMember({"rigid", "lines"}));
   t->add_option("--target", track.targets, "IR target definition files (default: the femur's and the drill's)");
@@ -207,7 +217,7 @@ void addIrCommands(CLI::App& app, Action& action) {
   e->add_option("DIR", eval.recording, "Simulator recording folder (with truth.jsonl)")->required();
   e->add_option("--poses", eval.poses, "track-ir output")->required();
   e->add_option("--target", eval.target, "Target to evaluate (default: the first in the poses)");
-  e->add_option("--stream", eval.stream, "Sensor stream the poses came from (default: tof)");
+  e->add_option("--stream", eval.stream, "Sensor stream the poses came from: tof (default) or stereo_ir");
   e->add_flag("--json", eval.json, "Print JSON");
   e->callback([&action] { action = [] { return runIrEval(eval); }; });
 }

@@ -165,6 +165,33 @@ TEST(Cli, SimWritesARecordingAndItsGroundTruth) {
   EXPECT_EQ(cli("sim /nonexistent.json --out " + (dir / "x").string()).exit_code, 2);
 }
 
+TEST(Cli, TrackIrAndIrEvalOnAHexapodRecording) {
+  TempDir dir;
+  const std::string rec = (dir / "hex").string();
+  ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/hexapod-translations.json").string() + " --duration 3 --out " + rec).exit_code, 0);
+  for (const char* sensor : {"tof", "stereo"}) {
+    const std::string poses = (dir / (std::string(sensor) + ".jsonl")).string();
+    const CliRun track = cli("track-ir " + rec + " --sensor " + sensor + " --out " + poses);
+    ASSERT_EQ(track.exit_code, 0) << track.output;
+    EXPECT_THAT(track.output, HasSubstr("ir_target_femur"));
+    const std::string text = hipnav::testing::readFile(poses);
+    const auto first = nlohmann::json::parse(text.substr(0, text.find('\n')));
+    EXPECT_EQ(first["target"], "ir_target_femur");
+    EXPECT_EQ(first["status"], "ok");
+    EXPECT_EQ(first[std::string(sensor) + "_from_target"].size(), 16u);
+    for (const char* step : {"binarize", "blobs", "unproject", "reconstruct", "total"}) EXPECT_TRUE(first["times_ms"].contains(step));
+    const CliRun eval = cli("ir-eval " + rec + " --poses " + poses + " --json" +
+                            (std::string(sensor) == "stereo" ? " --stream stereo_ir" : ""));
+    ASSERT_EQ(eval.exit_code, 0) << eval.output;
+    const auto j = nlohmann::json::parse(eval.output);
+    EXPECT_GT(j["detection_rate"].get<double>(), 0.95);
+    EXPECT_LT(j["translation_error_mm"]["mean"].get<double>(), 1.0);
+    EXPECT_GE(j["displacement_error_mm"]["n"].get<int>(), 2);
+  }
+  EXPECT_EQ(cli("track-ir " + rec + " --method nope --out x.jsonl").exit_code, 2);
+  EXPECT_EQ(cli("ir-eval " + rec + " --poses /nonexistent.jsonl").exit_code, 2);
+}
+
 TEST(Cli, DemoRunsAndRunsAgain) {
   TempDir dir;
   for (int i = 0; i < 2; ++i) {  // the second run replaces the first demo's recording

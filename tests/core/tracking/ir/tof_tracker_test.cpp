@@ -1,6 +1,7 @@
 // The ToF target tracker on simulated frames: pose against ground truth, the seed's hexapod experiment, and bad
 // frames.
 #include "tracking/ir/tof_tracker.h"
+#include "tracking/ir/stereo_tracker.h"
 
 #include <gtest/gtest.h>
 
@@ -154,6 +155,63 @@ TEST(TofTargetTracker, ErrorGrowsWithDistanceAndDepthNoise) {
                 e.translation_mm.mean, e.translation_mm.sd, e.rotation_deg.mean, 100 * e.detectionRate());
     EXPECT_LT(e.translation_mm.mean, 0.6 * noise + 0.6);
   }
+}
+
+}  // namespace
+}  // namespace hipnav::tracking::ir
+
+namespace hipnav::tracking::ir {
+namespace {
+
+IrEvaluation trackStereo(sim::OperatingRoom& room, IrMethod method, std::uint64_t frames, bool settled_only) {
+  StereoTrackerOptions options;
+  options.method = method;
+  const auto& target = room.scenario().ir_targets.front().definition;
+  StereoTargetTracker tracker({target}, options);
+  std::vector<MeasuredPose> measured;
+  std::vector<TruePose> truth;
+  for (std::uint64_t seq = 0; seq < frames; ++seq) {
+    const sim::Truth t = room.truth(static_cast<double>(seq) / room.stereoRateHz());
+    if (settled_only && !t.settled) continue;
+    const IrTrackingResult r = tracker.track(room.renderStereo(seq));
+    measured.push_back({seq, r.targets.front().status == TargetStatus::ok, r.targets.front().sensor_from_target});
+    truth.push_back({seq, t.world_from_stereo_left.inverse() * t.world_from_ir_target.at(target.name), t.hexapod_move, t.settled});
+  }
+  return evaluateIrTracking(measured, truth);
+}
+
+TEST(StereoTargetTracker, HexapodDisplacementsBeatTheSeed) {
+  const auto loaded = sim::loadScenario(sourceDir() / "resources/scenarios/hexapod-translations.json", sourceDir() / "resources");
+  sim::OperatingRoom room(loaded.scenario);
+  const auto frames = static_cast<std::uint64_t>(loaded.scenario.duration_s * room.stereoRateHz());
+  const IrEvaluation rigid = trackStereo(room, IrMethod::rigid, frames, true);
+  const IrEvaluation lines = trackStereo(room, IrMethod::lines, frames, true);
+  EXPECT_EQ(rigid.displacement_mm.n, 44);
+  EXPECT_LE(rigid.displacement_mm.mean, 0.25);  // the seed's stereo: 0.69 mm
+  EXPECT_LE(rigid.displacement_mm.mean, 0.5 * lines.displacement_mm.mean);
+  EXPECT_GE(rigid.detectionRate(), 0.99);
+  EXPECT_LT(rigid.translation_mm.mean, 0.3);
+}
+
+TEST(StereoTargetTracker, TriangulatesAndRefusesBadFrames) {
+  Eigen::Vector3d p;
+  double gap = 1;
+  ASSERT_TRUE(triangulateMidpoint({0, 0, 0}, Eigen::Vector3d(0.1, 0, 1).normalized(), {100, 0, 0},
+                                  Eigen::Vector3d(-0.1, 0, 1).normalized(), p, &gap));
+  EXPECT_TRUE(p.isApprox(Eigen::Vector3d(50, 0, 500), 1e-9));
+  EXPECT_NEAR(gap, 0, 1e-9);
+  EXPECT_FALSE(triangulateMidpoint({0, 0, 0}, {0, 0, 1}, {100, 0, 0}, {0, 0, 1}, p));  // parallel
+  sim::Scenario s = baseScenario();
+  s.stereo.enabled = true;
+  sim::OperatingRoom room(s);
+  StereoTargetTracker tracker({s.ir_targets.front().definition});
+  sensors::StereoIrFrame frame = room.renderStereo(0);
+  EXPECT_EQ(tracker.track(frame).targets.front().status, TargetStatus::ok);
+  frame.right = sensors::ImageU8(10, 10);
+  EXPECT_NE(tracker.track(frame).targets.front().reason.find("do not match"), std::string::npos);
+  frame = room.renderStereo(0);
+  for (auto& v : frame.left.data) v = 0;
+  EXPECT_NE(tracker.track(frame).targets.front().reason.find("no sphere-like blobs"), std::string::npos);
 }
 
 }  // namespace
