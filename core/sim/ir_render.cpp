@@ -33,7 +33,7 @@ sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
   detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kTofRandom, sequence);
   const TofSpec& spec = scenario_.tof;
   const double max_value = tof_sensor_.reflectivity_bits == 8 ? 255 : 65535;
-  const double saturation = tof_sensor_.reflectivity_bits == 8 ? 250 : 64000;
+  const double saturation = tof_sensor_.reflectivity_bits == 8 ? 250 : 250 * 257;  // the same fraction of full scale
   const double scale = max_value / 255.0;
 
   // Spheres in the sensor frame, and where they project (the map is a pinhole, see the constructor).

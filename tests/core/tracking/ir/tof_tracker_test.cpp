@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <random>
 
 #include "sim/operating_room.h"
 #include "support/temp_dir.h"
@@ -101,6 +102,17 @@ TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
   sensors::TofFrame no_map = good;
   no_map.unprojection.reset();
   expectLost(no_map, "no unprojection map");
+  // Random frames: whatever they hold, an answer for every target and no crash.
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 50; ++i) {
+    sensors::TofFrame noise = good;
+    std::uniform_int_distribution<int> value(0, 255), depth(0, 2000);
+    for (auto& v : noise.reflectivity.data) v = static_cast<std::uint16_t>(value(rng) > 200 ? 250 + value(rng) % 6 : value(rng));
+    for (auto& v : noise.depth_mm.data) v = static_cast<std::uint16_t>(depth(rng));
+    const IrTrackingResult r = tracker.track(noise);
+    ASSERT_EQ(r.targets.size(), 1u);
+    if (r.targets.front().status != TargetStatus::ok) EXPECT_FALSE(r.targets.front().reason.empty());
+  }
   // 200 spurious spots: the target is still found among them, or lost with a reason, quickly.
   s.tof.spurious_reflections = 200;
   sim::OperatingRoom busy_room(s);
