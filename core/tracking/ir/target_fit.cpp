@@ -13,6 +13,7 @@ namespace hipnav::tracking::ir {
 void TargetFitOptions::validate() const {
   if (!(distance_tolerance_mm > 0) || !(max_rms_mm > 0)) throw InvalidInput("target fit: tolerances must be positive");
   if (max_search_steps < 1) throw InvalidInput("target fit: max_search_steps must be >= 1");
+  if (max_points < 3) throw InvalidInput("target fit: max_points must be >= 3");
 }
 
 const char* targetStatusName(TargetStatus status) {
@@ -74,6 +75,7 @@ class Matcher {
     const size_t m = points_.size();
     for (size_t p = 0; p < m; ++p) {
       if (used_[p]) continue;
+      if (++steps_ >= options_.max_search_steps) return;  // counted per point tried: a bound on the work
       bool fits = true;
       for (size_t s = 0; s < sphere && fits; ++s) {
         const int q = assignment_[s];
@@ -184,8 +186,19 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Ei
 std::vector<TargetPose> fitTargets(const std::vector<Eigen::Vector3d>& points,
                                    const std::vector<model::IrTargetDefinition>& targets, const TargetFitOptions& options) {
   options.validate();
-  std::vector<bool> used(points.size(), false);
   std::vector<TargetPose> poses;
+  if (static_cast<int>(points.size()) > options.max_points) {
+    for (const auto& target : targets) {
+      TargetPose pose;
+      pose.target = target.name;
+      pose.point_of_sphere.assign(target.spheres_mm.size(), -1);
+      pose.reason = std::to_string(points.size()) + " candidate points, more than " + std::to_string(options.max_points) +
+                    ": a frame full of reflections";
+      poses.push_back(pose);
+    }
+    return poses;
+  }
+  std::vector<bool> used(points.size(), false);
   for (const auto& target : targets) {
     TargetPose pose = poseFor(target, points, used, options);
     if (pose.status == TargetStatus::ok)

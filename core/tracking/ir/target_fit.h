@@ -14,7 +14,8 @@ struct TargetFitOptions {
   double distance_tolerance_mm = 4.0;  // a measured inter-sphere distance may differ this much from the design
   double max_rms_mm = 1.5;             // above: bad_fit
   bool allow_one_hidden = true;        // a 4-sphere target is still tracked from 3
-  int max_search_steps = 200000;       // bounds the time on frames full of spurious points
+  int max_search_steps = 1000000;      // points tried; bounds the time (a few ms) on frames full of spurious points
+  int max_points = 256;                // more candidate points than this: lost (a frame full of glints)
   void validate() const;               // throws InvalidInput
 };
 
