@@ -30,7 +30,7 @@ find_package(VTK 9 REQUIRED COMPONENTS
   CommonCore CommonDataModel IOXML)
 
 # OpenCV and PCL stay inside a few .cpp files (export, tests) behind our own headers.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc calib3d)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io)
 
 if(HIPNAV_BUILD_TESTS)

@@ -78,6 +78,7 @@ int runTrackIr(const TrackOptions& o) {
     for (const auto& pose : result.targets) {
       nlohmann::json line = {{"t_s", static_cast<double>(header.device_time_ns) * 1e-9},
                              {"frame", header.sequence},
+                             {"stream", stream},
                              {"target", pose.target},
                              {"status", tracking::ir::targetStatusName(pose.status)}};
       if (!pose.reason.empty()) line["reason"] = pose.reason;
@@ -94,6 +95,7 @@ int runTrackIr(const TrackOptions& o) {
   }
   out.flush();
   if (!out) throw FileError(o.out, "write failed");
+  if (frames == 0) throw FormatError(o.recording, stream, "no frames in this stream");
   std::cout << "track-ir: " << frames << " frames of '" << stream << "', method " << o.method << ", into " << o.out << '\n';
   for (const auto& target : targets)
     std::cout << "  " << std::left << std::setw(20) << target.name << std::right << std::setw(6) << ok_frames[target.name]
@@ -127,6 +129,8 @@ int runIrEval(const EvalOptions& o) {
       const nlohmann::json j = parseJsonText(text, o.poses + ":" + std::to_string(line_no));
       const JsonObjectReader r(j, o.poses, where);
       const std::string name = r.string("target");
+      if (r.has("stream") && r.string("stream") != o.stream)
+        r.fail("stream", "the poses come from stream '" + r.string("stream") + "'; evaluate them with --stream " + r.string("stream"));
       if (target.empty()) target = name;
       if (name != target) continue;
       tracking::ir::MeasuredPose m;

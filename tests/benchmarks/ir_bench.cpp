@@ -67,6 +67,7 @@ void BM_TofPipeline(benchmark::State& state, const Bench& (*bench)()) {
     benchmark::DoNotOptimize(r);
   }
   state.counters["targets_ok"] = ok;
+  if (ok != 4) state.SkipWithError("not all 4 targets tracked: the benchmark would time the lost path");
 }
 BENCHMARK_CAPTURE(BM_TofPipeline, hololens1_448x450, hl1)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_TofPipeline, hololens2_512x512, hl2)->Unit(benchmark::kMicrosecond);

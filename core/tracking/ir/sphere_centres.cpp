@@ -73,7 +73,7 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
         // The centre C = s * ray with |p - C| = R, on the near side: s = along + sqrt(R^2 - perp^2).
         const double along = p.dot(ray);
         const double perp_sq = (p - along * ray).squaredNorm();
-        if (perp_sq >= radius_mm * radius_mm) continue;  // beside the sphere's silhouette
+        if (!(perp_sq < radius_mm * radius_mm) || !p.allFinite()) continue;  // beside the silhouette (or NaN)
         ranges.push_back(along + std::sqrt(radius_mm * radius_mm - perp_sq));
       }
   }

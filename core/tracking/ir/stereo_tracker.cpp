@@ -1,6 +1,7 @@
 #include "tracking/ir/stereo_tracker.h"
 
 #include <chrono>
+#include <cmath>
 
 #include "base/error.h"
 #include "tracking/ir/sphere_centres.h"
@@ -32,10 +33,7 @@ bool triangulateMidpoint(const Eigen::Vector3d& o1, const Eigen::Vector3d& d1, c
 StereoTargetTracker::StereoTargetTracker(std::vector<model::IrTargetDefinition> targets, StereoTrackerOptions options)
     : targets_(std::move(targets)), options_(options) {
   options_.validate();
-  if (targets_.empty()) throw InvalidInput("stereo tracker: no targets to track");
-  for (const auto& t : targets_)
-    if (t.sphere_diameter_mm != targets_.front().sphere_diameter_mm)
-      throw InvalidInput("stereo tracker: targets '" + targets_.front().name + "' and '" + t.name + "' have different sphere sizes");
+  validateTargets(targets_, "stereo tracker");
 }
 
 namespace {
@@ -49,7 +47,8 @@ Eigen::Vector3d pixelRay(const sensors::PinholeIntrinsics& k, const Eigen::Vecto
 
 bool imageMatches(const sensors::ImageU8& image, const sensors::PinholeIntrinsics& k) {
   return image.width == k.width && image.height == k.height && image.channels == 1 && image.width >= 2 &&
-         image.height >= 2 && image.data.size() == image.pixelCount() && k.fx > 0 && k.fy > 0;
+         image.height >= 2 && image.data.size() == image.pixelCount() && k.fx > 0 && k.fy > 0 && std::isfinite(k.fx) &&
+         std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy);
 }
 
 }  // namespace
@@ -68,6 +67,10 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
   };
   if (!imageMatches(frame.left, frame.left_intrinsics) || !imageMatches(frame.right, frame.right_intrinsics)) {
     lostAll("the stereo images do not match their intrinsics (size, one channel, focal length)");
+    return result;
+  }
+  if (!frame.right_from_left.matrix().allFinite() || frame.right_from_left.translation().norm() < 1.0) {
+    lostAll("the stereo pair's right_from_left is not a usable baseline");
     return result;
   }
   struct Seen {
@@ -93,6 +96,13 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
       seen[i].centres.push_back(options_.method == IrMethod::rigid ? weightedCentre(*images[i], b) : Eigen::Vector2d(b.col, b.row));
     result.blobs_kept += static_cast<int>(seen[i].blobs.size());
     blobs_ms += msSince(t);
+    if (static_cast<int>(seen[i].blobs.size()) > options_.fit.max_points) {
+      result.times.binarize_ms = binarize_ms;
+      result.times.blobs_ms = blobs_ms;
+      lostAll(std::to_string(seen[i].blobs.size()) + " sphere-like blobs in one image, more than " +
+              std::to_string(options_.fit.max_points) + ": a frame full of reflections");
+      return result;
+    }
   }
   result.times.binarize_ms = binarize_ms;
   result.times.blobs_ms = blobs_ms;
@@ -114,12 +124,14 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
     for (size_t b = 0; b < seen[1].centres.size(); ++b) {
       const Eigen::Vector2d q = seen[1].centres[b] - e0;
       const double along = q.dot(dir);
-      if (along < -options_.epipolar_tolerance_px || along > (e1 - e0).norm() + options_.epipolar_tolerance_px) continue;
-      if (std::abs(q.x() * dir.y() - q.y() * dir.x()) > options_.epipolar_tolerance_px) continue;
+      // Written as "not within" so that a NaN never passes.
+      if (!(along >= -options_.epipolar_tolerance_px && along <= (e1 - e0).norm() + options_.epipolar_tolerance_px)) continue;
+      if (!(std::abs(q.x() * dir.y() - q.y() * dir.x()) <= options_.epipolar_tolerance_px)) continue;
       Eigen::Vector3d point;
       if (triangulateMidpoint(Eigen::Vector3d::Zero(), left_ray, right_origin, r_lr * pixelRay(kr, seen[1].centres[b]), point))
         result.points_mm.push_back(point);
     }
+    if (static_cast<int>(result.points_mm.size()) > options_.fit.max_points) break;  // lost anyway: stop early
   }
   result.times.unproject_ms = msSince(t);
 

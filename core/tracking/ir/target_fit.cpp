@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <Eigen/Geometry>
 #include <limits>
 
 #include "base/error.h"
@@ -143,15 +144,11 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Ei
   std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
     return a.seen != b.seen ? a.seen > b.seen : a.distance_error < b.distance_error;
   });
+  // The best two distinct assignments are fitted: a permutation of the same points is another pose.
   std::vector<Candidate> fitted;
   for (auto& c : candidates) {
     if (fitted.size() == 2) break;
-    if (!fitted.empty()) {
-      std::vector<int> a = fitted.front().points, b = c.points;
-      std::sort(a.begin(), a.end());
-      std::sort(b.begin(), b.end());
-      if (a == b) continue;  // the same points in another order
-    }
+    if (!fitted.empty() && fitted.front().points == c.points) continue;
     if (fit(points, target, c)) fitted.push_back(c);
   }
   if (fitted.empty()) {
@@ -160,17 +157,23 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Ei
                                             " points have the target's inter-sphere distances";
     return result;
   }
-  if (fitted.size() == 2 && fitted[1].rms < fitted[0].rms) std::swap(fitted[0], fitted[1]);
+  if (fitted.size() == 2 && fitted[1].seen == fitted[0].seen && fitted[1].rms < fitted[0].rms) std::swap(fitted[0], fitted[1]);
   const Candidate& best = fitted.front();
   result.point_of_sphere = best.points;
   result.spheres_used = best.seen;
   result.sensor_from_target = best.pose;
   result.rms_mm = best.rms;
-  // Another assignment as complete and nearly as good, on other points: which one is the target is a guess.
+  // Another assignment as complete and nearly as good that puts the target elsewhere (two targets alike in view,
+  // or a symmetric one): which one is right is a guess. One that agrees (a sphere seen twice) is no ambiguity.
   if (fitted.size() == 2 && fitted[1].seen == best.seen && fitted[1].rms < 1.5 * best.rms + 0.3) {
-    result.status = TargetStatus::ambiguous;
-    result.reason = "two sets of points fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(fitted[1].rms) + " mm)";
-    return result;
+    const geometry::Rigid3 difference = best.pose.inverse() * fitted[1].pose;
+    const double angle_deg = Eigen::AngleAxisd(difference.rotation()).angle() * 180 / 3.14159265358979323846;
+    if (difference.translation().norm() > 2.0 || angle_deg > 2.0) {
+      result.status = TargetStatus::ambiguous;
+      result.reason = "two placements fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(fitted[1].rms) +
+                      " mm, " + std::to_string(difference.translation().norm()) + " mm apart)";
+      return result;
+    }
   }
   if (best.rms > options.max_rms_mm) {
     result.status = TargetStatus::bad_fit;
@@ -216,9 +219,10 @@ struct LineFrame {
   Eigen::Matrix3d axes;
 };
 
-// The closest point of the two lines a0-a1 and b0-b1, and the frame x = line a, z = a x b.
+// The closest point of the two lines a0-a1 and b0-b1, and the frame x = line a, z = a x b. `inside` says whether
+// the closest points lie within both segments (the lines cross between their spheres: the opposite pairs).
 bool lineFrame(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Eigen::Vector3d& b0, const Eigen::Vector3d& b1,
-               LineFrame& out, double* gap = nullptr) {
+               LineFrame& out, bool* inside = nullptr) {
   const Eigen::Vector3d u = (a1 - a0).normalized(), v = (b1 - b0).normalized();
   const Eigen::Vector3d w0 = a0 - b0;
   const double b = u.dot(v), d = u.dot(w0), e = v.dot(w0);
@@ -226,7 +230,7 @@ bool lineFrame(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Eigen
   if (denom < 1e-9) return false;  // parallel
   const double s = (b * e - d) / denom, t = (e - b * d) / denom;
   const Eigen::Vector3d pa = a0 + s * u, pb = b0 + t * v;
-  if (gap) *gap = (pa - pb).norm();
+  if (inside) *inside = s >= 0 && s <= (a1 - a0).norm() && t >= 0 && t <= (b1 - b0).norm();
   out.origin = 0.5 * (pa + pb);
   const Eigen::Vector3d z = u.cross(v).normalized();
   out.axes << u, z.cross(u), z;
@@ -243,19 +247,25 @@ TargetPose linesPose(const std::vector<Eigen::Vector3d>& points, const model::Ir
     result.reason = "the lines method needs all 4 spheres";
     return result;
   }
-  // The pairing of opposite spheres: the one whose two lines pass closest in the design.
+  // The pairing of opposite spheres: the diagonals, whose lines cross between their spheres (for a planar target
+  // all three pairings' lines meet; only the diagonals meet inside both segments). Ties: the crossing nearest
+  // the spheres' centroid.
   const int pairings[3][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}};
   const auto& d = target.spheres_mm;
+  const Eigen::Vector3d centroid = 0.25 * (d[0] + d[1] + d[2] + d[3]);
   int best = -1;
-  double best_gap = INFINITY;
+  double best_score = INFINITY;
   LineFrame design;
   for (int i = 0; i < 3; ++i) {
     LineFrame f;
-    double gap;
+    bool inside = false;
     const auto& p = pairings[i];
-    if (lineFrame(d[static_cast<size_t>(p[0])], d[static_cast<size_t>(p[1])], d[static_cast<size_t>(p[2])],
-                  d[static_cast<size_t>(p[3])], f, &gap) && gap < best_gap) {
-      best_gap = gap;
+    if (!lineFrame(d[static_cast<size_t>(p[0])], d[static_cast<size_t>(p[1])], d[static_cast<size_t>(p[2])],
+                   d[static_cast<size_t>(p[3])], f, &inside))
+      continue;
+    const double score = (inside ? 0 : 1e6) + (f.origin - centroid).norm();
+    if (score < best_score) {
+      best_score = score;
       best = i;
       design = f;
     }
@@ -267,9 +277,12 @@ TargetPose linesPose(const std::vector<Eigen::Vector3d>& points, const model::Ir
     result.reason = "the lines through opposite spheres are parallel";
     return result;
   }
-  // sensor_from_target maps the design's line frame onto the measured one.
+  // sensor_from_target maps the design's line frame onto the measured one; its RMS is over the four spheres.
   const geometry::Rigid3 sensor_from_lines(measured.axes, measured.origin), target_from_lines(design.axes, design.origin);
   result.sensor_from_target = sensor_from_lines * target_from_lines.inverse();
+  double sum = 0;
+  for (int sphere = 0; sphere < 4; ++sphere) sum += (result.sensor_from_target * d[static_cast<size_t>(sphere)] - at(sphere)).squaredNorm();
+  result.rms_mm = std::sqrt(sum / 4);
   return result;
 }
 

@@ -1,12 +1,28 @@
 #include "tracking/ir/tof_tracker.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "base/error.h"
 
 namespace hipnav::tracking::ir {
 
 const char* irMethodName(IrMethod method) { return method == IrMethod::rigid ? "rigid" : "lines"; }
+
+void validateTargets(const std::vector<model::IrTargetDefinition>& targets, const std::string& who) {
+  if (targets.empty()) throw InvalidInput(who + ": no targets to track");
+  for (const auto& t : targets) {
+    if (!(t.sphere_diameter_mm > 0 && t.sphere_diameter_mm <= 50))
+      throw InvalidInput(who + ": target '" + t.name + "' has a sphere diameter outside (0, 50] mm");
+    if (t.spheres_mm.size() < 3) throw InvalidInput(who + ": target '" + t.name + "' has fewer than 3 spheres");
+    for (const auto& p : t.spheres_mm)
+      if (!p.allFinite()) throw InvalidInput(who + ": target '" + t.name + "' has a non-finite sphere position");
+    if (t.sphere_diameter_mm != targets.front().sphere_diameter_mm)
+      throw InvalidInput(who + ": targets '" + targets.front().name + "' and '" + t.name +
+                         "' have different sphere sizes; track them with two trackers");
+  }
+}
 
 void TofTrackerOptions::validate() const {
   if (!(min_distance_mm > 0) || !(max_distance_mm >= min_distance_mm))
@@ -20,11 +36,7 @@ void TofTrackerOptions::validate() const {
 TofTargetTracker::TofTargetTracker(std::vector<model::IrTargetDefinition> targets, TofTrackerOptions options)
     : targets_(std::move(targets)), options_(options) {
   options_.validate();
-  if (targets_.empty()) throw InvalidInput("ToF tracker: no targets to track");
-  for (const auto& t : targets_)
-    if (t.sphere_diameter_mm != targets_.front().sphere_diameter_mm)
-      throw InvalidInput("ToF tracker: targets '" + targets_.front().name + "' and '" + t.name +
-                         "' have different sphere sizes; track them with two trackers");
+  validateTargets(targets_, "ToF tracker");
 }
 
 namespace {
@@ -36,6 +48,13 @@ std::string frameProblem(const sensors::TofFrame& frame) {
   if (!frame.unprojection) return "the frame has no unprojection map";
   const auto& map = *frame.unprojection;
   const int w = frame.reflectivity.width, h = frame.reflectivity.height;
+  if (frame.sensor.reflectivity_bits != 8 && frame.sensor.reflectivity_bits != 16)
+    return "reflectivity of " + std::to_string(frame.sensor.reflectivity_bits) + " bits (8 or 16 expected)";
+  if (map.u.data.size() != map.u.pixelCount() || map.v.data.size() != map.v.pixelCount() || map.u.channels != 1 || map.v.channels != 1)
+    return "the unprojection map's buffers do not match its size";
+  if (!(map.valid_centre_col >= 0 && map.valid_centre_col < w && map.valid_centre_row >= 0 && map.valid_centre_row < h &&
+        map.valid_radius_px > 0 && map.valid_radius_px < 4.0 * (w + h)))
+    return "the unprojection map's valid circle is not inside the image";
   if (w < 2 || h < 2 || frame.reflectivity.channels != 1) return "the reflectivity image is empty or not one channel";
   if (frame.depth_mm.width != w || frame.depth_mm.height != h || frame.depth_mm.channels != 1)
     return "depth " + std::to_string(frame.depth_mm.width) + "x" + std::to_string(frame.depth_mm.height) +
@@ -71,10 +90,11 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
     map_owner_ = frame.unprojection;
     map_ = &map;
     region_ = validRegion(map);
-    const int cc = static_cast<int>(map.valid_centre_col), cr = static_cast<int>(map.valid_centre_row);
-    const double du = std::abs(map.u.at(cr, std::min(cc + 1, map.u.width - 1)) - map.u.at(cr, cc));
-    filter_ = sphereBlobFilter(targets_.front().sphere_diameter_mm, du > 0 ? 1.0 / du : 200.0, options_.min_distance_mm,
-                               options_.max_distance_mm);
+    // The focal length at the centre, from the map's step per pixel (clamped to what a ToF sensor can have).
+    const int cc = std::min(static_cast<int>(map.valid_centre_col), map.u.width - 2), cr = static_cast<int>(map.valid_centre_row);
+    const double du = std::abs(map.u.at(cr, cc + 1) - map.u.at(cr, cc));
+    const double focal = std::isfinite(du) && du > 0 ? std::clamp(1.0 / du, 20.0, 5000.0) : 200.0;
+    filter_ = sphereBlobFilter(targets_.front().sphere_diameter_mm, focal, options_.min_distance_mm, options_.max_distance_mm);
     filter_.min_roundness = options_.min_roundness;
   }
 
@@ -98,6 +118,7 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
                                                       range.low)
                                : seedSphereCentre(frame, blob);
     if (c.ok) result.points_mm.push_back(c.centre_mm);
+    if (static_cast<int>(result.points_mm.size()) > options_.fit.max_points) break;  // lost anyway: stop early
   }
   result.times.unproject_ms = msSince(t);
 

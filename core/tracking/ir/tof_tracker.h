@@ -17,6 +17,9 @@ namespace hipnav::tracking::ir {
 enum class IrMethod { rigid, lines };
 const char* irMethodName(IrMethod method);
 
+// Throws InvalidInput (naming `who`) for no targets, fewer than 3 spheres, a bad diameter or mixed diameters.
+void validateTargets(const std::vector<model::IrTargetDefinition>& targets, const std::string& who);
+
 struct TofTrackerOptions {
   IrMethod method = IrMethod::rigid;
   bool custom_threshold = false;   // false: defaultThreshold() of the frame's reflectivity bits

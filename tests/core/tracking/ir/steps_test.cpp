@@ -6,6 +6,7 @@
 #include "base/error.h"
 #include "tracking/ir/blobs.h"
 #include "tracking/ir/sphere_centres.h"
+#include "tracking/ir/ir_evaluation.h"
 #include "tracking/ir/target_fit.h"
 
 namespace hipnav::tracking::ir {
@@ -221,9 +222,8 @@ TEST(FitTargets, StatusesSayWhy) {
   EXPECT_EQ(lost.reason, "no 3 of 3 points have the target's inter-sphere distances");
   // Distances within tolerance but a bad shape: bad_fit.
   std::vector<Eigen::Vector3d> noisy;
-  std::mt19937_64 rng(1);
-  std::normal_distribution<double> n(0, 1.5);
-  for (const auto& s : target.spheres_mm) noisy.push_back(s + Eigen::Vector3d(n(rng), n(rng), n(rng)) + Eigen::Vector3d(0, 0, 500));
+  const Eigen::Vector3d offsets[4] = {{1, -1, 0.5}, {-1, 1, -0.5}, {0.5, 1, 1}, {-1, -0.5, -1}};
+  for (size_t i = 0; i < 4; ++i) noisy.push_back(target.spheres_mm[i] + offsets[i] + Eigen::Vector3d(0, 0, 500));
   TargetFitOptions tight;
   tight.max_rms_mm = 0.2;
   const auto bad = fitTargets(noisy, {target}, tight)[0];
@@ -236,6 +236,7 @@ TEST(FitTargets, StatusesSayWhy) {
   EXPECT_EQ(fitTargets(two, {target}, {})[0].status, TargetStatus::ambiguous);
   // 200 random points: bounded time, an answer.
   std::vector<Eigen::Vector3d> cloud;
+  std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> u(-200, 200);
   for (int i = 0; i < 200; ++i) cloud.push_back({u(rng), u(rng), 600 + u(rng)});
   const auto crowded = fitTargets(cloud, {target}, {})[0];
@@ -255,6 +256,45 @@ TEST(LinesPose, RecoversAnExactPoseFromTheOppositeSpheres) {
   TargetPose three = identified;
   three.spheres_used = 3;
   EXPECT_EQ(linesPose(points, target, three).status, TargetStatus::lost);
+  // With 0.3 mm of noise on each sphere the origin moves little: the lines are the diagonals, which cross between
+  // their spheres (the sides of this quadrilateral meet 300 mm away, where noise would be multiplied).
+  const Eigen::Vector3d noise[4] = {{0.3, 0, 0}, {0, -0.3, 0}, {0, 0, 0.3}, {-0.2, 0.2, 0}};
+  std::vector<Eigen::Vector3d> noisy = points;
+  for (size_t i = 0; i < 4; ++i) noisy[static_cast<size_t>(identified.point_of_sphere[i])] += noise[i];
+  const TargetPose jittered = linesPose(noisy, target, identified);
+  EXPECT_LT((jittered.sensor_from_target.translation() - sensor_from_target.translation()).norm(), 1.5);
+  EXPECT_GT(jittered.rms_mm, 0);  // its own residual over the four spheres
+}
+
+TEST(FitTargets, APermutedOrRepeatedSphereIsNotAmbiguous) {
+  const model::IrTargetDefinition target = femurTarget();
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& s : target.spheres_mm) points.push_back(s + Eigen::Vector3d(0, 0, 500));
+  points.push_back(points[2] + Eigen::Vector3d(0.8, 0, 0));  // sphere 2 seen twice, 0.8 mm apart
+  const TargetPose pose = fitTargets(points, {target}, {})[0];
+  EXPECT_EQ(pose.status, TargetStatus::ok) << pose.reason;
+}
+
+TEST(Evaluation, DisplacementsPerMoveAndErrorsPerFrame) {
+  // Three dwells (moves -1, 0, 1) 2 mm apart along x, the tracker 0.1 mm long on each move, one frame lost.
+  std::vector<MeasuredPose> measured;
+  std::vector<TruePose> truth;
+  std::uint64_t frame = 0;
+  for (int move = -1; move <= 1; ++move)
+    for (int k = 0; k < 3; ++k, ++frame) {
+      const geometry::Rigid3 t = geometry::Rigid3::translation({2.0 * (move + 1), 0, 600});
+      truth.push_back({frame, t, move, true});
+      measured.push_back({frame, frame != 4, geometry::Rigid3::translation({2.1 * (move + 1), 0, 600})});
+    }
+  truth.push_back({frame, geometry::Rigid3::translation({5, 0, 600}), 1, false});  // moving: not in a dwell
+  measured.push_back({frame, true, geometry::Rigid3::translation({5, 0, 600})});
+  const IrEvaluation e = evaluateIrTracking(measured, truth);
+  EXPECT_EQ(e.frames, 10);
+  EXPECT_EQ(e.tracked, 9);
+  ASSERT_EQ(e.displacement_mm.n, 2);
+  EXPECT_NEAR(e.displacement_mm.mean, 0.1, 1e-9);
+  EXPECT_NEAR(e.translation_mm.max, 0.2, 1e-9);
+  EXPECT_NEAR(e.rotation_deg.max, 0, 1e-9);
 }
 
 }  // namespace

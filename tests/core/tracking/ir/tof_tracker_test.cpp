@@ -102,17 +102,22 @@ TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
   sensors::TofFrame no_map = good;
   no_map.unprojection.reset();
   expectLost(no_map, "no unprojection map");
-  // Random frames: whatever they hold, an answer for every target and no crash.
+  // Random frames: dense noise (thousands of blobs) and sparse glints (tens to hundreds, which reach the search):
+  // an answer for every target, no crash, bounded time.
   std::mt19937_64 rng(11);
-  for (int i = 0; i < 50; ++i) {
+  const auto random_start = std::chrono::steady_clock::now();
+  for (int i = 0; i < 40; ++i) {
     sensors::TofFrame noise = good;
-    std::uniform_int_distribution<int> value(0, 255), depth(0, 2000);
-    for (auto& v : noise.reflectivity.data) v = static_cast<std::uint16_t>(value(rng) > 200 ? 250 + value(rng) % 6 : value(rng));
+    const double bright = i < 20 ? 0.2 : 0.0002 + 0.0002 * (i - 20);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::uniform_int_distribution<int> value(0, 249), depth(0, 2000);
+    for (auto& v : noise.reflectivity.data) v = static_cast<std::uint16_t>(u(rng) < bright ? 250 + value(rng) % 6 : value(rng) / 2);
     for (auto& v : noise.depth_mm.data) v = static_cast<std::uint16_t>(depth(rng));
     const IrTrackingResult r = tracker.track(noise);
     ASSERT_EQ(r.targets.size(), 1u);
     if (r.targets.front().status != TargetStatus::ok) EXPECT_FALSE(r.targets.front().reason.empty());
   }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - random_start).count(), 10.0);
   // 200 spurious spots: the target is still found among them, or lost with a reason, quickly.
   s.tof.spurious_reflections = 200;
   sim::OperatingRoom busy_room(s);
@@ -120,7 +125,7 @@ TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
   const IrTrackingResult busy = tracker.track(busy_room.renderTof(0));
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
   EXPECT_GT(busy.blobs_found, 150);
-  if (busy.targets.front().status != TargetStatus::ok) EXPECT_FALSE(busy.targets.front().reason.empty());
+  EXPECT_EQ(busy.targets.front().status, TargetStatus::ok) << busy.targets.front().reason;  // found among 200 glints
 }
 
 TEST(TofTargetTracker, SeveralTargetsAtOnceIncludingOneOnTheDrill) {

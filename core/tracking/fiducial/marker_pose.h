@@ -1,0 +1,51 @@
+// Poses of AprilTag markers from their detected corners and the camera intrinsics: one tag by IPPE (both of its
+// solutions kept: a small tag seen face-on can flip), a multi-tag marker (the drill's cube) by one fit over all
+// its tags' corners.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "geometry/rigid3.h"
+#include "model/marker.h"
+#include "sensors/frames.h"
+#include "tracking/fiducial/apriltag_detector.h"
+
+namespace hipnav::tracking::fiducial {
+
+struct TagPose {
+  geometry::Rigid3 cam_from_tag;
+  double reprojection_px = 0;     // RMS over the 4 corners
+  geometry::Rigid3 alternative;   // IPPE's other solution
+  double alternative_reprojection_px = 0;
+  // The two solutions reproject almost equally well (ratio under 1.5): which one is right is a guess.
+  bool ambiguous() const { return alternative_reprojection_px < 1.5 * reprojection_px + 0.05; }
+};
+
+// Throws InvalidInput for a non-positive size or focal length.
+TagPose estimateTagPose(const TagDetection& detection, double size_mm, const sensors::PinholeIntrinsics& intrinsics);
+
+enum class MarkerStatus { ok, not_seen, ambiguous, bad_fit };
+const char* markerStatusName(MarkerStatus status);
+
+struct MarkerPoseOptions {
+  double max_reprojection_px = 2.0;  // RMS above: bad_fit
+  void validate() const;
+};
+
+struct MarkerPose {
+  std::string marker;
+  MarkerStatus status = MarkerStatus::not_seen;
+  std::string reason;
+  geometry::Rigid3 cam_from_marker;
+  double reprojection_px = 0;  // RMS over every corner used
+  std::vector<int> tags;       // the ids used
+};
+
+// The marker's tags among the detections (other ids ignored; a detection with a bit corrected still counts). One
+// tag: its IPPE pose (ambiguous when the two solutions tie); several: the solution of the best-fitting tag,
+// refined by Levenberg-Marquardt over all corners. Lens distortion in the intrinsics is taken into account.
+MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const model::MarkerDefinition& marker,
+                              const sensors::PinholeIntrinsics& intrinsics, const MarkerPoseOptions& options = {});
+
+}  // namespace hipnav::tracking::fiducial
