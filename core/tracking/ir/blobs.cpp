@@ -6,6 +6,10 @@
 #include <cmath>
 #include <numeric>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "base/error.h"
 
 namespace hipnav::tracking::ir {
@@ -46,6 +50,27 @@ ValidRegion wholeImage(int width, int height) {
 
 namespace {
 
+constexpr int kChunk = 32;
+
+// Whether all kChunk values are below `low` (> 0). SSE2 (every x86-64) has no unsigned 16-bit compare or max, but
+// its saturating subtraction v - (low - 1) is 0 exactly for v < low.
+template <typename T>
+bool darkChunk(const T* p, T low) {
+#if defined(__SSE2__)
+  const __m128i threshold = sizeof(T) == 2 ? _mm_set1_epi16(static_cast<short>(low - 1)) : _mm_set1_epi8(static_cast<char>(low - 1));
+  __m128i any = _mm_setzero_si128();
+  for (int k = 0; k < kChunk * static_cast<int>(sizeof(T)); k += 16) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(reinterpret_cast<const char*>(p) + k));
+    any = _mm_or_si128(any, sizeof(T) == 2 ? _mm_subs_epu16(v, threshold) : _mm_subs_epu8(v, threshold));
+  }
+  return _mm_movemask_epi8(_mm_cmpeq_epi8(any, _mm_setzero_si128())) == 0xFFFF;
+#else
+  T peak = 0;
+  for (int k = 0; k < kChunk; ++k) peak = std::max(peak, p[k]);
+  return peak < low;
+#endif
+}
+
 template <typename T>
 void binarizeImage(const sensors::Image<T>& image, ThresholdRange range, const ValidRegion& region, std::vector<PixelRun>& runs) {
   if (image.width != region.width || image.height != region.height || image.channels != 1)
@@ -56,20 +81,15 @@ void binarizeImage(const sensors::Image<T>& image, ThresholdRange range, const V
   const T low = static_cast<T>(std::min<int>(range.low, std::numeric_limits<T>::max()));
   const T high = static_cast<T>(std::min<int>(range.high, std::numeric_limits<T>::max()));
   if (range.low > range.high || range.low > std::numeric_limits<T>::max()) return;
-  constexpr int kChunk = 32;
   for (int row = 0; row < region.height; ++row) {
     const auto [begin, end] = region.columns[static_cast<size_t>(row)];
     const T* line = image.data.data() + static_cast<size_t>(row) * image.width;
     int col = begin;
     while (col < end) {
-      // Skip dark stretches a chunk at a time (the compiler vectorises the max).
-      if (end - col >= kChunk) {
-        T peak = 0;
-        for (int k = 0; k < kChunk; ++k) peak = std::max(peak, line[col + k]);
-        if (peak < low) {
-          col += kChunk;
-          continue;
-        }
+      // Skip dark stretches a chunk at a time.
+      if (end - col >= kChunk && low > 0 && darkChunk(line + col, low)) {
+        col += kChunk;
+        continue;
       }
       const int stop = std::min(end, col + kChunk);
       for (; col < stop; ++col) {

@@ -54,6 +54,32 @@ TEST(Binarize, RunsCoverExactlyThePixelsInRangeInsideTheRegion) {
   EXPECT_THROW(binarize(image, {250, 255}, wholeImage(99, 40), runs), InvalidInput);
 }
 
+TEST(Binarize, EqualsANaivePixelScan) {
+  std::mt19937_64 rng(5);
+  std::uniform_int_distribution<int> value(0, 300), bright(0, 99);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int w = 37 + trial * 13, h = 9;
+    sensors::ImageU16 image(w, h);
+    for (auto& v : image.data) v = static_cast<std::uint16_t>(bright(rng) < 5 ? 250 + value(rng) % 10 : value(rng) % 250);
+    ValidRegion region = wholeImage(w, h);
+    for (auto& [b, e] : region.columns) {  // rows starting mid-chunk, ending short of a chunk
+      b = static_cast<int>(rng() % 7);
+      e = w - static_cast<int>(rng() % 5);
+    }
+    std::vector<PixelRun> runs;
+    binarize(image, {250, 255}, region, runs);
+    std::vector<std::pair<int, int>> got, expected;
+    for (const auto& r : runs)
+      for (int c = r.begin; c < r.end; ++c) got.emplace_back(r.row, c);
+    for (int r = 0; r < h; ++r)
+      for (int c = region.columns[static_cast<size_t>(r)].first; c < region.columns[static_cast<size_t>(r)].second; ++c)
+        if (image.at(r, c) >= 250 && image.at(r, c) <= 255) expected.emplace_back(r, c);
+    EXPECT_EQ(got, expected) << "trial " << trial;
+    for (size_t i = 1; i < runs.size(); ++i)  // maximal runs: never two touching in one row
+      if (runs[i].row == runs[i - 1].row) EXPECT_GT(runs[i].begin, runs[i - 1].end);
+  }
+}
+
 TEST(Binarize, TheValidRegionIsTheMapsCircle) {
   const sensors::UnprojectionMap map =
       sensors::pinholeUnprojectionMap({448, 450, 190, 190, 223.5, 224.5, {}}, 0.48 * 448);
