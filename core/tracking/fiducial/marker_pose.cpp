@@ -4,6 +4,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include <algorithm>
 #include <cmath>
 
 #include "base/error.h"
@@ -65,9 +66,11 @@ double rmsReprojection(const std::vector<cv::Point3d>& object, const std::vector
 TagPose estimateTagPose(const TagDetection& detection, double size_mm, const sensors::PinholeIntrinsics& intrinsics) {
   if (!(size_mm > 0)) throw InvalidInput("tag pose: the tag size must be positive");
   const cv::Mat k = cameraMatrix(intrinsics), dist = distortion(intrinsics);
-  const std::vector<cv::Point3d> object = tagCorners(size_mm);
+  // SOLVEPNP_IPPE_SQUARE wants the corners in the order (-h, h), (h, h), (h, -h), (-h, -h): ours reversed.
+  std::vector<cv::Point3d> object = tagCorners(size_mm);
+  std::reverse(object.begin(), object.end());
   std::vector<cv::Point2d> image;
-  for (const auto& c : detection.corners_px) image.emplace_back(c.x(), c.y());
+  for (auto it = detection.corners_px.rbegin(); it != detection.corners_px.rend(); ++it) image.emplace_back(it->x(), it->y());
   std::vector<cv::Mat> rvecs, tvecs;
   std::vector<double> errors;
   cv::solvePnPGeneric(object, image, k, dist, rvecs, tvecs, false, cv::SOLVEPNP_IPPE_SQUARE, cv::noArray(), cv::noArray(), errors);

@@ -1,3 +1,4 @@
+# The reference photos are decoded with the apriltag library's own JPEG decoder (libapriltag-utils), as the
+# library's reference detections were.
 hipnav_add_test(NAME fiducial_tracking SOURCES fiducial_test.cpp
-  DEPS hipnav::fiducial_tracking hipnav::sim opencv_core opencv_imgcodecs)
-target_include_directories(fiducial_tracking_test PRIVATE ${OpenCV_INCLUDE_DIRS})
+  DEPS hipnav::fiducial_tracking hipnav::sim apriltag::apriltag apriltag::apriltag-utils)
