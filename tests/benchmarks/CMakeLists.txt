@@ -18,3 +18,5 @@ target_compile_definitions(ir_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_D
 find_package(VTK 9 REQUIRED COMPONENTS IOGeometry IOPLY)
 hipnav_add_benchmark(mesh_io hipnav::model VTK::IOGeometry VTK::IOPLY VTK::CommonDataModel)
 target_compile_definitions(mesh_io_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+hipnav_add_benchmark(fiducial hipnav::fiducial_tracking hipnav::sim)
+target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")

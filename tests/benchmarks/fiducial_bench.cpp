@@ -1,0 +1,44 @@
+// AprilTag detection on the simulator's 640x480 colour frames (marker1, marker2, the drill's cube), at quad
+// decimation 1 and 2, and the cube pose after it.
+#include <benchmark/benchmark.h>
+
+#include "sim/operating_room.h"
+#include "tracking/fiducial/apriltag_detector.h"
+#include "tracking/fiducial/marker_pose.h"
+
+namespace hipnav::tracking::fiducial {
+namespace {
+
+const sensors::ColorFrame& frame() {
+  static const sensors::ColorFrame f = [] {
+    sim::Scenario s = sim::defaultScenario(std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources");
+    sim::OperatingRoom room(s);
+    return room.renderColor(static_cast<std::uint64_t>((s.drill.start_s + s.drill.approach_s + 1) * room.colorRateHz()));
+  }();
+  return f;
+}
+
+void BM_DetectAprilTags640x480(benchmark::State& state) {
+  AprilTagDetectorOptions options;
+  options.quad_decimate = static_cast<double>(state.range(0));
+  AprilTagDetector detector(options);
+  size_t tags = 0;
+  for (auto _ : state) tags = detector.detect(frame().rgb).size();
+  state.counters["tags"] = static_cast<double>(tags);
+  if (tags < 2) state.SkipWithError("fewer than 2 tags found: marker1 and a cube face are in view");
+}
+BENCHMARK(BM_DetectAprilTags640x480)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+void BM_MarkerPoses(benchmark::State& state) {
+  AprilTagDetector detector;
+  const auto detections = detector.detect(frame().rgb);
+  const model::MarkerDefinition cube =
+      model::loadMarker(std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources/tools/drill_cube.json");
+  for (auto _ : state) benchmark::DoNotOptimize(estimateMarkerPose(detections, cube, frame().intrinsics));
+}
+BENCHMARK(BM_MarkerPoses)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace hipnav::tracking::fiducial
+
+BENCHMARK_MAIN();
