@@ -160,8 +160,8 @@ int runIrEval(const EvalOptions& o) {
     const auto& targets = j.at("world_from_ir_target");
     if (!targets.contains(target)) throw FormatError(truth_file.string(), r.fieldPath("world_from_ir_target"), "no target '" + target + "'");
     // The stereo pair's poses are in its left camera's frame.
-    const std::string sensor_key = o.stream == "stereo_ir" ? "world_from_stereo_left" : "world_from_" + o.stream;
-    const geometry::Rigid3 world_from_sensor = geometry::readRowMajorPose(j.at(sensor_key), truth_file.string(), r.fieldPath(sensor_key));
+    const std::string truth_key = o.stream == "stereo_ir" ? "world_from_stereo_left" : "world_from_" + o.stream;
+    const geometry::Rigid3 world_from_sensor = geometry::readRowMajorPose(j.at(truth_key), truth_file.string(), r.fieldPath(truth_key));
     const geometry::Rigid3 world_from_target = geometry::readRowMajorPose(targets.at(target), truth_file.string(), r.fieldPath("world_from_ir_target"));
     tracking::ir::TruePose t;
     t.frame = static_cast<std::uint64_t>(r.integer("frame"));

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   cli::addRecordingCommands(app, action);
   cli::addSimCommand(app, action);
   cli::addIrCommands(app, action);
+  cli::addCalibrateCommands(app, action);
   cli::addDemoCommand(app, action);
 
   try {

@@ -15,6 +15,7 @@ namespace hipnav {
 namespace {
 
 using hipnav::testing::sourceDir;
+using hipnav::testing::testData;
 using hipnav::testing::TempDir;
 using hipnav::testing::writeFile;
 using ::testing::HasSubstr;
@@ -190,6 +191,27 @@ TEST(Cli, TrackIrAndIrEvalOnAHexapodRecording) {
   }
   EXPECT_EQ(cli("track-ir " + rec + " --method nope --out x.jsonl").exit_code, 2);
   EXPECT_EQ(cli("ir-eval " + rec + " --poses /nonexistent.jsonl").exit_code, 2);
+}
+
+TEST(Cli, CalibratePivotOnARealRecording) {
+  const CliRun run = cli("calibrate pivot " + (testData() / "tracking/pivot_calibration_matrices.csv").string() + " --json");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const auto j = nlohmann::json::parse(run.output);
+  EXPECT_EQ(j["poses"], 1151);
+  EXPECT_EQ(j["tip_in_marker_mm"].size(), 3u);
+  EXPECT_EQ(j["pivot_in_tracker_mm"].size(), 3u);
+  EXPECT_LT(j["rms_mm"].get<double>(), 3.5);
+  const CliRun text = cli("calibrate pivot " + (testData() / "tracking/pivot_calibration_matrices.csv").string());
+  EXPECT_THAT(text.output, HasSubstr("tip in the marker frame"));
+  TempDir dir;
+  writeFile(dir / "bad.csv", "timestamp_ns,m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23,m30,m31,m32,m33\n1,1,0,0,0,0,1,0,0,0,0,x,0,0,0,0,1\n");
+  const CliRun bad = cli("calibrate pivot " + (dir / "bad.csv").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.output, HasSubstr("line 2, column 12"));
+  writeFile(dir / "few.csv", "m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23,m30,m31,m32,m33\n1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1\n");
+  const CliRun few = cli("calibrate pivot " + (dir / "few.csv").string());
+  EXPECT_EQ(few.exit_code, 2);
+  EXPECT_THAT(few.output, HasSubstr("at least 10 needed"));
 }
 
 TEST(Cli, DemoRunsAndRunsAgain) {

@@ -71,6 +71,7 @@ class Matcher {
             c.distance_error += e * e;
           }
       found_.push_back(std::move(c));
+      if (found_.size() >= 10000) steps_ = options_.max_search_steps;  // a frame of glints: give up, bounded memory
       return;
     }
     const size_t m = points_.size();

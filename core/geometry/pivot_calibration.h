@@ -1,0 +1,32 @@
+// Pivot calibration of a tracked tool: its tip rests in a divot while the marker is swung around it; the tip's
+// offset in the marker frame and the divot's position in the tracker frame follow by least squares over all poses
+// (the algebraic one-step method: R_i * tip + t_i = pivot for every pose i).
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "geometry/rigid3.h"
+
+namespace hipnav::geometry {
+
+struct PivotCalibrationOptions {
+  int min_poses = 10;
+  double min_rotation_deg = 15;  // the largest angle between any pose and the mean orientation must exceed this
+  void validate() const;         // throws InvalidInput
+};
+
+struct PivotCalibrationResult {
+  Eigen::Vector3d tip_in_marker_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d pivot_in_tracker_mm = Eigen::Vector3d::Zero();
+  double rms_mm = 0;          // RMS of |R_i * tip + t_i - pivot|
+  double max_residual_mm = 0;
+  double rotation_spread_deg = 0;  // the largest angle from the mean orientation
+  int poses = 0;
+};
+
+// tracker_from_marker poses. Throws InvalidInput for too few poses, too little rotation (the tip would be
+// undetermined along the rotation axis) or non-finite poses.
+PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& tracker_from_marker, const PivotCalibrationOptions& options = {});
+
+}  // namespace hipnav::geometry
