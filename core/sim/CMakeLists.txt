@@ -1,7 +1,8 @@
-# Embree (raycaster.cpp), OpenCV (camera_render.cpp) and apriltag (tag_texture.cpp) stay private.
+# Embree (raycaster.cpp), OpenCV (camera_render.cpp) and apriltag (tag_texture.cpp, its families through
+# hipnav::fiducial_tracking) stay private.
 hipnav_add_module(NAME sim
   SOURCES scenario.cpp operating_room.cpp ir_render.cpp camera_render.cpp rasterizer.cpp raycaster.cpp
           tag_texture.cpp sim_source.cpp
   PUBLIC_DEPS hipnav::sensors hipnav::plan hipnav::model hipnav::geometry hipnav::base
-  PRIVATE_DEPS embree apriltag::apriltag opencv_core opencv_imgproc)
+  PRIVATE_DEPS hipnav::fiducial_tracking embree apriltag::apriltag opencv_core opencv_imgproc)
 target_include_directories(hipnav_sim PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -3,19 +3,9 @@
 #include "tracking/fiducial/apriltag_detector.h"
 
 #include <apriltag.h>
-#include <tag16h5.h>
-#include <tag25h9.h>
-#include <tag36h10.h>
-#include <tag36h11.h>
-#include <tagCircle21h7.h>
-#include <tagCircle49h12.h>
-#include <tagCustom48h12.h>
-#include <tagStandard41h12.h>
-#include <tagStandard52h13.h>
-
-#include <map>
 
 #include "base/error.h"
+#include "tracking/fiducial/apriltag_family.h"
 
 namespace hipnav::tracking::fiducial {
 
@@ -27,34 +17,16 @@ void AprilTagDetectorOptions::validate() const {
 }
 
 struct AprilTagDetector::Impl {
-  apriltag_family_t* family = nullptr;
-  void (*destroy_family)(apriltag_family_t*) = nullptr;
+  AprilTagFamilyPtr family;  // outlives the detector, which refers to it
   apriltag_detector_t* detector = nullptr;
   std::vector<std::uint8_t> grey;
 };
 
 AprilTagDetector::AprilTagDetector(AprilTagDetectorOptions options) : impl_(std::make_unique<Impl>()), options_(std::move(options)) {
   options_.validate();
-  struct Family {
-    apriltag_family_t* (*create)();
-    void (*destroy)(apriltag_family_t*);
-  };
-  static const std::map<std::string, Family> families = {
-      {"tag36h11", {tag36h11_create, tag36h11_destroy}},
-      {"tag36h10", {tag36h10_create, tag36h10_destroy}},
-      {"tag25h9", {tag25h9_create, tag25h9_destroy}},
-      {"tag16h5", {tag16h5_create, tag16h5_destroy}},
-      {"tagStandard41h12", {tagStandard41h12_create, tagStandard41h12_destroy}},
-      {"tagStandard52h13", {tagStandard52h13_create, tagStandard52h13_destroy}},
-      {"tagCircle21h7", {tagCircle21h7_create, tagCircle21h7_destroy}},
-      {"tagCircle49h12", {tagCircle49h12_create, tagCircle49h12_destroy}},
-      {"tagCustom48h12", {tagCustom48h12_create, tagCustom48h12_destroy}}};
-  const auto it = families.find(options_.family);
-  if (it == families.end()) throw InvalidInput("AprilTag detector: unknown family '" + options_.family + "'");
-  impl_->family = it->second.create();
-  impl_->destroy_family = it->second.destroy;
+  impl_->family = createAprilTagFamily(options_.family);
   impl_->detector = apriltag_detector_create();
-  apriltag_detector_add_family_bits(impl_->detector, impl_->family, options_.max_hamming);
+  apriltag_detector_add_family_bits(impl_->detector, impl_->family.get(), options_.max_hamming);
   impl_->detector->quad_decimate = static_cast<float>(options_.quad_decimate);
   impl_->detector->quad_sigma = static_cast<float>(options_.quad_sigma);
   impl_->detector->refine_edges = options_.refine_edges;
@@ -64,7 +36,6 @@ AprilTagDetector::AprilTagDetector(AprilTagDetectorOptions options) : impl_(std:
 
 AprilTagDetector::~AprilTagDetector() {
   apriltag_detector_destroy(impl_->detector);
-  impl_->destroy_family(impl_->family);
 }
 
 std::vector<TagDetection> AprilTagDetector::detect(const sensors::ImageU8& image) {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "tracking/ir/step_timer.h"
 #include "tracking/ir/sphere_centres.h"
 
 namespace hipnav::tracking::ir {
@@ -38,9 +39,6 @@ StereoTargetTracker::StereoTargetTracker(std::vector<model::IrTargetDefinition> 
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
-
 Eigen::Vector3d pixelRay(const sensors::PinholeIntrinsics& k, const Eigen::Vector2d& p) {
   return Eigen::Vector3d((p.x() - k.cx) / k.fx, (p.y() - k.cy) / k.fy, 1.0).normalized();
 }
@@ -56,15 +54,7 @@ bool imageMatches(const sensors::ImageU8& image, const sensors::PinholeIntrinsic
 IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame) {
   const auto start = Clock::now();
   IrTrackingResult result;
-  auto lostAll = [&](const std::string& reason) {
-    for (const auto& t : targets_) {
-      TargetPose pose;
-      pose.target = t.name;
-      pose.reason = reason;
-      pose.point_of_sphere.assign(t.spheres_mm.size(), -1);
-      result.targets.push_back(pose);
-    }
-  };
+  auto lostAll = [&](const std::string& reason) { result.targets = allLost(targets_, reason); };
   if (!imageMatches(frame.left, frame.left_intrinsics) || !imageMatches(frame.right, frame.right_intrinsics)) {
     lostAll("the stereo images do not match their intrinsics (size, one channel, focal length)");
     return result;
@@ -142,13 +132,7 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
                                             (left_empty && right_empty ? "images" : left_empty ? "left image" : "right image")
                                       : "no blob pair agrees with the epipolar geometry");
   } else {
-    TargetFitOptions fit = options_.fit;
-    if (options_.method == IrMethod::lines) fit.max_rms_mm = 1e9;  // the seed had no fit-quality gate
-    result.targets = fitTargets(result.points_mm, targets_, fit);
-    if (options_.method == IrMethod::lines)
-      for (size_t i = 0; i < result.targets.size(); ++i)
-        if (result.targets[i].status == TargetStatus::ok)
-          result.targets[i] = linesPose(result.points_mm, targets_[i], result.targets[i]);
+    result.targets = reconstructTargets(result.points_mm, targets_, options_.fit, options_.method);
   }
   result.times.reconstruct_ms = msSince(t);
   result.times.total_ms = msSince(start);

@@ -187,19 +187,22 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Ei
 
 }  // namespace
 
+TargetPose lostPose(const model::IrTargetDefinition& target, const std::string& reason) {
+  TargetPose pose;
+  pose.target = target.name;
+  pose.reason = reason;
+  pose.point_of_sphere.assign(target.spheres_mm.size(), -1);
+  return pose;
+}
+
 std::vector<TargetPose> fitTargets(const std::vector<Eigen::Vector3d>& points,
                                    const std::vector<model::IrTargetDefinition>& targets, const TargetFitOptions& options) {
   options.validate();
   std::vector<TargetPose> poses;
   if (static_cast<int>(points.size()) > options.max_points) {
-    for (const auto& target : targets) {
-      TargetPose pose;
-      pose.target = target.name;
-      pose.point_of_sphere.assign(target.spheres_mm.size(), -1);
-      pose.reason = std::to_string(points.size()) + " candidate points, more than " + std::to_string(options.max_points) +
-                    ": a frame full of reflections";
-      poses.push_back(pose);
-    }
+    for (const auto& target : targets)
+      poses.push_back(lostPose(target, std::to_string(points.size()) + " candidate points, more than " +
+                                           std::to_string(options.max_points) + ": a frame full of reflections"));
     return poses;
   }
   std::vector<bool> used(points.size(), false);

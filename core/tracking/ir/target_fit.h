@@ -32,6 +32,9 @@ struct TargetPose {
   int spheres_used = 0;
 };
 
+// A `lost` pose of `target` with the reason (every sphere unseen).
+TargetPose lostPose(const model::IrTargetDefinition& target, const std::string& reason);
+
 // rigid (the default): the assignment of points to spheres whose distances all agree, with the most spheres and
 // then the smallest fit error; the pose is the least-squares rigid fit of the design onto those points. Points
 // used by one target are not used by another (targets in the order given).

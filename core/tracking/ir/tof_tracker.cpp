@@ -5,10 +5,29 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "tracking/ir/step_timer.h"
 
 namespace hipnav::tracking::ir {
 
 const char* irMethodName(IrMethod method) { return method == IrMethod::rigid ? "rigid" : "lines"; }
+
+std::vector<TargetPose> reconstructTargets(const std::vector<Eigen::Vector3d>& points,
+                                           const std::vector<model::IrTargetDefinition>& targets,
+                                           const TargetFitOptions& fit_options, IrMethod method) {
+  TargetFitOptions fit = fit_options;
+  if (method == IrMethod::lines) fit.max_rms_mm = 1e9;
+  std::vector<TargetPose> poses = fitTargets(points, targets, fit);
+  if (method == IrMethod::lines)
+    for (size_t i = 0; i < poses.size(); ++i)
+      if (poses[i].status == TargetStatus::ok) poses[i] = linesPose(points, targets[i], poses[i]);
+  return poses;
+}
+
+std::vector<TargetPose> allLost(const std::vector<model::IrTargetDefinition>& targets, const std::string& reason) {
+  std::vector<TargetPose> poses;
+  for (const auto& t : targets) poses.push_back(lostPose(t, reason));
+  return poses;
+}
 
 void validateTargets(const std::vector<model::IrTargetDefinition>& targets, const std::string& who) {
   if (targets.empty()) throw InvalidInput(who + ": no targets to track");
@@ -41,9 +60,6 @@ TofTargetTracker::TofTargetTracker(std::vector<model::IrTargetDefinition> target
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
-
 std::string frameProblem(const sensors::TofFrame& frame) {
   if (!frame.unprojection) return "the frame has no unprojection map";
   const auto& map = *frame.unprojection;
@@ -72,15 +88,7 @@ std::string frameProblem(const sensors::TofFrame& frame) {
 IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
   const auto start = Clock::now();
   IrTrackingResult result;
-  auto lostAll = [&](const std::string& reason) {
-    for (const auto& t : targets_) {
-      TargetPose pose;
-      pose.target = t.name;
-      pose.reason = reason;
-      pose.point_of_sphere.assign(t.spheres_mm.size(), -1);
-      result.targets.push_back(pose);
-    }
-  };
+  auto lostAll = [&](const std::string& reason) { result.targets = allLost(targets_, reason); };
   if (const std::string problem = frameProblem(frame); !problem.empty()) {
     lostAll(problem);
     return result;
@@ -126,14 +134,7 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
   if (kept.empty()) {
     lostAll(blobs_.empty() ? "no bright blobs" : std::to_string(blobs_.size()) + " bright blobs, none sphere-like");
   } else {
-    // The seed's reconstruction had no fit-quality gate: `lines` keeps identified targets whatever their RMS.
-    TargetFitOptions fit = options_.fit;
-    if (options_.method == IrMethod::lines) fit.max_rms_mm = 1e9;
-    result.targets = fitTargets(result.points_mm, targets_, fit);
-    if (options_.method == IrMethod::lines)
-      for (size_t i = 0; i < result.targets.size(); ++i)
-        if (result.targets[i].status == TargetStatus::ok)
-          result.targets[i] = linesPose(result.points_mm, targets_[i], result.targets[i]);
+    result.targets = reconstructTargets(result.points_mm, targets_, options_.fit, options_.method);
   }
   result.times.reconstruct_ms = msSince(t);
   result.times.total_ms = msSince(start);

@@ -20,6 +20,13 @@ const char* irMethodName(IrMethod method);
 // Throws InvalidInput (naming `who`) for no targets, fewer than 3 spheres, a bad diameter or mixed diameters.
 void validateTargets(const std::vector<model::IrTargetDefinition>& targets, const std::string& who);
 
+// Step 4 of both trackers: identification and fit, then for `lines` the seed's reconstruction (which had no
+// fit-quality gate, so identified targets are kept whatever their RMS).
+std::vector<TargetPose> reconstructTargets(const std::vector<Eigen::Vector3d>& points,
+                                           const std::vector<model::IrTargetDefinition>& targets,
+                                           const TargetFitOptions& fit, IrMethod method);
+std::vector<TargetPose> allLost(const std::vector<model::IrTargetDefinition>& targets, const std::string& reason);
+
 struct TofTrackerOptions {
   IrMethod method = IrMethod::rigid;
   bool custom_threshold = false;   // false: defaultThreshold() of the frame's reflectivity bits

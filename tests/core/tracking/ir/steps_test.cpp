@@ -24,7 +24,7 @@ void drawDisc(sensors::ImageU16& image, double col, double row, double r, double
           inside += dx * dx + dy * dy <= r * r;
         }
       const double v = background + inside / 64.0 * (peak - background);
-      image.at(y, x) = static_cast<std::uint16_t>(std::max<double>(image.at(y, x), std::lround(v)));
+      image.at(y, x) = static_cast<std::uint16_t>(std::max<double>(image.at(y, x), std::round(v)));
     }
 }
 
@@ -76,7 +76,9 @@ TEST(Binarize, EqualsANaivePixelScan) {
         if (image.at(r, c) >= 250 && image.at(r, c) <= 255) expected.emplace_back(r, c);
     EXPECT_EQ(got, expected) << "trial " << trial;
     for (size_t i = 1; i < runs.size(); ++i)  // maximal runs: never two touching in one row
-      if (runs[i].row == runs[i - 1].row) EXPECT_GT(runs[i].begin, runs[i - 1].end);
+      if (runs[i].row == runs[i - 1].row) {
+        EXPECT_GT(runs[i].begin, runs[i - 1].end);
+      }
   }
 }
 
@@ -175,7 +177,7 @@ sensors::TofFrame sphereFrame(const Eigen::Vector3d& centre, double radius, doub
 }
 
 TEST(SphereCentre, TheRadiusIsAddedAlongTheRay) {
-  for (const Eigen::Vector3d centre : {Eigen::Vector3d(0, 0, 600), Eigen::Vector3d(80, -50, 550), Eigen::Vector3d(-20, 30, 300)}) {
+  for (const Eigen::Vector3d& centre : {Eigen::Vector3d(0, 0, 600), Eigen::Vector3d(80, -50, 550), Eigen::Vector3d(-20, 30, 300)}) {
     const sensors::TofFrame frame = sphereFrame(centre, 5.75, 700);
     std::vector<PixelRun> runs;
     const ValidRegion region = validRegion(*frame.unprojection);

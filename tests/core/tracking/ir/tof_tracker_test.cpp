@@ -115,7 +115,9 @@ TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
     for (auto& v : noise.depth_mm.data) v = static_cast<std::uint16_t>(depth(rng));
     const IrTrackingResult r = tracker.track(noise);
     ASSERT_EQ(r.targets.size(), 1u);
-    if (r.targets.front().status != TargetStatus::ok) EXPECT_FALSE(r.targets.front().reason.empty());
+    if (r.targets.front().status != TargetStatus::ok) {
+      EXPECT_FALSE(r.targets.front().reason.empty());
+    }
   }
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - random_start).count(), 10.0);
   // 200 spurious spots: the target is still found among them, or lost with a reason, quickly.
