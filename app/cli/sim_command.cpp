@@ -31,6 +31,7 @@ nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std
                          {"stream", stream},
                          {"world_from_femur", rowMajorJson(truth.world_from_femur)},
                          {"world_from_holo", rowMajorJson(truth.world_from_holo)},
+                         {"world_from_anchor", rowMajorJson(truth.world_from_anchor)},
                          {"world_from_tof", rowMajorJson(truth.world_from_tof)},
                          {"world_from_pv", rowMajorJson(truth.world_from_pv)},
                          {"world_from_stereo_left", rowMajorJson(truth.world_from_stereo_left)},
@@ -50,6 +51,7 @@ nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std
     line["world_from_drill"] = rowMajorJson(truth.world_from_drill);
     line["world_from_cube"] = rowMajorJson(truth.world_from_cube);
     line["drill_phase"] = truth.drill_phase;
+    if (!truth.drill_touching.empty()) line["drill_touching"] = truth.drill_touching;
   }
   if (truth.digitizer_present) {
     line["digitizer_tip_world_mm"] = {truth.digitizer_tip_world.x(), truth.digitizer_tip_world.y(),

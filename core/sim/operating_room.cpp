@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "base/error.h"
 #include "model/primitives.h"
@@ -158,9 +159,11 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   world_from_base_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitZ())),
                             head_world + Eigen::Vector3d(450, 250, -300));
 
-  // marker2 on a bracket of the robot base, turned towards the headset; marker1 on the table beside the hip.
+  // marker2 on a bracket of the robot base, turned towards the headset and tilted back 25 degrees (a board seen
+  // face-on is the worst case for its pose); marker1 on the table beside the hip.
   const Eigen::Vector3d marker2_position = world_from_base_.translation() + Eigen::Vector3d(-150, 0, 320);
-  world_from_marker2_ = Rigid3(facingRotation(eye - marker2_position, Eigen::Vector3d::UnitZ()), marker2_position);
+  world_from_marker2_ = Rigid3(facingRotation(eye - marker2_position, Eigen::Vector3d::UnitZ()), marker2_position) *
+                        Rigid3::fromAxisAngle(Eigen::Vector3d(25 * kPi / 180, 0, 0));
   calibration_.base_from_marker2 = world_from_base_.inverse() * world_from_marker2_;
   world_from_marker1_ = Rigid3(Eigen::Matrix3d::Identity(),
                                Eigen::Vector3d(head_world.x() - 100, head_world.y() + 100, table_height_mm_ + 3));
@@ -320,7 +323,42 @@ void OperatingRoom::drillPose(double t, const Rigid3& world_from_femur, Truth& t
   const Rigid3 aligned = pose(0, d.final_offset_mm, d.final_angle_deg, v);
   const double t_aligned = d.start_s + d.approach_s, t_advance = t_aligned + d.hold_s;
   Rigid3 femur_from_drill;
-  if (t < d.start_s) {
+  std::optional<Rigid3> world_from_drill;  // the pivot and the spin happen in a divot fixed in the room
+  if (t >= d.prepare_s && t < d.preparationEnd_s()) {
+    const Rigid3 divot = world_from_femur0_ * start;  // the start pose, the tip in the divot
+    double local = t - d.prepare_s;
+    if (local < d.pivot_s) {
+      // The axis circles a cone twice, its tilt easing in and out so the motion starts and ends at rest.
+      const double s = local / d.pivot_s;
+      const double tilt = d.pivot_deg * kPi / 180 * easeInOut(std::min(1.0, std::min(s, 1 - s) / 0.15));
+      const double azimuth = 4 * kPi * s;
+      world_from_drill = divot * Rigid3::fromAxisAngle(tilt * Eigen::Vector3d(std::cos(azimuth), std::sin(azimuth), 0));
+      truth.drill_phase = "pivot";
+    } else if ((local -= d.pivot_s) < d.spin_s) {
+      const double angle = d.spin_deg * kPi / 180 * std::sin(2 * kPi * local / d.spin_s);
+      world_from_drill = divot * Rigid3::fromAxisAngle(angle * Eigen::Vector3d::UnitZ());
+      truth.drill_phase = "spin";
+    } else {
+      // Touching fiducials from the anterior side, the axis halfway between posterior and the planned direction:
+      // move to each, rest on it, and finally back to the start pose.
+      local -= d.spin_s;
+      const Eigen::Matrix3d touch_rotation = facingRotation((dir - anterior).normalized(), -anterior);
+      const auto& points = scenario_.touch_points_mm;
+      const double period = d.touch_dwell_s + d.touch_move_s;
+      const auto i = static_cast<size_t>(local / period);
+      const double phase = local - static_cast<double>(i) * period;
+      const Rigid3 from = i == 0 ? start : Rigid3(touch_rotation, points[i - 1]);
+      const Rigid3 to = i < points.size() ? Rigid3(touch_rotation, points[i]) : start;
+      if (phase < d.touch_move_s) {
+        femur_from_drill = geometry::interpolate(from, to, easeInOut(phase / d.touch_move_s));
+        truth.drill_phase = "moving";
+      } else {
+        femur_from_drill = to;
+        truth.drill_phase = "touch";
+        truth.drill_touching = d.touch_fiducials[i];
+      }
+    }
+  } else if (t < d.start_s) {
     femur_from_drill = start;
     truth.drill_phase = "waiting";
   } else if (t < t_aligned) {
@@ -343,8 +381,10 @@ void OperatingRoom::drillPose(double t, const Rigid3& world_from_femur, Truth& t
                                                               0.5 * std::sin(w1 * t + p[2]));
   const Eigen::Vector3d tilt = d.tremor_deg * kPi / 180 *
                                Eigen::Vector3d(std::sin(w2 * t + p[3]), std::sin(w1 * t + p[4]), 0.3 * std::sin(w2 * t + p[5]));
-  femur_from_drill = Rigid3::translation(shake) * femur_from_drill * Rigid3::fromAxisAngle(tilt);
-  truth.world_from_drill = world_from_femur * femur_from_drill;
+  const Rigid3 held = world_from_drill ? *world_from_drill : world_from_femur * femur_from_drill;
+  // In the divot only the hand's tilt shakes the drill, the tip stays put.
+  const Eigen::Vector3d tip_shake = world_from_drill ? Eigen::Vector3d::Zero() : world_from_femur.rotate(shake);
+  truth.world_from_drill = Rigid3::translation(tip_shake) * held * Rigid3::fromAxisAngle(tilt);
   truth.world_from_cube = truth.world_from_drill * d.drill_from_cube;
 }
 
@@ -408,6 +448,7 @@ Truth OperatingRoom::truth(double t_s) const {
   truth.world_from_femur = worldFromFemur(t_s, &truth.hexapod_move, &truth.settled);
   truth.world_from_tof = worldFromTof(t_s);
   truth.world_from_holo = truth.world_from_tof * calibration_.holo_from_tof.inverse();
+  truth.world_from_anchor = worldFromTof(0) * calibration_.holo_from_tof.inverse();
   truth.world_from_pv = truth.world_from_holo * calibration_.holo_from_pv;
   truth.world_from_stereo_left = truth.world_from_holo * calibration_.holo_from_stereo_left;
   truth.world_from_cam = world_from_cam_;
@@ -485,6 +526,23 @@ sensors::RobotState OperatingRoom::renderRobot(std::uint64_t sequence) {
   // Joint angles need the arm's kinematic model (core/robot); until then the list is empty.
   robot.base_from_ee = state.world_from_base.inverse() * state.world_from_ee;
   return robot;
+}
+
+sensors::PoseRecord OperatingRoom::renderHeadset(std::uint64_t sequence) {
+  const HeadsetSpec& h = scenario_.headset;
+  const double t = static_cast<double>(sequence) / h.pose_rate_hz;
+  const Truth state = truth(t);
+  detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kHeadsetRandom, sequence);
+  const double sigma_mm = h.pose_noise_mm / std::sqrt(3.0), sigma_rad = h.pose_noise_deg * kPi / 180 / std::sqrt(3.0);
+  const Eigen::Vector3d dt(rng.gauss(), rng.gauss(), rng.gauss()), dr(rng.gauss(), rng.gauss(), rng.gauss());
+  sensors::PoseRecord pose;
+  pose.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  pose.dst = "anchor";
+  pose.src = "holo";
+  pose.dst_from_src = Rigid3::translation(sigma_mm * dt) * state.world_from_anchor.inverse() * state.world_from_holo *
+                      Rigid3::fromAxisAngle(sigma_rad * dr);
+  pose.status = "ok";
+  return pose;
 }
 
 }  // namespace hipnav::sim

@@ -33,6 +33,7 @@ struct Truth {
   double t_s = 0;
   geometry::Rigid3 world_from_femur;
   geometry::Rigid3 world_from_holo;
+  geometry::Rigid3 world_from_anchor;  // the headset's spatial anchor (where the headset was at t = 0)
   geometry::Rigid3 world_from_tof;
   geometry::Rigid3 world_from_pv;
   geometry::Rigid3 world_from_stereo_left;
@@ -44,7 +45,9 @@ struct Truth {
   geometry::Rigid3 world_from_marker2;
   bool marker1_present = false;
   bool drill_present = false;
-  std::string drill_phase;  // waiting, approach, hold, advance, done ("" without a drill)
+  // pivot, spin, moving, touch (preparation); waiting, approach, hold, advance, done ("" without a drill)
+  std::string drill_phase;
+  std::string drill_touching;  // the fiducial the tip rests on in the touch phase
   geometry::Rigid3 world_from_drill;  // tip at the origin, +z the drilling direction
   geometry::Rigid3 world_from_cube;
   std::map<std::string, geometry::Rigid3> world_from_occluder;  // those in the room now ("hand0", "instrument1")
@@ -85,12 +88,15 @@ class OperatingRoom {
   sensors::ColorFrame renderColor(std::uint64_t sequence);  // cam_rgb
   sensors::ColorFrame renderPv(std::uint64_t sequence);     // the headset's photo-video camera
   sensors::RobotState renderRobot(std::uint64_t sequence);
+  // The headset's own pose (anchor_from_holo) as its inside-out tracking reports it, with jitter.
+  sensors::PoseRecord renderHeadset(std::uint64_t sequence);
   // Any renderer as a Frame (for the live source's stream table).
   template <auto Render>
   sensors::Frame renderFrame(std::uint64_t sequence) { return (this->*Render)(sequence); }
   double colorRateHz() const { return scenario_.color_camera.rate_hz; }
   double pvRateHz() const { return scenario_.pv_camera.rate_hz; }
   double robotRateHz() const { return scenario_.robot.rate_hz; }
+  double headsetRateHz() const { return scenario_.headset.pose_rate_hz; }
   double digitizerRateHz() const { return scenario_.digitizer.rate_hz; }
   double stereoRateHz() const { return scenario_.stereo.rate_hz; }
   double tableHeightMm() const { return table_height_mm_; }  // world z of the table top

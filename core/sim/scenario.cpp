@@ -108,6 +108,13 @@ Scenario defaultScenario(const std::filesystem::path& resource_dir) {
   return s;
 }
 
+double DrillSpec::preparationEnd_s() const {
+  const double touches = touch_fiducials.empty() ? 0.0
+                                                 : static_cast<double>(touch_fiducials.size()) * (touch_dwell_s + touch_move_s) + touch_move_s;
+  const double total = pivot_s + spin_s + touches;
+  return total > 0 ? prepare_s + total : 0.0;
+}
+
 LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesystem::path& resource_dir) {
   const std::string name = file.string();
   const nlohmann::json root_value = readJsonFile(file);
@@ -304,6 +311,28 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
     d.final_angle_deg = inRange(*drill, "final_angle_deg", d.final_angle_deg, 0, 90);
     d.tremor_mm = inRange(*drill, "tremor_mm", d.tremor_mm, 0, 10);
     d.tremor_deg = inRange(*drill, "tremor_deg", d.tremor_deg, 0, 10);
+    d.prepare_s = inRange(*drill, "prepare_s", d.prepare_s, 0, 3600);
+    d.pivot_s = inRange(*drill, "pivot_s", d.pivot_s, 0, 600);
+    d.pivot_deg = inRange(*drill, "pivot_deg", d.pivot_deg, 1, 60);
+    d.spin_s = inRange(*drill, "spin_s", d.spin_s, 0, 600);
+    d.spin_deg = inRange(*drill, "spin_deg", d.spin_deg, 1, 180);
+    d.touch_dwell_s = positive(*drill, "touch_dwell_s", d.touch_dwell_s, 60);
+    d.touch_move_s = positive(*drill, "touch_move_s", d.touch_move_s, 60);
+    if (drill->has("touch_fiducials")) {
+      const auto fiducials = planFiducials(plan::loadPlan(d.plan, {.check_model = false}).plan);
+      for (const auto& item : drill->array("touch_fiducials")) {
+        const auto it = item.is_string() ? std::find_if(fiducials.begin(), fiducials.end(),
+                                                         [&](const auto& f) { return f.first == item.get<std::string>(); })
+                                         : fiducials.end();
+        if (it == fiducials.end())
+          drill->fail("touch_fiducials", "'" + item.dump() + "' is not a fiducial of " + d.plan.string());
+        d.touch_fiducials.push_back(it->first);
+        s.touch_points_mm.push_back(it->second);
+      }
+    }
+    if (d.start_s < d.preparationEnd_s())
+      drill->fail("start_s", "the approach must start after the preparation, at " + std::to_string(d.preparationEnd_s()) +
+                                 " s or later");
     collect(*drill, loaded.warnings);
   }
   if (root.has("occluders")) {
@@ -333,6 +362,9 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
   if (auto h = root.optionalObject("headset")) {
     s.headset.glance_marker2_s = inRange(*h, "glance_marker2_s", s.headset.glance_marker2_s, 0, 3600);
     s.headset.turn_s = positive(*h, "turn_s", s.headset.turn_s, 60);
+    s.headset.pose_rate_hz = inRange(*h, "pose_rate_hz", s.headset.pose_rate_hz, 0, 1000);
+    s.headset.pose_noise_mm = inRange(*h, "pose_noise_mm", s.headset.pose_noise_mm, 0, 50);
+    s.headset.pose_noise_deg = inRange(*h, "pose_noise_deg", s.headset.pose_noise_deg, 0, 10);
     collect(*h, loaded.warnings);
   }
   if (auto r = root.optionalObject("robot")) {

@@ -119,6 +119,20 @@ struct DrillSpec {
   double final_angle_deg = 1.0;    // and axis to direction
   double tremor_mm = 0.15;         // hand tremor (about 8 Hz), on the tip
   double tremor_deg = 0.15;        // and on the axis
+  // Preparation before the approach, in this order from prepare_s: pivot the tip in a divot fixed in the room
+  // (where the start pose puts the tip), the axis circling a cone of pivot_deg, for pivot_s (0: no pivot); spin the
+  // drill about its bit by +-spin_deg in the same divot for spin_s (0: no spin); touch the named fiducials of the
+  // plan with the tip, in this order, resting touch_dwell_s on each and moving touch_move_s to, between and back
+  // from them. The approach (start_s) begins after the preparation.
+  double prepare_s = 0.5;
+  double pivot_s = 0;
+  double pivot_deg = 20;
+  double spin_s = 0;
+  double spin_deg = 60;
+  std::vector<std::string> touch_fiducials;
+  double touch_dwell_s = 1.0;
+  double touch_move_s = 1.0;
+  double preparationEnd_s() const;  // 0 when there is no preparation
 };
 
 // Something passing between the depth camera and the femur (a hand, an instrument), along the camera's x axis
@@ -143,6 +157,11 @@ struct MarkerPlacement {
 struct HeadsetSpec {
   double glance_marker2_s = 0;
   double turn_s = 1.0;
+  // The headset's own pose (stream "headset": anchor_from_holo, as its inside-out tracking reports it against the
+  // spatial anchor it placed at start-up), with its jitter (0 rate: no stream).
+  double pose_rate_hz = 60;
+  double pose_noise_mm = 0.1;
+  double pose_noise_deg = 0.02;
 };
 
 struct RobotSpec {
@@ -173,6 +192,7 @@ struct Scenario {
   std::vector<std::pair<std::string, Eigen::Vector3d>> fiducials_mm;  // from digitizer.plan, femur frame
   Eigen::Vector3d entry_mm = Eigen::Vector3d::Zero();                  // from drill.plan, femur frame
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+  std::vector<Eigen::Vector3d> touch_points_mm;  // drill.touch_fiducials in the femur frame, from drill.plan
 };
 
 // Reads a scenario; paths are relative to the scenario file, `resource_dir` supplies the defaults.

@@ -29,6 +29,8 @@ std::vector<SimSource::SimStream> SimSource::simStreams() const {
   add(s.depth_camera.enabled, "depth", K::depth, room_.depthRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderDepth>);
   add(s.color_camera.enabled, "color", K::color, room_.colorRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderColor>);
   add(s.pv_camera.enabled, "pv", K::color, room_.pvRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderPv>);
+  add(s.headset.pose_rate_hz > 0, "headset", K::pose, room_.headsetRateHz(),
+      &OperatingRoom::renderFrame<&OperatingRoom::renderHeadset>);
   add(s.robot.enabled, "robot", K::robot, room_.robotRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderRobot>);
   add(s.digitizer.enabled, "digitizer", K::digitizer, room_.digitizerRateHz(),
       &OperatingRoom::renderFrame<&OperatingRoom::renderDigitizer>);

@@ -143,8 +143,8 @@ TEST(Cli, SimWritesARecordingAndItsGroundTruth) {
                          (dir / "rec").string());
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const std::string truth = hipnav::testing::readFile(dir / "rec/truth.jsonl");
-  // 6 frames each of ToF, depth, colour and pv at 30 Hz, 10 robot states at 50 Hz.
-  EXPECT_EQ(std::count(truth.begin(), truth.end(), '\n'), 34);
+  // 6 frames each of ToF, depth, colour and pv at 30 Hz, 12 headset poses at 60 Hz, 10 robot states at 50 Hz.
+  EXPECT_EQ(std::count(truth.begin(), truth.end(), '\n'), 46);
   const auto first = nlohmann::json::parse(truth.substr(0, truth.find('\n')));
   EXPECT_EQ(first["frame"], 0);
   EXPECT_EQ(first["world_from_femur"].size(), 16u);

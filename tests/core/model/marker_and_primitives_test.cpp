@@ -57,11 +57,12 @@ TEST(Marker, ShippedDefinitionsLoad) {
   }
   ASSERT_NE(cube.findTag(4), nullptr);
   EXPECT_EQ(cube.findTag(0), nullptr);
-  for (const char* name : {"marker1.json", "marker2.json"}) {
-    const MarkerDefinition m = loadMarker(sourceDir() / "resources/tools" / name);
-    ASSERT_EQ(m.tags.size(), 1u);
-    EXPECT_EQ(m.tags[0].size_mm, 60);
-  }
+  const MarkerDefinition marker1 = loadMarker(sourceDir() / "resources/tools/marker1.json");
+  ASSERT_EQ(marker1.tags.size(), 1u);
+  EXPECT_EQ(marker1.tags[0].size_mm, 60);
+  const MarkerDefinition marker2 = loadMarker(sourceDir() / "resources/tools/marker2.json");  // a 2 x 2 board
+  ASSERT_EQ(marker2.tags.size(), 4u);
+  for (const auto& tag : marker2.tags) EXPECT_NEAR(tag.marker_from_tag.translation().norm(), 35 * std::sqrt(2.0), 1e-9);
 }
 
 TEST(Marker, BadDefinitionsAreRefusedNamingTheField) {

@@ -43,13 +43,14 @@ TEST(SimSource, LiveFramesEqualOfflineRendersAndTheirRecording) {
                                     : item.stream == "depth" ? sensors::Frame(offline.renderDepth(sequence))
                                     : item.stream == "color" ? sensors::Frame(offline.renderColor(sequence))
                                     : item.stream == "pv"    ? sensors::Frame(offline.renderPv(sequence))
+                                    : item.stream == "headset" ? sensors::Frame(offline.renderHeadset(sequence))
                                                              : sensors::Frame(offline.renderRobot(sequence));
     sensors::Frame got = *item.frame;
     sensors::headerOf(got).host_time_ns = sensors::headerOf(expected).host_time_ns;  // live: the wall clock
     hipnav::testing::expectSameFrame(got, expected);
     seen.insert(item.stream);
   }
-  EXPECT_EQ(seen, (std::set<std::string>{"tof", "depth", "color", "pv", "robot"}));
+  EXPECT_EQ(seen, (std::set<std::string>{"tof", "depth", "color", "pv", "headset", "robot"}));
 
   session::RecordingReader reader = session::RecordingReader::open(dir / "rec");
   size_t i = 0;
@@ -87,9 +88,10 @@ TEST(SimSource, StreamsFollowTheScenario) {
   Scenario scenario = defaultScenario(hipnav::testing::sourceDir() / "resources");
   std::vector<std::string> names;
   for (const auto& s : SimSource(scenario).streams()) names.push_back(s.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"tof", "depth", "color", "pv", "robot"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"tof", "depth", "color", "pv", "headset", "robot"}));
   scenario.depth_camera.enabled = scenario.color_camera.enabled = scenario.pv_camera.enabled = false;
   scenario.robot.enabled = false;
+  scenario.headset.pose_rate_hz = 0;
   scenario.tof.rate_hz = 23;  // a HoloLens 1 that drops depth frames
   SimSource source(scenario);
   const auto streams = source.streams();

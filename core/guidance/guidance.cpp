@@ -1,0 +1,84 @@
+// Guidance: errors of the drill against the plan and the arrow's states.
+#include "guidance/guidance.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "base/error.h"
+
+namespace hipnav::guidance {
+namespace {
+
+constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+
+}  // namespace
+
+const char* indicatorName(Indicator indicator) {
+  switch (indicator) {
+    case Indicator::green: return "green";
+    case Indicator::red: return "red";
+    case Indicator::not_tracked: return "not_tracked";
+  }
+  return "not_tracked";
+}
+
+GuidanceTarget targetFromPlan(const plan::Plan& plan) {
+  const double norm = plan.direction.norm();
+  if (!(norm > 1e-9) || !plan.entry_mm.allFinite())
+    throw InvalidInput("guidance: the plan's guide hole needs a finite entry and a non-zero direction");
+  if (!(plan.position_threshold_mm > 0) || !(plan.angle_threshold_deg > 0) || !(plan.max_pose_age_ms > 0))
+    throw InvalidInput("guidance: the plan's thresholds and max_pose_age_ms must be positive");
+  GuidanceTarget target;
+  target.entry_mm = plan.entry_mm;
+  target.direction = plan.direction / norm;
+  const Eigen::Vector3d& d = target.direction;
+  const Eigen::Vector3d hint = std::abs(d.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  target.u = (hint - hint.dot(d) * d).normalized();
+  target.v = d.cross(target.u);
+  target.position_threshold_mm = plan.position_threshold_mm;
+  target.angle_threshold_deg = plan.angle_threshold_deg;
+  target.max_pose_age_ms = plan.max_pose_age_ms;
+  return target;
+}
+
+DrillErrors drillErrors(const GuidanceTarget& target, const geometry::Rigid3& femur_from_drill) {
+  const Eigen::Vector3d tip = femur_from_drill.translation();
+  const Eigen::Vector3d axis = femur_from_drill.rotate(Eigen::Vector3d::UnitZ());
+  const Eigen::Vector3d& d = target.direction;
+  const Eigen::Vector3d offset = tip - target.entry_mm;
+  DrillErrors e;
+  e.position_error_mm = offset.norm();
+  // atan2 of the cross and dot products stays accurate for small angles, where acos loses digits.
+  e.angle_error_deg = std::atan2(axis.cross(d).norm(), axis.dot(d)) * kDegPerRad;
+  e.depth_mm = offset.dot(d);
+  e.bullseye_mm = {offset.dot(target.u), offset.dot(target.v)};
+  e.lateral_offset_mm = e.bullseye_mm.norm();
+  e.bullseye_deg = {std::atan2(axis.dot(target.u), axis.dot(d)) * kDegPerRad,
+                    std::atan2(axis.dot(target.v), axis.dot(d)) * kDegPerRad};
+  return e;
+}
+
+GuidanceState evaluateGuidance(const GuidanceTarget& target, const geometry::FrameLookup& femur_from_drill) {
+  GuidanceState state;
+  state.oldest_input = femur_from_drill.oldest;
+  if (!femur_from_drill.ok()) {
+    state.reason = femur_from_drill.message.empty() ? geometry::frameStatusName(femur_from_drill.status)
+                                                    : femur_from_drill.message;
+    return state;
+  }
+  const DrillErrors e = drillErrors(target, femur_from_drill.dst_from_src);
+  if (!std::isfinite(e.position_error_mm) || !std::isfinite(e.angle_error_deg)) {
+    state.reason = "the drill's pose in the femur frame is not finite";
+    return state;
+  }
+  state.head = e.position_error_mm < target.position_threshold_mm ? Indicator::green : Indicator::red;
+  state.shaft = e.angle_error_deg < target.angle_threshold_deg ? Indicator::green : Indicator::red;
+  state.errors = e;
+  return state;
+}
+
+GuidanceState evaluateGuidance(const GuidanceTarget& target, const geometry::FrameGraph& graph, TimePoint now) {
+  return evaluateGuidance(target, graph.resolve("femur", "drill", now, fromMilliseconds(target.max_pose_age_ms)));
+}
+
+}  // namespace hipnav::guidance

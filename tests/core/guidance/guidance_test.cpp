@@ -1,0 +1,136 @@
+// The guidance engine: errors against the plan, head/shaft states and the not-tracked rule.
+#include "guidance/guidance.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "base/error.h"
+
+namespace hipnav::guidance {
+namespace {
+
+using geometry::Rigid3;
+constexpr double kPi = 3.14159265358979323846;
+
+plan::Plan testPlan() {
+  plan::Plan p;
+  p.entry_mm = {10, 20, 30};
+  p.direction = Eigen::Vector3d(0, -1, -1).normalized();
+  return p;
+}
+
+// The drill with its tip `offset` from the entry and its axis tilted by `angle_deg` from the planned direction.
+Rigid3 drillAt(const GuidanceTarget& t, const Eigen::Vector3d& offset, double angle_deg, const Eigen::Vector3d& tilt_axis) {
+  const Eigen::Vector3d axis = Eigen::AngleAxisd(angle_deg * kPi / 180, tilt_axis.normalized()) * t.direction;
+  const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis);
+  return Rigid3(q, t.entry_mm + offset);
+}
+
+TEST(Guidance, ErrorsAreMeasuredInThePlanFrame) {
+  const GuidanceTarget t = targetFromPlan(testPlan());
+  EXPECT_NEAR(t.u.dot(t.direction), 0, 1e-12);
+  EXPECT_NEAR(t.v.dot(t.direction), 0, 1e-12);
+  EXPECT_NEAR(t.u.norm(), 1, 1e-12);
+  EXPECT_GT(t.u.x(), 0.99);  // anterior, made perpendicular
+  // 2 mm along u, 1 mm along v, 4 mm before the entry; 1.5 degrees towards v.
+  const Eigen::Vector3d offset = 2 * t.u + 1 * t.v - 4 * t.direction;
+  const DrillErrors e = drillErrors(t, drillAt(t, offset, 1.5, t.direction.cross(t.v)));
+  EXPECT_NEAR(e.position_error_mm, std::sqrt(4 + 1 + 16), 1e-9);
+  EXPECT_NEAR(e.lateral_offset_mm, std::sqrt(5.0), 1e-9);
+  EXPECT_NEAR(e.depth_mm, -4, 1e-9);
+  EXPECT_NEAR(e.bullseye_mm.x(), 2, 1e-9);
+  EXPECT_NEAR(e.bullseye_mm.y(), 1, 1e-9);
+  EXPECT_NEAR(e.angle_error_deg, 1.5, 1e-9);
+  EXPECT_NEAR(e.bullseye_deg.x(), 0, 1e-9);
+  EXPECT_NEAR(e.bullseye_deg.y(), 1.5, 1e-9);
+  // Tiny angles keep their digits (acos would give 0 or noise below 1e-7 rad).
+  EXPECT_NEAR(drillErrors(t, drillAt(t, Eigen::Vector3d::Zero(), 1e-6, t.u)).angle_error_deg, 1e-6, 1e-12);
+  // Rolling the drill about its own axis changes nothing.
+  const Rigid3 rolled = drillAt(t, offset, 1.5, t.direction.cross(t.v)) * Rigid3::fromAxisAngle({0, 0, 1.0});
+  EXPECT_NEAR(drillErrors(t, rolled).angle_error_deg, 1.5, 1e-9);
+}
+
+TEST(Guidance, HeadAndShaftTurnGreenInsideTheirThresholds) {
+  const GuidanceTarget t = targetFromPlan(testPlan());
+  geometry::FrameLookup lookup;
+  lookup.status = geometry::FrameStatus::ok;
+  struct Case {
+    double mm, deg;
+    Indicator head, shaft;
+  };
+  for (const Case c : {Case{2.9, 2.4, Indicator::green, Indicator::green}, Case{3.1, 2.4, Indicator::red, Indicator::green},
+                       Case{2.9, 2.6, Indicator::green, Indicator::red}, Case{3.0, 2.5, Indicator::red, Indicator::red},
+                       Case{0, 0, Indicator::green, Indicator::green}}) {
+    lookup.dst_from_src = drillAt(t, c.mm * t.v, c.deg, t.u);
+    const GuidanceState s = evaluateGuidance(t, lookup);
+    ASSERT_TRUE(s.tracked());
+    EXPECT_EQ(s.head, c.head) << c.mm;
+    EXPECT_EQ(s.shaft, c.shaft) << c.deg;
+    EXPECT_TRUE(s.reason.empty());
+  }
+}
+
+TEST(Guidance, LostStaleOrBrokenPosesAreNotTrackedNeverTheLastGreen) {
+  plan::Plan p = testPlan();
+  p.max_pose_age_ms = 100;
+  const GuidanceTarget t = targetFromPlan(p);
+  geometry::FrameGraph graph;
+  const TimePoint t0{};
+  const Rigid3 aligned = drillAt(t, Eigen::Vector3d::Zero(), 0, t.u);
+  graph.setStaticTransform("drill", "cube", Rigid3::translation({0, 0, 150}));  // drill_from_cube
+  graph.setTransform("anchor", "femur", Rigid3(), t0);
+  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0);
+  GuidanceState s = evaluateGuidance(t, graph, t0 + fromMilliseconds(50));
+  ASSERT_TRUE(s.tracked()) << s.reason;
+  EXPECT_EQ(s.head, Indicator::green);
+  EXPECT_EQ(s.shaft, Indicator::green);
+  ASSERT_TRUE(s.oldest_input);
+  EXPECT_EQ(*s.oldest_input, t0);
+
+  // 101 ms later nothing new arrived: grey, with the stale edges named.
+  s = evaluateGuidance(t, graph, t0 + fromMilliseconds(101));
+  EXPECT_FALSE(s.tracked());
+  EXPECT_EQ(s.head, Indicator::not_tracked);
+  EXPECT_EQ(s.shaft, Indicator::not_tracked);
+  EXPECT_NE(s.reason.find("cube"), std::string::npos) << s.reason;
+
+  // Only the femur is refreshed: still grey, the drill's pose is old.
+  graph.setTransform("anchor", "femur", Rigid3(), t0 + fromMilliseconds(101));
+  EXPECT_FALSE(evaluateGuidance(t, graph, t0 + fromMilliseconds(102)).tracked());
+
+  // The drill lost (its edge removed): grey.
+  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0 + fromMilliseconds(102));
+  EXPECT_TRUE(evaluateGuidance(t, graph, t0 + fromMilliseconds(103)).tracked());
+  graph.removeTransform("anchor", "cube");
+  s = evaluateGuidance(t, graph, t0 + fromMilliseconds(103));
+  EXPECT_FALSE(s.tracked());
+  EXPECT_FALSE(s.reason.empty());
+
+  // A failed lookup of any kind is grey with its message.
+  geometry::FrameLookup unknown;
+  unknown.status = geometry::FrameStatus::unknown_frame;
+  unknown.message = "no transform involves frame 'drill'";
+  s = evaluateGuidance(t, unknown);
+  EXPECT_FALSE(s.tracked());
+  EXPECT_EQ(s.reason, unknown.message);
+}
+
+TEST(Guidance, RefusesAPlanWithoutDirectionOrThresholds) {
+  plan::Plan p = testPlan();
+  p.direction = Eigen::Vector3d::Zero();
+  EXPECT_THROW(targetFromPlan(p), InvalidInput);
+  p = testPlan();
+  p.angle_threshold_deg = 0;
+  EXPECT_THROW(targetFromPlan(p), InvalidInput);
+  p = testPlan();
+  p.max_pose_age_ms = -1;
+  EXPECT_THROW(targetFromPlan(p), InvalidInput);
+  p = testPlan();
+  p.direction = {1, 0, 0};  // along the femur's x: u falls back to y
+  EXPECT_NEAR(targetFromPlan(p).u.y(), 1, 1e-12);
+}
+
+}  // namespace
+}  // namespace hipnav::guidance
