@@ -317,6 +317,70 @@ TEST(OperatingRoom, TheDrillApproachesTheEntryAndAlignsAsScripted) {
   EXPECT_LT(moved, 2 * tremor_mm);
 }
 
+// The drill's preparation: the tip still in a divot while the axis circles (pivot) and turns about itself (spin),
+// then the tip on each named fiducial in turn, then the approach.
+TEST(OperatingRoom, TheDrillPivotsSpinsAndTouchesFiducialsBeforeTheApproach) {
+  TempDir dir;
+  writeFile(dir / "s.json", R"({"version": 1, "drill": {"prepare_s": 0.5, "pivot_s": 4, "pivot_deg": 20, "spin_s": 3,
+      "touch_fiducials": ["F01", "F06", "F09"], "touch_dwell_s": 1, "touch_move_s": 1, "start_s": 16}})");
+  const Scenario s = loadScenario(dir / "s.json", sourceDir() / "resources").scenario;
+  const DrillSpec& d = s.drill;
+  EXPECT_DOUBLE_EQ(d.preparationEnd_s(), 0.5 + 4 + 3 + 3 * 2 + 1);
+  ASSERT_EQ(s.touch_points_mm.size(), 3u);
+  OperatingRoom room(s);
+  const Eigen::Vector3d divot = room.truth(0.5).world_from_drill.translation();
+  double widest_deg = 0;
+  for (double t = 0.6; t < 7.5; t += 0.1) {
+    const Truth truth = room.truth(t);
+    EXPECT_EQ(truth.drill_phase, t < 4.5 ? "pivot" : "spin") << t;
+    EXPECT_LT((truth.world_from_drill.translation() - divot).norm(), 1e-9) << t;  // the tip stays in the divot
+    widest_deg = std::max(widest_deg, geometry::rotationDistance(truth.world_from_drill, room.truth(0.5).world_from_drill) * 180 / 3.14159265358979);
+    if (t > 4.6) {  // spinning about the bit: the axis stays (up to the hand's tilt)
+      const double axis_deg = std::acos(std::min(1.0, truth.world_from_drill.rotate(Eigen::Vector3d::UnitZ()).dot(
+                                                           room.truth(0.5).world_from_drill.rotate(Eigen::Vector3d::UnitZ())))) * 180 / 3.14159265358979;
+      EXPECT_LT(axis_deg, 2 * 1.5 * d.tremor_deg) << t;  // both instants shake
+    }
+  }
+  EXPECT_GT(widest_deg, 40);  // the spin's +-60 degrees
+  const char* names[] = {"F01", "F06", "F09"};
+  for (int i = 0; i < 3; ++i) {
+    const double t = 7.5 + 2.0 * i + 1.5;  // mid-dwell
+    const Truth truth = room.truth(t);
+    EXPECT_EQ(truth.drill_phase, "touch") << t;
+    EXPECT_EQ(truth.drill_touching, names[i]);
+    const Eigen::Vector3d tip_in_femur = truth.world_from_femur.inverse() * truth.world_from_drill.translation();
+    EXPECT_LT((tip_in_femur - s.touch_points_mm[static_cast<size_t>(i)]).norm(), 1.5 * d.tremor_mm) << names[i];
+  }
+  EXPECT_EQ(room.truth(7.5 + 0.5).drill_phase, "moving");
+  EXPECT_EQ(room.truth(15.5).drill_phase, "waiting");
+  EXPECT_EQ(room.truth(16.5).drill_phase, "approach");
+
+  for (const char* bad : {R"({"version": 1, "drill": {"pivot_s": 4, "start_s": 2}})",
+                          R"({"version": 1, "drill": {"touch_fiducials": ["F99"], "start_s": 10}})",
+                          R"({"version": 1, "drill": {"touch_fiducials": [3], "start_s": 10}})"}) {
+    writeFile(dir / "bad.json", bad);
+    EXPECT_THROW(loadScenario(dir / "bad.json", sourceDir() / "resources"), FormatError) << bad;
+  }
+}
+
+// The headset reports its own pose against its spatial anchor, with a little jitter.
+TEST(OperatingRoom, TheHeadsetReportsItsPoseAgainstItsAnchor) {
+  Scenario s = defaultScenario(sourceDir() / "resources");
+  s.headset.glance_marker2_s = 1.0;
+  OperatingRoom room(s);
+  for (std::uint64_t sequence : {0u, 70u, 200u}) {
+    const sensors::PoseRecord pose = room.renderHeadset(sequence);
+    const Truth truth = room.truth(static_cast<double>(sequence) / room.headsetRateHz());
+    EXPECT_EQ(pose.dst, "anchor");
+    EXPECT_EQ(pose.src, "holo");
+    EXPECT_EQ(pose.header.device_time_ns, static_cast<std::int64_t>(sequence * 1e9 / 60));
+    const geometry::Rigid3 exact = truth.world_from_anchor.inverse() * truth.world_from_holo;
+    EXPECT_LT(geometry::translationDistance(pose.dst_from_src, exact), 5 * s.headset.pose_noise_mm) << sequence;
+    EXPECT_LT(geometry::rotationDistance(pose.dst_from_src, exact), 5 * s.headset.pose_noise_deg * 3.14159265358979 / 180);
+  }
+  EXPECT_TRUE(room.truth(0).world_from_anchor.isApprox(room.truth(0).world_from_holo, 1e-12, 1e-9));
+}
+
 TEST(OperatingRoom, AnIrTargetOnTheDrillMovesWithItAndShinesInTheTof) {
   TempDir dir;
   writeFile(dir / "s.json", R"({"version": 1, "ir_targets": [
