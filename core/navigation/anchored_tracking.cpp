@@ -1,0 +1,180 @@
+// Anchored tracking: IR targets and image markers carried into the spatial anchor, with freeze detection.
+#include "navigation/anchored_tracking.h"
+
+#include <algorithm>
+#include <chrono>
+#include <set>
+
+#include "base/error.h"
+#include "tracking/fiducial/apriltag_detector.h"
+#include "tracking/fiducial/marker_pose.h"
+#include "tracking/ir/stereo_tracker.h"
+#include "tracking/ir/tof_tracker.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+namespace fiducial = tracking::fiducial;
+namespace ir = tracking::ir;
+
+constexpr std::size_t kFreezeSamples = 1024;  // pixels compared between frames to spot a frozen sensor
+
+// Evenly spaced bytes of an image: a live sensor's noise changes most of them from frame to frame.
+template <typename Image>
+std::vector<std::uint8_t> sampleBytes(const Image& image) {
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(image.data.data());
+  const std::size_t size = image.data.size() * sizeof(image.data[0]);
+  std::vector<std::uint8_t> out;
+  if (size == 0) return out;
+  const std::size_t step = std::max<std::size_t>(1, size / kFreezeSamples);
+  for (std::size_t i = 0; i < size; i += step) out.push_back(bytes[i]);
+  return out;
+}
+
+}  // namespace
+
+TimePoint hostTime(const sensors::FrameHeader& header) {
+  return TimePoint(std::chrono::duration_cast<Duration>(std::chrono::nanoseconds(header.host_time_ns)));
+}
+
+struct AnchoredTracking::Trackers {
+  fiducial::AprilTagDetector detector;
+  std::unique_ptr<ir::TofTargetTracker> tof;
+  std::unique_ptr<ir::StereoTargetTracker> stereo;
+  explicit Trackers(fiducial::AprilTagDetectorOptions options) : detector(std::move(options)) {}
+};
+
+void AnchoredTrackingOptions::validate() const {
+  std::set<std::string> names{"anchor", "headset", "robot"};
+  for (const auto& t : ir_targets)
+    if (!names.insert(t.name).second) throw InvalidInput("tracking: the name '" + t.name + "' is used twice");
+  for (const auto& m : image_markers) {
+    if (!names.insert(m.name).second) throw InvalidInput("tracking: the name '" + m.name + "' is used twice");
+    if (m.family != image_markers.front().family)
+      throw InvalidInput("tracking: image markers of different AprilTag families (" + m.family + ", " +
+                         image_markers.front().family + ")");
+  }
+  if (!(max_marker_reprojection_px > 0) || !(tag_decimate >= 1))
+    throw InvalidInput("tracking: max_marker_reprojection_px must be positive and tag_decimate at least 1");
+}
+
+AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions options)
+    : rig_(std::move(rig)), options_(std::move(options)) {
+  options_.validate();
+  fiducial::AprilTagDetectorOptions detector;
+  if (!options_.image_markers.empty()) detector.family = options_.image_markers.front().family;
+  detector.quad_decimate = options_.tag_decimate;
+  trackers_ = std::make_unique<Trackers>(detector);
+  if (!options_.ir_targets.empty()) {
+    if (options_.ir_sensor == IrSensor::tof)
+      trackers_->tof = std::make_unique<ir::TofTargetTracker>(options_.ir_targets);
+    else
+      trackers_->stereo = std::make_unique<ir::StereoTargetTracker>(options_.ir_targets);
+  }
+}
+
+AnchoredTracking::~AnchoredTracking() = default;
+
+bool AnchoredTracking::process(const std::string& stream, const sensors::Frame& frame) {
+  if (const auto* pose = std::get_if<sensors::PoseRecord>(&frame); pose && stream == "headset") {
+    processHeadset(*pose);
+  } else if (const auto* robot = std::get_if<sensors::RobotState>(&frame)) {
+    base_from_ee_ = robot->base_from_ee;
+    statuses_["robot"] = {"robot", "ok", "", 0, hostTime(robot->header)};
+  } else if (const auto* color = std::get_if<sensors::ColorFrame>(&frame); color && stream == "pv" &&
+                                                                           !options_.image_markers.empty()) {
+    processPv(*color);
+  } else if ((std::holds_alternative<sensors::TofFrame>(frame) && trackers_->tof) ||
+             (std::holds_alternative<sensors::StereoIrFrame>(frame) && trackers_->stereo)) {
+    processIr(frame);
+  } else {
+    return false;
+  }
+  return true;
+}
+
+bool AnchoredTracking::frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample) {
+  auto [time, first] = last_device_time_.try_emplace(stream, header.device_time_ns);
+  const bool repeated_time = !first && header.device_time_ns <= time->second;
+  time->second = std::max(time->second, header.device_time_ns);
+  auto& last = last_samples_[stream];
+  const bool same_image = !sample.empty() && sample == last;
+  last = std::move(sample);
+  return repeated_time || same_image;
+}
+
+void AnchoredTracking::setAnchored(const std::string& name, const std::optional<Rigid3>& anchor_from_thing,
+                                   const std::string& status, const std::string& reason, double quality, TimePoint stamp) {
+  statuses_[name] = {name, status, reason, quality, stamp};
+  if (anchor_from_thing && status == "ok")
+    graph_.setTransform("anchor", name, *anchor_from_thing, stamp);
+  else
+    graph_.removeTransform("anchor", name);
+}
+
+void AnchoredTracking::processHeadset(const sensors::PoseRecord& pose) {
+  SourceStatus& s = statuses_["headset"];
+  s = {"headset", "ok", "", 0, hostTime(pose.header)};
+  if (pose.status != "ok") {
+    s.status = pose.status;
+    head_.clear();  // the head poses around a lost one cannot be interpolated across it
+  } else if (pose.dst != "anchor" || pose.src != "holo") {
+    s.status = "bad_frame";
+    s.reason = "a headset pose must be anchor_from_holo, not " + pose.dst + "_from_" + pose.src;
+  } else if (!head_.add(pose.header.device_time_ns, pose.dst_from_src)) {
+    s.status = "frozen";
+    s.reason = "the headset's pose time did not advance";
+  }
+}
+
+void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
+  const TimePoint stamp = hostTime(frame.header);
+  const auto head = head_.at(frame.header.device_time_ns);
+  const bool is_frozen = frozen("pv", frame.header, sampleBytes(frame.rgb));
+  const auto detections = is_frozen || !head ? std::vector<fiducial::TagDetection>{} : trackers_->detector.detect(frame.rgb);
+  for (const model::MarkerDefinition& marker : options_.image_markers) {
+    if (is_frozen) {
+      setAnchored(marker.name, std::nullopt, "frozen", "the pv camera repeats its last image", 0, stamp);
+      continue;
+    }
+    if (!head) {
+      setAnchored(marker.name, std::nullopt, "no_head_pose", "no headset pose at the pv frame's time", 0, stamp);
+      continue;
+    }
+    const fiducial::MarkerPose pose = fiducial::estimateMarkerPose(detections, marker, frame.intrinsics);
+    std::string status = fiducial::markerStatusName(pose.status);
+    std::string reason = pose.reason;
+    if (pose.status == fiducial::MarkerStatus::ok && pose.reprojection_px > options_.max_marker_reprojection_px) {
+      status = "bad_fit";
+      reason = "corners reproject to " + std::to_string(pose.reprojection_px) + " px (limit " +
+               std::to_string(options_.max_marker_reprojection_px) + ")";
+    }
+    setAnchored(marker.name, *head * rig_.holo_from_pv * pose.cam_from_marker, status, reason, pose.reprojection_px, stamp);
+  }
+}
+
+void AnchoredTracking::processIr(const sensors::Frame& frame) {
+  const sensors::FrameHeader& header = sensors::headerOf(frame);
+  const TimePoint stamp = hostTime(header);
+  const auto* tof = std::get_if<sensors::TofFrame>(&frame);
+  const std::string stream = tof ? "tof" : "stereo_ir";
+  if (frozen(stream, header, tof ? sampleBytes(tof->reflectivity) : sampleBytes(std::get<sensors::StereoIrFrame>(frame).left))) {
+    for (const auto& t : options_.ir_targets)
+      setAnchored(t.name, std::nullopt, "frozen", "the " + stream + " sensor repeats its last image", 0, stamp);
+    return;
+  }
+  const auto head = head_.at(header.device_time_ns);
+  if (!head) {
+    for (const auto& t : options_.ir_targets)
+      setAnchored(t.name, std::nullopt, "no_head_pose", "no headset pose at the " + stream + " frame's time", 0, stamp);
+    return;
+  }
+  const ir::IrTrackingResult result = tof ? trackers_->tof->track(*tof) : trackers_->stereo->track(std::get<sensors::StereoIrFrame>(frame));
+  const Rigid3 anchor_from_sensor = *head * (tof ? rig_.holo_from_tof : rig_.holo_from_stereo_left);
+  for (const ir::TargetPose& pose : result.targets)
+    setAnchored(pose.target, anchor_from_sensor * pose.sensor_from_target, ir::targetStatusName(pose.status), pose.reason,
+                pose.rms_mm, stamp);
+}
+
+}  // namespace hipnav::navigation

@@ -1,0 +1,86 @@
+// The trackers of a navigation session, with every pose carried into the headset's spatial anchor: IR targets
+// (ToF or stereo IR) and image markers (the headset's pv camera), each with the head pose of its own instant.
+// The result is a frame graph of anchor <- thing edges, stamped with the frames' host times, and a status per
+// thing. A lost, frozen or badly fitting thing has no edge: nothing downstream can use it.
+//
+// Streams: "headset" (PoseRecord anchor_from_holo), "pv" (ColorFrame), "tof" (TofFrame), "stereo_ir"
+// (StereoIrFrame), "robot" (RobotState); others are ignored.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/time.h"
+#include "geometry/frame_graph.h"
+#include "model/ir_target.h"
+#include "model/marker.h"
+#include "navigation/calibration.h"
+#include "navigation/head_pose.h"
+#include "sensors/frames.h"
+
+namespace hipnav::navigation {
+
+enum class IrSensor { tof, stereo };  // which headset sensor sees the IR targets
+
+struct AnchoredTrackingOptions {
+  IrSensor ir_sensor = IrSensor::tof;
+  std::vector<model::IrTargetDefinition> ir_targets;   // tracked in the IR sensor's frames
+  std::vector<model::MarkerDefinition> image_markers;  // tracked in the pv frames (one AprilTag family)
+  double max_marker_reprojection_px = 1.0;             // an image marker whose corners fit worse is bad_fit
+  double tag_decimate = 2.0;                           // AprilTag quad decimation in the pv frames
+  void validate() const;                               // throws InvalidInput
+};
+
+// One tracked thing as the monitoring view shows it.
+struct SourceStatus {
+  std::string name;    // the target's or marker's name, "headset", "robot"
+  std::string status;  // ok, lost, not_seen, bad_fit, ambiguous, frozen, no_head_pose, ...
+  std::string reason;
+  double quality = 0;  // RMS fit (mm) for IR targets, reprojection (px) for image markers
+  std::optional<TimePoint> stamp;
+};
+
+TimePoint hostTime(const sensors::FrameHeader& header);
+
+class AnchoredTracking {
+ public:
+  AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions options);
+  ~AnchoredTracking();
+  AnchoredTracking(const AnchoredTracking&) = delete;
+  AnchoredTracking& operator=(const AnchoredTracking&) = delete;
+
+  // One frame, in arrival order; returns false for a stream it does not use. Bad frames set statuses, never throw.
+  bool process(const std::string& stream, const sensors::Frame& frame);
+
+  geometry::FrameGraph& graph() { return graph_; }
+  const geometry::FrameGraph& graph() const { return graph_; }
+  const std::map<std::string, SourceStatus>& statuses() const { return statuses_; }
+  const std::optional<geometry::Rigid3>& baseFromEe() const { return base_from_ee_; }
+  const RigCalibration& rig() const { return rig_; }
+
+ private:
+  struct Trackers;
+  void processPv(const sensors::ColorFrame& frame);
+  void processIr(const sensors::Frame& frame);
+  void processHeadset(const sensors::PoseRecord& pose);
+  // Sets (ok) or removes (anything else) the edge anchor <- `name` and records the status.
+  void setAnchored(const std::string& name, const std::optional<geometry::Rigid3>& anchor_from_thing,
+                   const std::string& status, const std::string& reason, double quality, TimePoint stamp);
+  // Whether a sensor repeats itself: its time does not advance, or its image is the last one again.
+  bool frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample);
+
+  RigCalibration rig_;
+  AnchoredTrackingOptions options_;
+  std::unique_ptr<Trackers> trackers_;
+  geometry::FrameGraph graph_;
+  HeadPoseHistory head_;
+  std::map<std::string, SourceStatus> statuses_;
+  std::map<std::string, std::vector<std::uint8_t>> last_samples_;
+  std::map<std::string, std::int64_t> last_device_time_;
+  std::optional<geometry::Rigid3> base_from_ee_;
+};
+
+}  // namespace hipnav::navigation

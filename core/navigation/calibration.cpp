@@ -1,0 +1,72 @@
+// Rig and drill calibration files.
+#include "navigation/calibration.h"
+
+#include <nlohmann/json.hpp>
+
+#include "base/error.h"
+#include "base/file_io.h"
+#include "base/json_reader.h"
+#include "geometry/pose_json.h"
+
+namespace hipnav::navigation {
+
+using geometry::readRowMajorPose;
+using geometry::rowMajorJson;
+
+RigCalibration parseRigCalibration(const nlohmann::json& value, const std::string& source) {
+  const JsonObjectReader r(value, source, "calibration");
+  RigCalibration c;
+  auto pose = [&](const char* key) { return readRowMajorPose(r.array(key), source, r.fieldPath(key)); };
+  c.holo_from_tof = pose("holo_from_tof");
+  c.holo_from_pv = pose("holo_from_pv");
+  c.holo_from_stereo_left = pose("holo_from_stereo_left");
+  c.cam_from_cam_rgb = pose("cam_from_cam_rgb");
+  c.base_from_marker2 = pose("base_from_marker2");
+  if (r.has("ee_from_cam")) c.ee_from_cam = pose("ee_from_cam");
+  return c;
+}
+
+RigCalibration rigCalibrationFromMetadata(const std::string& metadata_json, const std::string& source) {
+  nlohmann::json metadata;
+  try {
+    metadata = nlohmann::json::parse(metadata_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(source, "metadata", std::string("not JSON: ") + e.what());
+  }
+  if (!metadata.is_object() || !metadata.contains("calibration"))
+    throw FormatError(source, "metadata.calibration", "the recording carries no rig calibration");
+  return parseRigCalibration(metadata["calibration"], source);
+}
+
+DrillCalibration loadDrillCalibration(const std::filesystem::path& file) {
+  const std::string name = file.string();
+  const nlohmann::json root = readJsonFile(file);
+  const JsonObjectReader r(root, name);
+  if (r.integer("version") != kDrillCalibrationFormatVersion)
+    r.fail("version", "unsupported version (this build reads " + std::to_string(kDrillCalibrationFormatVersion) + ")");
+  DrillCalibration c;
+  c.marker = r.string("marker");
+  if (c.marker.empty()) r.fail("marker", "empty");
+  c.marker_from_drill = readRowMajorPose(r.array("marker_from_drill"), name, "marker_from_drill");
+  c.pivot_rms_mm = r.number("pivot_rms_mm", 0);
+  c.axis_off_rms_deg = r.number("axis_off_rms_deg", 0);
+  c.spin_deg = r.number("spin_deg", 0);
+  c.pivot_poses = r.has("pivot_poses") ? r.integer("pivot_poses") : 0;
+  c.spin_poses = r.has("spin_poses") ? r.integer("spin_poses") : 0;
+  c.recording = r.string("recording", "");
+  return c;
+}
+
+void saveDrillCalibration(const DrillCalibration& c, const std::filesystem::path& file) {
+  writeJsonFile(file, {{"version", kDrillCalibrationFormatVersion},
+                       {"marker", c.marker},
+                       {"marker_from_drill", rowMajorJson(c.marker_from_drill)},
+                       {"pivot_rms_mm", c.pivot_rms_mm},
+                       {"axis_off_rms_deg", c.axis_off_rms_deg},
+                       {"spin_deg", c.spin_deg},
+                       {"pivot_poses", c.pivot_poses},
+                       {"spin_poses", c.spin_poses},
+                       {"recording", c.recording}});
+}
+
+}  // namespace hipnav::navigation

@@ -1,0 +1,45 @@
+// Calibrations the navigation reads: the rig's fixed transforms (from a recording's metadata or a file) and the
+// drill's calibration (hipnav-cli calibrate drill), a JSON file of its own, version 1.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json_fwd.hpp>
+#include <optional>
+#include <string>
+
+#include "geometry/rigid3.h"
+
+namespace hipnav::navigation {
+
+// Fixed transforms between devices' frames, calibrated once per rig.
+struct RigCalibration {
+  geometry::Rigid3 holo_from_tof;
+  geometry::Rigid3 holo_from_pv;
+  geometry::Rigid3 holo_from_stereo_left;
+  geometry::Rigid3 cam_from_cam_rgb;
+  geometry::Rigid3 base_from_marker2;
+  std::optional<geometry::Rigid3> ee_from_cam;  // hand-eye calibration, when done
+};
+// From a JSON object of row-major 4x4 poses named as the fields; `source` names it in errors (FormatError).
+RigCalibration parseRigCalibration(const nlohmann::json& value, const std::string& source);
+// From a recording's metadata ("calibration"); throws FormatError when it has none.
+RigCalibration rigCalibrationFromMetadata(const std::string& metadata_json, const std::string& source);
+
+constexpr int kDrillCalibrationFormatVersion = 1;
+
+// Where the drill (tip at the origin, +z its axis) sits in the frame of the marker that tracks it.
+struct DrillCalibration {
+  std::string marker;                 // "cube" or the IR target's name
+  geometry::Rigid3 marker_from_drill;
+  double pivot_rms_mm = 0;            // residual of the pivot calibration
+  double axis_off_rms_deg = 0;        // of the axis calibration
+  double spin_deg = 0;                // the spin seen for the axis calibration
+  int pivot_poses = 0;
+  int spin_poses = 0;
+  std::string recording;              // where it was measured
+};
+// Throws FileError / FormatError naming the file and the field.
+DrillCalibration loadDrillCalibration(const std::filesystem::path& file);
+void saveDrillCalibration(const DrillCalibration& calibration, const std::filesystem::path& file);
+
+}  // namespace hipnav::navigation

@@ -1,0 +1,35 @@
+// The headset's recent poses against its spatial anchor, so that each measurement in the headset's moving frame is
+// carried into the fixed anchor frame with the head pose of its own instant.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+
+#include "geometry/rigid3.h"
+
+namespace hipnav::navigation {
+
+class HeadPoseHistory {
+ public:
+  // Keeps poses over the last `span_ns`; interpolates between two no further apart than `max_gap_ns`.
+  explicit HeadPoseHistory(std::int64_t span_ns = 1'000'000'000, std::int64_t max_gap_ns = 50'000'000)
+      : span_ns_(span_ns), max_gap_ns_(max_gap_ns) {}
+
+  // Poses arrive in time order; an older or repeated stamp is ignored (returns false).
+  bool add(std::int64_t device_time_ns, const geometry::Rigid3& anchor_from_holo);
+  // anchor_from_holo at `device_time_ns`: interpolated between the samples around it, or the nearest sample
+  // within 5 ms; nothing when the samples around it are too far apart or it is outside the kept span.
+  std::optional<geometry::Rigid3> at(std::int64_t device_time_ns) const;
+  void clear() { samples_.clear(); }
+
+ private:
+  struct Sample {
+    std::int64_t t_ns;
+    geometry::Rigid3 anchor_from_holo;
+  };
+  std::int64_t span_ns_, max_gap_ns_;
+  std::deque<Sample> samples_;
+};
+
+}  // namespace hipnav::navigation

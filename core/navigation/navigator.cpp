@@ -1,0 +1,203 @@
+// The navigation loop: trackers, anchoring, registration by touching fiducials, workflow and guidance.
+#include "navigation/navigator.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "base/error.h"
+#include "geometry/paired_point.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+constexpr double kSimultaneousMs = 20;  // femur and drill poses this close in time make one tip sample
+
+AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
+  o.validate();
+  AnchoredTrackingOptions t;
+  t.ir_sensor = o.ir_sensor;
+  t.ir_targets.push_back(o.femur_target);
+  if (o.drill_target) t.ir_targets.push_back(*o.drill_target);
+  if (!o.drill_target) t.image_markers.push_back(o.cube);
+  if (!o.marker2.tags.empty()) t.image_markers.push_back(o.marker2);
+  t.max_marker_reprojection_px = o.max_marker_reprojection_px;
+  t.tag_decimate = o.tag_decimate;
+  return t;
+}
+
+
+}  // namespace
+
+void NavigatorOptions::validate() const {
+  if (femur_source != guidance::FemurSource::ir_target)
+    throw InvalidInput("navigation: the femur can only be tracked by its IR target so far (the depth camera's "
+                       "registration is a later issue)");
+  if (femur_target.spheres_mm.size() < 3) throw InvalidInput("navigation: the femur's IR target needs 3 or more spheres");
+  if (drill_target && drill_target->name == femur_target.name)
+    throw InvalidInput("navigation: the drill's and the femur's IR targets have the same name '" + femur_target.name + "'");
+  const std::string drill_marker = drill_target ? drill_target->name : cube.name;
+  if (drill_calibration && drill_calibration->marker != drill_marker)
+    throw InvalidInput("navigation: the drill calibration is for marker '" + drill_calibration->marker +
+                       "', but the drill is tracked by '" + drill_marker + "'");
+  if (!drill_target && cube.tags.empty()) throw InvalidInput("navigation: the drill's cube has no tags");
+  if (!(touch_dwell_s > 0) || !(touch_still_mm > 0) || !(touch_min_separation_mm > 0) || !(touch_consistency_mm > 0) ||
+      !(max_fre_mm > 0) || !(max_marker_reprojection_px > 0) || !(tag_decimate >= 1))
+    throw InvalidInput("navigation: touch, registration and marker limits must be positive (decimation >= 1)");
+}
+
+Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
+    : plan_(plan), target_(guidance::targetFromPlan(plan)), options_(std::move(options)),
+      tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source) {
+  if (options_.touch_fiducials.empty())
+    for (const auto& f : plan_.fiducials) options_.touch_fiducials.push_back(f.name);
+  for (const auto& name : options_.touch_fiducials) {
+    const auto it = std::find_if(plan_.fiducials.begin(), plan_.fiducials.end(), [&](const auto& f) { return f.name == name; });
+    if (it == plan_.fiducials.end()) throw InvalidInput("navigation: the plan has no fiducial '" + name + "' to touch");
+    fiducials_mm_.push_back(it->position_mm);
+  }
+  if (fiducials_mm_.size() < 3) throw InvalidInput("navigation: registering the femur needs 3 or more fiducials to touch");
+  if (options_.drill_calibration)
+    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill);
+  registration_.needed = fiducials_mm_.size();
+}
+
+Navigator::~Navigator() = default;
+
+std::string Navigator::drillMarkerName() const {
+  return options_.drill_target ? options_.drill_target->name : options_.cube.name;
+}
+
+void Navigator::process(const std::string& stream, const sensors::Frame& frame) {
+  const auto started = Clock::now();
+  if (!tracking_.process(stream, frame)) return;
+  const sensors::FrameHeader& header = sensors::headerOf(frame);
+  latest_ = std::max(latest_, hostTime(header));
+  // A tip sample when the drill's marker or the femur's target moved (a pv or an IR frame).
+  if (!std::holds_alternative<sensors::PoseRecord>(frame) && !std::holds_alternative<sensors::RobotState>(frame))
+    captureTouch(hostTime(header), header.device_time_ns);
+  processing_ms_ = toMilliseconds(Clock::now() - started);
+}
+
+void Navigator::captureTouch(TimePoint stamp, std::int64_t t_ns) {
+  if (!workflow_.registering() || registration_.registered || touches_.size() >= fiducials_mm_.size()) return;
+  const geometry::FrameLookup tip = tracking_.graph().resolve(options_.femur_target.name, "drill", stamp, fromMilliseconds(kSimultaneousMs));
+  if (!tip.ok()) {
+    recent_tips_.clear();  // a gap breaks the dwell
+    return;
+  }
+  if (!recent_tips_.empty() && recent_tips_.back().t_ns >= t_ns) return;  // the other sensor's frame of this instant
+  recent_tips_.push_back({tip.dst_from_src.translation(), t_ns});
+  const auto dwell_ns = static_cast<std::int64_t>(options_.touch_dwell_s * 1e9);
+  while (recent_tips_.size() > 2 && recent_tips_[1].t_ns <= t_ns - dwell_ns) recent_tips_.erase(recent_tips_.begin());
+  if (recent_tips_.size() < 5 || t_ns - recent_tips_.front().t_ns < dwell_ns * 95 / 100) return;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& s : recent_tips_) mean += s.tip_in_target;
+  mean /= static_cast<double>(recent_tips_.size());
+  double ss = 0;
+  for (const auto& s : recent_tips_) ss += (s.tip_in_target - mean).squaredNorm();
+  if (std::sqrt(ss / static_cast<double>(recent_tips_.size())) > options_.touch_still_mm) return;
+  if (!touches_.empty() && (mean - touches_.back()).norm() < options_.touch_min_separation_mm) return;
+  recent_tips_.clear();
+  // Rigid motion keeps distances: the new touch must be as far from the earlier ones as the plan's fiducials are.
+  const std::size_t k = touches_.size();
+  for (std::size_t j = 0; j < k; ++j) {
+    const double misfit = std::abs((mean - touches_[j]).norm() - (fiducials_mm_[k] - fiducials_mm_[j]).norm());
+    if (misfit <= options_.touch_consistency_mm) continue;
+    if (k == 1) {  // the first was probably a pause, not a touch: start again from this one
+      touches_ = {mean};
+      registration_.touched = 1;
+      registration_.message = "the first touch did not fit " + options_.touch_fiducials[1] + "; restarted with this touch as " +
+                              options_.touch_fiducials[0];
+      return;
+    }
+    registration_.message = "a touch " + std::to_string(misfit) + " mm off the plan's distances was ignored; touch " +
+                            options_.touch_fiducials[k];
+    return;
+  }
+  touches_.push_back(mean);
+  registration_.touched = touches_.size();
+  registration_.message = "touched " + options_.touch_fiducials[k];
+  if (touches_.size() == fiducials_mm_.size()) finishRegistration();
+}
+
+void Navigator::finishRegistration() {
+  try {
+    const geometry::PairedPointResult r = geometry::registerPairedPoints(fiducials_mm_, touches_);
+    registration_.fre_mm = r.fre_mm;
+    registration_.residuals_mm = r.residuals_mm;
+    if (r.fre_mm > options_.max_fre_mm) {
+      registration_.message = "registration refused: FRE " + std::to_string(r.fre_mm) + " mm above " +
+                              std::to_string(options_.max_fre_mm) + " mm; touch the fiducials again";
+      touches_.clear();
+      registration_.touched = 0;
+      return;
+    }
+    registration_.registered = true;
+    registration_.target_from_femur = r.fixed_from_moving;
+    registration_.message = "femur registered to its IR target, FRE " + std::to_string(r.fre_mm) + " mm";
+    tracking_.graph().setStaticTransform(options_.femur_target.name, "femur", r.fixed_from_moving);
+  } catch (const InvalidInput& e) {
+    registration_.message = std::string("registration failed: ") + e.what();
+    touches_.clear();
+    registration_.touched = 0;
+  }
+}
+
+guidance::WorkflowFacts Navigator::facts(TimePoint now) const {
+  const Duration max_age = fromMilliseconds(target_.max_pose_age_ms);
+  guidance::WorkflowFacts f;
+  const auto robot = tracking_.statuses().find("robot");
+  f.robot_connected = robot != tracking_.statuses().end() && robot->second.stamp && now - *robot->second.stamp <= max_age;
+  const geometry::FrameGraph& graph = tracking_.graph();
+  f.marker2_seen = graph.hasFrame(options_.marker2.name) && graph.resolve("anchor", options_.marker2.name, now, max_age).ok();
+  f.marker1_seen = false;  // needs the depth camera's colour stream (the depth-camera path)
+  f.femur_registered = registration_.registered;
+  f.drill_calibrated = options_.drill_calibration.has_value();
+  return f;
+}
+
+guidance::CommandReply Navigator::command(std::string_view text) {
+  guidance::CommandReply reply = workflow_.handle(text, facts(latest_));
+  if (reply.accepted && reply.action == "register") {
+    touches_.clear();
+    recent_tips_.clear();
+    registration_ = RegistrationStatus{};
+    registration_.needed = fiducials_mm_.size();
+    registration_.message = "touch " + options_.touch_fiducials[0] + " with the drill's tip";
+    tracking_.graph().removeTransform(options_.femur_target.name, "femur");
+  }
+  return reply;
+}
+
+NavigationUpdate Navigator::update(TimePoint now) const {
+  NavigationUpdate u;
+  u.stage = workflow_.stage();
+  u.navigating = workflow_.navigating();
+  u.registration = registration_;
+  if (!registration_.registered && registration_.touched < options_.touch_fiducials.size())
+    u.registration.next_fiducial = options_.touch_fiducials[registration_.touched];
+  for (const auto& [name, status] : tracking_.statuses()) u.sources.push_back(status);
+  u.processing_ms = processing_ms_;
+  if (!u.navigating) {
+    u.guidance.reason = std::string("not navigating: stage ") + std::to_string(static_cast<int>(u.stage)) + " (" +
+                        guidance::stageDescription(u.stage) + ")";
+    return u;
+  }
+  u.guidance = guidance::evaluateGuidance(target_, tracking_.graph(), now);
+  if (!u.guidance.tracked()) {
+    // Name the tracker that failed before the frame graph's view of it.
+    for (const std::string& name : {options_.femur_target.name, drillMarkerName(), std::string("headset")}) {
+      const auto it = tracking_.statuses().find(name);
+      if (it == tracking_.statuses().end())
+        u.guidance.reason = name + ": never seen; " + u.guidance.reason;
+      else if (it->second.status != "ok")
+        u.guidance.reason = name + ": " + it->second.status + (it->second.reason.empty() ? "" : " (" + it->second.reason + ")") +
+                            "; " + u.guidance.reason;
+    }
+  }
+  return u;
+}
+
+}  // namespace hipnav::navigation

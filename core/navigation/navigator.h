@@ -1,0 +1,112 @@
+// The navigation loop of one session: frames go through the anchored trackers into the frame graph, the workflow's
+// commands drive the stages, the femur's IR target is registered by touching fiducials with the calibrated drill
+// tip, and the guidance is evaluated on demand. Frames as AnchoredTracking takes them.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/time.h"
+#include "geometry/frame_graph.h"
+#include "guidance/guidance.h"
+#include "guidance/workflow.h"
+#include "model/ir_target.h"
+#include "model/marker.h"
+#include "navigation/anchored_tracking.h"
+#include "navigation/calibration.h"
+#include "plan/plan.h"
+#include "sensors/frames.h"
+
+namespace hipnav::navigation {
+
+struct NavigatorOptions {
+  guidance::FemurSource femur_source = guidance::FemurSource::ir_target;
+  IrSensor ir_sensor = IrSensor::tof;
+  model::IrTargetDefinition femur_target;       // the IR target on the femur
+  // The drill's marker: the cube (seen by the headset's pv camera), or an IR target when drill_target is set.
+  model::MarkerDefinition cube;
+  std::optional<model::IrTargetDefinition> drill_target;
+  std::optional<DrillCalibration> drill_calibration;  // its marker must be the cube's or the drill target's name
+  model::MarkerDefinition marker2;              // on the robot base (stage 2)
+  // Fiducials touched to register the femur's IR target, in the order the operator is prompted (default: the
+  // plan's, all of them). At least 3.
+  std::vector<std::string> touch_fiducials;
+  double touch_dwell_s = 0.6;           // the tip held this long ...
+  double touch_still_mm = 0.5;          // ... within this RMS of its mean is a touch
+  double touch_min_separation_mm = 10;  // a new touch must be this far from the last one
+  double touch_consistency_mm = 3.0;    // its distances to the touches before must match the plan's within this
+  double max_fre_mm = 2.0;              // the registration is refused above this fiducial registration error
+  double max_marker_reprojection_px = 1.0;  // an image marker whose corners fit worse is bad_fit
+  double tag_decimate = 2.0;            // AprilTag quad decimation in the pv frames
+  // Throws InvalidInput for settings that cannot work (e.g. a calibration for another marker).
+  void validate() const;
+};
+
+struct RegistrationStatus {
+  bool registered = false;
+  std::size_t touched = 0;
+  std::size_t needed = 0;
+  std::string next_fiducial;  // the one the operator should touch now
+  std::string message;        // progress, rejection or the result
+  double fre_mm = 0;
+  std::vector<double> residuals_mm;
+  geometry::Rigid3 target_from_femur;  // when registered
+};
+
+struct NavigationUpdate {
+  guidance::GuidanceState guidance;  // not tracked until navigating
+  guidance::Stage stage = guidance::Stage::register_femur;
+  bool navigating = false;
+  RegistrationStatus registration;
+  std::vector<SourceStatus> sources;
+  double processing_ms = 0;  // of the last frame, from its arrival to this state
+};
+
+class Navigator {
+ public:
+  // Throws InvalidInput for bad options; `plan` needs its guide hole and thresholds.
+  Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options);
+  ~Navigator();
+  Navigator(const Navigator&) = delete;
+  Navigator& operator=(const Navigator&) = delete;
+
+  // One frame of a named stream, in arrival order. Never throws for bad frames: they set the source's status.
+  void process(const std::string& stream, const sensors::Frame& frame);
+  // A workflow command (from the GUI, the headset or a script), carried out when accepted.
+  guidance::CommandReply command(std::string_view text);
+  // What the trackers see at `now` (the host clock), for the workflow's checks.
+  guidance::WorkflowFacts facts(TimePoint now) const;
+  // The state at `now`.
+  NavigationUpdate update(TimePoint now) const;
+  // The host time of the newest frame processed (for replays, whose clock is the recording's).
+  TimePoint latestFrameTime() const { return latest_; }
+  const guidance::Workflow& workflow() const { return workflow_; }
+  const geometry::FrameGraph& frames() const { return tracking_.graph(); }
+
+ private:
+  struct Touch {
+    Eigen::Vector3d tip_in_target;
+    std::int64_t t_ns;
+  };
+  void captureTouch(TimePoint stamp, std::int64_t t_ns);
+  void finishRegistration();
+  std::string drillMarkerName() const;
+
+  plan::Plan plan_;
+  guidance::GuidanceTarget target_;
+  NavigatorOptions options_;
+  AnchoredTracking tracking_;
+  guidance::Workflow workflow_;
+  TimePoint latest_{};
+  double processing_ms_ = 0;
+  // Registration by touching fiducials.
+  std::vector<Eigen::Vector3d> fiducials_mm_;  // the plan's, in touch order
+  std::vector<Touch> recent_tips_;             // the tip in the target frame over the last dwell
+  std::vector<Eigen::Vector3d> touches_;
+  RegistrationStatus registration_;
+};
+
+}  // namespace hipnav::navigation
