@@ -1,4 +1,5 @@
-// hipnav-cli calibrate pivot: a tracked tool's tip from a recording of it pivoting in a divot.
+// hipnav-cli calibrate pivot (a tracked tool's tip from poses of it pivoting in a divot) and calibrate drill (the
+// drill's tip and axis in its marker's frame, from a recording of it pivoting and spinning in a divot).
 #include <charconv>
 #include <fstream>
 #include <iomanip>
@@ -8,7 +9,11 @@
 
 #include "base/error.h"
 #include "commands.h"
+#include "geometry/axis_calibration.h"
 #include "geometry/pivot_calibration.h"
+#include "model/ir_target.h"
+#include "navigation/anchored_tracking.h"
+#include "session/recording.h"
 
 namespace hipnav::cli {
 namespace {
@@ -86,6 +91,103 @@ int runPivot(const std::string& file, bool as_json) {
   return kExitOk;
 }
 
+struct DrillOptions {
+  std::string recording;
+  std::string marker = "cube";  // or an IR target definition file
+  std::string sensor = "tof";
+  std::string pivot_window, spin_window;
+  std::string out;
+  double decimate = 1;  // full resolution: accuracy matters more than speed here
+  bool json = false;
+};
+
+// "A:B" in seconds.
+std::pair<double, double> parseWindow(const std::string& text, const std::string& option) {
+  const auto colon = text.find(':');
+  double a = 0, b = 0;
+  const char* end = text.data() + text.size();
+  if (colon == std::string::npos ||
+      std::from_chars(text.data(), text.data() + colon, a).ptr != text.data() + colon ||
+      std::from_chars(text.data() + colon + 1, end, b).ptr != end || !(a >= 0) || !(b > a))
+    throw InvalidInput(option + ": expected FROM:TO in seconds with FROM < TO, got '" + text + "'");
+  return {a, b};
+}
+
+int runDrillCalibration(const DrillOptions& o) {
+  const auto pivot_window = parseWindow(o.pivot_window, "--pivot-s");
+  const auto spin_window = parseWindow(o.spin_window, "--spin-s");
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  navigation::AnchoredTrackingOptions options;
+  options.tag_decimate = o.decimate;
+  std::string marker_name;
+  if (o.marker == "cube") {
+    options.image_markers.push_back(model::loadMarker(resourceDir() / "tools/drill_cube.json"));
+    marker_name = options.image_markers.back().name;
+  } else {
+    options.ir_targets.push_back(model::loadIrTarget(o.marker));
+    options.ir_sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
+    marker_name = options.ir_targets.back().name;
+  }
+  navigation::AnchoredTracking tracking(navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording), options);
+  std::vector<geometry::Rigid3> pivot_poses, spin_poses;
+  int seen = 0, tracked = 0;
+  auto take = [&](const navigation::AnchoredTracking::Processed& processed) {
+    const sensors::FrameHeader& header = processed.header;
+    const double t = static_cast<double>(header.device_time_ns) * 1e-9;
+    const bool in_pivot = t >= pivot_window.first && t <= pivot_window.second;
+    const bool in_spin = t >= spin_window.first && t <= spin_window.second;
+    if (!in_pivot && !in_spin) return;
+    ++seen;
+    const auto status = tracking.statuses().find(marker_name);
+    if (status == tracking.statuses().end() || status->second.status != "ok" ||
+        status->second.stamp != navigation::hostTime(header))
+      return;
+    ++tracked;
+    const geometry::Rigid3 anchor_from_marker = tracking.graph().resolve("anchor", marker_name).dst_from_src;
+    pivot_poses.push_back(anchor_from_marker);  // the tip rests in the divot in both windows
+    if (in_spin) spin_poses.push_back(anchor_from_marker);
+  };
+  while (auto record = reader.next())
+    for (const auto& processed : tracking.process(record->stream, record->frame)) take(processed);
+  if (seen == 0) throw InvalidInput(o.recording + ": no frames of the drill's sensor in the pivot and spin windows");
+  geometry::PivotCalibrationOptions pivot_options;
+  pivot_options.outlier_factor = 3;  // a wrong marker pose now and then must not pull the tip
+  const geometry::PivotCalibrationResult pivot = geometry::calibratePivot(pivot_poses, pivot_options);
+  const geometry::AxisCalibrationResult axis = geometry::calibrateAxis(spin_poses, pivot.tip_in_marker_mm);
+  navigation::DrillCalibration c;
+  c.marker = marker_name;
+  c.marker_from_drill = axis.marker_from_tool;
+  c.pivot_rms_mm = pivot.rms_mm;
+  c.axis_off_rms_deg = axis.off_axis_rms_deg;
+  c.spin_deg = axis.spin_deg;
+  c.pivot_poses = pivot.poses;
+  c.spin_poses = static_cast<int>(spin_poses.size());
+  c.recording = o.recording;
+  navigation::saveDrillCalibration(c, o.out);
+  const Eigen::Vector3d& tip = pivot.tip_in_marker_mm;
+  if (o.json) {
+    std::cout << nlohmann::json{{"out", o.out}, {"marker", marker_name}, {"frames", seen}, {"tracked", tracked},
+                                {"tip_in_marker_mm", {tip.x(), tip.y(), tip.z()}},
+                                {"axis_in_marker", {axis.axis_in_marker.x(), axis.axis_in_marker.y(), axis.axis_in_marker.z()}},
+                                {"pivot_rms_mm", pivot.rms_mm}, {"pivot_outliers", pivot.rejected}, {"rotation_spread_deg", pivot.rotation_spread_deg},
+                                {"spin_deg", axis.spin_deg}, {"axis_off_rms_deg", axis.off_axis_rms_deg}}
+                     .dump(2)
+              << '\n';
+    return kExitOk;
+  }
+  std::cout << std::fixed << std::setprecision(3) << "Drill calibration of '" << marker_name << "' from " << o.recording
+            << " (" << tracked << " of " << seen << " frames tracked)\n"
+            << "  tip in the marker frame   [" << tip.x() << ", " << tip.y() << ", " << tip.z() << "] mm\n"
+            << "  axis in the marker frame  [" << axis.axis_in_marker.x() << ", " << axis.axis_in_marker.y() << ", "
+            << axis.axis_in_marker.z() << "]\n"
+            << "  pivot: " << pivot.poses << " poses, rotation spread " << std::setprecision(1) << pivot.rotation_spread_deg
+            << " deg, RMS " << std::setprecision(3) << pivot.rms_mm << " mm (" << pivot.rejected << " outliers dropped)\n"
+            << "  spin: " << spin_poses.size() << " poses, " << std::setprecision(1) << axis.spin_deg << " deg, off-axis RMS "
+            << std::setprecision(3) << axis.off_axis_rms_deg << " deg\n"
+            << "  written to " << o.out << '\n';
+  return kExitOk;
+}
+
 }  // namespace
 
 void addCalibrateCommands(CLI::App& app, Action& action) {
@@ -98,6 +200,18 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
       ->required();
   pivot->add_flag("--json", as_json, "Print JSON");
   pivot->callback([&action] { action = [] { return runPivot(file, as_json); }; });
+
+  static DrillOptions drill;
+  CLI::App* d = calibrate->add_subcommand("drill", "The drill's tip and axis from a recording of it pivoting and spinning in a divot");
+  d->add_option("DIR", drill.recording, "Recording folder (or its session.hnrec), with the rig calibration in its metadata")->required();
+  d->add_option("--marker", drill.marker, "cube (default: the AprilTag cube in the pv frames) or an IR target definition file");
+  d->add_option("--sensor", drill.sensor, "For an IR target: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
+  d->add_option("--pivot-s", drill.pivot_window, "FROM:TO seconds in which the tip pivots in the divot")->required();
+  d->add_option("--spin-s", drill.spin_window, "FROM:TO seconds in which the drill spins about its bit in the divot")->required();
+  d->add_option("--out", drill.out, "Drill calibration file to write (JSON, version 1)")->required();
+  d->add_option("--decimate", drill.decimate, "AprilTag quad decimation (default 1: full resolution)")->check(CLI::Range(1.0, 8.0));
+  d->add_flag("--json", drill.json, "Print JSON");
+  d->callback([&action] { action = [] { return runDrillCalibration(drill); }; });
 }
 
 }  // namespace hipnav::cli

@@ -13,10 +13,10 @@ struct AxisCalibrationResult {
   Eigen::Vector3d axis_in_marker = Eigen::Vector3d::UnitZ();  // unit
   Rigid3 marker_from_tool;          // tip at the origin, axis +z
   double spin_deg = 0;              // the largest rotation about the axis seen
-  double off_axis_rms_deg = 0;      // how far the relative rotations are from pure spins about the axis
+  double off_axis_rms_deg = 0;      // RMS angle between each pose's axis (tracker frame) and their mean direction
 };
 
-// tracker_from_marker poses while the tool spins about its bit (its tip may rest in a divot or not); tip from
+// tracker_from_marker poses while the tool spins about its bit, the bit held still (its tip in a divot or not); tip from
 // calibratePivot(). The axis sign is chosen to point from the marker's origin towards the tip. Throws InvalidInput
 // for fewer than 3 poses, a spin under 30 degrees, or a tip on the marker's origin.
 AxisCalibrationResult calibrateAxis(const std::vector<Rigid3>& tracker_from_marker, const Eigen::Vector3d& tip_in_marker_mm);

@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 
 #include "base/error.h"
@@ -11,6 +12,7 @@ namespace hipnav::geometry {
 void PivotCalibrationOptions::validate() const {
   if (min_poses < 3) throw InvalidInput("pivot calibration: min_poses must be >= 3");
   if (!(min_rotation_deg > 0 && min_rotation_deg < 90)) throw InvalidInput("pivot calibration: min_rotation_deg must be in (0, 90)");
+  if (!(outlier_factor == 0 || outlier_factor >= 1)) throw InvalidInput("pivot calibration: outlier_factor must be 0 or >= 1");
 }
 
 PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& poses, const PivotCalibrationOptions& options) {
@@ -55,6 +57,23 @@ PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& poses, const Pi
     result.max_residual_mm = std::max(result.max_residual_mm, r);
   }
   result.rms_mm = std::sqrt(sq / n);
+  if (options.outlier_factor > 0) {
+    std::vector<double> residuals;
+    for (const auto& p : poses) residuals.push_back((p * result.tip_in_marker_mm - result.pivot_in_tracker_mm).norm());
+    std::vector<double> sorted = residuals;
+    std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+    const double limit = std::max(options.outlier_factor * sorted[static_cast<size_t>(n / 2)], 0.5);
+    std::vector<Rigid3> inliers;
+    for (int i = 0; i < n; ++i)
+      if (residuals[static_cast<size_t>(i)] <= limit) inliers.push_back(poses[static_cast<size_t>(i)]);
+    if (static_cast<int>(inliers.size()) < n && static_cast<int>(inliers.size()) >= options.min_poses) {
+      PivotCalibrationOptions once = options;
+      once.outlier_factor = 0;
+      PivotCalibrationResult refit = calibratePivot(inliers, once);
+      refit.rejected = n - refit.poses;
+      return refit;
+    }
+  }
   return result;
 }
 

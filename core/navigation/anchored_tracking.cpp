@@ -55,7 +55,7 @@ void AnchoredTrackingOptions::validate() const {
       throw InvalidInput("tracking: image markers of different AprilTag families (" + m.family + ", " +
                          image_markers.front().family + ")");
   }
-  if (!(max_marker_reprojection_px > 0) || !(tag_decimate >= 1))
+  if (!(max_marker_reprojection_px > 0) || !(tag_decimate >= 1) || !(continuity_ms >= 0))
     throw InvalidInput("tracking: max_marker_reprojection_px must be positive and tag_decimate at least 1");
 }
 
@@ -76,22 +76,57 @@ AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions o
 
 AnchoredTracking::~AnchoredTracking() = default;
 
-bool AnchoredTracking::process(const std::string& stream, const sensors::Frame& frame) {
-  if (const auto* pose = std::get_if<sensors::PoseRecord>(&frame); pose && stream == "headset") {
+bool AnchoredTracking::usesFrame(const std::string& stream, const sensors::Frame& frame) const {
+  if (std::holds_alternative<sensors::ColorFrame>(frame)) return stream == "pv" && !options_.image_markers.empty();
+  return (std::holds_alternative<sensors::TofFrame>(frame) && trackers_->tof) ||
+         (std::holds_alternative<sensors::StereoIrFrame>(frame) && trackers_->stereo);
+}
+
+std::vector<AnchoredTracking::Processed> AnchoredTracking::process(const std::string& stream, const sensors::FramePtr& frame) {
+  std::vector<Processed> done;
+  if (!frame) return done;
+  auto run = [&](const std::string& name, const sensors::Frame& f) {
+    track(f);
+    done.push_back({name, sensors::headerOf(f)});
+  };
+  if (const auto* pose = std::get_if<sensors::PoseRecord>(frame.get()); pose && stream == "headset") {
     processHeadset(*pose);
-  } else if (const auto* robot = std::get_if<sensors::RobotState>(&frame)) {
+    // Frames that waited for this head pose (or are older than it) can be anchored now.
+    for (auto it = waiting_.begin(); it != waiting_.end();) {
+      if (sensors::headerOf(*it->second).device_time_ns <= pose->header.device_time_ns) {
+        const sensors::FramePtr waiting = it->second;
+        const std::string name = it->first;
+        it = waiting_.erase(it);
+        run(name, *waiting);
+      } else {
+        ++it;
+      }
+    }
+  } else if (const auto* robot = std::get_if<sensors::RobotState>(frame.get())) {
     base_from_ee_ = robot->base_from_ee;
     statuses_["robot"] = {"robot", "ok", "", 0, hostTime(robot->header)};
-  } else if (const auto* color = std::get_if<sensors::ColorFrame>(&frame); color && stream == "pv" &&
-                                                                           !options_.image_markers.empty()) {
-    processPv(*color);
-  } else if ((std::holds_alternative<sensors::TofFrame>(frame) && trackers_->tof) ||
-             (std::holds_alternative<sensors::StereoIrFrame>(frame) && trackers_->stereo)) {
-    processIr(frame);
-  } else {
-    return false;
+  } else if (usesFrame(stream, *frame)) {
+    const auto latest = head_.latest();
+    if (latest && sensors::headerOf(*frame).device_time_ns <= *latest) {
+      run(stream, *frame);
+    } else {
+      const auto it = waiting_.find(stream);
+      if (it != waiting_.end()) {
+        const sensors::FramePtr older = it->second;
+        waiting_.erase(it);
+        run(stream, *older);  // its head pose never came: tracked without (no_head_pose)
+      }
+      waiting_[stream] = frame;
+    }
   }
-  return true;
+  return done;
+}
+
+void AnchoredTracking::track(const sensors::Frame& frame) {
+  if (const auto* color = std::get_if<sensors::ColorFrame>(&frame))
+    processPv(*color);
+  else
+    processIr(frame);
 }
 
 bool AnchoredTracking::frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample) {
@@ -143,15 +178,37 @@ void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
       continue;
     }
     const fiducial::MarkerPose pose = fiducial::estimateMarkerPose(detections, marker, frame.intrinsics);
+    const Rigid3 anchor_from_pv = *head * rig_.holo_from_pv;
+    Rigid3 anchor_from_marker = anchor_from_pv * pose.cam_from_marker;
     std::string status = fiducial::markerStatusName(pose.status);
     std::string reason = pose.reason;
-    if (pose.status == fiducial::MarkerStatus::ok && pose.reprojection_px > options_.max_marker_reprojection_px) {
+    if (pose.status == fiducial::MarkerStatus::ambiguous && pose.alternative) {
+      if (auto chosen = byContinuity(marker.name, anchor_from_marker, anchor_from_pv * *pose.alternative, stamp)) {
+        anchor_from_marker = *chosen;
+        status = "ok";
+        reason.clear();
+      }
+    }
+    if (status == "ok" && pose.reprojection_px > options_.max_marker_reprojection_px) {
       status = "bad_fit";
       reason = "corners reproject to " + std::to_string(pose.reprojection_px) + " px (limit " +
                std::to_string(options_.max_marker_reprojection_px) + ")";
     }
-    setAnchored(marker.name, *head * rig_.holo_from_pv * pose.cam_from_marker, status, reason, pose.reprojection_px, stamp);
+    if (status == "ok") last_good_[marker.name] = {anchor_from_marker, stamp};
+    setAnchored(marker.name, anchor_from_marker, status, reason, pose.reprojection_px, stamp);
   }
+}
+
+std::optional<Rigid3> AnchoredTracking::byContinuity(const std::string& marker, const Rigid3& a, const Rigid3& b,
+                                                     TimePoint stamp) const {
+  constexpr double kDeg = 3.14159265358979323846 / 180;
+  const auto last = last_good_.find(marker);
+  if (last == last_good_.end() || stamp - last->second.stamp > fromMilliseconds(options_.continuity_ms)) return std::nullopt;
+  const double da = geometry::rotationDistance(a, last->second.anchor_from_marker);
+  const double db = geometry::rotationDistance(b, last->second.anchor_from_marker);
+  // One solution near the last pose and the other clearly not: a hand cannot turn the marker that far that fast.
+  if (std::min(da, db) < 10 * kDeg && std::max(da, db) > std::min(da, db) + 10 * kDeg) return da < db ? a : b;
+  return std::nullopt;
 }
 
 void AnchoredTracking::processIr(const sensors::Frame& frame) {

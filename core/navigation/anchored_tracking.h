@@ -31,6 +31,8 @@ struct AnchoredTrackingOptions {
   std::vector<model::MarkerDefinition> image_markers;  // tracked in the pv frames (one AprilTag family)
   double max_marker_reprojection_px = 1.0;             // an image marker whose corners fit worse is bad_fit
   double tag_decimate = 2.0;                           // AprilTag quad decimation in the pv frames
+  // A single tag's two-fold ambiguity is resolved by the solution that continues a pose this recent.
+  double continuity_ms = 150;
   void validate() const;                               // throws InvalidInput
 };
 
@@ -52,8 +54,15 @@ class AnchoredTracking {
   AnchoredTracking(const AnchoredTracking&) = delete;
   AnchoredTracking& operator=(const AnchoredTracking&) = delete;
 
-  // One frame, in arrival order; returns false for a stream it does not use. Bad frames set statuses, never throw.
-  bool process(const std::string& stream, const sensors::Frame& frame);
+  // A pv or IR frame that went through its tracker.
+  struct Processed {
+    std::string stream;
+    sensors::FrameHeader header;
+  };
+  // One frame, in arrival order. A pv or IR frame newer than the last head pose waits for the head pose after it
+  // (at most one per stream: a newer frame replaces a waiting one, which is then tracked with the poses there
+  // are). Returns the tracker frames processed now. Bad frames set statuses, never throw.
+  std::vector<Processed> process(const std::string& stream, const sensors::FramePtr& frame);
 
   geometry::FrameGraph& graph() { return graph_; }
   const geometry::FrameGraph& graph() const { return graph_; }
@@ -63,12 +72,17 @@ class AnchoredTracking {
 
  private:
   struct Trackers;
+  bool usesFrame(const std::string& stream, const sensors::Frame& frame) const;
+  void track(const sensors::Frame& frame);  // a pv or IR frame
   void processPv(const sensors::ColorFrame& frame);
   void processIr(const sensors::Frame& frame);
   void processHeadset(const sensors::PoseRecord& pose);
   // Sets (ok) or removes (anything else) the edge anchor <- `name` and records the status.
   void setAnchored(const std::string& name, const std::optional<geometry::Rigid3>& anchor_from_thing,
                    const std::string& status, const std::string& reason, double quality, TimePoint stamp);
+  // Of a single tag's two solutions, the one that continues the marker's last good pose, if one clearly does.
+  std::optional<geometry::Rigid3> byContinuity(const std::string& marker, const geometry::Rigid3& a,
+                                               const geometry::Rigid3& b, TimePoint stamp) const;
   // Whether a sensor repeats itself: its time does not advance, or its image is the last one again.
   bool frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample);
 
@@ -81,6 +95,12 @@ class AnchoredTracking {
   std::map<std::string, std::vector<std::uint8_t>> last_samples_;
   std::map<std::string, std::int64_t> last_device_time_;
   std::optional<geometry::Rigid3> base_from_ee_;
+  std::map<std::string, sensors::FramePtr> waiting_;  // per stream: a frame newer than the last head pose
+  struct GoodPose {
+    geometry::Rigid3 anchor_from_marker;
+    TimePoint stamp;
+  };
+  std::map<std::string, GoodPose> last_good_;  // per image marker
 };
 
 }  // namespace hipnav::navigation

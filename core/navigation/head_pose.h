@@ -22,6 +22,10 @@ class HeadPoseHistory {
   // within 5 ms; nothing when the samples around it are too far apart or it is outside the kept span.
   std::optional<geometry::Rigid3> at(std::int64_t device_time_ns) const;
   void clear() { samples_.clear(); }
+  // The newest sample's time (nothing when empty).
+  std::optional<std::int64_t> latest() const {
+    return samples_.empty() ? std::nullopt : std::optional<std::int64_t>(samples_.back().t_ns);
+  }
 
  private:
   struct Sample {

@@ -69,15 +69,14 @@ std::string Navigator::drillMarkerName() const {
   return options_.drill_target ? options_.drill_target->name : options_.cube.name;
 }
 
-void Navigator::process(const std::string& stream, const sensors::Frame& frame) {
+std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& stream, const sensors::FramePtr& frame) {
   const auto started = Clock::now();
-  if (!tracking_.process(stream, frame)) return;
-  const sensors::FrameHeader& header = sensors::headerOf(frame);
-  latest_ = std::max(latest_, hostTime(header));
-  // A tip sample when the drill's marker or the femur's target moved (a pv or an IR frame).
-  if (!std::holds_alternative<sensors::PoseRecord>(frame) && !std::holds_alternative<sensors::RobotState>(frame))
-    captureTouch(hostTime(header), header.device_time_ns);
-  processing_ms_ = toMilliseconds(Clock::now() - started);
+  std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
+  if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
+  // A tip sample whenever the drill's marker or the femur's target moved.
+  for (const auto& p : done) captureTouch(hostTime(p.header), p.header.device_time_ns);
+  if (!done.empty()) processing_ms_ = toMilliseconds(Clock::now() - started);
+  return done;
 }
 
 void Navigator::captureTouch(TimePoint stamp, std::int64_t t_ns) {

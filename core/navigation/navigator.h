@@ -73,8 +73,9 @@ class Navigator {
   Navigator(const Navigator&) = delete;
   Navigator& operator=(const Navigator&) = delete;
 
-  // One frame of a named stream, in arrival order. Never throws for bad frames: they set the source's status.
-  void process(const std::string& stream, const sensors::Frame& frame);
+  // One frame of a named stream, in arrival order; returns the tracker frames processed now (see AnchoredTracking).
+  // Never throws for bad frames: they set the source's status.
+  std::vector<AnchoredTracking::Processed> process(const std::string& stream, const sensors::FramePtr& frame);
   // A workflow command (from the GUI, the headset or a script), carried out when accepted.
   guidance::CommandReply command(std::string_view text);
   // What the trackers see at `now` (the host clock), for the workflow's checks.

@@ -96,9 +96,13 @@ Scenario defaultScenario(const std::filesystem::path& resource_dir) {
   s.drill.plan = s.digitizer.plan;
   s.drill.cube_file = resource_dir / "tools/drill_cube.json";
   s.drill.cube = model::loadMarker(s.drill.cube_file);
-  // The cube sits on a post 60 mm above the drill's axis, 150 mm behind the tip, bottom face towards the axis.
+  // The cube sits on a post 60 mm above the drill's axis, 150 mm behind the tip, turned 45 degrees about the post and
+  // tilted 20 degrees towards the surgeon, so that the headset sees it corner-on: two or three tags at once, whose
+  // joint fit has none of a single face-on tag's two-fold ambiguity and a third of its depth error.
   s.drill.drill_from_cube = geometry::Rigid3(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, -60, -150)) *
-                            geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0));
+                            geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 2, 0, 0)) *
+                            geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(0, 0, kPi / 4)) *
+                            geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(kPi / 9, 0, 0));
   const plan::Plan demo = plan::loadPlan(s.drill.plan, {.check_model = false}).plan;
   s.entry_mm = demo.entry_mm;
   s.direction = demo.direction;

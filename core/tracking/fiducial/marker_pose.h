@@ -3,6 +3,7 @@
 // its tags' corners.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,8 +19,10 @@ struct TagPose {
   double reprojection_px = 0;     // RMS over the 4 corners
   geometry::Rigid3 alternative;   // IPPE's other solution
   double alternative_reprojection_px = 0;
-  // The two solutions reproject almost equally well (ratio under 1.5): which one is right is a guess.
-  bool ambiguous() const { return alternative_reprojection_px < 1.5 * reprojection_px + 0.05; }
+  // The two solutions reproject almost equally well: which one is right is a guess. Seen near face-on, the wrong
+  // one can win by up to a quarter of a pixel of corner noise (measured on the simulator's 30 mm tags at 450 mm),
+  // so the other must be 1.5 times as bad and 0.3 px worse.
+  bool ambiguous() const { return alternative_reprojection_px < 1.5 * reprojection_px + 0.3; }
 };
 
 // Throws InvalidInput for a non-positive size or focal length.
@@ -40,6 +43,9 @@ struct MarkerPose {
   geometry::Rigid3 cam_from_marker;
   double reprojection_px = 0;  // RMS over every corner used
   std::vector<int> tags;       // the ids used
+  // One tag: its other IPPE solution (cam_from_marker), for a tracker that can choose by continuity when the
+  // status is ambiguous.
+  std::optional<geometry::Rigid3> alternative;
 };
 
 // The marker's tags among the detections (other ids ignored; a detection with a bit corrected still counts). One

@@ -134,6 +134,14 @@ TEST(MarkerPose, MarkersInTheSimulatedRoomMatchTheTruth) {
     EXPECT_LT((m1.cam_from_marker.translation() - true_m1.translation()).norm(), 2.0) << pv;
     EXPECT_LT(angleDeg(m1.cam_from_marker, true_m1), 1.0) << pv;
     const MarkerPose cube = estimateMarkerPose(detections, s.drill.cube, frame.intrinsics);
+    // The cube is mounted corner-on to the headset; the robot's camera may see a single face, whose pose is
+    // ambiguous (both solutions are then reported).
+    if (!pv && cube.status == MarkerStatus::ambiguous) {
+      ASSERT_TRUE(cube.alternative);
+      const geometry::Rigid3 true_cube = camera_from_world * truth.world_from_cube;
+      EXPECT_LT(std::min(angleDeg(cube.cam_from_marker, true_cube), angleDeg(*cube.alternative, true_cube)), 1.5);
+      continue;
+    }
     ASSERT_EQ(cube.status, MarkerStatus::ok) << (pv ? "pv: " : "cam_rgb: ") << cube.reason;
     const geometry::Rigid3 true_cube = camera_from_world * truth.world_from_cube;
     EXPECT_LT((cube.cam_from_marker.translation() - true_cube.translation()).norm(), 2.0) << pv;
