@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   cli::addSimCommand(app, action);
   cli::addIrCommands(app, action);
   cli::addCalibrateCommands(app, action);
+  cli::addNavigateCommands(app, action);
   cli::addDemoCommand(app, action);
 
   try {

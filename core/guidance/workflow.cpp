@@ -98,6 +98,13 @@ CommandReply Workflow::dispatch(const std::vector<std::string>& words, const Wor
     if (registering_) message += ", registering";
     return {true, message, ""};
   }
+  if (verb == "touch") {  // a point of the IR target's registration, while registering
+    if (words.size() != 1) return refuse("'touch' takes no arguments");
+    if (source_ != FemurSource::ir_target) return refuse("'touch' is used when the femur is tracked by its IR target");
+    if (stage_ != Stage::register_femur || !registering_)
+      return refuse("'touch' takes a fiducial while registering the femur: first 'register' in " + describe(Stage::register_femur));
+    return {true, "touch", "touch"};
+  }
   if (verb == "next") {
     if (words.size() != 1) return refuse("'next' takes no arguments");
     return complete(stage_, facts, {}, true);
@@ -132,7 +139,7 @@ CommandReply Workflow::dispatch(const std::vector<std::string>& words, const Wor
     return reply;
   }
   return refuse("unknown command '" + verb +
-                "' (use placed, align, select_roi X Y Z R, register, link, navigate, next, back, status)");
+                "' (use placed, align, select_roi X Y Z R, register, touch, link, navigate, next, back, status)");
 }
 
 std::optional<std::string> Workflow::missing(Stage stage, const WorkflowFacts& facts) const {

@@ -45,7 +45,7 @@ struct RegionOfInterest {
 struct CommandReply {
   bool accepted = false;
   std::string message;  // what happened, or why it was refused and what is needed first
-  std::string action;   // for the caller to carry out when accepted: "align", "register", "link", "navigate", ""
+  std::string action;   // for the caller to carry out when accepted: align, register, touch, link, navigate or ""
 };
 
 class Workflow {
@@ -59,8 +59,9 @@ class Workflow {
   bool registering() const { return registering_; }
   const std::optional<RegionOfInterest>& roi() const { return roi_; }
 
-  // Commands: placed, align, select_roi X Y Z R (mm), register, link, navigate, next (complete the current stage),
-  // back (to the previous stage), status. Unknown or malformed commands are refused with the reason.
+  // Commands: placed, align, select_roi X Y Z R (mm), register, touch (take the fiducial the tip rests on, while
+  // registering the IR target), link, navigate, next (complete the current stage), back (to the previous stage),
+  // status. Unknown or malformed commands are refused with the reason.
   CommandReply handle(std::string_view command, const WorkflowFacts& facts);
 
   // Every command with its reply, in order (for the session log).

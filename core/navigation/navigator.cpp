@@ -42,7 +42,7 @@ void NavigatorOptions::validate() const {
     throw InvalidInput("navigation: the drill calibration is for marker '" + drill_calibration->marker +
                        "', but the drill is tracked by '" + drill_marker + "'");
   if (!drill_target && cube.tags.empty()) throw InvalidInput("navigation: the drill's cube has no tags");
-  if (!(touch_dwell_s > 0) || !(touch_still_mm > 0) || !(touch_min_separation_mm > 0) || !(touch_consistency_mm > 0) ||
+  if (!(touch_window_s > 0) || !(touch_still_mm > 0) || !(touch_consistency_mm > 0) ||
       !(max_fre_mm > 0) || !(max_marker_reprojection_px > 0) || !(tag_decimate >= 1))
     throw InvalidInput("navigation: touch, registration and marker limits must be positive (decimation >= 1)");
 }
@@ -74,51 +74,55 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
   if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
   // A tip sample whenever the drill's marker or the femur's target moved.
-  for (const auto& p : done) captureTouch(hostTime(p.header), p.header.device_time_ns);
+  for (const auto& p : done) recordTip(hostTime(p.header), p.header.device_time_ns);
   if (!done.empty()) processing_ms_ = toMilliseconds(Clock::now() - started);
   return done;
 }
 
-void Navigator::captureTouch(TimePoint stamp, std::int64_t t_ns) {
-  if (!workflow_.registering() || registration_.registered || touches_.size() >= fiducials_mm_.size()) return;
-  const geometry::FrameLookup tip = tracking_.graph().resolve(options_.femur_target.name, "drill", stamp, fromMilliseconds(kSimultaneousMs));
-  if (!tip.ok()) {
-    recent_tips_.clear();  // a gap breaks the dwell
-    return;
-  }
-  if (!recent_tips_.empty() && recent_tips_.back().t_ns >= t_ns) return;  // the other sensor's frame of this instant
+void Navigator::recordTip(TimePoint stamp, std::int64_t t_ns) {
+  if (!workflow_.registering() || registration_.registered) return;
+  const geometry::FrameLookup tip =
+      tracking_.graph().resolve(options_.femur_target.name, "drill", stamp, fromMilliseconds(kSimultaneousMs));
+  if (!tip.ok()) return;
+  if (!recent_tips_.empty() && recent_tips_.back().t_ns >= t_ns) return;  // another sensor's frame of this instant
   recent_tips_.push_back({tip.dst_from_src.translation(), t_ns});
-  const auto dwell_ns = static_cast<std::int64_t>(options_.touch_dwell_s * 1e9);
-  while (recent_tips_.size() > 2 && recent_tips_[1].t_ns <= t_ns - dwell_ns) recent_tips_.erase(recent_tips_.begin());
-  if (recent_tips_.size() < 5 || t_ns - recent_tips_.front().t_ns < dwell_ns * 95 / 100) return;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& s : recent_tips_) mean += s.tip_in_target;
-  mean /= static_cast<double>(recent_tips_.size());
-  double ss = 0;
-  for (const auto& s : recent_tips_) ss += (s.tip_in_target - mean).squaredNorm();
-  if (std::sqrt(ss / static_cast<double>(recent_tips_.size())) > options_.touch_still_mm) return;
-  if (!touches_.empty() && (mean - touches_.back()).norm() < options_.touch_min_separation_mm) return;
-  recent_tips_.clear();
-  // Rigid motion keeps distances: the new touch must be as far from the earlier ones as the plan's fiducials are.
+  const auto window_ns = static_cast<std::int64_t>(options_.touch_window_s * 1e9);
+  while (recent_tips_.front().t_ns < t_ns - window_ns) recent_tips_.erase(recent_tips_.begin());
+}
+
+guidance::CommandReply Navigator::takeTouch() {
+  auto refuse = [](std::string message) { return guidance::CommandReply{false, std::move(message), ""}; };
   const std::size_t k = touches_.size();
+  if (k >= fiducials_mm_.size()) return refuse("touch refused: every fiducial is taken");
+  const std::string& name = options_.touch_fiducials[k];
+  // The tip over the last window, up to now: enough samples, none stale, held still.
+  const auto window_ns = static_cast<std::int64_t>(options_.touch_window_s * 1e9);
+  const std::int64_t now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(latest_.time_since_epoch()).count();
+  std::vector<Eigen::Vector3d> tips;
+  for (const auto& s : recent_tips_)
+    if (s.t_ns >= now_ns - window_ns) tips.push_back(s.tip_in_target);
+  if (tips.size() < 5 || now_ns - recent_tips_.back().t_ns > static_cast<std::int64_t>(kSimultaneousMs * 1e6))
+    return refuse("touch refused: the tip and the femur's target are not both tracked (" + name + " not taken)");
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : tips) mean += p;
+  mean /= static_cast<double>(tips.size());
+  double ss = 0;
+  for (const auto& p : tips) ss += (p - mean).squaredNorm();
+  const double rms = std::sqrt(ss / static_cast<double>(tips.size()));
+  if (rms > options_.touch_still_mm)
+    return refuse("touch refused: the tip moved " + std::to_string(rms) + " mm RMS; hold it still on " + name);
+  // Rigid motion keeps distances: the touch must be as far from the earlier ones as the plan's fiducials are.
   for (std::size_t j = 0; j < k; ++j) {
     const double misfit = std::abs((mean - touches_[j]).norm() - (fiducials_mm_[k] - fiducials_mm_[j]).norm());
-    if (misfit <= options_.touch_consistency_mm) continue;
-    if (k == 1) {  // the first was probably a pause, not a touch: start again from this one
-      touches_ = {mean};
-      registration_.touched = 1;
-      registration_.message = "the first touch did not fit " + options_.touch_fiducials[1] + "; restarted with this touch as " +
-                              options_.touch_fiducials[0];
-      return;
-    }
-    registration_.message = "a touch " + std::to_string(misfit) + " mm off the plan's distances was ignored; touch " +
-                            options_.touch_fiducials[k];
-    return;
+    if (misfit > options_.touch_consistency_mm)
+      return refuse("touch refused: " + std::to_string(misfit) + " mm off the plan's distance from " +
+                    options_.touch_fiducials[j] + "; is the tip on " + name + "?");
   }
   touches_.push_back(mean);
   registration_.touched = touches_.size();
-  registration_.message = "touched " + options_.touch_fiducials[k];
+  registration_.message = "touched " + name;
   if (touches_.size() == fiducials_mm_.size()) finishRegistration();
+  return {true, registration_.message, "touch"};
 }
 
 void Navigator::finishRegistration() {
@@ -159,12 +163,13 @@ guidance::WorkflowFacts Navigator::facts(TimePoint now) const {
 
 guidance::CommandReply Navigator::command(std::string_view text) {
   guidance::CommandReply reply = workflow_.handle(text, facts(latest_));
+  if (reply.accepted && reply.action == "touch") return takeTouch();
   if (reply.accepted && reply.action == "register") {
     touches_.clear();
     recent_tips_.clear();
     registration_ = RegistrationStatus{};
     registration_.needed = fiducials_mm_.size();
-    registration_.message = "touch " + options_.touch_fiducials[0] + " with the drill's tip";
+    registration_.message = "rest the drill's tip on " + options_.touch_fiducials[0] + " and say 'touch'";
     tracking_.graph().removeTransform(options_.femur_target.name, "femur");
   }
   return reply;

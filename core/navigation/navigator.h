@@ -32,11 +32,10 @@ struct NavigatorOptions {
   std::optional<DrillCalibration> drill_calibration;  // its marker must be the cube's or the drill target's name
   model::MarkerDefinition marker2;              // on the robot base (stage 2)
   // Fiducials touched to register the femur's IR target, in the order the operator is prompted (default: the
-  // plan's, all of them). At least 3.
+  // plan's, all of them), at least 3. Each is taken by the command 'touch' while the tip rests on it.
   std::vector<std::string> touch_fiducials;
-  double touch_dwell_s = 0.6;           // the tip held this long ...
-  double touch_still_mm = 0.5;          // ... within this RMS of its mean is a touch
-  double touch_min_separation_mm = 10;  // a new touch must be this far from the last one
+  double touch_window_s = 0.5;          // the tip averaged over this long before the command ...
+  double touch_still_mm = 1.0;          // ... must have stayed within this RMS of its mean (tremor and tracking noise)
   double touch_consistency_mm = 3.0;    // its distances to the touches before must match the plan's within this
   double max_fre_mm = 2.0;              // the registration is refused above this fiducial registration error
   double max_marker_reprojection_px = 1.0;  // an image marker whose corners fit worse is bad_fit
@@ -92,7 +91,8 @@ class Navigator {
     Eigen::Vector3d tip_in_target;
     std::int64_t t_ns;
   };
-  void captureTouch(TimePoint stamp, std::int64_t t_ns);
+  void recordTip(TimePoint stamp, std::int64_t t_ns);  // the tip in the femur target's frame, while registering
+  guidance::CommandReply takeTouch();
   void finishRegistration();
   std::string drillMarkerName() const;
 
@@ -105,7 +105,7 @@ class Navigator {
   double processing_ms_ = 0;
   // Registration by touching fiducials.
   std::vector<Eigen::Vector3d> fiducials_mm_;  // the plan's, in touch order
-  std::vector<Touch> recent_tips_;             // the tip in the target frame over the last dwell
+  std::vector<Touch> recent_tips_;             // the tip in the target frame over the last touch window
   std::vector<Eigen::Vector3d> touches_;
   RegistrationStatus registration_;
 };

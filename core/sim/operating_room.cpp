@@ -528,6 +528,21 @@ sensors::RobotState OperatingRoom::renderRobot(std::uint64_t sequence) {
   return robot;
 }
 
+double OperatingRoom::touchTime(std::size_t touch) const {
+  const DrillSpec& d = scenario_.drill;
+  return d.prepare_s + d.pivot_s + d.spin_s + static_cast<double>(touch) * (d.touch_dwell_s + d.touch_move_s) +
+         d.touch_move_s + 0.5 * d.touch_dwell_s;
+}
+
+sensors::EventRecord OperatingRoom::renderVoice(std::uint64_t sequence) {
+  const double t = touchTime(sequence);
+  sensors::EventRecord event;
+  event.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  event.type = "command";
+  event.json = R"({"command": "touch", "source": "voice"})";
+  return event;
+}
+
 sensors::PoseRecord OperatingRoom::renderHeadset(std::uint64_t sequence) {
   const HeadsetSpec& h = scenario_.headset;
   const double t = static_cast<double>(sequence) / h.pose_rate_hz;

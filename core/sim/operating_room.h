@@ -90,6 +90,10 @@ class OperatingRoom {
   sensors::RobotState renderRobot(std::uint64_t sequence);
   // The headset's own pose (anchor_from_holo) as its inside-out tracking reports it, with jitter.
   sensors::PoseRecord renderHeadset(std::uint64_t sequence);
+  // The operator's voice command "touch" (an event of type "command") while the tip rests on touch point
+  // `sequence`, at touchTime(sequence): the middle of its dwell.
+  sensors::EventRecord renderVoice(std::uint64_t sequence);
+  double touchTime(std::size_t touch) const;
   // Any renderer as a Frame (for the live source's stream table).
   template <auto Render>
   sensors::Frame renderFrame(std::uint64_t sequence) { return (this->*Render)(sequence); }

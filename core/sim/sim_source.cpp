@@ -34,6 +34,12 @@ std::vector<SimSource::SimStream> SimSource::simStreams() const {
   add(s.robot.enabled, "robot", K::robot, room_.robotRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderRobot>);
   add(s.digitizer.enabled, "digitizer", K::digitizer, room_.digitizerRateHz(),
       &OperatingRoom::renderFrame<&OperatingRoom::renderDigitizer>);
+  // The operator's voice commands: "touch" while the drill's tip rests on each fiducial.
+  if (!s.touch_points_mm.empty()) {
+    const DrillSpec& d = s.drill;
+    list.push_back({"voice", K::event, 1.0 / (d.touch_dwell_s + d.touch_move_s),
+                    &OperatingRoom::renderFrame<&OperatingRoom::renderVoice>, room_.touchTime(0), s.touch_points_mm.size()});
+  }
   return list;
 }
 
@@ -45,7 +51,7 @@ std::vector<sensors::StreamInfo> SimSource::streams() const {
 
 double SimSource::frameTime(const std::string& stream, std::uint64_t sequence) const {
   for (const auto& s : simStreams())
-    if (s.name == stream) return static_cast<double>(sequence) / s.rate_hz;
+    if (s.name == stream) return s.time(sequence);
   throw InvalidInput("the simulator has no stream '" + stream + "'");
 }
 
@@ -67,7 +73,8 @@ void SimSource::run(std::stop_token stop) {
       size_t next = streams.size();
       double due = INFINITY;
       for (size_t i = 0; i < streams.size(); ++i) {
-        const double t = static_cast<double>(sequence[i]) / streams[i].rate_hz;
+        if (sequence[i] >= streams[i].count) continue;
+        const double t = streams[i].time(sequence[i]);
         if (t < due) {
           due = t;
           next = i;
@@ -89,8 +96,8 @@ void SimSource::run(std::stop_token stop) {
     try {
       std::mutex mutex;
       std::condition_variable_any sleeper;
-      for (std::uint64_t sequence = 0; !stop.stop_requested() && !failed; ++sequence) {
-        const double due = static_cast<double>(sequence) / stream.rate_hz;
+      for (std::uint64_t sequence = 0; sequence < stream.count && !stop.stop_requested() && !failed; ++sequence) {
+        const double due = stream.time(sequence);
         if (due >= duration) return;
         const double late = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - due;
         if (late > 1.0 / stream.rate_hz) {  // a whole frame period behind: lost, like a real sensor's

@@ -1,0 +1,311 @@
+// hipnav-cli navigate (the whole navigation chain on a recording: trackers, anchoring, registration by touching
+// fiducials, workflow, guidance) and nav-eval (its guidance against a simulator recording's truth).
+#include <algorithm>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "base/error.h"
+#include "base/json_reader.h"
+#include "commands.h"
+#include "geometry/pose_json.h"
+#include "guidance/guidance.h"
+#include "navigation/navigator.h"
+#include "session/recording.h"
+
+namespace hipnav::cli {
+namespace {
+
+struct NavigateOptions {
+  std::string recording;
+  std::string plan;
+  std::string out;
+  std::string drill_calibration;
+  std::string drill = "cube";  // or an IR target definition file
+  std::string sensor = "tof";
+  std::string femur_target;
+  std::string touch;  // comma-separated fiducial names
+  std::string commands;
+  double decimate = 2;
+};
+
+struct TimedCommand {
+  double t_s;
+  std::string text;
+};
+
+// "T_S COMMAND ..." per line; '#' starts a comment.
+std::vector<TimedCommand> readCommands(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw FileError(file, "cannot open");
+  std::vector<TimedCommand> list;
+  std::string line;
+  for (int line_no = 1; std::getline(in, line); ++line_no) {
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    std::istringstream words(line);
+    TimedCommand c;
+    if (!(words >> c.t_s)) {
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      throw FormatError(file, "line " + std::to_string(line_no), "expected a time in seconds, then a command");
+    }
+    std::getline(words, c.text);
+    c.text.erase(0, c.text.find_first_not_of(' '));
+    if (!std::isfinite(c.t_s) || c.t_s < 0 || c.text.empty())
+      throw FormatError(file, "line " + std::to_string(line_no), "expected a time >= 0 s, then a command");
+    list.push_back(c);
+  }
+  std::stable_sort(list.begin(), list.end(), [](const auto& a, const auto& b) { return a.t_s < b.t_s; });
+  return list;
+}
+
+std::vector<std::string> splitNames(const std::string& text) {
+  std::vector<std::string> names;
+  std::stringstream ss(text);
+  for (std::string name; std::getline(ss, name, ',');)
+    if (!name.empty()) names.push_back(name);
+  return names;
+}
+
+nlohmann::json guidanceLine(const navigation::NavigationUpdate& u, const navigation::AnchoredTracking::Processed& frame,
+                            double latency_ms) {
+  const guidance::GuidanceState& g = u.guidance;
+  nlohmann::json line = {{"t_s", static_cast<double>(frame.header.device_time_ns) * 1e-9},
+                         {"frame", frame.header.sequence},
+                         {"stream", frame.stream},
+                         {"stage", static_cast<int>(u.stage)},
+                         {"stage_name", guidance::stageName(u.stage)},
+                         {"navigating", u.navigating},
+                         {"head", guidance::indicatorName(g.head)},
+                         {"shaft", guidance::indicatorName(g.shaft)},
+                         {"latency_ms", latency_ms}};
+  if (g.errors) {
+    const guidance::DrillErrors& e = *g.errors;
+    line["position_error_mm"] = e.position_error_mm;
+    line["angle_error_deg"] = e.angle_error_deg;
+    line["lateral_offset_mm"] = e.lateral_offset_mm;
+    line["depth_mm"] = e.depth_mm;
+    line["bullseye_mm"] = {e.bullseye_mm.x(), e.bullseye_mm.y()};
+    line["bullseye_deg"] = {e.bullseye_deg.x(), e.bullseye_deg.y()};
+  } else {
+    line["position_error_mm"] = nullptr;
+    line["angle_error_deg"] = nullptr;
+    line["reason"] = g.reason;
+  }
+  if (!u.registration.registered) line["touched"] = u.registration.touched;
+  return line;
+}
+
+int runNavigate(const NavigateOptions& o) {
+  const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  navigation::NavigatorOptions options;
+  options.ir_sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
+  options.femur_target = model::loadIrTarget(o.femur_target.empty() ? resourceDir() / "tools/ir_target_femur.json"
+                                                                     : std::filesystem::path(o.femur_target));
+  options.cube = model::loadMarker(resourceDir() / "tools/drill_cube.json");
+  if (o.drill != "cube") options.drill_target = model::loadIrTarget(o.drill);
+  options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
+  options.drill_calibration = navigation::loadDrillCalibration(o.drill_calibration);
+  options.touch_fiducials = splitNames(o.touch);
+  options.tag_decimate = o.decimate;
+  navigation::Navigator navigator(loaded.plan, navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording),
+                                  options);
+  const std::vector<TimedCommand> script = o.commands.empty() ? std::vector<TimedCommand>{} : readCommands(o.commands);
+  size_t next_command = 0;
+  std::ofstream out(o.out);
+  if (!out) throw FileError(o.out, "cannot open for writing");
+
+  auto say = [&](double t, const std::string& text) {
+    const guidance::CommandReply reply = navigator.command(text);
+    std::cout << std::fixed << std::setprecision(2) << t << " s  " << text << ": "
+              << (reply.accepted ? "accepted" : "refused") << " (" << reply.message << ")\n";
+  };
+  // Without a script, an operator who gives each stage's command as soon as it can succeed.
+  auto operate = [&](double t) {
+    const guidance::Workflow& w = navigator.workflow();
+    if (w.navigating()) return;
+    const guidance::WorkflowFacts facts = navigator.facts(navigator.latestFrameTime());
+    if (w.stage() == guidance::Stage::register_femur && !w.registering()) say(t, "register");
+    else if (w.stage() == guidance::Stage::register_femur && facts.femur_registered) say(t, "next");
+    else if (w.stage() == guidance::Stage::navigate) say(t, "navigate");
+  };
+
+  int lines = 0, navigating = 0, tracked = 0, green_both = 0;
+  double latency_sum = 0, latency_max = 0;
+  std::string last_registration;
+  while (auto record = reader.next()) {
+    const double t = static_cast<double>(sensors::headerOf(*record->frame).device_time_ns) * 1e-9;
+    for (; next_command < script.size() && script[next_command].t_s <= t; ++next_command)
+      say(script[next_command].t_s, script[next_command].text);
+    // Commands recorded in the session (the headset's voice commands): {"command": "..."} events.
+    if (const auto* event = std::get_if<sensors::EventRecord>(record->frame.get()); event && event->type == "command") {
+      const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
+      if (j.is_object() && j.contains("command") && j["command"].is_string())
+        say(t, j["command"].get<std::string>());
+      else
+        std::cout << std::fixed << std::setprecision(2) << t << " s  a command event without a command string was ignored: "
+                  << event->json.substr(0, 80) << '\n';
+    }
+    for (const auto& frame : navigator.process(record->stream, record->frame)) {
+      const auto started = Clock::now();
+      const navigation::NavigationUpdate u = navigator.update(navigation::hostTime(frame.header));
+      const double latency_ms = u.processing_ms + toMilliseconds(Clock::now() - started);
+      out << guidanceLine(u, frame, latency_ms).dump() << '\n';
+      ++lines;
+      latency_sum += latency_ms;
+      latency_max = std::max(latency_max, latency_ms);
+      if (u.navigating) {
+        ++navigating;
+        if (u.guidance.tracked()) ++tracked;
+        if (u.guidance.head == guidance::Indicator::green && u.guidance.shaft == guidance::Indicator::green) ++green_both;
+      }
+      if (u.registration.message != last_registration) {
+        last_registration = u.registration.message;
+        std::cout << std::fixed << std::setprecision(2) << t << " s  registration: " << last_registration << '\n';
+      }
+    }
+    if (script.empty()) operate(t);
+  }
+  if (!out.flush()) throw FileError(o.out, "write failed");
+  std::cout << "navigate: " << lines << " guidance states into " << o.out << "; navigating in " << navigating
+            << ", tracked in " << tracked << ", head and shaft green in " << green_both << std::setprecision(2)
+            << "; latency mean " << (lines ? latency_sum / lines : 0) << " ms, max " << latency_max << " ms\n";
+  return kExitOk;
+}
+
+// nav-eval: the guidance states against the truth of the same frames.
+struct EvalOptions {
+  std::string recording;
+  std::string guidance;
+  std::string plan;
+  double margin_mm = 0.5;
+  double margin_deg = 0.5;
+  bool json = false;
+};
+
+struct TrueErrors {
+  double position_mm;
+  double angle_deg;
+};
+
+int runNavEval(const EvalOptions& o) {
+  const plan::LoadedPlan loaded =
+      plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan), {.check_model = false});
+  const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
+  const std::filesystem::path truth_file = std::filesystem::path(o.recording) / "truth.jsonl";
+  std::ifstream truth_in(truth_file);
+  if (!truth_in) throw FileError(truth_file.string(), "cannot open (nav-eval needs a simulator recording)");
+  std::map<std::pair<std::string, std::uint64_t>, TrueErrors> truth;
+  std::string text;
+  for (int line_no = 1; std::getline(truth_in, text); ++line_no) {
+    if (text.empty()) continue;
+    const std::string where = truth_file.string() + ":" + std::to_string(line_no);
+    const nlohmann::json j = parseJsonText(text, where);
+    const JsonObjectReader r(j, where);
+    if (!r.has("world_from_drill")) continue;
+    const geometry::Rigid3 femur_from_drill =
+        geometry::readRowMajorPose(r.array("world_from_femur"), where, "world_from_femur").inverse() *
+        geometry::readRowMajorPose(r.array("world_from_drill"), where, "world_from_drill");
+    const guidance::DrillErrors e = guidance::drillErrors(target, femur_from_drill);
+    truth[{r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))}] = {e.position_error_mm, e.angle_error_deg};
+  }
+  std::ifstream in(o.guidance);
+  if (!in) throw FileError(o.guidance, "cannot open");
+  int navigating = 0, tracked = 0, head_checked = 0, head_agree = 0, shaft_checked = 0, shaft_agree = 0;
+  int false_green_head = 0, false_green_shaft = 0;
+  double pos_sum = 0, pos_max = 0, ang_sum = 0, ang_max = 0;
+  for (int line_no = 1; std::getline(in, text); ++line_no) {
+    if (text.empty()) continue;
+    const std::string where = o.guidance + ":" + std::to_string(line_no);
+    const nlohmann::json j = parseJsonText(text, where);
+    const JsonObjectReader r(j, where);
+    if (!r.boolean("navigating", false)) continue;
+    const auto it = truth.find({r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))});
+    if (it == truth.end()) continue;
+    ++navigating;
+    const TrueErrors& t = it->second;
+    const bool true_head = t.position_mm < target.position_threshold_mm;
+    const bool true_shaft = t.angle_deg < target.angle_threshold_deg;
+    const std::string head = r.string("head"), shaft = r.string("shaft");
+    if (head == "green" && !true_head) ++false_green_head;
+    if (shaft == "green" && !true_shaft) ++false_green_shaft;
+    if (head == "not_tracked") continue;
+    ++tracked;
+    const double pos = std::abs(r.number("position_error_mm") - t.position_mm);
+    const double ang = std::abs(r.number("angle_error_deg") - t.angle_deg);
+    pos_sum += pos;
+    ang_sum += ang;
+    pos_max = std::max(pos_max, pos);
+    ang_max = std::max(ang_max, ang);
+    if (std::abs(t.position_mm - target.position_threshold_mm) > o.margin_mm) {
+      ++head_checked;
+      head_agree += (head == "green") == true_head;
+    }
+    if (std::abs(t.angle_deg - target.angle_threshold_deg) > o.margin_deg) {
+      ++shaft_checked;
+      shaft_agree += (shaft == "green") == true_shaft;
+    }
+  }
+  const double n = std::max(tracked, 1);
+  if (o.json) {
+    std::cout << nlohmann::json{{"navigating_frames", navigating},
+                                {"tracked_frames", tracked},
+                                {"head_checked", head_checked},
+                                {"head_agree", head_agree},
+                                {"shaft_checked", shaft_checked},
+                                {"shaft_agree", shaft_agree},
+                                {"false_green_head", false_green_head},
+                                {"false_green_shaft", false_green_shaft},
+                                {"position_error_diff_mean_mm", pos_sum / n},
+                                {"position_error_diff_max_mm", pos_max},
+                                {"angle_error_diff_mean_deg", ang_sum / n},
+                                {"angle_error_diff_max_deg", ang_max},
+                                {"margin_mm", o.margin_mm},
+                                {"margin_deg", o.margin_deg}}
+                     .dump(2)
+              << '\n';
+    return kExitOk;
+  }
+  std::cout << std::fixed << std::setprecision(3) << "Guidance of " << o.guidance << " against " << truth_file.string() << "\n"
+            << "  frames navigating " << navigating << ", tracked " << tracked << "\n"
+            << "  head state agrees in " << head_agree << " of " << head_checked << " frames whose true error is more than "
+            << o.margin_mm << " mm from the threshold; shaft in " << shaft_agree << " of " << shaft_checked << " (margin "
+            << o.margin_deg << " deg)\n"
+            << "  green where the truth is not: head " << false_green_head << ", shaft " << false_green_shaft << " frames\n"
+            << "  |measured - true| position error: mean " << pos_sum / n << " mm, max " << pos_max << " mm; angle error: mean "
+            << ang_sum / n << " deg, max " << ang_max << " deg\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void addNavigateCommands(CLI::App& app, Action& action) {
+  static NavigateOptions nav;
+  CLI::App* n = app.add_subcommand("navigate", "Run the navigation chain on a recording and write the guidance per frame");
+  n->add_option("DIR", nav.recording, "Recording folder (or its session.hnrec), with the rig calibration in its metadata")->required();
+  n->add_option("--plan", nav.plan, "Plan (default: plans/demo.plan.json)");
+  n->add_option("--out", nav.out, "Guidance states, one JSON line per tracked frame")->required();
+  n->add_option("--drill-calibration", nav.drill_calibration, "Drill calibration file (hipnav-cli calibrate drill)")->required();
+  n->add_option("--drill", nav.drill, "The drill's marker: cube (default, in the pv frames) or an IR target definition file");
+  n->add_option("--sensor", nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
+  n->add_option("--femur-target", nav.femur_target, "The femur's IR target definition (default: resources/tools/ir_target_femur.json)");
+  n->add_option("--touch", nav.touch, "Fiducials to touch for the registration, in order, comma-separated (default: all the plan's)");
+  n->add_option("--commands", nav.commands, "Workflow commands, one 'T_S COMMAND' per line (default: each stage's command as soon as it can succeed)");
+  n->add_option("--decimate", nav.decimate, "AprilTag quad decimation in the pv frames (default 2)")->check(CLI::Range(1.0, 8.0));
+  n->callback([&action] { action = [] { return runNavigate(nav); }; });
+
+  static EvalOptions eval;
+  CLI::App* e = app.add_subcommand("nav-eval", "Compare navigate's guidance with a simulator recording's truth.jsonl");
+  e->add_option("DIR", eval.recording, "Simulator recording folder (with truth.jsonl)")->required();
+  e->add_option("--guidance", eval.guidance, "navigate output")->required();
+  e->add_option("--plan", eval.plan, "Plan the guidance was computed for (default: plans/demo.plan.json)");
+  e->add_option("--margin-mm", eval.margin_mm, "States are compared where the true error is this far from its threshold (default 0.5)");
+  e->add_option("--margin-deg", eval.margin_deg, "Likewise for the angle (default 0.5)");
+  e->add_flag("--json", eval.json, "Print JSON");
+  e->callback([&action] { action = [] { return runNavEval(eval); }; });
+}
+
+}  // namespace hipnav::cli
