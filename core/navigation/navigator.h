@@ -35,7 +35,7 @@ struct NavigatorOptions {
   // plan's, all of them), at least 3. Each is taken by the command 'touch' while the tip rests on it.
   std::vector<std::string> touch_fiducials;
   double touch_window_s = 0.5;          // the tip averaged over this long before the command ...
-  double touch_still_mm = 1.0;          // ... must have stayed within this RMS of its mean (tremor and tracking noise)
+  double touch_still_mm = 1.5;          // ... must have stayed within this RMS of its mean (tremor and tracking noise)
   double touch_consistency_mm = 3.0;    // its distances to the touches before must match the plan's within this
   double max_fre_mm = 2.0;              // the registration is refused above this fiducial registration error
   double max_marker_reprojection_px = 1.0;  // an image marker whose corners fit worse is bad_fit

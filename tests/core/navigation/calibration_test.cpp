@@ -1,0 +1,96 @@
+// Calibration files and the head pose history.
+#include "navigation/calibration.h"
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "base/error.h"
+#include "geometry/pose_json.h"
+#include "navigation/head_pose.h"
+#include "support/pose_matchers.h"
+#include "support/temp_dir.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+using hipnav::testing::PoseNear;
+using hipnav::testing::TempDir;
+using hipnav::testing::writeFile;
+
+TEST(DrillCalibration, RoundTripsAndNamesBadFields) {
+  TempDir dir;
+  DrillCalibration c;
+  c.marker = "cube";
+  c.marker_from_drill = Rigid3::translation({1, 2, 3}) * Rigid3::fromAxisAngle({0.1, 0.2, 0.3});
+  c.pivot_rms_mm = 0.4;
+  c.pivot_poses = 120;
+  c.recording = "rec";
+  saveDrillCalibration(c, dir / "drill.json");
+  const DrillCalibration back = loadDrillCalibration(dir / "drill.json");
+  EXPECT_EQ(back.marker, "cube");
+  EXPECT_THAT(back.marker_from_drill, PoseNear(c.marker_from_drill, 1e-12, 1e-12));
+  EXPECT_EQ(back.pivot_poses, 120);
+  EXPECT_DOUBLE_EQ(back.pivot_rms_mm, 0.4);
+
+  struct Bad {
+    const char* json;
+    const char* field;
+  };
+  for (const Bad& bad : {Bad{R"({"version": 2, "marker": "cube", "marker_from_drill": []})", "version"},
+                         Bad{R"({"version": 1, "marker": "", "marker_from_drill": []})", "marker"},
+                         Bad{R"({"version": 1, "marker": "cube", "marker_from_drill": [1, 2, 3]})", "marker_from_drill"},
+                         Bad{R"({"version": 1, "marker_from_drill": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]})", "marker"}}) {
+    writeFile(dir / "bad.json", bad.json);
+    try {
+      loadDrillCalibration(dir / "bad.json");
+      ADD_FAILURE() << bad.json;
+    } catch (const FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find(bad.field), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("bad.json"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(loadDrillCalibration(dir / "missing.json"), FileError);
+}
+
+TEST(RigCalibration, ReadsTheRecordingMetadata) {
+  const Rigid3 pose = Rigid3::translation({5, 6, 7});
+  nlohmann::json calibration;
+  for (const char* key : {"holo_from_tof", "holo_from_pv", "holo_from_stereo_left", "cam_from_cam_rgb", "base_from_marker2"})
+    calibration[key] = geometry::rowMajorJson(pose);
+  const RigCalibration rig = rigCalibrationFromMetadata(nlohmann::json{{"calibration", calibration}}.dump(), "rec");
+  EXPECT_THAT(rig.holo_from_pv, PoseNear(pose, 1e-12, 1e-12));
+  EXPECT_FALSE(rig.ee_from_cam);
+  EXPECT_THROW(rigCalibrationFromMetadata("{}", "rec"), FormatError);
+  EXPECT_THROW(rigCalibrationFromMetadata("not json", "rec"), FormatError);
+  calibration.erase("holo_from_pv");
+  try {
+    rigCalibrationFromMetadata(nlohmann::json{{"calibration", calibration}}.dump(), "rec");
+    ADD_FAILURE();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("holo_from_pv"), std::string::npos) << e.what();
+  }
+}
+
+TEST(HeadPoseHistory, InterpolatesBetweenSamplesAndNeverExtrapolates) {
+  HeadPoseHistory h(1'000'000'000, 50'000'000);
+  EXPECT_FALSE(h.at(0));
+  const Rigid3 a = Rigid3::translation({0, 0, 0}), b = Rigid3::translation({10, 0, 0});
+  EXPECT_TRUE(h.add(0, a));
+  EXPECT_TRUE(h.add(20'000'000, b));
+  EXPECT_FALSE(h.add(20'000'000, b));  // repeated
+  EXPECT_FALSE(h.add(10'000'000, b));  // older
+  ASSERT_TRUE(h.at(5'000'000));
+  EXPECT_NEAR(h.at(5'000'000)->translation().x(), 2.5, 1e-9);
+  EXPECT_NEAR(h.at(20'000'000)->translation().x(), 10, 1e-12);
+  EXPECT_TRUE(h.at(24'000'000));   // within 5 ms of the last: the last
+  EXPECT_FALSE(h.at(26'000'000));  // further: unknown, not extrapolated
+  EXPECT_FALSE(h.at(-6'000'000));
+  EXPECT_TRUE(h.add(100'000'000, a));  // 80 ms after the last: too far apart to interpolate
+  EXPECT_FALSE(h.at(60'000'000));
+  EXPECT_EQ(*h.latest(), 100'000'000);
+}
+
+}  // namespace
+}  // namespace hipnav::navigation

@@ -1,0 +1,262 @@
+// The navigator on simulated sessions: the femur's IR target registered by touching fiducials, guidance that
+// matches the truth, and never green on dropped, frozen or unanchored input.
+#include "navigation/navigator.h"
+
+#include <gtest/gtest.h>
+
+#include <functional>
+
+#include "base/error.h"
+#include "guidance/guidance.h"
+#include "plan/plan.h"
+#include "sim/operating_room.h"
+#include "sim/scenario.h"
+#include "support/temp_dir.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+using hipnav::testing::sourceDir;
+
+struct Item {
+  std::string stream;
+  sensors::FramePtr frame;
+  double t_s;
+};
+
+// The session's frames in time order, as a recording would hold them: head poses (60 Hz), stereo IR (30 Hz) and
+// the operator's voice commands.
+std::vector<Item> renderSession(sim::OperatingRoom& room, double until_s) {
+  std::vector<Item> items;
+  std::uint64_t head = 0, stereo = 0, voice = 0;
+  const size_t touches = room.scenario().touch_points_mm.size();
+  for (;;) {
+    const double th = static_cast<double>(head) / room.headsetRateHz();
+    const double ts = static_cast<double>(stereo) / room.stereoRateHz();
+    const double tv = voice < touches ? room.touchTime(voice) : INFINITY;
+    const double t = std::min({th, ts, tv});
+    if (t >= until_s) break;
+    if (t == th)
+      items.push_back({"headset", std::make_shared<sensors::Frame>(room.renderHeadset(head++)), t});
+    else if (t == ts)
+      items.push_back({"stereo_ir", std::make_shared<sensors::Frame>(room.renderStereo(stereo++)), t});
+    else
+      items.push_back({"voice", std::make_shared<sensors::Frame>(room.renderVoice(voice++)), t});
+  }
+  return items;
+}
+
+class NavigatorTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    sim::LoadedScenario loaded = sim::loadScenario(sourceDir() / "resources/scenarios/navigate-ir.json", sourceDir() / "resources");
+    scenario_ = new sim::Scenario(loaded.scenario);
+    room_ = new sim::OperatingRoom(*scenario_);
+    session_ = new std::vector<Item>(renderSession(*room_, scenario_->duration_s));
+  }
+  static void TearDownTestSuite() {
+    delete session_;
+    delete room_;
+    delete scenario_;
+  }
+
+  // Truth: where the drill's IR target holds the drill (what its calibration measures).
+  static Rigid3 targetFromDrill() {
+    const sim::Truth t = room_->truth(20);
+    return t.world_from_ir_target.at("ir_target_drill").inverse() * t.world_from_drill;
+  }
+
+  static std::unique_ptr<Navigator> makeNavigator() {
+    plan_ = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+    NavigatorOptions o;
+    o.ir_sensor = IrSensor::stereo;
+    o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
+    o.drill_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json");
+    o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill()};
+    o.touch_fiducials = scenario_->drill.touch_fiducials;
+    const sim::RigCalibration& c = room_->calibration();
+    RigCalibration rig{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}};
+    return std::make_unique<Navigator>(plan_, rig, o);
+  }
+
+  // Plays the session through a navigator, the operator saying the recorded commands and each stage's command as
+  // soon as it can succeed; `filter` may drop or change items. Calls `check` after every tracked frame.
+  static void play(Navigator& nav, const std::function<bool(Item&)>& filter,
+                   const std::function<void(const Item&, const NavigationUpdate&)>& check) {
+    for (Item item : *session_) {
+      if (filter && !filter(item)) continue;
+      if (const auto* e = std::get_if<sensors::EventRecord>(item.frame.get())) {
+        nav.command("touch");
+        (void)e;
+        continue;
+      }
+      for (const auto& done : nav.process(item.stream, item.frame)) check(item, nav.update(hostTime(done.header)));
+      const guidance::Workflow& w = nav.workflow();
+      if (w.stage() == guidance::Stage::register_femur && !w.registering()) nav.command("register");
+      else if (w.stage() == guidance::Stage::register_femur && nav.facts(nav.latestFrameTime()).femur_registered) nav.command("next");
+      else if (w.stage() == guidance::Stage::navigate && !w.navigating()) nav.command("navigate");
+    }
+  }
+
+  static guidance::DrillErrors trueErrors(double t) {
+    const sim::Truth truth = room_->truth(t);
+    return guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
+  }
+
+  static sim::Scenario* scenario_;
+  static sim::OperatingRoom* room_;
+  static std::vector<Item>* session_;
+  static plan::Plan plan_;
+};
+sim::Scenario* NavigatorTest::scenario_ = nullptr;
+sim::OperatingRoom* NavigatorTest::room_ = nullptr;
+std::vector<Item>* NavigatorTest::session_ = nullptr;
+plan::Plan NavigatorTest::plan_;
+
+// The target: the head and shaft states equal the true states in every frame whose true error is more
+// than 0.5 mm / 0.5 degrees from its threshold.
+TEST_F(NavigatorTest, GuidanceStatesMatchTheTruthAwayFromTheThresholds) {
+  auto nav = makeNavigator();
+  int navigating = 0, tracked = 0, head_checked = 0, shaft_checked = 0, green = 0;
+  double max_position_diff = 0;
+  play(*nav, nullptr, [&](const Item& item, const NavigationUpdate& u) {
+    if (!u.navigating) return;
+    ++navigating;
+    const guidance::DrillErrors truth = trueErrors(item.t_s);
+    const bool true_head = truth.position_error_mm < plan_.position_threshold_mm;
+    const bool true_shaft = truth.angle_error_deg < plan_.angle_threshold_deg;
+    if (!u.guidance.tracked()) return;
+    ++tracked;
+    max_position_diff = std::max(max_position_diff, std::abs(u.guidance.errors->position_error_mm - truth.position_error_mm));
+    if (std::abs(truth.position_error_mm - plan_.position_threshold_mm) > 0.5) {
+      ++head_checked;
+      EXPECT_EQ(u.guidance.head == guidance::Indicator::green, true_head) << item.t_s << " s, true " << truth.position_error_mm;
+    }
+    if (std::abs(truth.angle_error_deg - plan_.angle_threshold_deg) > 0.5) {
+      ++shaft_checked;
+      EXPECT_EQ(u.guidance.shaft == guidance::Indicator::green, true_shaft) << item.t_s << " s, true " << truth.angle_error_deg;
+    }
+    green += u.guidance.head == guidance::Indicator::green && u.guidance.shaft == guidance::Indicator::green;
+  });
+  const NavigationUpdate last = nav->update(nav->latestFrameTime());
+  ASSERT_TRUE(last.registration.registered) << last.registration.message;
+  EXPECT_LT(last.registration.fre_mm, 0.5);
+  EXPECT_GT(navigating, 400);  // from the registration (about 15.7 s) to the end (31 s) at 30 Hz
+  EXPECT_GT(tracked, 0.95 * navigating);
+  EXPECT_GT(head_checked, 0.9 * tracked);
+  EXPECT_GT(shaft_checked, 0.9 * tracked);
+  EXPECT_GT(green, 60);  // the hold at the entry: 3 s
+  EXPECT_LT(max_position_diff, 1.5);
+}
+
+// A stream that stops: within max_pose_age_ms the arrow goes grey and says which pose is stale.
+TEST_F(NavigatorTest, ADroppedStreamTurnsTheArrowGreyWithinTheAgeLimit) {
+  auto nav = makeNavigator();
+  const double gap_start = 24.0, gap_end = 25.0;  // the drill held at the entry: green before the gap
+  bool green_before = false;
+  int grey_in_gap = 0, checked_in_gap = 0;
+  play(*nav,
+       [&](Item& item) {
+         if (item.stream == "stereo_ir" && item.t_s >= gap_start && item.t_s < gap_end) return false;
+         // The displays ask for the state at every head pose; in the gap, nothing new arrives from the IR sensor.
+         if (item.stream == "headset" && item.t_s > gap_start + 0.1 && item.t_s < gap_end) {
+           const NavigationUpdate u = nav->update(hostTime(sensors::headerOf(*item.frame)));
+           ++checked_in_gap;
+           EXPECT_FALSE(u.guidance.tracked()) << item.t_s;
+           EXPECT_EQ(u.guidance.head, guidance::Indicator::not_tracked);
+           EXPECT_NE(u.guidance.reason.find("stale"), std::string::npos) << u.guidance.reason;
+           grey_in_gap += !u.guidance.tracked();
+         }
+         return true;
+       },
+       [&](const Item& item, const NavigationUpdate& u) {
+         if (item.t_s > gap_start - 0.5 && item.t_s < gap_start)
+           green_before |= u.guidance.head == guidance::Indicator::green;
+       });
+  EXPECT_TRUE(green_before);
+  EXPECT_GT(checked_in_gap, 40);
+  EXPECT_EQ(grey_in_gap, checked_in_gap);
+}
+
+// A sensor that freezes (repeats its last image with new timestamps) is caught on the first repeat.
+TEST_F(NavigatorTest, AFrozenSensorIsNotTracked) {
+  auto nav = makeNavigator();
+  sensors::FramePtr frozen;
+  int frozen_frames = 0;
+  play(*nav,
+       [&](Item& item) {
+         if (item.stream != "stereo_ir" || item.t_s < 24.0 || item.t_s >= 25.0) return true;
+         if (!frozen) {
+           frozen = item.frame;
+           return true;
+         }
+         auto copy = std::make_shared<sensors::Frame>(*frozen);  // the old image, a new header
+         sensors::headerOf(*copy) = sensors::headerOf(*item.frame);
+         item.frame = copy;
+         return true;
+       },
+       [&](const Item& item, const NavigationUpdate& u) {
+         if (item.stream != "stereo_ir" || item.t_s <= 24.04 || item.t_s >= 25.0) return;
+         ++frozen_frames;
+         EXPECT_FALSE(u.guidance.tracked()) << item.t_s;
+         EXPECT_NE(u.guidance.reason.find("frozen"), std::string::npos) << u.guidance.reason;
+       });
+  EXPECT_GT(frozen_frames, 25);
+  EXPECT_TRUE(nav->update(nav->latestFrameTime()).guidance.tracked());  // it recovers after the freeze
+}
+
+// Without the head pose of their instant, the IR frames cannot be anchored: grey, never the last state.
+TEST_F(NavigatorTest, WithoutTheHeadPoseTheArrowIsGrey) {
+  auto nav = makeNavigator();
+  int checked = 0;
+  play(*nav, [&](Item& item) { return !(item.stream == "headset" && item.t_s >= 24.0 && item.t_s < 25.0); },
+       [&](const Item& item, const NavigationUpdate& u) {
+         if (item.t_s < 24.1 || item.t_s >= 24.9) return;
+         ++checked;
+         EXPECT_FALSE(u.guidance.tracked()) << item.t_s;
+       });
+  EXPECT_GT(checked, 10);
+}
+
+TEST_F(NavigatorTest, TouchesOutOfPlaceAreRefusedWithTheReason) {
+  auto nav = makeNavigator();
+  // 'touch' before 'register' is refused by the workflow.
+  guidance::CommandReply r = nav->command("touch");
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.message.find("register"), std::string::npos) << r.message;
+  // Registering, but the tip is moving (the pivot phase has the tip still; use the approach at 19 s).
+  ASSERT_TRUE(nav->command("register").accepted);
+  for (const Item& item : *session_) {
+    if (item.t_s > 19.0) break;
+    if (item.t_s > 18.0) nav->process(item.stream, item.frame);
+  }
+  r = nav->command("touch");
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.message.find("moved"), std::string::npos) << r.message;
+  EXPECT_FALSE(nav->update(nav->latestFrameTime()).guidance.tracked());
+  EXPECT_EQ(nav->update(nav->latestFrameTime()).registration.touched, 0u);
+}
+
+TEST(Navigator, RefusesOptionsThatCannotWork) {
+  const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+  NavigatorOptions o;
+  o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
+  o.cube = model::loadMarker(sourceDir() / "resources/tools/drill_cube.json");
+  EXPECT_NO_THROW(Navigator(plan, {}, o));
+  NavigatorOptions depth = o;
+  depth.femur_source = guidance::FemurSource::depth_camera;
+  EXPECT_THROW(Navigator(plan, {}, depth), InvalidInput);
+  NavigatorOptions wrong = o;
+  wrong.drill_calibration = DrillCalibration{"ir_target_drill", {}};
+  EXPECT_THROW(Navigator(plan, {}, wrong), InvalidInput);
+  NavigatorOptions missing = o;
+  missing.touch_fiducials = {"F01", "F99", "F03"};
+  EXPECT_THROW(Navigator(plan, {}, missing), InvalidInput);
+  NavigatorOptions two = o;
+  two.touch_fiducials = {"F01", "F03"};
+  EXPECT_THROW(Navigator(plan, {}, two), InvalidInput);
+}
+
+}  // namespace
+}  // namespace hipnav::navigation
