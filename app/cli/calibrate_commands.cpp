@@ -93,7 +93,7 @@ int runPivot(const std::string& file, bool as_json) {
 
 struct DrillOptions {
   std::string recording;
-  std::string marker = "cube";  // or an IR target definition file
+  std::string drill = "cube";  // the drill's marker: cube, or an IR target definition file
   std::string sensor = "tof";
   std::string pivot_window, spin_window;
   std::string out;
@@ -120,11 +120,11 @@ int runDrillCalibration(const DrillOptions& o) {
   navigation::AnchoredTrackingOptions options;
   options.tag_decimate = o.decimate;
   std::string marker_name;
-  if (o.marker == "cube") {
+  if (o.drill == "cube") {
     options.image_markers.push_back(model::loadMarker(resourceDir() / "tools/drill_cube.json"));
     marker_name = options.image_markers.back().name;
   } else {
-    options.ir_targets.push_back(model::loadIrTarget(o.marker));
+    options.ir_targets.push_back(model::loadIrTarget(o.drill));
     options.ir_sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
     marker_name = options.ir_targets.back().name;
   }
@@ -204,7 +204,7 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   static DrillOptions drill;
   CLI::App* d = calibrate->add_subcommand("drill", "The drill's tip and axis from a recording of it pivoting and spinning in a divot");
   d->add_option("DIR", drill.recording, "Recording folder (or its session.hnrec), with the rig calibration in its metadata")->required();
-  d->add_option("--marker", drill.marker, "cube (default: the AprilTag cube in the pv frames) or an IR target definition file");
+  d->add_option("--drill", drill.drill, "The drill's marker: cube (default, the AprilTag cube in the pv frames) or an IR target definition file");
   d->add_option("--sensor", drill.sensor, "For an IR target: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   d->add_option("--pivot-s", drill.pivot_window, "FROM:TO seconds in which the tip pivots in the divot")->required();
   d->add_option("--spin-s", drill.spin_window, "FROM:TO seconds in which the drill spins about its bit in the divot")->required();

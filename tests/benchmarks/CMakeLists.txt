@@ -20,3 +20,4 @@ hipnav_add_benchmark(mesh_io hipnav::model VTK::IOGeometry VTK::IOPLY VTK::Commo
 target_compile_definitions(mesh_io_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
 hipnav_add_benchmark(fiducial hipnav::fiducial_tracking hipnav::sim)
 target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+hipnav_add_benchmark(guidance hipnav::guidance)

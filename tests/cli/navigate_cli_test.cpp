@@ -1,0 +1,123 @@
+// hipnav-cli calibrate drill, navigate and nav-eval end to end on simulated sessions: the drill calibrated from
+// its pivot and spin, the femur's IR target registered by touching fiducials, and the guidance compared with the
+// truth (the issue's target: the states agree wherever the true error is more than 0.5 mm / 0.5 deg from its
+// threshold).
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "support/temp_dir.h"
+
+namespace hipnav {
+namespace {
+
+using hipnav::testing::sourceDir;
+using hipnav::testing::TempDir;
+using hipnav::testing::writeFile;
+using ::testing::HasSubstr;
+
+struct CliRun {
+  int exit_code = -1;
+  std::string output;
+};
+
+CliRun cli(const std::string& arguments) {
+  const std::string command = std::string(HIPNAV_CLI) + " " + arguments + " 2>&1";
+  CliRun run;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) return run;
+  std::array<char, 4096> buffer{};
+  size_t n = 0;
+  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) run.output.append(buffer.data(), n);
+  const int status = pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
+// Simulates `scenario`, calibrates the drill on its pivot (0.5-4.5 s) and spin (4.5-7.5 s), navigates and
+// evaluates; returns nav-eval's JSON.
+nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::string& scenario, const std::string& drill_args,
+                                   const std::string& sensor) {
+  const std::string rec = (dir / "rec").string();
+  const CliRun sim = cli("sim " + (sourceDir() / "resources/scenarios" / scenario).string() + " --out " + rec);
+  EXPECT_EQ(sim.exit_code, 0) << sim.output;
+  const CliRun calibrate = cli("calibrate drill " + rec + " " + drill_args + " --sensor " + sensor +
+                               " --pivot-s 0.5:4.5 --spin-s 4.5:7.5 --out " + (dir / "drill.json").string() + " --json");
+  EXPECT_EQ(calibrate.exit_code, 0) << calibrate.output;
+  const CliRun navigate = cli("navigate " + rec + " " + drill_args + " --sensor " + sensor + " --drill-calibration " +
+                              (dir / "drill.json").string() + " --touch F01,F06,F09,F03 --out " + (dir / "guidance.jsonl").string());
+  EXPECT_EQ(navigate.exit_code, 0) << navigate.output;
+  EXPECT_THAT(navigate.output, HasSubstr("femur registered to its IR target"));
+  const CliRun eval = cli("nav-eval " + rec + " --guidance " + (dir / "guidance.jsonl").string() + " --json");
+  EXPECT_EQ(eval.exit_code, 0) << eval.output;
+  return nlohmann::json::parse(eval.output, nullptr, false);
+}
+
+void expectTheTarget(const nlohmann::json& e) {
+  ASSERT_TRUE(e.is_object()) << e.dump();
+  EXPECT_GT(e["navigating_frames"].get<int>(), 400);
+  EXPECT_GT(e["tracked_frames"].get<int>(), 0.95 * e["navigating_frames"].get<int>());
+  EXPECT_GT(e["head_checked"].get<int>(), 0.9 * e["tracked_frames"].get<int>());
+  EXPECT_EQ(e["head_agree"], e["head_checked"]);
+  EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]);
+  EXPECT_LT(e["position_error_diff_mean_mm"].get<double>(), 0.5);
+  EXPECT_LT(e["angle_error_diff_mean_deg"].get<double>(), 0.3);
+}
+
+// The drill and the femur carry IR targets seen by the headset's stereo IR pair.
+TEST(NavigateCli, IrTargetsOnTheDrillAndTheFemurMeetTheStateTarget) {
+  TempDir dir;
+  expectTheTarget(navigateAndEvaluate(dir, "navigate-ir.json",
+                                      "--drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string(), "stereo"));
+  // The guidance lines carry what the issue names.
+  std::ifstream in(dir / "guidance.jsonl");
+  std::string line, last_navigating;
+  while (std::getline(in, line))
+    if (line.find("\"navigating\":true") != std::string::npos) last_navigating = line;
+  const nlohmann::json j = nlohmann::json::parse(last_navigating);
+  for (const char* key : {"t_s", "frame", "stage", "head", "shaft", "position_error_mm", "angle_error_deg", "latency_ms"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["stage"], 6);
+}
+
+// The seed's drill: the AprilTag cube in the headset's photo-video frames; the femur's IR target in stereo IR.
+TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
+  TempDir dir;
+  expectTheTarget(navigateAndEvaluate(dir, "navigate-cube.json", "", "stereo"));
+}
+
+TEST(NavigateCli, BadInputIsRefusedWithTheReason) {
+  TempDir dir;
+  const std::string rec = (dir / "rec").string();
+  ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1 --out " + rec).exit_code, 0);
+  CliRun r = cli("navigate " + rec + " --drill-calibration " + (dir / "none.json").string() + " --out " + (dir / "g.jsonl").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("none.json"));
+  writeFile(dir / "drill.json", R"({"version": 1, "marker": "ir_target_drill", "marker_from_drill": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]})");
+  r = cli("navigate " + rec + " --drill-calibration " + (dir / "drill.json").string() + " --out " + (dir / "g.jsonl").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("the drill calibration is for marker 'ir_target_drill'"));
+  writeFile(dir / "commands.txt", "0.5 register\nsoon next\n");
+  r = cli("navigate " + rec + " --drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string() + " --drill-calibration " +
+          (dir / "drill.json").string() + " --commands " + (dir / "commands.txt").string() + " --out " + (dir / "g.jsonl").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("commands.txt: line 2"));
+  r = cli("calibrate drill " + rec + " --pivot-s 4:2 --spin-s 4.5:7.5 --out " + (dir / "d.json").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--pivot-s"));
+  r = cli("calibrate drill " + rec + " --pivot-s 0:0.9 --spin-s 0.5:0.9 --out " + (dir / "d.json").string());
+  EXPECT_EQ(r.exit_code, 2);  // the cube, but this recording has no pv frames
+  EXPECT_THAT(r.output, HasSubstr("no frames of the drill's sensor"));
+  r = cli("calibrate drill " + rec + " --drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string() +
+          " --sensor stereo --pivot-s 0.5:0.9 --spin-s 0.5:0.9 --out " + (dir / "d.json").string());
+  EXPECT_EQ(r.exit_code, 2);  // 0.4 s of pivoting: too little motion
+  EXPECT_THAT(r.output, HasSubstr("pivot calibration"));
+}
+
+}  // namespace
+}  // namespace hipnav
