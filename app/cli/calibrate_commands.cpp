@@ -91,16 +91,6 @@ int runPivot(const std::string& file, bool as_json) {
   return kExitOk;
 }
 
-struct DrillOptions {
-  std::string recording;
-  std::string drill = "cube";  // the drill's marker: cube, or an IR target definition file
-  std::string sensor = "tof";
-  std::string pivot_window, spin_window;
-  std::string out;
-  double decimate = 1;  // full resolution: accuracy matters more than speed here
-  bool json = false;
-};
-
 // "A:B" in seconds.
 std::pair<double, double> parseWindow(const std::string& text, const std::string& option) {
   const auto colon = text.find(':');
@@ -113,7 +103,9 @@ std::pair<double, double> parseWindow(const std::string& text, const std::string
   return {a, b};
 }
 
-int runDrillCalibration(const DrillOptions& o) {
+}  // namespace
+
+int runDrillCalibration(const DrillCalibrationOptions& o) {
   const auto pivot_window = parseWindow(o.pivot_window, "--pivot-s");
   const auto spin_window = parseWindow(o.spin_window, "--spin-s");
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
@@ -188,8 +180,6 @@ int runDrillCalibration(const DrillOptions& o) {
   return kExitOk;
 }
 
-}  // namespace
-
 void addCalibrateCommands(CLI::App& app, Action& action) {
   CLI::App* calibrate = app.add_subcommand("calibrate", "Tool calibrations");
   calibrate->require_subcommand(1);
@@ -201,7 +191,7 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   pivot->add_flag("--json", as_json, "Print JSON");
   pivot->callback([&action] { action = [] { return runPivot(file, as_json); }; });
 
-  static DrillOptions drill;
+  static DrillCalibrationOptions drill;
   CLI::App* d = calibrate->add_subcommand("drill", "The drill's tip and axis from a recording of it pivoting and spinning in a divot");
   d->add_option("DIR", drill.recording, "Recording folder (or its session.hnrec), with the rig calibration in its metadata")->required();
   d->add_option("--drill", drill.drill, "The drill's marker: cube (default, the AprilTag cube in the pv frames) or an IR target definition file");

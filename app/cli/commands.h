@@ -33,6 +33,41 @@ std::filesystem::path planDir();
 int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override);
 int recInfo(const std::string& path, bool as_json);
 
+struct DrillCalibrationOptions {
+  std::string recording;
+  std::string drill = "cube";  // the drill's marker: cube, or an IR target definition file
+  std::string sensor = "tof";
+  std::string pivot_window, spin_window;  // "FROM:TO" seconds
+  std::string out;
+  double decimate = 1;  // full resolution: accuracy matters more than speed here
+  bool json = false;
+};
+int runDrillCalibration(const DrillCalibrationOptions& options);
+
+struct NavigateOptions {
+  std::string recording;
+  std::string plan;
+  std::string out;
+  std::string drill_calibration;
+  std::string drill = "cube";  // or an IR target definition file
+  std::string sensor = "tof";
+  std::string femur_target;
+  std::string touch;  // comma-separated fiducial names
+  std::string commands;
+  double decimate = 2;
+};
+int runNavigate(const NavigateOptions& options);
+
+struct NavEvalOptions {
+  std::string recording;
+  std::string guidance;
+  std::string plan;
+  double margin_mm = 0.5;
+  double margin_deg = 0.5;
+  bool json = false;
+};
+int runNavEval(const NavEvalOptions& options);
+
 // Shared printing of plans and meshes.
 int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out);
 void printMeshInfo(const std::filesystem::path& file, double scale_to_mm, std::ostream& out);

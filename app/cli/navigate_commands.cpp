@@ -19,19 +19,6 @@
 namespace hipnav::cli {
 namespace {
 
-struct NavigateOptions {
-  std::string recording;
-  std::string plan;
-  std::string out;
-  std::string drill_calibration;
-  std::string drill = "cube";  // or an IR target definition file
-  std::string sensor = "tof";
-  std::string femur_target;
-  std::string touch;  // comma-separated fiducial names
-  std::string commands;
-  double decimate = 2;
-};
-
 struct TimedCommand {
   double t_s;
   std::string text;
@@ -97,6 +84,13 @@ nlohmann::json guidanceLine(const navigation::NavigationUpdate& u, const navigat
   if (!u.registration.registered) line["touched"] = u.registration.touched;
   return line;
 }
+
+struct TrueErrors {
+  double position_mm;
+  double angle_deg;
+};
+
+}  // namespace
 
 int runNavigate(const NavigateOptions& o) {
   const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
@@ -177,21 +171,7 @@ int runNavigate(const NavigateOptions& o) {
 }
 
 // nav-eval: the guidance states against the truth of the same frames.
-struct EvalOptions {
-  std::string recording;
-  std::string guidance;
-  std::string plan;
-  double margin_mm = 0.5;
-  double margin_deg = 0.5;
-  bool json = false;
-};
-
-struct TrueErrors {
-  double position_mm;
-  double angle_deg;
-};
-
-int runNavEval(const EvalOptions& o) {
+int runNavEval(const NavEvalOptions& o) {
   const plan::LoadedPlan loaded =
       plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan), {.check_model = false});
   const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
@@ -280,8 +260,6 @@ int runNavEval(const EvalOptions& o) {
   return kExitOk;
 }
 
-}  // namespace
-
 void addNavigateCommands(CLI::App& app, Action& action) {
   static NavigateOptions nav;
   CLI::App* n = app.add_subcommand("navigate", "Run the navigation chain on a recording and write the guidance per frame");
@@ -297,7 +275,7 @@ void addNavigateCommands(CLI::App& app, Action& action) {
   n->add_option("--decimate", nav.decimate, "AprilTag quad decimation in the pv frames (default 2)")->check(CLI::Range(1.0, 8.0));
   n->callback([&action] { action = [] { return runNavigate(nav); }; });
 
-  static EvalOptions eval;
+  static NavEvalOptions eval;
   CLI::App* e = app.add_subcommand("nav-eval", "Compare navigate's guidance with a simulator recording's truth.jsonl");
   e->add_option("DIR", eval.recording, "Simulator recording folder (with truth.jsonl)")->required();
   e->add_option("--guidance", eval.guidance, "navigate output")->required();

@@ -219,8 +219,9 @@ TEST(Cli, DemoRunsAndRunsAgain) {
   for (int i = 0; i < 2; ++i) {  // the second run replaces the first demo's recording
     const CliRun run = cli("demo --out " + (dir / "demo").string());
     EXPECT_EQ(run.exit_code, 0) << run.output;
-    EXPECT_THAT(run.output, HasSubstr("head green"));
-    EXPECT_THAT(run.output, ::testing::ContainsRegex("tof +tof +60 +30.00"));
+    EXPECT_THAT(run.output, HasSubstr("head green"));  // the plan's thresholds
+    EXPECT_THAT(run.output, HasSubstr("femur registered to its IR target"));
+    EXPECT_THAT(run.output, HasSubstr("head state agrees in 449 of 449 frames"));  // deterministic by seed
   }
 }
 
