@@ -145,7 +145,9 @@ int runNavigate(const NavigateOptions& o) {
     }
     for (const auto& frame : navigator.process(record->stream, record->frame)) {
       const auto started = Clock::now();
-      const navigation::NavigationUpdate u = navigator.update(navigation::hostTime(frame.header));
+      // At the newest time seen: a frame that waited for its head pose is not judged at its own older time.
+      const navigation::NavigationUpdate u =
+          navigator.update(std::max(navigation::hostTime(frame.header), navigator.latestFrameTime()));
       const double latency_ms = u.processing_ms + toMilliseconds(Clock::now() - started);
       out << guidanceLine(u, frame, latency_ms).dump() << '\n';
       ++lines;

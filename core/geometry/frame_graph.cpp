@@ -16,8 +16,9 @@ std::string joinNames(const std::set<std::string>& names) {
   return out;
 }
 
+// A stamp from the future by more than the age limit means a clock is wrong: not fresh either.
 bool isFresh(bool is_static, TimePoint stamp, const std::optional<TimePoint>& now, Duration max_age) {
-  return is_static || !now || *now - stamp <= max_age;
+  return is_static || !now || (*now - stamp <= max_age && stamp - *now <= max_age);
 }
 
 }  // namespace

@@ -48,7 +48,8 @@ class FrameGraph {
 
   // Resolves dst_from_src along the path with the fewest edges, ignoring age.
   FrameLookup resolve(std::string_view dst, std::string_view src) const;
-  // As above, but only through edges no older than max_age at `now`. When every path has a stale edge, the status
+  // As above, but only through edges no older than max_age at `now` (nor newer by more than max_age: a clock is
+  // wrong). When every path has a stale edge, the status
   // is stale and the message names the stale edges and their ages.
   FrameLookup resolve(std::string_view dst, std::string_view src, TimePoint now, Duration max_age) const;
 

@@ -69,9 +69,13 @@ PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& poses, const Pi
     if (static_cast<int>(inliers.size()) < n && static_cast<int>(inliers.size()) >= options.min_poses) {
       PivotCalibrationOptions once = options;
       once.outlier_factor = 0;
-      PivotCalibrationResult refit = calibratePivot(inliers, once);
-      refit.rejected = n - refit.poses;
-      return refit;
+      try {
+        PivotCalibrationResult refit = calibratePivot(inliers, once);
+        refit.rejected = n - refit.poses;
+        return refit;
+      } catch (const InvalidInput&) {
+        // The inliers alone turn too little: keep the fit over every pose.
+      }
     }
   }
   return result;

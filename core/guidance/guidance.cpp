@@ -26,8 +26,9 @@ GuidanceTarget targetFromPlan(const plan::Plan& plan) {
   const double norm = plan.direction.norm();
   if (!(norm > 1e-9) || !plan.entry_mm.allFinite())
     throw InvalidInput("guidance: the plan's guide hole needs a finite entry and a non-zero direction");
-  if (!(plan.position_threshold_mm > 0) || !(plan.angle_threshold_deg > 0) || !(plan.max_pose_age_ms > 0))
-    throw InvalidInput("guidance: the plan's thresholds and max_pose_age_ms must be positive");
+  for (const auto& [name, value] : {std::pair{"thresholds.position_mm", plan.position_threshold_mm},
+                                    {"thresholds.angle_deg", plan.angle_threshold_deg}, {"max_pose_age_ms", plan.max_pose_age_ms}})
+    if (!(value > 0)) throw InvalidInput(std::string("guidance: the plan's ") + name + " must be positive, not " + std::to_string(value));
   GuidanceTarget target;
   target.entry_mm = plan.entry_mm;
   target.direction = plan.direction / norm;

@@ -71,6 +71,11 @@ class Workflow {
     Stage stage_after;
   };
   const std::vector<LogEntry>& log() const { return log_; }
+  // The caller carried out the last command's action and it failed (e.g. a touch with the tip moving): the log
+  // keeps the caller's reply.
+  void amendLastReply(const CommandReply& reply) {
+    if (!log_.empty()) log_.back().reply = reply;
+  }
 
  private:
   CommandReply dispatch(const std::vector<std::string>& words, const WorkflowFacts& facts);

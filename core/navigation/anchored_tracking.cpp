@@ -46,17 +46,23 @@ struct AnchoredTracking::Trackers {
 };
 
 void AnchoredTrackingOptions::validate() const {
-  std::set<std::string> names{"anchor", "headset", "robot"};
-  for (const auto& t : ir_targets)
-    if (!names.insert(t.name).second) throw InvalidInput("tracking: the name '" + t.name + "' is used twice");
+  const std::set<std::string> reserved{"anchor", "headset", "robot", "drill", "femur"};
+  std::set<std::string> names;
+  auto add = [&](const std::string& name) {
+    if (reserved.count(name)) throw InvalidInput("tracking: '" + name + "' is a reserved frame name, not a marker's");
+    if (!names.insert(name).second) throw InvalidInput("tracking: the name '" + name + "' is used twice");
+  };
+  for (const auto& t : ir_targets) add(t.name);
   for (const auto& m : image_markers) {
-    if (!names.insert(m.name).second) throw InvalidInput("tracking: the name '" + m.name + "' is used twice");
+    add(m.name);
     if (m.family != image_markers.front().family)
       throw InvalidInput("tracking: image markers of different AprilTag families (" + m.family + ", " +
                          image_markers.front().family + ")");
   }
-  if (!(max_marker_reprojection_px > 0) || !(tag_decimate >= 1) || !(continuity_ms >= 0))
-    throw InvalidInput("tracking: max_marker_reprojection_px must be positive and tag_decimate at least 1");
+  if (!(max_marker_reprojection_px > 0))
+    throw InvalidInput("tracking: max_marker_reprojection_px must be positive, not " + std::to_string(max_marker_reprojection_px));
+  if (!(tag_decimate >= 1)) throw InvalidInput("tracking: tag_decimate must be at least 1, not " + std::to_string(tag_decimate));
+  if (!(continuity_ms >= 0)) throw InvalidInput("tracking: continuity_ms must be >= 0, not " + std::to_string(continuity_ms));
 }
 
 AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions options)
@@ -78,8 +84,8 @@ AnchoredTracking::~AnchoredTracking() = default;
 
 bool AnchoredTracking::usesFrame(const std::string& stream, const sensors::Frame& frame) const {
   if (std::holds_alternative<sensors::ColorFrame>(frame)) return stream == "pv" && !options_.image_markers.empty();
-  return (std::holds_alternative<sensors::TofFrame>(frame) && trackers_->tof) ||
-         (std::holds_alternative<sensors::StereoIrFrame>(frame) && trackers_->stereo);
+  return (std::holds_alternative<sensors::TofFrame>(frame) && trackers_->tof && stream == "tof") ||
+         (std::holds_alternative<sensors::StereoIrFrame>(frame) && trackers_->stereo && stream == "stereo_ir");
 }
 
 std::vector<AnchoredTracking::Processed> AnchoredTracking::process(const std::string& stream, const sensors::FramePtr& frame) {
@@ -123,10 +129,20 @@ std::vector<AnchoredTracking::Processed> AnchoredTracking::process(const std::st
 }
 
 void AnchoredTracking::track(const sensors::Frame& frame) {
-  if (const auto* color = std::get_if<sensors::ColorFrame>(&frame))
-    processPv(*color);
-  else
-    processIr(frame);
+  try {
+    if (const auto* color = std::get_if<sensors::ColorFrame>(&frame))
+      processPv(*color);
+    else
+      processIr(frame);
+  } catch (const std::exception& e) {
+    // A malformed frame (wrong channel count, impossible intrinsics, non-finite numbers) loses its things' poses.
+    const TimePoint stamp = hostTime(sensors::headerOf(frame));
+    const bool pv = std::holds_alternative<sensors::ColorFrame>(frame);
+    if (pv)
+      for (const auto& m : options_.image_markers) setAnchored(m.name, std::nullopt, "bad_frame", e.what(), 0, stamp);
+    else
+      for (const auto& t : options_.ir_targets) setAnchored(t.name, std::nullopt, "bad_frame", e.what(), 0, stamp);
+  }
 }
 
 bool AnchoredTracking::frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample) {
@@ -154,9 +170,20 @@ void AnchoredTracking::processHeadset(const sensors::PoseRecord& pose) {
   if (pose.status != "ok") {
     s.status = pose.status;
     head_.clear();  // the head poses around a lost one cannot be interpolated across it
-  } else if (pose.dst != "anchor" || pose.src != "holo") {
+    return;
+  }
+  if (pose.dst != "anchor" || pose.src != "holo") {
     s.status = "bad_frame";
     s.reason = "a headset pose must be anchor_from_holo, not " + pose.dst + "_from_" + pose.src;
+    return;
+  }
+  // Inside-out tracking jitters: the very same pose again means a stuck tracker, whatever its clock says.
+  const bool repeated = last_head_pose_ && *last_head_pose_ == pose.dst_from_src.matrix();
+  last_head_pose_ = pose.dst_from_src.matrix();
+  if (repeated) {
+    s.status = "frozen";
+    s.reason = "the headset repeats its last pose";
+    head_.clear();
   } else if (!head_.add(pose.header.device_time_ns, pose.dst_from_src)) {
     s.status = "frozen";
     s.reason = "the headset's pose time did not advance";
@@ -179,23 +206,30 @@ void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
     }
     const fiducial::MarkerPose pose = fiducial::estimateMarkerPose(detections, marker, frame.intrinsics);
     const Rigid3 anchor_from_pv = *head * rig_.holo_from_pv;
+    if (pose.status == fiducial::MarkerStatus::not_seen) {
+      setAnchored(marker.name, std::nullopt, "not_seen", pose.reason, 0, stamp);
+      continue;
+    }
     Rigid3 anchor_from_marker = anchor_from_pv * pose.cam_from_marker;
+    double reprojection_px = pose.reprojection_px;
     std::string status = fiducial::markerStatusName(pose.status);
     std::string reason = pose.reason;
     if (pose.status == fiducial::MarkerStatus::ambiguous && pose.alternative) {
-      if (auto chosen = byContinuity(marker.name, anchor_from_marker, anchor_from_pv * *pose.alternative, stamp)) {
+      const Rigid3 other = anchor_from_pv * *pose.alternative;
+      if (auto chosen = byContinuity(marker.name, anchor_from_marker, other, stamp)) {
+        if (chosen->isApprox(other, 0, 0)) reprojection_px = pose.alternative_reprojection_px;
         anchor_from_marker = *chosen;
         status = "ok";
         reason.clear();
       }
     }
-    if (status == "ok" && pose.reprojection_px > options_.max_marker_reprojection_px) {
+    if (status == "ok" && reprojection_px > options_.max_marker_reprojection_px) {
       status = "bad_fit";
-      reason = "corners reproject to " + std::to_string(pose.reprojection_px) + " px (limit " +
+      reason = "corners reproject to " + std::to_string(reprojection_px) + " px (limit " +
                std::to_string(options_.max_marker_reprojection_px) + ")";
     }
     if (status == "ok") last_good_[marker.name] = {anchor_from_marker, stamp};
-    setAnchored(marker.name, anchor_from_marker, status, reason, pose.reprojection_px, stamp);
+    setAnchored(marker.name, anchor_from_marker, status, reason, reprojection_px, stamp);
   }
 }
 

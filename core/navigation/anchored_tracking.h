@@ -91,6 +91,7 @@ class AnchoredTracking {
   std::unique_ptr<Trackers> trackers_;
   geometry::FrameGraph graph_;
   HeadPoseHistory head_;
+  std::optional<Eigen::Matrix4d> last_head_pose_;  // the last one received, to spot a stuck head tracker
   std::map<std::string, SourceStatus> statuses_;
   std::map<std::string, std::vector<std::uint8_t>> last_samples_;
   std::map<std::string, std::int64_t> last_device_time_;

@@ -42,8 +42,9 @@ DrillCalibration loadDrillCalibration(const std::filesystem::path& file) {
   const std::string name = file.string();
   const nlohmann::json root = readJsonFile(file);
   const JsonObjectReader r(root, name);
-  if (r.integer("version") != kDrillCalibrationFormatVersion)
-    r.fail("version", "unsupported version (this build reads " + std::to_string(kDrillCalibrationFormatVersion) + ")");
+  if (const int version = r.integer("version"); version != kDrillCalibrationFormatVersion)
+    r.fail("version", "unsupported version " + std::to_string(version) + " (this build reads " +
+                          std::to_string(kDrillCalibrationFormatVersion) + ")");
   DrillCalibration c;
   c.marker = r.string("marker");
   if (c.marker.empty()) r.fail("marker", "empty");

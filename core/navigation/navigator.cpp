@@ -34,7 +34,9 @@ void NavigatorOptions::validate() const {
   if (femur_source != guidance::FemurSource::ir_target)
     throw InvalidInput("navigation: the femur can only be tracked by its IR target so far (the depth camera's "
                        "registration is a later issue)");
-  if (femur_target.spheres_mm.size() < 3) throw InvalidInput("navigation: the femur's IR target needs 3 or more spheres");
+  if (femur_target.spheres_mm.size() < 3)
+    throw InvalidInput("navigation: the femur's IR target '" + femur_target.name + "' has " +
+                       std::to_string(femur_target.spheres_mm.size()) + " spheres, 3 or more are needed");
   if (drill_target && drill_target->name == femur_target.name)
     throw InvalidInput("navigation: the drill's and the femur's IR targets have the same name '" + femur_target.name + "'");
   const std::string drill_marker = drill_target ? drill_target->name : cube.name;
@@ -42,9 +44,10 @@ void NavigatorOptions::validate() const {
     throw InvalidInput("navigation: the drill calibration is for marker '" + drill_calibration->marker +
                        "', but the drill is tracked by '" + drill_marker + "'");
   if (!drill_target && cube.tags.empty()) throw InvalidInput("navigation: the drill's cube has no tags");
-  if (!(touch_window_s > 0) || !(touch_still_mm > 0) || !(touch_consistency_mm > 0) ||
-      !(max_fre_mm > 0) || !(max_marker_reprojection_px > 0) || !(tag_decimate >= 1))
-    throw InvalidInput("navigation: touch, registration and marker limits must be positive (decimation >= 1)");
+  for (const auto& [name, value] : {std::pair{"touch_window_s", touch_window_s}, {"touch_still_mm", touch_still_mm},
+                                    {"touch_consistency_mm", touch_consistency_mm}, {"max_fre_mm", max_fre_mm},
+                                    {"max_marker_reprojection_px", max_marker_reprojection_px}})
+    if (!(value > 0)) throw InvalidInput(std::string("navigation: ") + name + " must be positive, not " + std::to_string(value));
 }
 
 Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
@@ -74,20 +77,25 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
   if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
   // A tip sample whenever the drill's marker or the femur's target moved.
-  for (const auto& p : done) recordTip(hostTime(p.header), p.header.device_time_ns);
+  for (const auto& p : done) recordTip(hostTime(p.header));
   if (!done.empty()) processing_ms_ = toMilliseconds(Clock::now() - started);
   return done;
 }
 
-void Navigator::recordTip(TimePoint stamp, std::int64_t t_ns) {
+void Navigator::recordTip(TimePoint stamp) {
   if (!workflow_.registering() || registration_.registered) return;
   const geometry::FrameLookup tip =
       tracking_.graph().resolve(options_.femur_target.name, "drill", stamp, fromMilliseconds(kSimultaneousMs));
   if (!tip.ok()) return;
-  if (!recent_tips_.empty() && recent_tips_.back().t_ns >= t_ns) return;  // another sensor's frame of this instant
-  recent_tips_.push_back({tip.dst_from_src.translation(), t_ns});
-  const auto window_ns = static_cast<std::int64_t>(options_.touch_window_s * 1e9);
-  while (recent_tips_.front().t_ns < t_ns - window_ns) recent_tips_.erase(recent_tips_.begin());
+  if (!recent_tips_.empty() && recent_tips_.back().stamp >= stamp) return;  // another sensor's frame of this instant
+  recent_tips_.push_back({tip.dst_from_src.translation(), stamp});
+  while (recent_tips_.front().stamp < stamp - fromMilliseconds(options_.touch_window_s * 1e3)) recent_tips_.pop_front();
+}
+
+void Navigator::resetTouches() {
+  touches_.clear();
+  recent_tips_.clear();
+  registration_.touched = 0;
 }
 
 guidance::CommandReply Navigator::takeTouch() {
@@ -95,13 +103,11 @@ guidance::CommandReply Navigator::takeTouch() {
   const std::size_t k = touches_.size();
   if (k >= fiducials_mm_.size()) return refuse("touch refused: every fiducial is taken");
   const std::string& name = options_.touch_fiducials[k];
-  // The tip over the last window, up to now: enough samples, none stale, held still.
-  const auto window_ns = static_cast<std::int64_t>(options_.touch_window_s * 1e9);
-  const std::int64_t now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(latest_.time_since_epoch()).count();
+  // The tip over the last window up to now (host clock): enough samples, the newest fresh, held still.
   std::vector<Eigen::Vector3d> tips;
   for (const auto& s : recent_tips_)
-    if (s.t_ns >= now_ns - window_ns) tips.push_back(s.tip_in_target);
-  if (tips.size() < 5 || now_ns - recent_tips_.back().t_ns > static_cast<std::int64_t>(kSimultaneousMs * 1e6))
+    if (s.stamp >= latest_ - fromMilliseconds(options_.touch_window_s * 1e3)) tips.push_back(s.tip_in_target);
+  if (tips.size() < 5 || latest_ - recent_tips_.back().stamp > fromMilliseconds(target_.max_pose_age_ms))
     return refuse("touch refused: the tip and the femur's target are not both tracked (" + name + " not taken)");
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : tips) mean += p;
@@ -133,8 +139,7 @@ void Navigator::finishRegistration() {
     if (r.fre_mm > options_.max_fre_mm) {
       registration_.message = "registration refused: FRE " + std::to_string(r.fre_mm) + " mm above " +
                               std::to_string(options_.max_fre_mm) + " mm; touch the fiducials again";
-      touches_.clear();
-      registration_.touched = 0;
+      resetTouches();
       return;
     }
     registration_.registered = true;
@@ -143,8 +148,7 @@ void Navigator::finishRegistration() {
     tracking_.graph().setStaticTransform(options_.femur_target.name, "femur", r.fixed_from_moving);
   } catch (const InvalidInput& e) {
     registration_.message = std::string("registration failed: ") + e.what();
-    touches_.clear();
-    registration_.touched = 0;
+    resetTouches();
   }
 }
 
@@ -163,10 +167,13 @@ guidance::WorkflowFacts Navigator::facts(TimePoint now) const {
 
 guidance::CommandReply Navigator::command(std::string_view text) {
   guidance::CommandReply reply = workflow_.handle(text, facts(latest_));
-  if (reply.accepted && reply.action == "touch") return takeTouch();
+  if (reply.accepted && reply.action == "touch") {
+    reply = takeTouch();
+    workflow_.amendLastReply(reply);
+    return reply;
+  }
   if (reply.accepted && reply.action == "register") {
-    touches_.clear();
-    recent_tips_.clear();
+    resetTouches();
     registration_ = RegistrationStatus{};
     registration_.needed = fiducials_mm_.size();
     registration_.message = "rest the drill's tip on " + options_.touch_fiducials[0] + " and say 'touch'";

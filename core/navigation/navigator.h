@@ -3,6 +3,7 @@
 // tip, and the guidance is evaluated on demand. Frames as AnchoredTracking takes them.
 #pragma once
 
+#include <deque>
 #include <map>
 #include <memory>
 #include <optional>
@@ -89,9 +90,10 @@ class Navigator {
  private:
   struct Touch {
     Eigen::Vector3d tip_in_target;
-    std::int64_t t_ns;
+    TimePoint stamp;  // host time of the frame
   };
-  void recordTip(TimePoint stamp, std::int64_t t_ns);  // the tip in the femur target's frame, while registering
+  void recordTip(TimePoint stamp);  // the tip in the femur target's frame, while registering
+  void resetTouches();
   guidance::CommandReply takeTouch();
   void finishRegistration();
   std::string drillMarkerName() const;
@@ -105,7 +107,7 @@ class Navigator {
   double processing_ms_ = 0;
   // Registration by touching fiducials.
   std::vector<Eigen::Vector3d> fiducials_mm_;  // the plan's, in touch order
-  std::vector<Touch> recent_tips_;             // the tip in the target frame over the last touch window
+  std::deque<Touch> recent_tips_;              // the tip in the target frame over the last touch window
   std::vector<Eigen::Vector3d> touches_;
   RegistrationStatus registration_;
 };

@@ -349,8 +349,8 @@ void OperatingRoom::drillPose(double t, const Rigid3& world_from_femur, Truth& t
       const double phase = local - static_cast<double>(i) * period;
       const Rigid3 from = i == 0 ? start : Rigid3(touch_rotation, points[i - 1]);
       const Rigid3 to = i < points.size() ? Rigid3(touch_rotation, points[i]) : start;
-      if (phase < d.touch_move_s) {
-        femur_from_drill = geometry::interpolate(from, to, easeInOut(phase / d.touch_move_s));
+      if (phase < d.touch_move_s || i >= points.size()) {
+        femur_from_drill = geometry::interpolate(from, to, easeInOut(std::min(1.0, phase / d.touch_move_s)));
         truth.drill_phase = "moving";
       } else {
         femur_from_drill = to;

@@ -137,7 +137,10 @@ MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const
   result.cam_from_marker = best_tag.cam_from_tag * tag_from_marker;
   result.reprojection_px = best_tag.reprojection_px;
   if (result.tags.size() == 1) {
-    if (best_tag.alternative_reprojection_px < INFINITY) result.alternative = best_tag.alternative * tag_from_marker;
+    if (best_tag.alternative_reprojection_px < INFINITY) {
+      result.alternative = best_tag.alternative * tag_from_marker;
+      result.alternative_reprojection_px = best_tag.alternative_reprojection_px;
+    }
     if (best_tag.ambiguous()) {
       result.status = MarkerStatus::ambiguous;
       result.reason = "one tag, its two pose solutions reproject alike (" + std::to_string(best_tag.reprojection_px) +

@@ -46,6 +46,7 @@ struct MarkerPose {
   // One tag: its other IPPE solution (cam_from_marker), for a tracker that can choose by continuity when the
   // status is ambiguous.
   std::optional<geometry::Rigid3> alternative;
+  double alternative_reprojection_px = 0;
 };
 
 // The marker's tags among the detections (other ids ignored; a detection with a bit corrected still counts). One

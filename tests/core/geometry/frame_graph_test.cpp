@@ -124,3 +124,19 @@ TEST(FrameGraph, RejectsEmptyAndSelfEdges) {
 
 }  // namespace
 }  // namespace hipnav::geometry
+
+namespace hipnav::geometry {
+namespace {
+
+// An edge stamped in the future by more than the age limit comes from a wrong clock: not fresh.
+TEST(FrameGraph, AnEdgeFromTheFutureIsNotFresh) {
+  FrameGraph g;
+  const TimePoint now{};
+  g.setTransform("a", "b", Rigid3(), now + fromMilliseconds(50));
+  EXPECT_TRUE(g.resolve("a", "b", now, fromMilliseconds(100)).ok());
+  g.setTransform("a", "b", Rigid3(), now + fromMilliseconds(150));
+  EXPECT_EQ(g.resolve("a", "b", now, fromMilliseconds(100)).status, FrameStatus::stale);
+}
+
+}  // namespace
+}  // namespace hipnav::geometry

@@ -238,6 +238,71 @@ TEST_F(NavigatorTest, TouchesOutOfPlaceAreRefusedWithTheReason) {
   EXPECT_EQ(nav->update(nav->latestFrameTime()).registration.touched, 0u);
 }
 
+// Malformed frames of every kind set a status; none throws out of process().
+TEST_F(NavigatorTest, MalformedFramesNeverThrow) {
+  const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+  NavigatorOptions o;
+  o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
+  o.cube = model::loadMarker(sourceDir() / "resources/tools/drill_cube.json");
+  const sim::RigCalibration& c = room_->calibration();
+  Navigator nav(plan, RigCalibration{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}}, o);
+  auto at = [](std::uint64_t sequence, double t) {
+    return sensors::FrameHeader{sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  };
+  sensors::PoseRecord head;
+  head.header = at(0, 0.0);
+  head.dst = "anchor";
+  head.src = "holo";
+  head.status = "ok";
+  nav.process("headset", std::make_shared<sensors::Frame>(head));
+  sensors::ColorFrame two_channels;
+  two_channels.header = at(0, 0.0);
+  two_channels.rgb = sensors::ImageU8(64, 48, 2);
+  two_channels.intrinsics = {64, 48, 50, 50, 32, 24, {}};
+  EXPECT_NO_THROW(nav.process("pv", std::make_shared<sensors::Frame>(two_channels)));
+  sensors::ColorFrame no_focal;
+  no_focal.header = at(1, 0.0);
+  no_focal.rgb = room_->renderPv(0).rgb;
+  EXPECT_NO_THROW(nav.process("pv", std::make_shared<sensors::Frame>(no_focal)));
+  sensors::TofFrame empty_tof;
+  empty_tof.header = at(0, 0.0);
+  EXPECT_NO_THROW(nav.process("tof", std::make_shared<sensors::Frame>(empty_tof)));
+  head.header = at(1, 0.01);
+  head.dst = "world";
+  EXPECT_NO_THROW(nav.process("headset", std::make_shared<sensors::Frame>(head)));
+  EXPECT_NO_THROW(nav.process("headset", nullptr));
+  const NavigationUpdate u = nav.update(nav.latestFrameTime());
+  EXPECT_FALSE(u.guidance.tracked());
+  bool cube_reported = false;
+  for (const auto& s : u.sources) {
+    EXPECT_NE(s.status, "ok") << s.name;
+    cube_reported |= s.name == "cube";
+  }
+  EXPECT_TRUE(cube_reported);
+}
+
+// A headset whose tracker sticks (the very same pose with advancing time) is frozen.
+TEST_F(NavigatorTest, AFrozenHeadPoseIsCaught) {
+  auto nav = makeNavigator();
+  sensors::FramePtr stuck;
+  int checked = 0;
+  play(*nav,
+       [&](Item& item) {
+         if (item.stream != "headset" || item.t_s < 24.0 || item.t_s >= 25.0) return true;
+         if (!stuck) stuck = item.frame;
+         auto copy = std::make_shared<sensors::Frame>(*stuck);
+         sensors::headerOf(*copy) = sensors::headerOf(*item.frame);
+         item.frame = copy;
+         return true;
+       },
+       [&](const Item& item, const NavigationUpdate& u) {
+         if (item.t_s < 24.1 || item.t_s >= 24.9) return;
+         ++checked;
+         EXPECT_FALSE(u.guidance.tracked()) << item.t_s;
+       });
+  EXPECT_GT(checked, 10);
+}
+
 TEST(Navigator, RefusesOptionsThatCannotWork) {
   const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
   NavigatorOptions o;
