@@ -1,4 +1,4 @@
-// hipnav-cli plan check|show.
+// hipnav-cli plan check|show|anatomy|propose.
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -6,8 +6,12 @@
 
 #include "commands.h"
 #include "geometry/metrics.h"
+#include "geometry/pose_json.h"
 #include "model/mesh.h"
+#include "base/error.h"
+#include "plan/femur_anatomy.h"
 #include "plan/plan.h"
+#include "plan/plan_proposal.h"
 
 namespace hipnav::cli {
 namespace {
@@ -49,13 +53,90 @@ void printWarnings(const std::vector<std::string>& warnings, std::ostream& out) 
   for (const auto& w : warnings) out << "warning: " << w << '\n';
 }
 
+nlohmann::json arr(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+
+// The anatomy and clinical checks of a loaded plan, or the reason they are unavailable.
+struct Clinical {
+  std::optional<plan::FemurAnatomy> anatomy;
+  std::optional<plan::PlanReport> report;
+  std::string unavailable;
+};
+
+Clinical clinicalChecks(const plan::LoadedPlan& loaded) {
+  Clinical c;
+  try {
+    plan::AnatomyOptions options;
+    options.side = loaded.plan.side;
+    c.anatomy = plan::analyzeFemur(*loaded.model, options);
+    c.report = plan::checkPlan(*loaded.model, *c.anatomy, loaded.plan);
+  } catch (const InvalidInput& e) {
+    c.unavailable = std::string("clinical checks unavailable: ") + e.what();
+  }
+  return c;
+}
+
+nlohmann::json anatomyJson(const plan::FemurAnatomy& a) {
+  nlohmann::json j = {{"side", plan::sideName(a.side)},
+                      {"head", {{"centre_mm", arr(a.head.centre_mm)}, {"radius_mm", a.head.radius_mm},
+                                {"rms_mm", a.head.rms_mm}, {"points", a.head.points}}},
+                      {"neck_axis", {{"point_mm", arr(a.neck.point_mm)}, {"direction", arr(a.neck.direction)}}},
+                      {"neck_centre_mm", arr(a.neck_centre_mm)},
+                      {"neck_diameter_mm", a.neck_diameter_mm},
+                      {"shaft_axis", {{"point_mm", arr(a.shaft.point_mm)}, {"direction", arr(a.shaft.direction)}}},
+                      {"ccd_deg", a.ccd_deg},
+                      {"length_mm", a.length_mm},
+                      {"has_condyles", a.has_condyles},
+                      {"femur_from_anatomical", geometry::rowMajorJson(a.femur_from_anatomical)}};
+  if (a.has_condyles) {
+    j["neck_version_deg"] = a.neck_version_deg;
+    j["posterior_condyles_mm"] = {{"medial", arr(a.medial_condyle_mm)}, {"lateral", arr(a.lateral_condyle_mm)}};
+  }
+  return j;
+}
+
+nlohmann::json reportJson(const plan::PlanReport& r) {
+  nlohmann::json j = {{"stem_shaft_angle_deg", r.stem_shaft_angle_deg},
+                      {"inclination_deg", r.inclination_deg},
+                      {"axis_inside_neck", r.neck.inside},
+                      {"notching_margin_mm", r.neck.margin_mm},
+                      {"neck_diameter_mm", r.neck.diameter_mm},
+                      {"entry_distance_to_surface_mm", r.entry_distance_to_surface_mm},
+                      {"predicted_tre_mm", r.predicted_tre_mm},
+                      {"digitizer_error_mm", r.fle_mm},
+                      {"warnings", r.warnings}};
+  if (r.version_available) j["version_deg"] = r.version_deg;
+  return j;
+}
+
+void printReport(const plan::PlanReport& r, std::ostream& out) {
+  out << std::fixed << std::setprecision(1) << "  stem-shaft angle " << r.stem_shaft_angle_deg << " deg (inclination "
+      << r.inclination_deg << " deg)\n";
+  if (r.version_available) out << "  version          " << r.version_deg << " deg (+ anteversion)\n";
+  out << std::setprecision(2) << "  neck             axis " << (r.neck.inside ? "inside" : "LEAVES THE NECK") << ", margin "
+      << r.neck.margin_mm << " mm to the cortex, neck diameter " << r.neck.diameter_mm << " mm\n";
+  if (r.predicted_tre_mm > 0)
+    out << "  predicted TRE    " << r.predicted_tre_mm << " mm at the entry (digitizer error " << r.fle_mm << " mm)\n";
+}
+
+std::vector<std::string> allWarnings(const plan::LoadedPlan& loaded, const Clinical& clinical) {
+  std::vector<std::string> warnings = loaded.warnings;
+  if (clinical.report) warnings.insert(warnings.end(), clinical.report->warnings.begin(), clinical.report->warnings.end());
+  if (!clinical.unavailable.empty()) warnings.push_back(clinical.unavailable);
+  return warnings;
+}
+
 }  // namespace
 
 int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out) {
   const plan::LoadedPlan loaded = plan::loadPlan(file);
   const model::MeshInfo info = model::analyzeMesh(*loaded.model);
+  const Clinical clinical = clinicalChecks(loaded);
   if (as_json) {
-    out << planJson(loaded, info).dump(2) << '\n';
+    nlohmann::json j = planJson(loaded, info);
+    j["warnings"] = allWarnings(loaded, clinical);
+    if (clinical.anatomy) j["anatomy"] = anatomyJson(*clinical.anatomy);
+    if (clinical.report) j["clinical"] = reportJson(*clinical.report);
+    out << j.dump(2) << '\n';
     return kExitOk;
   }
   const plan::Plan& p = loaded.plan;
@@ -74,7 +155,14 @@ int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& o
       << "  fiducials        " << p.fiducials.size() << "\n";
   for (const auto& f : p.fiducials) out << "    " << std::left << std::setw(14) << f.name << vec3(f.position_mm) << '\n';
   for (const auto& [name, path] : p.tools) out << "  tool " << std::left << std::setw(12) << name << path.string() << '\n';
-  printWarnings(loaded.warnings, out);
+  if (clinical.anatomy) {
+    const plan::FemurAnatomy& a = *clinical.anatomy;
+    out << std::right << std::fixed << std::setprecision(2) << "  anatomy          " << plan::sideName(a.side) << " femur, head "
+        << vec3(a.head.centre_mm) << " mm r " << a.head.radius_mm << " mm (fit RMS " << a.head.rms_mm << " mm), CCD "
+        << std::setprecision(1) << a.ccd_deg << " deg\n";
+  }
+  if (clinical.report) printReport(*clinical.report, out);
+  printWarnings(allWarnings(loaded, clinical), out);
   return kExitOk;
 }
 
@@ -88,7 +176,7 @@ void addPlanCommands(CLI::App& app, Action& action) {
   check->callback([&action] {
     action = [] {
       const plan::LoadedPlan loaded = plan::loadPlan(check_file);
-      printWarnings(loaded.warnings, std::cout);
+      printWarnings(allWarnings(loaded, clinicalChecks(loaded)), std::cout);
       std::cout << "ok: " << check_file << " is a valid plan (format version " << plan::kPlanFormatVersion
                 << ", entry " << std::fixed << std::setprecision(2) << loaded.entry_distance_to_surface_mm
                 << " mm from the model surface)\n";
@@ -102,6 +190,86 @@ void addPlanCommands(CLI::App& app, Action& action) {
   show->add_option("FILE", show_file, "Plan file (.plan.json)")->required();
   show->add_flag("--json", show_json, "Print JSON instead of text");
   show->callback([&action] { action = [] { return runPlanShow(show_file, show_json, std::cout); }; });
+
+  static std::string model_file, side = "unknown", units = "mm";
+  static bool anatomy_json = false;
+  CLI::App* anatomy = plan_cmd->add_subcommand("anatomy", "Femoral anatomy of a model: head, neck and shaft axes, CCD angle, frame");
+  anatomy->add_option("--model", model_file, "Femur surface model (.stl, .ply, .obj, .vtp)")->required();
+  anatomy->add_option("--units", units, "Units of the model file: mm (default), cm or m")->check(CLI::IsMember({"mm", "cm", "m"}));
+  anatomy->add_option("--side", side, "left, right or unknown (default: detect)")->check(CLI::IsMember({"left", "right", "unknown"}));
+  anatomy->add_flag("--json", anatomy_json, "Print JSON");
+  anatomy->callback([&action] {
+    action = [] {
+      const double scale = units == "cm" ? 10.0 : units == "m" ? 1000.0 : 1.0;
+      plan::AnatomyOptions options;
+      options.side = side == "left" ? plan::Side::left : side == "right" ? plan::Side::right : plan::Side::unknown;
+      const plan::FemurAnatomy a = plan::analyzeFemur(model::loadMesh(model_file, scale), options);
+      if (anatomy_json) {
+        std::cout << anatomyJson(a).dump(2) << '\n';
+        return kExitOk;
+      }
+      std::cout << std::fixed << std::setprecision(2) << "Femoral anatomy of " << model_file << " (" << plan::sideName(a.side)
+                << " femur, " << a.length_mm << " mm long)\n"
+                << "  head             centre " << vec3(a.head.centre_mm) << " mm, radius " << a.head.radius_mm
+                << " mm, fit RMS " << a.head.rms_mm << " mm over " << a.head.points << " points\n"
+                << "  neck axis        through the head centre, direction " << vec3(a.neck.direction, 4) << "\n"
+                << "  neck             narrowest section at " << vec3(a.neck_centre_mm) << " mm, diameter " << a.neck_diameter_mm
+                << " mm\n"
+                << "  shaft axis       " << vec3(a.shaft.point_mm) << " mm, direction " << vec3(a.shaft.direction, 4) << "\n"
+                << std::setprecision(1) << "  CCD angle        " << a.ccd_deg << " deg\n";
+      if (a.has_condyles)
+        std::cout << "  neck version     " << a.neck_version_deg << " deg (+ anteversion), posterior condyles "
+                  << vec3(a.medial_condyle_mm) << " (medial), " << vec3(a.lateral_condyle_mm) << " (lateral) mm\n";
+      else
+        std::cout << "  version          unavailable: no distal femur in the model\n";
+      return kExitOk;
+    };
+  });
+
+  static std::string propose_model, propose_out, propose_side = "unknown", propose_units = "mm", approach = "lateral";
+  static std::vector<double> entry_offset;
+  static double inclination_offset = 0, version_offset = 0;
+  static int fiducial_count = 10;
+  CLI::App* propose = plan_cmd->add_subcommand("propose", "Propose a guide hole along the neck axis and write the plan");
+  propose->add_option("--model", propose_model, "Femur surface model")->required();
+  propose->add_option("--out", propose_out, "Plan file to write (.plan.json)")->required();
+  propose->add_option("--units", propose_units, "Units of the model file: mm (default), cm or m")->check(CLI::IsMember({"mm", "cm", "m"}));
+  propose->add_option("--side", propose_side, "left, right or unknown (default: detect)")->check(CLI::IsMember({"left", "right", "unknown"}));
+  propose->add_option("--approach", approach, "lateral (default: through the lateral cortex, drilled medial-superior) or head (through the head's surface)")
+      ->check(CLI::IsMember({"lateral", "head"}));
+  propose->add_option("--inclination-offset-deg", inclination_offset, "Turn the axis about the head centre: + is more varus");
+  propose->add_option("--version-offset-deg", version_offset, "Turn the axis about the head centre: + is more anteversion");
+  propose->add_option("--entry-offset-mm", entry_offset, "Move the entry by X Y Z mm (anatomical frame: x right, y anterior, z up)")
+      ->expected(3)->delimiter(',');
+  propose->add_option("--fiducials", fiducial_count, "Fiducials to propose for the review (default 10)");
+  propose->callback([&action] {
+    action = [] {
+      const double scale = propose_units == "cm" ? 10.0 : propose_units == "m" ? 1000.0 : 1.0;
+      const model::TriangleMesh mesh = model::loadMesh(propose_model, scale);
+      plan::AnatomyOptions anatomy_options;
+      anatomy_options.side = propose_side == "left" ? plan::Side::left : propose_side == "right" ? plan::Side::right : plan::Side::unknown;
+      const plan::FemurAnatomy a = plan::analyzeFemur(mesh, anatomy_options);
+      plan::ProposalOptions options;
+      options.approach = approach == "head" ? plan::Approach::head : plan::Approach::lateral;
+      options.inclination_offset_deg = inclination_offset;
+      options.version_offset_deg = version_offset;
+      if (entry_offset.size() == 3) options.entry_offset_mm = {entry_offset[0], entry_offset[1], entry_offset[2]};
+      options.fiducials = fiducial_count;
+      plan::Plan p = plan::proposePlan(mesh, a, options);
+      p.model_path = std::filesystem::absolute(propose_model);
+      p.model_units = propose_units == "cm" ? plan::LengthUnit::cm : propose_units == "m" ? plan::LengthUnit::m : plan::LengthUnit::mm;
+      plan::savePlan(p, propose_out);
+      const plan::PlanReport r = plan::checkPlan(mesh, a, p);
+      std::cout << std::fixed << std::setprecision(2) << "Proposed " << propose_out << " (" << plan::sideName(a.side)
+                << " femur, " << plan::approachName(options.approach) << " approach)\n"
+                << "  entry            " << vec3(p.entry_mm) << " mm\n"
+                << "  direction        " << vec3(p.direction, 4) << "\n"
+                << "  fiducials        " << p.fiducials.size() << "\n";
+      printReport(r, std::cout);
+      printWarnings(r.warnings, std::cout);
+      return kExitOk;
+    };
+  });
 }
 
 }  // namespace hipnav::cli
