@@ -69,7 +69,7 @@ struct NavEvalOptions {
 int runNavEval(const NavEvalOptions& options);
 
 // Shared printing of plans and meshes.
-int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out);
+int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out, double digitizer_error_mm = 0.23);
 void printMeshInfo(const std::filesystem::path& file, double scale_to_mm, std::ostream& out);
 
 }  // namespace hipnav::cli

@@ -62,13 +62,13 @@ struct Clinical {
   std::string unavailable;
 };
 
-Clinical clinicalChecks(const plan::LoadedPlan& loaded) {
+Clinical clinicalChecks(const plan::LoadedPlan& loaded, double digitizer_error_mm = plan::kDefaultDigitizerErrorMm) {
   Clinical c;
   try {
     plan::AnatomyOptions options;
     options.side = loaded.plan.side;
     c.anatomy = plan::analyzeFemur(*loaded.model, options);
-    c.report = plan::checkPlan(*loaded.model, *c.anatomy, loaded.plan);
+    c.report = plan::checkPlan(*loaded.model, *c.anatomy, loaded.plan, digitizer_error_mm);
   } catch (const InvalidInput& e) {
     c.unavailable = std::string("clinical checks unavailable: ") + e.what();
   }
@@ -127,10 +127,10 @@ std::vector<std::string> allWarnings(const plan::LoadedPlan& loaded, const Clini
 
 }  // namespace
 
-int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out) {
+int runPlanShow(const std::filesystem::path& file, bool as_json, std::ostream& out, double digitizer_error_mm) {
   const plan::LoadedPlan loaded = plan::loadPlan(file);
   const model::MeshInfo info = model::analyzeMesh(*loaded.model);
-  const Clinical clinical = clinicalChecks(loaded);
+  const Clinical clinical = clinicalChecks(loaded, digitizer_error_mm);
   if (as_json) {
     nlohmann::json j = planJson(loaded, info);
     j["warnings"] = allWarnings(loaded, clinical);
@@ -186,10 +186,13 @@ void addPlanCommands(CLI::App& app, Action& action) {
 
   static std::string show_file;
   static bool show_json = false;
-  CLI::App* show = plan_cmd->add_subcommand("show", "Print a plan and its model summary");
+  static double digitizer_error = plan::kDefaultDigitizerErrorMm;
+  CLI::App* show = plan_cmd->add_subcommand("show", "Print a plan, its model summary, the femur's anatomy and the clinical checks");
   show->add_option("FILE", show_file, "Plan file (.plan.json)")->required();
   show->add_flag("--json", show_json, "Print JSON instead of text");
-  show->callback([&action] { action = [] { return runPlanShow(show_file, show_json, std::cout); }; });
+  show->add_option("--digitizer-error-mm", digitizer_error, "RMS digitizer error for the predicted TRE at the entry (default 0.23, a MicroScribe)")
+      ->check(CLI::Range(0.0, 10.0));
+  show->callback([&action] { action = [] { return runPlanShow(show_file, show_json, std::cout, digitizer_error); }; });
 
   static std::string model_file, side = "unknown", units = "mm";
   static bool anatomy_json = false;

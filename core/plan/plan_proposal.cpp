@@ -136,15 +136,15 @@ std::vector<Fiducial> proposeFiducials(const model::TriangleMesh& mesh, int coun
 Plan proposePlan(const model::TriangleMesh& mesh, const FemurAnatomy& anatomy, const ProposalOptions& options) {
   options.validate();
   const geometry::Rigid3& frame = anatomy.femur_from_anatomical;
-  // The head-ward direction in the anatomical frame, turned: inclination about y (towards varus = away from +z in
-  // the coronal plane, i.e. towards medial), version about z (towards anterior).
-  Eigen::Vector3d h = frame.inverse().rotate(anatomy.neck.direction);
-  const double medial_x = anatomy.side == Side::left ? 1.0 : -1.0;
-  // Rotating about y by a positive angle takes +z towards +x; varus tilts the head-ward direction towards medial.
-  h = Eigen::AngleAxisd(medial_x * options.inclination_offset_deg * kDeg, Eigen::Vector3d::UnitY()) * h;
-  // Anteversion turns the head-ward direction from medial towards anterior (+y): about +z for a left femur
-  // (medial +x), about -z for a right one.
-  h = Eigen::AngleAxisd(medial_x * options.version_offset_deg * kDeg, Eigen::Vector3d::UnitZ()) * h;
+  // The head-ward direction from its angles in the anatomical frame, offset: inclination alpha (from +z in the
+  // coronal plane) and version beta (from medial towards anterior in the transverse plane). With a unit medial
+  // component, h = (medial, tan beta, cot alpha).
+  const double alpha = (anatomy.inclinationDeg(anatomy.neck.direction) + options.inclination_offset_deg) * kDeg;
+  const double beta = (anatomy.versionDeg(anatomy.neck.direction) + options.version_offset_deg) * kDeg;
+  if (!(alpha > 1 * kDeg && alpha < 179 * kDeg))
+    throw InvalidInput("plan proposal: the inclination would be " + fixed(alpha / kDeg, 1) + " deg, outside (1, 179) deg");
+  const double medial_x = anatomy.side == Side::left ? 1.0 : -1.0;  // medial is -x for a right femur
+  const Eigen::Vector3d h(medial_x, std::tan(beta), 1 / std::tan(alpha));
   const Eigen::Vector3d towards_head = frame.rotate(h).normalized();
   const Eigen::Vector3d outward = options.approach == Approach::lateral ? -towards_head : towards_head;
   const auto t = castRay(mesh, anatomy.head.centre_mm, outward);

@@ -214,6 +214,46 @@ TEST(Cli, CalibratePivotOnARealRecording) {
   EXPECT_THAT(few.output, HasSubstr("at least 10 needed"));
 }
 
+TEST(Cli, PlanAnatomyProposeAndClinicalChecks) {
+  TempDir dir;
+  const std::string femur = (sourceDir() / "resources/models/femur_right_mm.stl").string();
+  const CliRun anatomy = cli("plan anatomy --model " + femur);
+  EXPECT_EQ(anatomy.exit_code, 0) << anatomy.output;
+  EXPECT_THAT(anatomy.output, HasSubstr("right femur"));
+  EXPECT_THAT(anatomy.output, HasSubstr("CCD angle"));
+  const CliRun json = cli("plan anatomy --json --model " + femur);
+  ASSERT_EQ(json.exit_code, 0) << json.output;
+  const nlohmann::json a = nlohmann::json::parse(json.output);
+  EXPECT_EQ(a["side"], "right");
+  EXPECT_GT(a["ccd_deg"].get<double>(), 120);
+  EXPECT_EQ(a["femur_from_anatomical"].size(), 16u);
+
+  const std::string plan = (dir / "valgus.plan.json").string();
+  const CliRun propose = cli("plan propose --model " + femur + " --out " + plan + " --inclination-offset-deg -12 --version-offset-deg 2");
+  ASSERT_EQ(propose.exit_code, 0) << propose.output;
+  EXPECT_THAT(propose.output, HasSubstr("stem-shaft angle 134."));  // 122 deg along the neck, 12 deg valgus
+  EXPECT_THAT(propose.output, HasSubstr("axis inside"));
+  EXPECT_THAT(propose.output, ::testing::Not(HasSubstr("varus")));
+  const CliRun check = cli("plan check " + plan);
+  EXPECT_EQ(check.exit_code, 0) << check.output;
+  EXPECT_THAT(check.output, ::testing::Not(HasSubstr("warning")));
+  const CliRun show = cli("plan show --json " + plan);
+  ASSERT_EQ(show.exit_code, 0) << show.output;
+  const nlohmann::json j = nlohmann::json::parse(show.output);
+  EXPECT_EQ(j["fiducials"].size(), 10u);
+  EXPECT_GT(j["clinical"]["notching_margin_mm"].get<double>(), 5);
+  EXPECT_GT(j["clinical"]["predicted_tre_mm"].get<double>(), 0);
+  // Along the neck axis itself this femur is varus by the 130-degree rule: the checks say so.
+  const CliRun varus = cli("plan propose --model " + femur + " --out " + (dir / "neck.plan.json").string() + " --approach head");
+  ASSERT_EQ(varus.exit_code, 0) << varus.output;
+  EXPECT_THAT(cli("plan check " + (dir / "neck.plan.json").string()).output, HasSubstr("warning: varus"));
+  // Not a femur.
+  writeFile(dir / "box.obj", "v 0 0 0\nv 40 0 0\nv 0 40 0\nv 0 0 300\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n");
+  const CliRun box = cli("plan propose --model " + (dir / "box.obj").string() + " --out " + (dir / "x.plan.json").string());
+  EXPECT_EQ(box.exit_code, 2);
+  EXPECT_THAT(box.output, HasSubstr("femur anatomy"));
+}
+
 TEST(Cli, DemoRunsAndRunsAgain) {
   TempDir dir;
   for (int i = 0; i < 2; ++i) {  // the second run replaces the first demo's recording

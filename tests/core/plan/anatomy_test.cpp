@@ -157,11 +157,13 @@ TEST(PlanProposal, TheProposalRunsAlongTheNeckInsideItAndTheOffsetsTurnItAsNamed
   ProposalOptions turned;
   turned.inclination_offset_deg = 5;
   const PlanReport varus = checkPlan(mesh, a, proposePlan(mesh, a, turned));
-  EXPECT_NEAR(varus.stem_shaft_angle_deg, r.stem_shaft_angle_deg - 5, 0.6);
+  EXPECT_NEAR(varus.stem_shaft_angle_deg, r.stem_shaft_angle_deg - 5, 0.01);
+  EXPECT_NEAR(varus.version_deg, r.version_deg, 0.01);  // the offsets are independent
   turned = {};
   turned.version_offset_deg = 4;
   const PlanReport anteverted = checkPlan(mesh, a, proposePlan(mesh, a, turned));
-  EXPECT_NEAR(anteverted.version_deg, r.version_deg + 4, 0.6);
+  EXPECT_NEAR(anteverted.version_deg, r.version_deg + 4, 0.01);
+  EXPECT_NEAR(anteverted.stem_shaft_angle_deg, r.stem_shaft_angle_deg, 0.01);
   turned = {};
   turned.entry_offset_mm = {0, 0, 3};  // 3 mm up
   const Plan moved = proposePlan(mesh, a, turned);
