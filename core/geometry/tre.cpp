@@ -40,6 +40,7 @@ double predictedTre(const std::vector<Eigen::Vector3d>& fiducials, const Eigen::
 double simulatedTre(const std::vector<Eigen::Vector3d>& fiducials, const Eigen::Vector3d& target, double fle_rms_mm,
                     int trials, std::uint64_t seed) {
   if (trials < 1) throw InvalidInput("TRE: at least one trial");
+  if (!(fle_rms_mm >= 0)) throw InvalidInput("TRE: the fiducial localisation error must be >= 0");
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> noise(0, fle_rms_mm / std::sqrt(3.0));
   double ss = 0;

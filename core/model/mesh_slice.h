@@ -23,7 +23,8 @@ std::vector<SliceLoop> sliceMesh(const TriangleMesh& mesh, const Eigen::Vector3d
 // the outermost), or else the loop whose centroid is nearest; null for no loops.
 const SliceLoop* loopAround(const std::vector<SliceLoop>& loops, const Eigen::Vector3d& near, const Eigen::Vector3d& normal);
 
-// Whether `p` (projected onto the loop's plane) lies inside the loop, and its distance to the loop's boundary.
+// Whether `p` (projected onto the loop's plane) lies inside the loop; and the 3-D distance from `p` to the loop's
+// boundary (for a point in the plane, the in-plane distance).
 bool loopContains(const SliceLoop& loop, const Eigen::Vector3d& p, const Eigen::Vector3d& normal);
 double distanceToLoop(const SliceLoop& loop, const Eigen::Vector3d& p);
 

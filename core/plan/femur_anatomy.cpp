@@ -25,7 +25,7 @@ std::optional<SphereFit> sphereFromNormals(const Eigen::Vector3d& p1, const Eige
   const double b = n1.dot(n2), d = n1.dot(w), e = n2.dot(w);
   const double denominator = 1 - b * b;
   if (denominator < 1e-3) return std::nullopt;  // parallel normals
-  const double t = (b * e - d) / denominator * -1, u = (e - b * d) / denominator * -1;
+  const double t = (d - b * e) / denominator, u = (b * d - e) / denominator;
   const Eigen::Vector3d c1 = p1 - t * n1, c2 = p2 - u * n2;
   if (t <= 0 || u <= 0 || (c1 - c2).norm() > 2.0) return std::nullopt;
   SphereFit s;
@@ -104,6 +104,7 @@ void AnatomyOptions::validate() const {
 
 SphereFit fitSphere(const std::vector<Eigen::Vector3d>& points, const std::vector<Eigen::Vector3d>& normals,
                     double min_radius_mm, double max_radius_mm, double inlier_mm, std::uint64_t seed) {
+  if (points.size() != normals.size()) throw InvalidInput("sphere fit: as many normals as points are needed");
   if (points.size() < 8) throw InvalidInput("sphere fit: " + std::to_string(points.size()) + " points, at least 8 needed");
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<size_t> pick(0, points.size() - 1);
@@ -184,7 +185,10 @@ double FemurAnatomy::versionDeg(const Eigen::Vector3d& direction) const {
 
 FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions& options) {
   options.validate();
-  const model::SurfaceSamples samples = model::sampleSurface(mesh, static_cast<size_t>(options.samples), options.seed);
+  model::SurfaceSamples samples = model::sampleSurface(mesh, static_cast<size_t>(options.samples), options.seed);
+  const model::MeshInfo info = model::analyzeMesh(mesh);
+  if (info.volume_mm3 < 0)  // wound inwards: the normals the head's fit relies on point in
+    for (auto& n : samples.normals) n = -n;
   FemurAnatomy a;
   // 1. The long axis, and the end that carries a spherical head.
   const AxisLine long_axis = fitLine(samples.points);
@@ -196,7 +200,7 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
   const double length = hi - lo;
   if (length < 60) throw InvalidInput("femur anatomy: the model is only " + std::to_string(length) + " mm long");
   // The head is the end whose sphere covers the largest share of a whole sphere (a condyle is a partial cylinder).
-  const double samples_per_mm2 = static_cast<double>(samples.points.size()) / model::analyzeMesh(mesh).area_mm2;
+  const double samples_per_mm2 = static_cast<double>(samples.points.size()) / info.area_mm2;
   auto coverage = [&](const SphereFit& s) { return s.points / (samples_per_mm2 * 4 * kPi * s.radius_mm * s.radius_mm); };
   std::optional<SphereFit> head;
   double head_end = 0;
@@ -221,7 +225,7 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
     }
   }
   if (!head || coverage(*head) < 0.3)
-    throw InvalidInput("femur anatomy: no spherical femoral head (radius 15-35 mm, a third of a sphere or more) at either end of the model");
+    throw InvalidInput("femur anatomy: no spherical femoral head (radius 15-35 mm, 30 % of a sphere or more) at either end of the model");
   a.head = *head;
   a.length_mm = length;
 
@@ -280,7 +284,7 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
       return loop ? loop->area_mm2 : INFINITY;
     };
     double current = area(normal);
-    while (step > 0.01 * kDeg) {
+    for (int evaluations = 0; step > 0.01 * kDeg && evaluations < 200; evaluations += 4) {
       bool improved = false;
       const Eigen::Vector3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
       const Eigen::Vector3d axes[4] = {e1, -e1, e2, -e2};
@@ -311,7 +315,8 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
   // 4. The posterior condylar axis, when the far end is a knee (the model is longer than a proximal femur).
   const Eigen::Vector3d medial0 = perpendicularPart(c - shaft.point_mm, z).normalized();
   Eigen::Vector3d posterior = z.cross(medial0).normalized();  // a guess; its sign is settled below
-  const double distal_end = (head_sign > 0 ? lo : hi) * head_sign;  // along z
+  double distal_end = INFINITY;  // along the shaft axis
+  for (const auto& p : samples.points) distal_end = std::min(distal_end, p.dot(z));
   std::vector<Eigen::Vector3d> distal;
   for (const auto& p : samples.points)
     if (p.dot(z) < distal_end + 0.12 * length) distal.push_back(p);
@@ -340,6 +345,7 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
           lateral_point = p;
         }
       }
+      if (!std::isfinite(best_m) || !std::isfinite(best_l)) break;  // one side empty: no condyles to speak of
       // The line touching both condyles behind; the posterior direction square to it.
       const Eigen::Vector3d axis = perpendicularPart(medial_point - lateral_point, z).normalized();
       Eigen::Vector3d next = z.cross(axis).normalized();
@@ -350,7 +356,9 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
     }
     a.medial_condyle_mm = medial_point;
     a.lateral_condyle_mm = lateral_point;
-  } else {
+    if (medial_point.isZero() || lateral_point.isZero()) a.has_condyles = false;
+  }
+  if (!a.has_condyles) {
     // A proximal femur: the coronal plane holds the shaft and neck axes.
     posterior = z.cross(perpendicularPart(a.neck.direction, z)).normalized();
   }
@@ -360,11 +368,16 @@ FemurAnatomy analyzeFemur(const model::TriangleMesh& mesh, const AnatomyOptions&
     const Eigen::Vector3d x = y.cross(z);
     return medial0.dot(x) < 0 ? Side::right : Side::left;
   };
-  a.side = sideOf(anterior);
-  if (options.side != Side::unknown && options.side != a.side) {
-    // The caller knows the side: the anterior guess was the wrong way round.
-    anterior = -anterior;
+  if (a.has_condyles) {
+    a.side = sideOf(anterior);
+    if (options.side != Side::unknown && options.side != a.side)
+      throw InvalidInput(std::string("femur anatomy: the model's condyles make it a ") + sideName(a.side) +
+                         " femur, not the " + sideName(options.side) + " one given");
+  } else {
+    // A proximal femur has no anterior-posterior reference of its own: the side must be given; the frame's y
+    // then points anteriorly for that side (its sign is a convention otherwise).
     a.side = options.side;
+    if (a.side != Side::unknown && sideOf(anterior) != a.side) anterior = -anterior;
   }
   Eigen::Matrix3d r;
   r.col(0) = anterior.cross(z);

@@ -43,12 +43,12 @@ struct FemurAnatomy {
   Eigen::Vector3d neck_centre_mm = Eigen::Vector3d::Zero();  // centroid of the narrowest neck section
   double neck_area_mm2 = 0;      // of that section
   double neck_diameter_mm = 0;   // the diameter of a circle of that area
-  double ccd_deg = 0;            // neck-shaft angle (the neck's stem-shaft angle)
+  double ccd_deg = 0;            // neck-shaft angle: the neck's stem-shaft angle, in the coronal plane (not 3-D)
   double neck_version_deg = 0;   // anteversion of the neck axis (0 without the distal femur)
   bool has_condyles = false;
   Eigen::Vector3d medial_condyle_mm = Eigen::Vector3d::Zero();   // posterior-most points (with has_condyles)
   Eigen::Vector3d lateral_condyle_mm = Eigen::Vector3d::Zero();
-  Side side = Side::unknown;     // detected
+  Side side = Side::unknown;     // detected from the condyles; for a proximal model, the one given (or unknown)
   geometry::Rigid3 femur_from_anatomical;
   double length_mm = 0;          // along the shaft axis
 
@@ -61,7 +61,9 @@ struct FemurAnatomy {
 };
 
 struct AnatomyOptions {
-  Side side = Side::unknown;  // a known side checks (and, if it disagrees, flips) the detected anterior direction
+  // With the condyles, a given side must agree with the detected one (InvalidInput otherwise); a proximal model's
+  // side cannot be detected and is taken from here.
+  Side side = Side::unknown;
   int samples = 30000;        // surface samples the fits use
   std::uint64_t seed = 1;     // of the samples and the head's RANSAC
   void validate() const;      // throws InvalidInput

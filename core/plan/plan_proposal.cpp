@@ -2,8 +2,11 @@
 #include "plan/plan_proposal.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include "base/error.h"
@@ -143,6 +146,8 @@ Plan proposePlan(const model::TriangleMesh& mesh, const FemurAnatomy& anatomy, c
   const double beta = (anatomy.versionDeg(anatomy.neck.direction) + options.version_offset_deg) * kDeg;
   if (!(alpha > 1 * kDeg && alpha < 179 * kDeg))
     throw InvalidInput("plan proposal: the inclination would be " + fixed(alpha / kDeg, 1) + " deg, outside (1, 179) deg");
+  if (!(std::abs(beta) < 89 * kDeg))
+    throw InvalidInput("plan proposal: the version would be " + fixed(beta / kDeg, 1) + " deg, outside (-89, 89) deg");
   const double medial_x = anatomy.side == Side::left ? 1.0 : -1.0;  // medial is -x for a right femur
   const Eigen::Vector3d h(medial_x, std::tan(beta), 1 / std::tan(alpha));
   const Eigen::Vector3d towards_head = frame.rotate(h).normalized();

@@ -31,7 +31,8 @@ struct ProposalOptions {
 // above the narrowest section).
 struct NeckClearance {
   bool inside = true;        // the axis passes inside every neck section
-  double margin_mm = 0;      // the smallest distance from the axis to the neck's surface (the notching margin)
+  double margin_mm = 0;      // the smallest distance from the axis line to the neck's surface (the notching
+                             // margin; the wire's own radius is not subtracted)
   double diameter_mm = 0;    // equivalent diameter of the narrowest section square to the axis
 };
 
@@ -66,6 +67,7 @@ PlanReport checkPlan(const model::TriangleMesh& mesh, const FemurAnatomy& anatom
 Plan proposePlan(const model::TriangleMesh& mesh, const FemurAnatomy& anatomy, const ProposalOptions& options);
 
 // Up to `count` points on the surface spread as far apart as possible (farthest-point sampling), named F01...
+// Over the whole model: on a phantom every point can be digitized; on a patient, choose reachable ones.
 std::vector<Fiducial> proposeFiducials(const model::TriangleMesh& mesh, int count, std::uint64_t seed);
 
 }  // namespace hipnav::plan

@@ -7,6 +7,7 @@
 
 #include "base/error.h"
 #include "geometry/tre.h"
+#include "model/mesh_slice.h"
 #include "model/primitives.h"
 #include "plan/femur_anatomy.h"
 #include "plan/plan_proposal.h"
@@ -45,17 +46,37 @@ SyntheticFemur syntheticFemur(double ccd_deg) {
 }
 
 TEST(FemurAnatomy, RecoversTheGeometryOfASyntheticFemur) {
+  // Placed far from the origin and turned, as a CT's coordinates would have it.
+  const Rigid3 placed = Rigid3::translation({300, -500, 700}) * Rigid3::fromAxisAngle({0.3, -0.5, 0.2});
   for (double ccd : {125.0, 135.0}) {
-    const SyntheticFemur f = syntheticFemur(ccd);
+    SyntheticFemur f = syntheticFemur(ccd);
+    for (auto& v : f.mesh.vertices) v = placed * v;
     const FemurAnatomy a = analyzeFemur(f.mesh);
-    EXPECT_LT((a.head.centre_mm - f.head_centre).norm(), 0.05) << ccd;
+    EXPECT_LT((a.head.centre_mm - placed * f.head_centre).norm(), 0.05) << ccd;
     EXPECT_NEAR(a.head.radius_mm, f.head_radius, 0.05) << ccd;
-    EXPECT_LT(angleDeg(a.neck.direction, f.neck_direction), 0.1) << ccd;
-    EXPECT_LT(angleDeg(a.shaft.direction, Eigen::Vector3d::UnitZ()), 0.1) << ccd;
-    EXPECT_LT(a.shaft.point_mm.head<2>().norm(), 0.05) << ccd;  // on the z axis
+    EXPECT_LT(angleDeg(a.neck.direction, placed.rotate(f.neck_direction)), 0.1) << ccd;
+    const Eigen::Vector3d shaft = placed.rotate(Eigen::Vector3d::UnitZ());
+    EXPECT_LT(angleDeg(a.shaft.direction, shaft), 0.1) << ccd;
+    const Eigen::Vector3d off_axis = a.shaft.point_mm - placed.translation();
+    EXPECT_LT((off_axis - off_axis.dot(shaft) * shaft).norm(), 0.05) << ccd;  // on the shaft's axis
     EXPECT_NEAR(a.ccd_deg, ccd, 0.1);
     EXPECT_NEAR(a.neck_diameter_mm, 30, 0.2);
     EXPECT_FALSE(a.has_condyles);  // a proximal femur
+  }
+}
+
+// A proximal model has no condyles to tell its side: it is taken as given, and the frame follows it.
+TEST(FemurAnatomy, AProximalModelTakesItsSideAsGiven) {
+  const SyntheticFemur f = syntheticFemur(130);  // medial towards +x
+  EXPECT_EQ(analyzeFemur(f.mesh).side, Side::unknown);
+  for (Side side : {Side::left, Side::right}) {
+    AnatomyOptions o;
+    o.side = side;
+    const FemurAnatomy a = analyzeFemur(f.mesh, o);
+    EXPECT_EQ(a.side, side);
+    const Eigen::Vector3d x = a.femur_from_anatomical.rotate(Eigen::Vector3d::UnitX());  // the patient's right
+    EXPECT_NEAR(a.medial().dot(x), side == Side::left ? 1.0 : -1.0, 1e-6);  // medial is left of a right femur
+    EXPECT_NEAR(a.ccd_deg, 130, 0.1);
   }
 }
 
@@ -79,6 +100,36 @@ TEST(FemurAnatomy, TheRealFemurIsARightFemurWithANormalNeck) {
   EXPECT_GT(r.col(2).z(), 0.95);
   EXPECT_GT(r.col(1).x(), 0.9);
   EXPECT_LT((a.femur_from_anatomical.translation() - a.head.centre_mm).norm(), 1e-9);
+  // A side that the condyles contradict is refused, not silently flipped.
+  AnatomyOptions wrong;
+  wrong.side = Side::left;
+  EXPECT_THROW(analyzeFemur(mesh, wrong), InvalidInput);
+  // Wound inwards, the same femur.
+  model::TriangleMesh inward = mesh;
+  for (auto& t : inward.triangles) std::swap(t[1], t[2]);
+  EXPECT_LT((analyzeFemur(inward).head.centre_mm - a.head.centre_mm).norm(), 0.2);
+}
+
+TEST(MeshSlice, ABoxOffTheOriginGivesItsSquareSection) {
+  const model::TriangleMesh box = model::makeBox({20, 30, 40}, {100, -200, 300});
+  const auto loops = model::sliceMesh(box, {100, -200, 310}, {0, 0, 1});
+  ASSERT_EQ(loops.size(), 1u);
+  EXPECT_NEAR(loops[0].area_mm2, 600, 1e-9);
+  EXPECT_LT((loops[0].centroid - Eigen::Vector3d(100, -200, 310)).norm(), 1e-9);
+  EXPECT_TRUE(model::loopContains(loops[0], {105, -190, 310}, {0, 0, 1}));
+  EXPECT_FALSE(model::loopContains(loops[0], {115, -190, 310}, {0, 0, 1}));
+  EXPECT_NEAR(model::distanceToLoop(loops[0], {105, -200, 310}), 5, 1e-9);
+  // Through the top face, its vertices exactly on the plane (counted as above it): the face's outline.
+  const auto top = model::sliceMesh(box, {100, -200, 320}, {0, 0, 1});
+  ASSERT_EQ(top.size(), 1u);
+  EXPECT_NEAR(top[0].area_mm2, 600, 1e-9);
+  // Outside the box: nothing.
+  EXPECT_TRUE(model::sliceMesh(box, {100, -200, 400}, {0, 0, 1}).empty());
+  // An open mesh (one face removed) leaves no closed loop there.
+  model::TriangleMesh open = box;
+  open.triangles.pop_back();
+  const auto open_loops = model::sliceMesh(open, {100, -200, 310}, {0, 0, 1});
+  for (const auto& loop : open_loops) EXPECT_NEAR(loop.area_mm2, 600, 1e-9);
 }
 
 // The target: the head fit is stable to < 0.1 mm when the surface is sampled anew.
