@@ -1,4 +1,4 @@
 hipnav_add_module(NAME evaluation
-  SOURCES statistics.cpp
-  PUBLIC_DEPS hipnav::base
-  PRIVATE_DEPS Boost::headers)
+  SOURCES statistics.cpp trial_errors.cpp
+  PUBLIC_DEPS hipnav::base hipnav::geometry hipnav::plan
+  PRIVATE_DEPS hipnav::guidance Boost::headers)
