@@ -23,6 +23,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(zstd REQUIRED)
 find_package(Boost 1.74 REQUIRED)
+find_package(SQLite3 3.40 REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(apriltag 3 REQUIRED)
 # VTK's IO modules only: rendering and Qt stay in ui/.

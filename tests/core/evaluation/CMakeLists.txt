@@ -1,1 +1,2 @@
-hipnav_add_test(NAME evaluation SOURCES statistics_test.cpp trial_errors_test.cpp DEPS hipnav::evaluation hipnav::guidance)
+hipnav_add_test(NAME evaluation SOURCES statistics_test.cpp trial_errors_test.cpp measurements_test.cpp study_database_test.cpp
+  DEPS hipnav::evaluation hipnav::guidance SQLite::SQLite3)
