@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   cli::addIrCommands(app, action);
   cli::addCalibrateCommands(app, action);
   cli::addNavigateCommands(app, action);
+  cli::addReviewCommands(app, action);
   cli::addDemoCommand(app, action);
 
   try {
