@@ -21,3 +21,5 @@ target_compile_definitions(mesh_io_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOU
 hipnav_add_benchmark(fiducial hipnav::fiducial_tracking hipnav::sim)
 target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
 hipnav_add_benchmark(guidance hipnav::guidance)
+hipnav_add_benchmark(evaluation hipnav::evaluation)
+target_compile_definitions(evaluation_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")

@@ -1,0 +1,114 @@
+// The study database at study scale: importing 10,000 trials (13 digitized points each, with their errors and
+// residuals) in one transaction, and reading them all back with the group statistics a report computes.
+// Target: < 5 s each.
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <map>
+
+#include <sstream>
+
+#include "evaluation/measurements.h"
+#include "evaluation/statistics.h"
+#include "evaluation/study_database.h"
+#include "evaluation/trial_errors.h"
+#include "plan/femur_anatomy.h"
+#include "plan/plan.h"
+
+namespace {
+
+using namespace hipnav::evaluation;
+
+constexpr int kTrials = 10000;
+
+void makeStudy(std::vector<TrialRecord>& records, std::vector<TrialErrors>& errors) {
+  for (int i = 0; i < kTrials; ++i) {
+    TrialRecord r;
+    r.study = "S1";
+    r.group = "G" + std::to_string(i % 3);
+    r.operator_name = "op" + std::to_string(i % 10);
+    r.date = "2026-12-01";
+    r.plan = "plans/demo.plan.json";
+    r.points.id = "T" + std::to_string(i);
+    for (int f = 0; f < 10; ++f) r.points.fiducials_mm.emplace_back("F" + std::to_string(f), Eigen::Vector3d(f, i % 7, 3.0 * f));
+    r.points.entry_mm = {1, 2, 3};
+    r.points.along_mm = {1, 2, 30};
+    TrialErrors e;
+    e.id = r.points.id;
+    e.position_error_mm = 1 + (i % 17) * 0.1;
+    e.direction_error_deg = 1 + (i % 13) * 0.1;
+    e.inclination_error_deg = (i % 11) * 0.1 - 0.5;
+    e.version_error_deg = (i % 9) * 0.1 - 0.4;
+    for (int f = 0; f < 10; ++f) e.residuals.push_back({"F" + std::to_string(f), 0.1 * f, false});
+    records.push_back(std::move(r));
+    errors.push_back(std::move(e));
+  }
+}
+
+void BM_Import10000Trials(benchmark::State& state) {
+  std::vector<TrialRecord> records;
+  std::vector<TrialErrors> errors;
+  makeStudy(records, errors);
+  const auto file = std::filesystem::temp_directory_path() / "hipnav_bench_study.sqlite";
+  for (auto _ : state) {
+    state.PauseTiming();
+    for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+    state.ResumeTiming();
+    StudyDatabase db(file);
+    db.importTrials(records, errors, {{"plans/demo.plan.json", "{}"}});
+  }
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+}
+BENCHMARK(BM_Import10000Trials)->Unit(benchmark::kMillisecond);
+
+void BM_Report10000Trials(benchmark::State& state) {
+  std::vector<TrialRecord> records;
+  std::vector<TrialErrors> errors;
+  makeStudy(records, errors);
+  const auto file = std::filesystem::temp_directory_path() / "hipnav_bench_report.sqlite";
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+  StudyDatabase(file).importTrials(records, errors, {});
+  for (auto _ : state) {
+    const StudyDatabase db(file);
+    const auto trials = db.trials();
+    std::map<std::string, std::vector<double>> by_group;
+    for (const auto& t : trials) by_group[t.record.group].push_back(t.errors.position_error_mm);
+    std::vector<std::vector<double>> groups;
+    for (auto& [name, values] : by_group) {
+      benchmark::DoNotOptimize(describe(values));
+      groups.push_back(values);
+    }
+    benchmark::DoNotOptimize(oneWayAnova(groups));
+    benchmark::DoNotOptimize(welchTTest(groups[0], groups[1]));
+  }
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+}
+BENCHMARK(BM_Report10000Trials)->Unit(benchmark::kMillisecond);
+
+// What `review import` does before the database: parse the CSV of 10,000 trials (130,000 rows) and compute every
+// trial's errors against the demo plan.
+void BM_ParseAndComputeErrors10000Trials(benchmark::State& state) {
+  const auto loaded = hipnav::plan::loadPlan(std::filesystem::path(HIPNAV_SOURCE_DIR) / "plans/demo.plan.json");
+  const hipnav::plan::FemurAnatomy anatomy = hipnav::plan::analyzeFemur(*loaded.model);
+  std::ostringstream csv;
+  csv << "trial,study,group,operator,date,plan,procedure_s,point,x,y,z,units,notes\n";
+  for (int i = 0; i < kTrials; ++i) {
+    auto row = [&](const std::string& point, const Eigen::Vector3d& p) {
+      csv << 'T' << i << ",S1,G" << i % 3 << ",op1,2026-12-01,demo.plan.json,300," << point << ',' << p.x() + 10 << ','
+          << p.y() - 5 << ',' << p.z() + 0.01 * (i % 7) << ",mm,\n";
+    };
+    for (const auto& f : loaded.plan.fiducials) row(f.name, f.position_mm);
+    row("entry", loaded.plan.entry_mm);
+    row("along", loaded.plan.entry_mm + 20 * loaded.plan.direction);
+  }
+  const std::string text = csv.str();
+  for (auto _ : state) {
+    const auto records = parseMeasurementsCsv(text, "bench.csv");
+    for (const auto& r : records) benchmark::DoNotOptimize(computeTrialErrors(loaded.plan, anatomy, r.points));
+  }
+}
+BENCHMARK(BM_ParseAndComputeErrors10000Trials)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
