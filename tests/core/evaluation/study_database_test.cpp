@@ -4,7 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
 #include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
 
 #include "base/error.h"
 #include "support/temp_dir.h"
@@ -107,6 +113,38 @@ TEST(StudyDatabase, OthersReadWhileTheWorkstationWrites) {
   EXPECT_EQ(count, 1);  // its snapshot, not a half-written state
   sqlite3_exec(reader, "COMMIT;", nullptr, nullptr, nullptr);
   sqlite3_close(reader);
+}
+
+// A workstation killed (SIGKILL) in the middle of an import: the database is as it was before the import.
+TEST(StudyDatabase, AnImportKilledHalfWayLeavesTheDatabaseAsItWas) {
+  TempDir dir;
+  const auto file = dir / "study.sqlite";
+  {
+    StudyDatabase db(file);
+    db.importTrials({record("T0", "AR")}, {errorsOf("T0", 1.0)}, {});
+  }
+  std::vector<TrialRecord> records;
+  std::vector<TrialErrors> errors;
+  for (int i = 1; i <= 20000; ++i) {
+    records.push_back(record("T" + std::to_string(i), "AR"));
+    errors.push_back(errorsOf("T" + std::to_string(i), 1.0));
+  }
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    StudyDatabase db(file);
+    db.importTrials(records, errors, {});
+    _exit(0);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the import takes a few seconds
+  kill(child, SIGKILL);
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the import finished before it could be killed";
+  StudyDatabase db(file);
+  EXPECT_EQ(db.trialCount(), 1u);  // only the trial from before
+  db.importTrials({records[0]}, {errors[0]}, {});  // and it is still writable
+  EXPECT_EQ(db.trialCount(), 2u);
 }
 
 TEST(StudyDatabase, RefusesOtherFilesAndNewerSchemas) {
