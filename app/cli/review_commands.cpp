@@ -159,14 +159,16 @@ int runReport(const ReportOptions& o) {
         tests.push_back(t);
       }
   report["t_tests"] = tests;
+  csv.close();
+  md.close();
+  if (!csv || !md) throw FileError(o.out, "writing the tables failed");
   std::ofstream(std::filesystem::path(o.out) / "statistics.json") << report.dump(2) << '\n';
   if (o.json) {
     std::cout << report.dump(2) << '\n';
     return kExitOk;
   }
   std::cout << "Review of " << o.db << ": " << trials.size() << " trials\n\n";
-  std::ifstream table(std::filesystem::path(o.out) / "table1.md");
-  std::cout << table.rdbuf();
+  std::cout << readFileContent(std::filesystem::path(o.out) / "table1.md");
   for (const char* over : {"anova_groups", "anova_operators"})
     for (const auto& [measure, a] : report[over].items())
       if (a.contains("f"))

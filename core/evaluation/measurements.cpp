@@ -17,7 +17,8 @@ const char* const kColumns[] = {"trial", "study", "group", "operator", "date", "
                                 "point", "x", "y", "z", "units", "notes"};
 constexpr size_t kColumnCount = sizeof(kColumns) / sizeof(kColumns[0]);
 
-std::vector<std::string> splitCsv(const std::string& line) {
+// The cells of one line (RFC 4180 quoting; a quote left open is an error: quoted line breaks are not supported).
+std::vector<std::string> splitCsv(const std::string& line, const std::string& where) {
   std::vector<std::string> cells;
   std::string cell;
   bool quoted = false;
@@ -41,6 +42,7 @@ std::vector<std::string> splitCsv(const std::string& line) {
       cell += c;
     }
   }
+  if (quoted) throw FormatError(where, "row", "a quoted cell is not closed");
   cells.push_back(cell);
   for (auto& s : cells) {  // trim spaces
     s.erase(0, s.find_first_not_of(" \t"));
@@ -75,10 +77,12 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.find_first_not_of(" \t") == std::string::npos || line.rfind('#', 0) == 0) continue;
     const std::string where = source + ":" + std::to_string(line_no);
-    std::vector<std::string> cells = splitCsv(line);
+    if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte order mark
+    std::vector<std::string> cells = splitCsv(line, where);
     if (header.empty()) {
       header = cells;
-      for (size_t i = 0; i < header.size(); ++i) column[header[i]] = i;
+      for (size_t i = 0; i < header.size(); ++i)
+        if (!column.emplace(header[i], i).second) throw FormatError(where, header[i], "the header names this column twice");
       for (const char* name : kColumns)
         if (!column.count(name)) throw FormatError(where, name, "the header has no such column");
       continue;
@@ -99,12 +103,14 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
       t.operator_name = cell("operator");
       t.date = cell("date");
       t.plan = cell("plan");
-      t.notes = cell("notes");
       t.procedure_s = cell("procedure_s").empty() ? 0 : number(cell("procedure_s"), where, "procedure_s");
       t.first_line = line_no;
       trials.push_back(t);
     }
     TrialRecord& t = trials.back();
+    if (!cell("notes").empty()) t.notes += (t.notes.empty() ? "" : "; ") + cell("notes");  // notes of every row
+    if ((cell("procedure_s").empty() ? 0 : number(cell("procedure_s"), where, "procedure_s")) != t.procedure_s)
+      throw FormatError(where, "procedure_s", "'" + cell("procedure_s") + "' differs from the trial's first row");
     for (const auto& [name, value] : {std::pair<const char*, const std::string*>{"study", &t.study}, {"group", &t.group},
                                       {"operator", &t.operator_name}, {"date", &t.date}, {"plan", &t.plan}})
       if (cell(name) != *value)

@@ -7,8 +7,9 @@
 //   T001,AR-2026,AR,op1,2026-12-01,plans/demo.plan.json,312,along,17.60,19.76,90.12,mm,
 //
 // One row per digitized point, in the digitizer's frame: the plan's fiducials by name, `entry` (the hole's entry)
-// and `along` (a second point on its axis, deeper). The trial's other columns repeat on its rows and must agree.
-// `units` is mm, cm or m (one per trial); `procedure_s` and `notes` may be empty. Lines starting with '#' and empty
+// and `along` (a second point on its axis, deeper). The trial's other columns repeat on its rows and must agree,
+// except `notes` (those of its rows are joined). `units` is mm, cm or m (one per trial); `procedure_s` and `notes`
+// may be empty. A UTF-8 byte order mark is skipped; quoted cells may not span lines. Lines starting with '#' and empty
 // lines are skipped. Any bad row fails the whole file, naming the line and the column: nothing is imported half-way.
 #pragma once
 

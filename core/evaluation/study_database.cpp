@@ -138,6 +138,11 @@ StudyDatabase::StudyDatabase(const std::filesystem::path& file) : impl_(std::mak
                                                    std::to_string(kLatest) + ")");
     for (int v = version; v < kLatest; ++v) {
       impl_->exec("BEGIN IMMEDIATE;");
+      // Another process may have migrated it while this one waited for the lock.
+      if (schemaVersion() > v) {
+        impl_->exec("COMMIT;");
+        continue;
+      }
       try {
         impl_->exec(kMigrations[v]);
         impl_->exec(("PRAGMA user_version = " + std::to_string(v + 1) + ";").c_str());
@@ -230,6 +235,20 @@ std::size_t StudyDatabase::trialCount() const {
 }
 
 std::vector<StoredTrial> StudyDatabase::trials() const {
+  const Impl& d = *impl_;
+  // One read transaction: the three queries see the same snapshot while the workstation imports.
+  d.exec("BEGIN;");
+  try {
+    std::vector<StoredTrial> out = readTrials();
+    d.exec("COMMIT;");
+    return out;
+  } catch (...) {
+    sqlite3_exec(d.db, "ROLLBACK;", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+std::vector<StoredTrial> StudyDatabase::readTrials() const {
   const Impl& d = *impl_;
   std::vector<StoredTrial> out;
   std::map<std::int64_t, size_t> index;

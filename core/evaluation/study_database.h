@@ -43,6 +43,7 @@ class StudyDatabase {
 
  private:
   struct Impl;
+  std::vector<StoredTrial> readTrials() const;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -100,7 +100,11 @@ TEST(ReviewCli, ImportAndReportReproduceTheKnownErrors) {
   const CliRun again = cli("review import --db " + db + " " + (dir / "study.csv").string());
   EXPECT_EQ(again.exit_code, 2);
   EXPECT_THAT(again.output, HasSubstr("is already in study S1"));
-  EXPECT_THAT(cli("review report --db " + db + " --out " + (dir / "r2").string()).output, HasSubstr("18 trials"));
+  const CliRun text = cli("review report --db " + db + " --out " + (dir / "r2").string());
+  EXPECT_THAT(text.output, HasSubstr("18 trials"));
+  EXPECT_THAT(text.output, HasSubstr("| AR | 6 | 1.25 +- 0.19 |"));  // 1.0-1.5 mm: mean 1.25, SD 0.187
+  EXPECT_THAT(text.output, HasSubstr("ANOVA across groups, position_error_mm: F(2, 15)"));
+  EXPECT_THAT(text.output, HasSubstr("written:"));
 }
 
 TEST(ReviewCli, BadMeasurementsImportNothing) {

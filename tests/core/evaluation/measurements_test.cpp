@@ -52,6 +52,10 @@ TEST(Measurements, BadRowsNameTheLineAndTheColumn) {
       {kHeader + t1 + row("T2", "F01", "1,2,3") + row("T1", "F02", "1,2,3"), "m.csv:7: trial: trial T1 appears again"},
       {kHeader + "T1,S1,AR,op1\n", "m.csv:3: row: 4 cells"},
       {"# nothing\n", "m.csv: header"},
+      {"trial,trial,study\n", "m.csv:1: trial: the header names this column twice"},
+      {kHeader + "T1,S1,AR,op1,2026-12-01,p,312,F01,1,2,3,mm,\"open\n", "m.csv:3: row: a quoted cell is not closed"},
+      {kHeader + row("T1", "F01", "1,2,3") + "T1,S1,AR,op1,2026-12-01,plans/demo.plan.json,99,F02,1,2,3,mm,\n",
+       "m.csv:4: procedure_s"},
   };
   for (const Case& c : cases) {
     try {
@@ -62,6 +66,10 @@ TEST(Measurements, BadRowsNameTheLineAndTheColumn) {
     }
   }
   EXPECT_THROW(readMeasurementsCsv("/nonexistent/m.csv"), FileError);
+  // A byte order mark before the header is skipped.
+  const std::string bom = "\xEF\xBB\xBF" + kHeader.substr(kHeader.find('\n') + 1) + row("T1", "F01", "1,2,3") +
+                          row("T1", "entry", "1,2,4") + row("T1", "along", "1,2,5");
+  EXPECT_EQ(parseMeasurementsCsv(bom, "m.csv").size(), 1u);
 }
 
 }  // namespace

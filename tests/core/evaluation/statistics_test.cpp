@@ -20,8 +20,9 @@ const std::vector<double> a = {1.92, 2.41, 0.87, 3.10, 1.55, 2.02, 1.71, 2.88, 0
 const std::vector<double> b = {2.35, 3.02, 2.77, 1.96, 3.45, 2.58, 2.11, 3.90, 2.49};
 const std::vector<double> c = {1.10, 0.92, 1.45, 1.77, 0.63, 1.29, 1.02, 1.58, 1.36, 0.85, 1.21};
 
+// Relative to the value (p-values of 1e-8 keep their digits), absolute below 1e-300.
 void expectRelative(double actual, double expected, double tolerance = 1e-9) {
-  EXPECT_NEAR(actual, expected, tolerance * std::max(1.0, std::abs(expected))) << expected;
+  EXPECT_NEAR(actual, expected, tolerance * std::max(std::abs(expected), 1e-300)) << expected;
 }
 
 TEST(Statistics, DescriptiveFiguresEqualNumpys) {

@@ -136,7 +136,15 @@ TEST(StudyDatabase, AnImportKilledHalfWayLeavesTheDatabaseAsItWas) {
     db.importTrials(records, errors, {});
     _exit(0);
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the import takes a few seconds
+  // Kill it once the transaction is writing (its pages reach the write-ahead log), not before it began.
+  const auto wal = std::filesystem::path(file.string() + "-wal");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(wal, ec);
+    if (!ec && size > 256 * 1024) break;  // the page cache spilled: half-way through, uncommitted
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
   kill(child, SIGKILL);
   int status = 0;
   waitpid(child, &status, 0);
