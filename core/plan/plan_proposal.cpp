@@ -12,6 +12,7 @@
 #include "base/error.h"
 #include "geometry/tre.h"
 #include "model/mesh_slice.h"
+#include "model/ray_triangle.h"
 
 namespace hipnav::plan {
 namespace {
@@ -22,19 +23,9 @@ constexpr double kDeg = 3.14159265358979323846 / 180;
 std::optional<double> castRay(const model::TriangleMesh& mesh, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) {
   std::optional<double> best;
   for (const auto& tri : mesh.triangles) {
-    const Eigen::Vector3d& a = mesh.vertices[static_cast<size_t>(tri[0])];
-    const Eigen::Vector3d ab = mesh.vertices[static_cast<size_t>(tri[1])] - a, ac = mesh.vertices[static_cast<size_t>(tri[2])] - a;
-    const Eigen::Vector3d pv = direction.cross(ac);
-    const double det = ab.dot(pv);
-    if (std::abs(det) < 1e-12) continue;
-    const Eigen::Vector3d tv = origin - a;
-    const double u = tv.dot(pv) / det;
-    if (u < 0 || u > 1) continue;
-    const Eigen::Vector3d qv = tv.cross(ab);
-    const double v = direction.dot(qv) / det;
-    if (v < 0 || u + v > 1) continue;
-    const double t = ac.dot(qv) / det;
-    if (t > 1e-9 && (!best || t < *best)) best = t;
+    const auto t = model::rayTriangle(origin, direction, mesh.vertices[static_cast<size_t>(tri[0])],
+                                      mesh.vertices[static_cast<size_t>(tri[1])], mesh.vertices[static_cast<size_t>(tri[2])]);
+    if (t && *t > 1e-9 && (!best || *t < *best)) best = t;
   }
   return best;
 }

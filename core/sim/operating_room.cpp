@@ -8,6 +8,7 @@
 
 #include "base/error.h"
 #include "model/primitives.h"
+#include "model/ray_triangle.h"
 #include "sim/room_math.h"
 #include "sim/tag_texture.h"
 
@@ -417,19 +418,9 @@ bool OperatingRoom::blocksCone(const model::TriangleMesh& mesh, const Rigid3& wo
   auto hits = [&](const Eigen::Vector3d& end_world) {
     const Eigen::Vector3d d = object_from_world.rotate(end_world - camera);  // t in (0, 1) up to the disk
     for (const auto& tri : mesh.triangles) {
-      const Eigen::Vector3d& a = mesh.vertices[static_cast<size_t>(tri[0])];
-      const Eigen::Vector3d ab = mesh.vertices[static_cast<size_t>(tri[1])] - a, ac = mesh.vertices[static_cast<size_t>(tri[2])] - a;
-      const Eigen::Vector3d pv = d.cross(ac);
-      const double det = ab.dot(pv);
-      if (std::abs(det) < 1e-12) continue;
-      const Eigen::Vector3d tv = origin - a;
-      const double u = tv.dot(pv) / det;
-      if (u < 0 || u > 1) continue;
-      const Eigen::Vector3d qv = tv.cross(ab);
-      const double v = d.dot(qv) / det;
-      if (v < 0 || u + v > 1) continue;
-      const double t = ac.dot(qv) / det;
-      if (t > 0 && t < 1) return true;
+      const auto t = model::rayTriangle(origin, d, mesh.vertices[static_cast<size_t>(tri[0])],
+                                        mesh.vertices[static_cast<size_t>(tri[1])], mesh.vertices[static_cast<size_t>(tri[2])]);
+      if (t && *t > 0 && *t < 1) return true;
     }
     return false;
   };

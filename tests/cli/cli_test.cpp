@@ -9,6 +9,7 @@
 
 #include "session/recording.h"
 #include "support/frames.h"
+#include "support/cli_run.h"
 #include "support/temp_dir.h"
 
 namespace hipnav {
@@ -20,23 +21,8 @@ using hipnav::testing::TempDir;
 using hipnav::testing::writeFile;
 using ::testing::HasSubstr;
 
-struct CliRun {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr together
-};
-
-CliRun cli(const std::string& arguments) {
-  const std::string command = std::string(HIPNAV_CLI) + " " + arguments + " 2>&1";
-  CliRun run;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return run;
-  std::array<char, 4096> buffer{};
-  size_t n = 0;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) run.output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using hipnav::testing::cli;
+using hipnav::testing::CliRun;
 
 std::string demoPlan() { return (sourceDir() / "plans/demo.plan.json").string(); }
 

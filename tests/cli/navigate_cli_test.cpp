@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "support/cli_run.h"
 #include "support/temp_dir.h"
 
 namespace hipnav {
@@ -21,23 +22,8 @@ using hipnav::testing::TempDir;
 using hipnav::testing::writeFile;
 using ::testing::HasSubstr;
 
-struct CliRun {
-  int exit_code = -1;
-  std::string output;
-};
-
-CliRun cli(const std::string& arguments) {
-  const std::string command = std::string(HIPNAV_CLI) + " " + arguments + " 2>&1";
-  CliRun run;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return run;
-  std::array<char, 4096> buffer{};
-  size_t n = 0;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) run.output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using hipnav::testing::cli;
+using hipnav::testing::CliRun;
 
 // Simulates `scenario`, calibrates the drill on its pivot (0.5-4.5 s) and spin (4.5-7.5 s), navigates and
 // evaluates; returns nav-eval's JSON.
