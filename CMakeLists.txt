@@ -26,6 +26,9 @@ find_package(Boost 1.74 REQUIRED)
 find_package(SQLite3 3.40 REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(apriltag 3 REQUIRED)
+# cairo draws the review's charts into PNG and SVG without a display.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(Cairo REQUIRED IMPORTED_TARGET cairo)
 # VTK's IO modules only: rendering and Qt stay in ui/.
 find_package(VTK 9 REQUIRED COMPONENTS
   CommonCore CommonDataModel IOXML)

@@ -14,6 +14,8 @@ packages=(
   libopencv-dev libpcl-dev libapriltag-dev libembree-dev
   # recording, database, streaming
   libzstd-dev libsqlite3-dev libopenigtlink-dev
+  # review charts (PNG and SVG)
+  libcairo2-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev xvfb xauth
 )

@@ -1,5 +1,6 @@
 // hipnav-cli review import (digitized trials into the study database, with their errors) and review report (the
 // seed's Table 1 and the statistics per group).
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -10,13 +11,15 @@
 
 #include "base/error.h"
 #include "base/file_io.h"
+#include "base/json_reader.h"
 #include "commands.h"
 #include "evaluation/measurements.h"
-#include "evaluation/statistics.h"
+#include "evaluation/study_report.h"
 #include "evaluation/study_database.h"
 #include "evaluation/trial_errors.h"
 #include "plan/femur_anatomy.h"
 #include "plan/plan.h"
+#include "sim/digitizer_study.h"
 
 namespace hipnav::cli {
 namespace {
@@ -27,9 +30,10 @@ struct ImportOptions {
 };
 
 int runImport(const ImportOptions& o) {
-  const std::vector<evaluation::TrialRecord> records = evaluation::readMeasurementsCsv(o.file);
+  std::vector<evaluation::TrialRecord> records = evaluation::readMeasurements(o.file);
   if (records.empty()) throw InvalidInput(o.file + ": no trials");
-  // Every trial's plan (relative to the CSV's folder) and its femur's anatomy, once per plan.
+  // Every trial's plan (relative to the measurements' folder) and its femur's anatomy, once per plan. The database
+  // knows a plan by its canonical path, so "plans/a.json" and "./plans/../plans/a.json" are one plan.
   struct PlanData {
     plan::LoadedPlan loaded;
     plan::FemurAnatomy anatomy;
@@ -38,20 +42,22 @@ int runImport(const ImportOptions& o) {
   std::map<std::string, PlanData> plans;
   const std::filesystem::path base = std::filesystem::path(o.file).parent_path();
   std::vector<evaluation::TrialErrors> errors;
-  for (const auto& r : records) {
-    auto it = plans.find(r.plan);
+  for (auto& r : records) {
+    const std::filesystem::path named(r.plan);
+    const std::string file = std::filesystem::weakly_canonical(named.is_absolute() ? named : base / named).string();
+    auto it = plans.find(file);
     if (it == plans.end()) {
-      const std::filesystem::path file = std::filesystem::path(r.plan).is_absolute() ? std::filesystem::path(r.plan) : base / r.plan;
       PlanData data{plan::loadPlan(file), {}, readFileContent(file)};
       plan::AnatomyOptions options;
       options.side = data.loaded.plan.side;
       data.anatomy = plan::analyzeFemur(*data.loaded.model, options);
-      it = plans.emplace(r.plan, std::move(data)).first;
+      it = plans.emplace(file, std::move(data)).first;
     }
+    r.plan = file;
     try {
       errors.push_back(evaluation::computeTrialErrors(it->second.loaded.plan, it->second.anatomy, r.points));
     } catch (const InvalidInput& e) {
-      throw InvalidInput(o.file + ":" + std::to_string(r.first_line) + ": " + e.what() + "; nothing was imported");
+      throw InvalidInput(r.location + ": " + e.what() + "; nothing was imported");
     }
   }
   std::vector<std::pair<std::string, std::string>> plan_texts;
@@ -71,111 +77,80 @@ int runImport(const ImportOptions& o) {
 struct ReportOptions {
   std::string db;
   std::string out;
+  std::string study;
+  std::vector<std::string> bands;
+  double neck_diameter_mm = 31.0;
   bool json = false;
 };
 
-std::string meanSd(const evaluation::Descriptive& d, int digits) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << d.mean << " +- " << d.sd;
-  return s.str();
-}
-
-nlohmann::json describeJson(const evaluation::Descriptive& d) {
-  return {{"n", d.n}, {"mean", d.mean}, {"sd", d.sd}, {"median", d.median}, {"q1", d.q1}, {"q3", d.q3}, {"min", d.min}, {"max", d.max}};
-}
-
 int runReport(const ReportOptions& o) {
   const evaluation::StudyDatabase db(o.db);
-  const std::vector<evaluation::StoredTrial> trials = db.trials();
-  if (trials.empty()) throw InvalidInput(o.db + ": no trials to report");
-  struct Measures {
-    std::vector<double> position, direction, inclination, version;
-  };
-  const char* const kMeasureNames[] = {"position_error_mm", "direction_error_deg", "inclination_error_deg", "version_error_deg"};
-  auto series = [](const Measures& m) { return std::vector<const std::vector<double>*>{&m.position, &m.direction, &m.inclination, &m.version}; };
-  std::map<std::string, Measures> by_group, by_operator;
-  for (const auto& t : trials) {
-    for (Measures* m : {&by_group[t.record.group], &by_operator[t.record.operator_name]}) {
-      m->position.push_back(t.errors.position_error_mm);
-      m->direction.push_back(t.errors.direction_error_deg);
-      m->inclination.push_back(t.errors.inclination_error_deg);
-      m->version.push_back(t.errors.version_error_deg);
-    }
+  evaluation::ReportSettings settings;
+  settings.study = o.study;
+  settings.neck_diameter_mm = o.neck_diameter_mm;
+  for (const auto& b : o.bands) settings.bands.push_back(evaluation::parseBand(b));
+  nlohmann::json report;
+  try {
+    report = evaluation::writeStudyReport(db.trials(), settings, o.out);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.db + ": " + e.what());
   }
-  nlohmann::json report = {{"db", o.db}, {"trials", trials.size()}, {"groups", nlohmann::json::object()}};
-  std::filesystem::create_directories(o.out);
-  std::ofstream csv(std::filesystem::path(o.out) / "table1.csv"), md(std::filesystem::path(o.out) / "table1.md");
-  if (!csv || !md) throw FileError(o.out, "cannot write the tables");
-  csv << "group,n,position_mean_mm,position_sd_mm,direction_mean_deg,direction_sd_deg,inclination_mean_deg,"
-         "inclination_sd_deg,version_mean_deg,version_sd_deg\n";
-  md << "| group | n | position error (mm) | direction error (deg) | inclination error (deg) | version error (deg) |\n"
-     << "|---|---|---|---|---|---|\n";
-  csv << std::setprecision(17);
-  for (const auto& [group, m] : by_group) {
-    nlohmann::json g;
-    std::vector<evaluation::Descriptive> d;
-    for (size_t k = 0; k < 4; ++k) {
-      d.push_back(evaluation::describe(*series(m)[k]));
-      g[kMeasureNames[k]] = describeJson(d.back());
-    }
-    report["groups"][group] = g;
-    csv << group << ',' << d[0].n;
-    for (const auto& x : d) csv << ',' << x.mean << ',' << x.sd;
-    csv << '\n';
-    md << "| " << group << " | " << d[0].n << " | " << meanSd(d[0], 2) << " | " << meanSd(d[1], 2) << " | " << meanSd(d[2], 2)
-       << " | " << meanSd(d[3], 2) << " |\n";
-  }
-  // One-way ANOVA across groups and across operators; t-tests between every pair of groups.
-  auto anovaOver = [&](const std::map<std::string, Measures>& split) {
-    nlohmann::json j = nlohmann::json::object();
-    if (split.size() < 2) return j;
-    for (size_t k = 0; k < 4; ++k) {
-      std::vector<std::vector<double>> groups;
-      for (const auto& [name, m] : split) groups.push_back(*series(m)[k]);
-      try {
-        const evaluation::Anova a = evaluation::oneWayAnova(groups);
-        j[kMeasureNames[k]] = {{"f", a.f}, {"df_between", a.df_between}, {"df_within", a.df_within}, {"p", a.p}};
-      } catch (const InvalidInput& e) {
-        j[kMeasureNames[k]] = {{"unavailable", e.what()}};
-      }
-    }
-    return j;
-  };
-  report["anova_groups"] = anovaOver(by_group);
-  report["anova_operators"] = anovaOver(by_operator);
-  nlohmann::json tests = nlohmann::json::array();
-  for (auto a = by_group.begin(); a != by_group.end(); ++a)
-    for (auto b = std::next(a); b != by_group.end(); ++b)
-      for (size_t k = 0; k < 4; ++k) {
-        nlohmann::json t = {{"groups", {a->first, b->first}}, {"measure", kMeasureNames[k]}};
-        try {
-          const auto s = evaluation::studentTTest(*series(a->second)[k], *series(b->second)[k]);
-          const auto w = evaluation::welchTTest(*series(a->second)[k], *series(b->second)[k]);
-          t["student"] = {{"t", s.t}, {"df", s.df}, {"p", s.p}};
-          t["welch"] = {{"t", w.t}, {"df", w.df}, {"p", w.p}};
-        } catch (const InvalidInput& e) {
-          t["unavailable"] = e.what();
-        }
-        tests.push_back(t);
-      }
-  report["t_tests"] = tests;
-  csv.close();
-  md.close();
-  if (!csv || !md) throw FileError(o.out, "writing the tables failed");
-  std::ofstream(std::filesystem::path(o.out) / "statistics.json") << report.dump(2) << '\n';
   if (o.json) {
     std::cout << report.dump(2) << '\n';
     return kExitOk;
   }
-  std::cout << "Review of " << o.db << ": " << trials.size() << " trials\n\n";
-  std::cout << readFileContent(std::filesystem::path(o.out) / "table1.md");
+  std::cout << "Review of " << o.db << ": " << report["trials"] << " trials\n\n";
+  std::cout << readFileContent(std::filesystem::path(o.out) / "table1.md") << '\n';
   for (const char* over : {"anova_groups", "anova_operators"})
     for (const auto& [measure, a] : report[over].items())
       if (a.contains("f"))
         std::cout << "ANOVA " << (std::string(over) == "anova_groups" ? "across groups" : "across operators") << ", "
                   << measure << ": F(" << a["df_between"] << ", " << a["df_within"] << ") = " << std::setprecision(4)
                   << a["f"].get<double>() << ", p = " << a["p"].get<double>() << '\n';
-  std::cout << "written: " << o.out << "/table1.csv, table1.md, statistics.json\n";
+  std::cout << "written: " << o.out << "/report.html, table1.csv, table1.md, statistics.json, "
+            << "boxplot_absolute, boxplot_signed, entry_scatter, angle_scatter (.png, .svg)\n";
+  return kExitOk;
+}
+
+struct SimulateOptions {
+  std::string plan;
+  std::string out;
+  std::string truth;
+  std::vector<std::string> groups;
+  sim::DigitizerStudyOptions study;
+};
+
+// A simulated study with known errors: the digitized trials (CSV, or JSON by the extension) and what the review
+// should find for each (JSON).
+int runSimulate(SimulateOptions o) {
+  const plan::LoadedPlan loaded = plan::loadPlan(o.plan);
+  plan::AnatomyOptions anatomy_options;
+  anatomy_options.side = loaded.plan.side;
+  const plan::FemurAnatomy anatomy = plan::analyzeFemur(*loaded.model, anatomy_options);
+  if (!o.groups.empty()) {
+    o.study.groups.clear();
+    for (const auto& g : o.groups) o.study.groups.push_back(sim::parseDrillingGroup(g));
+  }
+  // The trials name the plan relative to the measurements' folder, so the pair can move together.
+  const std::filesystem::path out_dir = std::filesystem::absolute(o.out).parent_path();
+  o.study.plan_path = std::filesystem::relative(std::filesystem::absolute(o.plan), out_dir).generic_string();
+  const sim::DigitizerStudy study = sim::simulateDigitizerStudy(loaded.plan, anatomy, o.study);
+  if (std::filesystem::path(o.out).extension() == ".json")
+    writeJsonFile(o.out, evaluation::measurementsJson(study.trials));
+  else
+    writeFileAtomically(o.out, evaluation::formatMeasurementsCsv(study.trials));
+  if (!o.truth.empty()) {
+    nlohmann::json list = nlohmann::json::array();
+    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    for (const auto& k : study.truth)
+      list.push_back({{"trial", k.trial}, {"position_error_mm", k.position_error_mm}, {"direction_error_deg", k.direction_error_deg},
+                      {"inclination_error_deg", k.inclination_error_deg}, {"version_error_deg", number(k.version_error_deg)},
+                      {"entry_u_mm", k.entry_u_mm}, {"entry_v_mm", k.entry_v_mm}});
+    writeJsonFile(o.truth, {{"format", "hipnav-study-truth"}, {"version", 1}, {"study", o.study.study},
+                            {"digitizer_noise_mm", o.study.digitizer_noise_mm}, {"trials", list}});
+  }
+  std::cout << "simulated " << study.trials.size() << " trials (" << o.study.groups.size() << " groups of "
+            << o.study.trials_per_group << ") into " << o.out << (o.truth.empty() ? "" : ", known errors in " + o.truth) << '\n';
   return kExitOk;
 }
 
@@ -185,16 +160,32 @@ void addReviewCommands(CLI::App& app, Action& action) {
   CLI::App* review = app.add_subcommand("review", "Post-operative review: import digitized trials, report errors per group");
   review->require_subcommand(1);
   static ImportOptions import;
-  CLI::App* i = review->add_subcommand("import", "Import a measurements CSV (all trials or none) into a study database");
+  CLI::App* i = review->add_subcommand("import", "Import a measurements file (all trials or none) into a study database");
   i->add_option("--db", import.db, "Study database (SQLite, created if missing)")->required();
-  i->add_option("FILE", import.file, "Measurements CSV, version 1 (plans relative to its folder)")->required();
+  i->add_option("FILE", import.file, "Measurements, CSV or JSON (.json), version 1; plans relative to its folder")->required();
   i->callback([&action] { action = [] { return runImport(import); }; });
   static ReportOptions report;
-  CLI::App* r = review->add_subcommand("report", "Table 1 (mean +- SD per group), ANOVA and t-tests");
+  CLI::App* r = review->add_subcommand("report", "Table 1 (mean +- SD per group), ANOVA, t-tests, box and scatter plots");
   r->add_option("--db", report.db, "Study database")->required();
-  r->add_option("--out", report.out, "Folder for table1.csv, table1.md and statistics.json")->required();
+  r->add_option("--out", report.out, "Folder for report.html, table1.csv/.md, statistics.json and the figures")->required();
+  r->add_option("--study", report.study, "Report this study only (default: every study)");
+  r->add_option("--band", report.bands, "An extra band NAME:MM:DEG counted per group, e.g. good:2:2 (repeatable)");
+  r->add_option("--neck-diameter-mm", report.neck_diameter_mm, "The femoral-neck circle of the entry scatter")
+      ->capture_default_str()->check(CLI::PositiveNumber);
   r->add_flag("--json", report.json, "Print every number as JSON");
   r->callback([&action] { action = [] { return runReport(report); }; });
+  static SimulateOptions simulate;
+  CLI::App* s = review->add_subcommand("simulate", "A simulated study: holes drilled off the plan by known errors, digitized");
+  s->add_option("--plan", simulate.plan, "Plan (with its femur model and fiducials)")->required()->check(CLI::ExistingFile);
+  s->add_option("--out", simulate.out, "Measurements to write: .csv, or .json")->required();
+  s->add_option("--truth", simulate.truth, "Known errors per trial (JSON)");
+  s->add_option("--group", simulate.groups, "NAME:ENTRY_SD_MM:INC_MEAN:INC_SD:VER_MEAN:VER_SD (repeatable; default: 3 groups)");
+  s->add_option("--trials", simulate.study.trials_per_group, "Trials per group")->capture_default_str();
+  s->add_option("--operators", simulate.study.operators_per_group, "Operators per group")->capture_default_str();
+  s->add_option("--noise-mm", simulate.study.digitizer_noise_mm, "Digitizer noise, SD per axis (mm)")->capture_default_str();
+  s->add_option("--study", simulate.study.study, "Study name")->capture_default_str();
+  s->add_option("--seed", simulate.study.seed, "Random seed")->capture_default_str();
+  s->callback([&action] { action = [] { return runSimulate(simulate); }; });
 }
 
 }  // namespace hipnav::cli

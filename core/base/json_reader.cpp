@@ -2,6 +2,8 @@
 #include "base/json_reader.h"
 
 #include <cmath>
+#include <set>
+#include <vector>
 
 #include "base/error.h"
 #include "base/file_io.h"
@@ -23,8 +25,20 @@ nlohmann::json readJsonFile(const std::filesystem::path& file) {
 
 nlohmann::json parseJsonText(const std::string& text, const std::string& source) {
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw FormatError(source, "", "file is empty");
+  // nlohmann keeps the last of duplicated keys without a word; a plan or a measurement given twice is refused.
+  std::vector<std::set<std::string>> keys;
+  const nlohmann::json::parser_callback_t refuse_duplicates = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+    if (event == nlohmann::json::parse_event_t::object_start) {
+      keys.emplace_back();
+    } else if (event == nlohmann::json::parse_event_t::object_end) {
+      keys.pop_back();
+    } else if (event == nlohmann::json::parse_event_t::key && !keys.back().insert(parsed.get<std::string>()).second) {
+      throw FormatError(source, parsed.get<std::string>(), "this key is given twice in one object");
+    }
+    return true;
+  };
   try {
-    return nlohmann::json::parse(text);
+    return nlohmann::json::parse(text, refuse_duplicates);
   } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for overflowing numbers
     throw FormatError(source, "", "not valid JSON: " + withoutExceptionTag(e.what()));
   }

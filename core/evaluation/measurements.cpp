@@ -3,12 +3,14 @@
 
 #include <charconv>
 #include <cmath>
+#include <iomanip>
 #include <map>
 #include <set>
 #include <sstream>
 
 #include "base/error.h"
 #include "base/file_io.h"
+#include "base/json_reader.h"
 
 namespace hipnav::evaluation {
 namespace {
@@ -53,8 +55,10 @@ std::vector<std::string> splitCsv(const std::string& line, const std::string& wh
 
 double number(const std::string& cell, const std::string& where, const char* column) {
   double v = 0;
-  const char* end = cell.data() + cell.size();
-  const auto result = std::from_chars(cell.data(), end, v);
+  const char* begin = cell.data();
+  const char* end = begin + cell.size();
+  if (cell.size() > 1 && cell[0] == '+' && cell[1] != '-') ++begin;  // spreadsheets write "+1.5"; from_chars does not take it
+  const auto result = std::from_chars(begin, end, v);
   if (cell.empty() || result.ec != std::errc() || result.ptr != end || !std::isfinite(v))
     throw FormatError(where, column, "not a finite number: '" + cell + "'");
   return v;
@@ -69,9 +73,11 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
   std::vector<std::string> header;
   std::map<std::string, size_t> column;
   std::vector<TrialRecord> trials;
-  std::set<std::string> finished;  // trial ids whose rows have ended
-  std::map<std::string, double> units_of;  // per trial: mm per unit
-  std::map<std::string, std::set<std::string>> points_of;  // per trial: the point names given
+  // A trial is its study and id: two studies may both have a T001.
+  using TrialKey = std::pair<std::string, std::string>;
+  std::set<TrialKey> finished;  // trials whose rows have ended
+  std::map<TrialKey, double> units_of;  // per trial: mm per unit
+  std::map<TrialKey, std::set<std::string>> points_of;  // per trial: the point names given
   while (std::getline(in, line)) {
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -92,10 +98,12 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
     auto cell = [&](const char* name) -> const std::string& { return cells[column.at(name)]; };
     const std::string& id = cell("trial");
     if (id.empty()) throw FormatError(where, "trial", "empty");
-    if (trials.empty() || trials.back().points.id != id) {
-      if (finished.count(id))
-        throw FormatError(where, "trial", "trial " + id + " appears again after other trials (a duplicated trial id?)");
-      if (!trials.empty()) finished.insert(trials.back().points.id);
+    const TrialKey key{cell("study"), id};
+    if (trials.empty() || TrialKey{trials.back().study, trials.back().points.id} != key) {
+      if (finished.count(key))
+        throw FormatError(where, "trial", "trial " + id + " of study " + key.first +
+                                              " appears again after other trials (a duplicated trial id?)");
+      if (!trials.empty()) finished.insert({trials.back().study, trials.back().points.id});
       TrialRecord t;
       t.points.id = id;
       t.study = cell("study");
@@ -105,6 +113,7 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
       t.plan = cell("plan");
       t.procedure_s = cell("procedure_s").empty() ? 0 : number(cell("procedure_s"), where, "procedure_s");
       t.first_line = line_no;
+      t.location = where;
       trials.push_back(t);
     }
     TrialRecord& t = trials.back();
@@ -118,13 +127,13 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
     const std::string& unit = cell("units");
     const double scale = unit == "mm" ? 1.0 : unit == "cm" ? 10.0 : unit == "m" ? 1000.0 : 0.0;
     if (scale == 0) throw FormatError(where, "units", "'" + unit + "' is not mm, cm or m");
-    const auto [it, first] = units_of.try_emplace(id, scale);
+    const auto [it, first] = units_of.try_emplace(key, scale);
     if (!first && it->second != scale) throw FormatError(where, "units", "trial " + id + " mixes units");
     const Eigen::Vector3d p = scale * Eigen::Vector3d(number(cell("x"), where, "x"), number(cell("y"), where, "y"),
                                                       number(cell("z"), where, "z"));
     const std::string& point = cell("point");
     if (point.empty()) throw FormatError(where, "point", "empty");
-    if (!points_of[id].insert(point).second)
+    if (!points_of[key].insert(point).second)
       throw FormatError(where, "point", point + " is given twice in trial " + id);
     if (point == "entry")
       t.points.entry_mm = p;
@@ -136,7 +145,7 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
   if (header.empty()) throw FormatError(source, "header", "no header line");
   for (const TrialRecord& t : trials)
     for (const char* needed : {"entry", "along"})
-      if (!points_of[t.points.id].count(needed))
+      if (!points_of[{t.study, t.points.id}].count(needed))
         throw FormatError(source + ":" + std::to_string(t.first_line), "point",
                           "trial " + t.points.id + " has no '" + needed + "' point");
   return trials;
@@ -144,6 +153,117 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
 
 std::vector<TrialRecord> readMeasurementsCsv(const std::filesystem::path& file) {
   return parseMeasurementsCsv(readFileContent(file), file.string());
+}
+
+std::vector<TrialRecord> parseMeasurementsJson(const std::string& text, const std::string& source) {
+  const nlohmann::json doc = parseJsonText(text, source);
+  const JsonObjectReader root(doc, source);
+  if (root.string("format") != "hipnav-measurements") root.fail("format", "expected \"hipnav-measurements\"");
+  if (root.integer("version") != 1) root.fail("version", "this build reads version 1");
+  const nlohmann::json& list = root.array("trials");
+  std::vector<TrialRecord> trials;
+  std::set<std::pair<std::string, std::string>> seen;
+  for (size_t i = 0; i < list.size(); ++i) {
+    const JsonObjectReader t(list[i], source, "trials[" + std::to_string(i) + "]");
+    TrialRecord r;
+    r.points.id = t.string("trial");
+    if (r.points.id.empty()) t.fail("trial", "empty");
+    r.study = t.string("study");
+    r.group = t.string("group");
+    r.operator_name = t.string("operator");
+    r.date = t.string("date", "");
+    r.plan = t.string("plan");
+    r.procedure_s = t.number("procedure_s", 0.0);
+    r.notes = t.string("notes", "");
+    r.location = source + ": trials[" + std::to_string(i) + "]";
+    if (!seen.insert({r.study, r.points.id}).second)
+      t.fail("trial", "trial " + r.points.id + " of study " + r.study + " is given twice");
+    const std::string unit = t.string("units");
+    const double scale = unit == "mm" ? 1.0 : unit == "cm" ? 10.0 : unit == "m" ? 1000.0 : 0.0;
+    if (scale == 0) t.fail("units", "'" + unit + "' is not mm, cm or m");
+    const nlohmann::json& points = t.array("points");
+    std::set<std::string> names;
+    for (size_t k = 0; k < points.size(); ++k) {
+      const JsonObjectReader p(points[k], source, t.fieldPath("points") + "[" + std::to_string(k) + "]");
+      const std::string name = p.string("name");
+      if (name.empty()) p.fail("name", "empty");
+      if (!names.insert(name).second) p.fail("name", name + " is given twice in trial " + r.points.id);
+      const Eigen::Vector3d xyz = scale * p.vector3("xyz");
+      if (name == "entry")
+        r.points.entry_mm = xyz;
+      else if (name == "along")
+        r.points.along_mm = xyz;
+      else
+        r.points.fiducials_mm.emplace_back(name, xyz);
+    }
+    if (!names.count("entry")) t.fail("points", "trial " + r.points.id + " has no 'entry' point");
+    if (t.has("direction")) {  // entry + drilling direction instead of a second point
+      if (names.count("along")) t.fail("direction", "give either an 'along' point or a direction, not both");
+      const Eigen::Vector3d d = t.vector3("direction");
+      if (d.norm() < 1e-9) t.fail("direction", "zero vector");
+      r.points.along_mm = r.points.entry_mm + kAlongFromDirectionMm * d.normalized();
+    } else if (!names.count("along")) {
+      t.fail("points", "trial " + r.points.id + " has no 'along' point and no direction");
+    }
+    for (const auto& key : t.unreadKeys()) t.fail(key, "unknown field (a typo?)");
+    trials.push_back(std::move(r));
+  }
+  for (const auto& key : root.unreadKeys()) root.fail(key, "unknown field (a typo?)");
+  return trials;
+}
+
+std::vector<TrialRecord> readMeasurements(const std::filesystem::path& file) {
+  const std::string text = readFileContent(file);
+  return file.extension() == ".json" ? parseMeasurementsJson(text, file.string()) : parseMeasurementsCsv(text, file.string());
+}
+
+namespace {
+std::string csvCell(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos && s.find_first_of(" \t") != 0 &&
+      (s.empty() || s.find_last_of(" \t") != s.size() - 1))
+    return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + '"';
+}
+}  // namespace
+
+std::string formatMeasurementsCsv(const std::vector<TrialRecord>& trials) {
+  std::ostringstream out;
+  out << "# hipnav measurements v1\n";
+  for (size_t i = 0; i < kColumnCount; ++i) out << (i ? "," : "") << kColumns[i];
+  out << '\n' << std::setprecision(17);
+  for (const TrialRecord& t : trials) {
+    for (const char c : t.notes + t.study + t.group + t.operator_name + t.date + t.plan + t.points.id)
+      if (c == '\n' || c == '\r') throw InvalidInput("trial " + t.points.id + ": a line break cannot be written to the CSV");
+    bool first = true;
+    auto row = [&](const std::string& name, const Eigen::Vector3d& p) {
+      out << csvCell(t.points.id) << ',' << csvCell(t.study) << ',' << csvCell(t.group) << ',' << csvCell(t.operator_name)
+          << ',' << csvCell(t.date) << ',' << csvCell(t.plan) << ',';
+      if (t.procedure_s != 0) out << t.procedure_s;
+      out << ',' << csvCell(name) << ',' << p.x() << ',' << p.y() << ',' << p.z() << ",mm," << (first ? csvCell(t.notes) : "") << '\n';
+      first = false;
+    };
+    for (const auto& [name, p] : t.points.fiducials_mm) row(name, p);
+    row("entry", t.points.entry_mm);
+    row("along", t.points.along_mm);
+  }
+  return out.str();
+}
+
+nlohmann::json measurementsJson(const std::vector<TrialRecord>& trials) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const TrialRecord& t : trials) {
+    nlohmann::json points = nlohmann::json::array();
+    auto add = [&](const std::string& name, const Eigen::Vector3d& p) { points.push_back({{"name", name}, {"xyz", {p.x(), p.y(), p.z()}}}); };
+    for (const auto& [name, p] : t.points.fiducials_mm) add(name, p);
+    add("entry", t.points.entry_mm);
+    add("along", t.points.along_mm);
+    list.push_back({{"trial", t.points.id}, {"study", t.study}, {"group", t.group}, {"operator", t.operator_name},
+                    {"date", t.date}, {"plan", t.plan}, {"procedure_s", t.procedure_s}, {"units", "mm"},
+                    {"notes", t.notes}, {"points", points}});
+  }
+  return {{"format", "hipnav-measurements"}, {"version", 1}, {"trials", list}};
 }
 
 }  // namespace hipnav::evaluation

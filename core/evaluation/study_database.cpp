@@ -3,7 +3,11 @@
 
 #include <sqlite3.h>
 
+#include <cmath>
+#include <limits>
 #include <map>
+
+#include "geometry/pose_json.h"
 
 #include "base/error.h"
 
@@ -35,7 +39,21 @@ CREATE TABLE errors (trial_id INTEGER PRIMARY KEY REFERENCES trials(id), fre_mm 
 CREATE TABLE fiducial_residuals (trial_id INTEGER NOT NULL REFERENCES trials(id), name TEXT NOT NULL, ord INTEGER NOT NULL,
                                  residual_mm REAL NOT NULL, outlier INTEGER NOT NULL, PRIMARY KEY (trial_id, name));
 )sql";
-const char* const kMigrations[] = {kSchemaV1};
+// Version 2: version_error_deg may be NULL (a proximal model has no version), and the registration found at import
+// (model_from_digitizer, 16 numbers row-major as JSON text; NULL for trials imported by version 1) is kept.
+const char* const kMigrationV2 = R"sql(
+CREATE TABLE errors_v2 (trial_id INTEGER PRIMARY KEY REFERENCES trials(id), fre_mm REAL NOT NULL,
+                        position_error_mm REAL NOT NULL, direction_error_deg REAL NOT NULL,
+                        inclination_error_deg REAL NOT NULL, version_error_deg REAL,
+                        entry_u_mm REAL NOT NULL, entry_v_mm REAL NOT NULL,
+                        entry_x_mm REAL NOT NULL, entry_y_mm REAL NOT NULL, entry_z_mm REAL NOT NULL,
+                        dir_x REAL NOT NULL, dir_y REAL NOT NULL, dir_z REAL NOT NULL,
+                        within_guidance INTEGER NOT NULL, acceptable INTEGER NOT NULL, model_from_digitizer TEXT);
+INSERT INTO errors_v2 SELECT *, NULL FROM errors;
+DROP TABLE errors;
+ALTER TABLE errors_v2 RENAME TO errors;
+)sql";
+const char* const kMigrations[] = {kSchemaV1, kMigrationV2};
 
 class Statement {
  public:
@@ -50,8 +68,11 @@ class Statement {
     sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
     return *this;
   }
-  Statement& bind(int i, double v) {
-    sqlite3_bind_double(stmt_, i, v);
+  Statement& bind(int i, double v) {  // NaN (a value that does not exist) is stored as NULL
+    if (std::isnan(v))
+      sqlite3_bind_null(stmt_, i);
+    else
+      sqlite3_bind_double(stmt_, i, v);
     return *this;
   }
   Statement& bind(int i, std::int64_t v) {
@@ -74,7 +95,11 @@ class Statement {
     sqlite3_clear_bindings(stmt_);
   }
   std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
-  double real(int column) const { return sqlite3_column_double(stmt_, column); }
+  double real(int column) const {
+    return sqlite3_column_type(stmt_, column) == SQLITE_NULL ? std::numeric_limits<double>::quiet_NaN()
+                                                              : sqlite3_column_double(stmt_, column);
+  }
+  bool isNull(int column) const { return sqlite3_column_type(stmt_, column) == SQLITE_NULL; }
   std::string text(int column) const {
     const auto* t = reinterpret_cast<const char*>(sqlite3_column_text(stmt_, column));
     return t ? std::string(t, static_cast<size_t>(sqlite3_column_bytes(stmt_, column))) : std::string();
@@ -174,8 +199,18 @@ void StudyDatabase::importTrials(const std::vector<TrialRecord>& records, const 
   Impl& d = *impl_;
   d.exec("BEGIN IMMEDIATE;");
   try {
+    // A plan is stored once; trials refer to it. A file that changed since is refused: the earlier trials were
+    // measured against the earlier plan, and replacing it would silently change their meaning.
     for (const auto& [path, json] : plans) {
-      Statement s(d.db, "INSERT INTO plans (path, json) VALUES (?, ?) ON CONFLICT (path) DO UPDATE SET json = excluded.json;", d.file);
+      Statement known(d.db, "SELECT json FROM plans WHERE path = ?;", d.file);
+      known.bind(1, path);
+      if (known.step()) {
+        if (known.text(0) != json)
+          throw InvalidInput("study database: plan " + path + " differs from the one stored with earlier trials; save an "
+                             "edited plan under a new name; nothing was imported");
+        continue;
+      }
+      Statement s(d.db, "INSERT INTO plans (path, json) VALUES (?, ?);", d.file);
       s.bind(1, path).bind(2, json).run();
     }
     Statement trial(d.db,
@@ -184,7 +219,7 @@ void StudyDatabase::importTrials(const std::vector<TrialRecord>& records, const 
                     d.file);
     Statement point(d.db, "INSERT INTO measurements (trial_id, point, ord, x_mm, y_mm, z_mm) VALUES (?, ?, ?, ?, ?, ?);", d.file);
     Statement error(d.db,
-                    "INSERT INTO errors VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);", d.file);
+                    "INSERT INTO errors VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);", d.file);
     Statement residual(d.db, "INSERT INTO fiducial_residuals VALUES (?, ?, ?, ?, ?);", d.file);
     Statement exists(d.db, "SELECT 1 FROM trials WHERE study_id = ? AND trial_key = ?;", d.file);
     for (size_t i = 0; i < records.size(); ++i) {
@@ -195,14 +230,16 @@ void StudyDatabase::importTrials(const std::vector<TrialRecord>& records, const 
                                         "SELECT id FROM study_groups WHERE study_id = ? AND name = ?;", {r.group}, study);
       const std::int64_t op = d.idOf("INSERT OR IGNORE INTO operators (study_id, name) VALUES (?, ?);",
                                      "SELECT id FROM operators WHERE study_id = ? AND name = ?;", {r.operator_name}, study);
-      const std::int64_t plan = d.idOf("INSERT OR IGNORE INTO plans (path, json) VALUES (?, '');",
-                                       "SELECT id FROM plans WHERE path = ?;", {r.plan});
+      Statement plan_id(d.db, "SELECT id FROM plans WHERE path = ?;", d.file);
+      plan_id.bind(1, r.plan);
+      if (!plan_id.step()) throw InvalidInput("study database: trial " + r.points.id + " names plan " + r.plan + ", which was not given");
+      const std::int64_t plan = plan_id.integer(0);
       exists.bind(1, study).bind(2, r.points.id);
       const bool duplicate = exists.step();
       exists.reset();
       if (duplicate)
-        throw InvalidInput("study database: trial " + r.points.id + " (line " + std::to_string(r.first_line) +
-                           ") is already in study " + r.study + "; nothing was imported");
+        throw InvalidInput("study database: trial " + r.points.id + " (" + r.location + ") is already in study " + r.study +
+                           "; nothing was imported");
       trial.bind(1, study).bind(2, group).bind(3, op).bind(4, plan).bind(5, r.points.id).bind(6, r.date)
           .bind(7, r.procedure_s).bind(8, r.notes).bind(9, static_cast<std::int64_t>(r.first_line)).run();
       const std::int64_t id = sqlite3_last_insert_rowid(d.db);
@@ -217,7 +254,8 @@ void StudyDatabase::importTrials(const std::vector<TrialRecord>& records, const 
           .bind(5, e.inclination_error_deg).bind(6, e.version_error_deg).bind(7, e.entry_offset_mm.x())
           .bind(8, e.entry_offset_mm.y()).bind(9, e.entry_mm.x()).bind(10, e.entry_mm.y()).bind(11, e.entry_mm.z())
           .bind(12, e.direction.x()).bind(13, e.direction.y()).bind(14, e.direction.z())
-          .bind(15, static_cast<std::int64_t>(e.within_guidance)).bind(16, static_cast<std::int64_t>(e.acceptable)).run();
+          .bind(15, static_cast<std::int64_t>(e.within_guidance)).bind(16, static_cast<std::int64_t>(e.acceptable))
+          .bind(17, geometry::rowMajorJson(e.model_from_digitizer).dump()).run();
       std::int64_t k = 0;
       for (const auto& f : e.residuals)
         residual.bind(1, id).bind(2, f.name).bind(3, k++).bind(4, f.residual_mm).bind(5, static_cast<std::int64_t>(f.outlier)).run();
@@ -256,7 +294,7 @@ std::vector<StoredTrial> StudyDatabase::readTrials() const {
               "SELECT t.id, st.name, g.name, o.name, p.path, t.trial_key, t.date, t.procedure_s, t.notes, t.first_line, "
               "e.fre_mm, e.position_error_mm, e.direction_error_deg, e.inclination_error_deg, e.version_error_deg, "
               "e.entry_u_mm, e.entry_v_mm, e.entry_x_mm, e.entry_y_mm, e.entry_z_mm, e.dir_x, e.dir_y, e.dir_z, "
-              "e.within_guidance, e.acceptable FROM trials t JOIN studies st ON st.id = t.study_id "
+              "e.within_guidance, e.acceptable, e.model_from_digitizer FROM trials t JOIN studies st ON st.id = t.study_id "
               "JOIN study_groups g ON g.id = t.group_id JOIN operators o ON o.id = t.operator_id JOIN plans p ON p.id = t.plan_id "
               "JOIN errors e ON e.trial_id = t.id ORDER BY t.id;",
               d.file);
@@ -282,6 +320,7 @@ std::vector<StoredTrial> StudyDatabase::readTrials() const {
     e.direction = {s.real(20), s.real(21), s.real(22)};
     e.within_guidance = s.integer(23) != 0;
     e.acceptable = s.integer(24) != 0;
+    if (!s.isNull(25)) e.model_from_digitizer = geometry::readRowMajorPose(nlohmann::json::parse(s.text(25)), d.file, "model_from_digitizer");
     index[s.integer(0)] = out.size();
     out.push_back(std::move(t));
   }

@@ -14,7 +14,7 @@
 
 namespace hipnav::evaluation {
 
-constexpr int kStudySchemaVersion = 1;
+constexpr int kStudySchemaVersion = 2;
 
 // A trial as stored: its record and its errors (the points are in the digitizer frame, mm).
 struct StoredTrial {

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 
 #include "base/error.h"
@@ -66,7 +67,9 @@ TrialErrors computeTrialErrors(const plan::Plan& plan, const plan::FemurAnatomy&
   r.direction_error_deg = std::atan2(r.direction.cross(d).norm(), r.direction.dot(d)) * kDegPerRad;
   r.entry_offset_mm = {(r.entry_mm - target.entry_mm).dot(target.u), (r.entry_mm - target.entry_mm).dot(target.v)};
   r.inclination_error_deg = anatomy.inclinationDeg(r.direction) - anatomy.inclinationDeg(plan.direction);
-  r.version_error_deg = anatomy.versionDeg(r.direction) - anatomy.versionDeg(plan.direction);
+  // Without the distal femur there is no version to err in: NaN, stored as NULL and left out of the statistics.
+  r.version_error_deg = anatomy.has_condyles ? anatomy.versionDeg(r.direction) - anatomy.versionDeg(plan.direction)
+                                             : std::numeric_limits<double>::quiet_NaN();
   r.within_guidance = r.position_error_mm < plan.position_threshold_mm && r.direction_error_deg < plan.angle_threshold_deg;
   r.acceptable = r.position_error_mm <= kAcceptablePositionMm && r.direction_error_deg <= kAcceptableAngleDeg;
   return r;

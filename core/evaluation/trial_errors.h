@@ -41,7 +41,7 @@ struct TrialErrors {
   double position_error_mm = 0;      // entry to planned entry
   double direction_error_deg = 0;    // axis to planned direction
   double inclination_error_deg = 0;  // measured - planned: + is relative varus
-  double version_error_deg = 0;      // measured - planned: + is more anteversion (0 without the distal femur)
+  double version_error_deg = 0;      // measured - planned: + is more anteversion (NaN without the distal femur)
   Eigen::Vector2d entry_offset_mm = Eigen::Vector2d::Zero();  // entry error on the plan's bullseye axes (u, v)
   bool within_guidance = false;      // inside the plan's position and angle thresholds
   bool acceptable = false;           // inside 4 mm and 4 deg

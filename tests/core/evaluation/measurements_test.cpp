@@ -49,7 +49,7 @@ TEST(Measurements, BadRowsNameTheLineAndTheColumn) {
       {kHeader + row("T1", "F01", "1,2,3") + row("T1", "F02", "1,2,3", "mm", "other"), "m.csv:4: group"},
       {kHeader + row("T1", "F01", "1,2,3") + row("T1", "F01", "1,2,4"), "m.csv:4: point: F01 is given twice"},
       {kHeader + row("T1", "F01", "1,2,3") + row("T1", "along", "1,2,4"), "m.csv:3: point: trial T1 has no 'entry' point"},
-      {kHeader + t1 + row("T2", "F01", "1,2,3") + row("T1", "F02", "1,2,3"), "m.csv:7: trial: trial T1 appears again"},
+      {kHeader + t1 + row("T2", "F01", "1,2,3") + row("T1", "F02", "1,2,3"), "m.csv:7: trial: trial T1 of study S1 appears again"},
       {kHeader + "T1,S1,AR,op1\n", "m.csv:3: row: 4 cells"},
       {"# nothing\n", "m.csv: header"},
       {"trial,trial,study\n", "m.csv:1: trial: the header names this column twice"},
