@@ -197,15 +197,16 @@ std::vector<TrialRecord> parseMeasurementsJson(const std::string& text, const st
         r.points.fiducials_mm.emplace_back(name, xyz);
     }
     if (!names.count("entry")) t.fail("points", "trial " + r.points.id + " has no 'entry' point");
-    if (t.has("direction")) {  // entry + drilling direction instead of a second point
+    const bool has_direction = t.has("direction");  // entry + drilling direction instead of a second point
+    const Eigen::Vector3d direction = has_direction ? t.vector3("direction") : Eigen::Vector3d::Zero();
+    for (const auto& key : t.unreadKeys()) t.fail(key, "unknown field (a typo?)");  // first: a typo explains the rest
+    if (has_direction) {
       if (names.count("along")) t.fail("direction", "give either an 'along' point or a direction, not both");
-      const Eigen::Vector3d d = t.vector3("direction");
-      if (d.norm() < 1e-9) t.fail("direction", "zero vector");
-      r.points.along_mm = r.points.entry_mm + kAlongFromDirectionMm * d.normalized();
+      if (direction.norm() < 1e-9) t.fail("direction", "zero vector");
+      r.points.along_mm = r.points.entry_mm + kAlongFromDirectionMm * direction.normalized();
     } else if (!names.count("along")) {
       t.fail("points", "trial " + r.points.id + " has no 'along' point and no direction");
     }
-    for (const auto& key : t.unreadKeys()) t.fail(key, "unknown field (a typo?)");
     trials.push_back(std::move(r));
   }
   for (const auto& key : root.unreadKeys()) root.fail(key, "unknown field (a typo?)");

@@ -5,13 +5,16 @@
 #include <sys/wait.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <iomanip>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "evaluation/study_database.h"
 #include "support/cli_run.h"
 #include "support/temp_dir.h"
 
@@ -116,6 +119,95 @@ TEST(ReviewCli, BadMeasurementsImportNothing) {
   EXPECT_EQ(units.exit_code, 2);
   EXPECT_THAT(units.output, HasSubstr("units.csv:2: units: 'feet' is not mm, cm or m"));
 }
+
+// The simulated study of the issue: 3 groups x 30 trials digitized in frames of their own, no digitizer noise.
+// Every trial's errors are the known ones to 1e-6, and the report's statistics are scipy.stats' on the known
+// errors (tests/data/review/scipy_reference.py recomputes the values below).
+struct ScipyReference {
+  const char* measure;
+  double mean[3], sd[3];
+  double anova_f, anova_p, welch_t, welch_p, student_t, student_p;  // ANOVA of the 3 groups; t-tests author vs volunteers
+};
+const ScipyReference kScipy[] = {
+    {"position_error_mm", {1.7279006688959295, 1.5711954592293438, 2.080527807345974}, {0.7195242479340108, 0.6183764305164886, 0.8031222705824271}, 3.9640078661622082, 0.022512874988976913, -1.7911777705823406, 0.07854546494723155, -1.7911777705823406, 0.07848286886839573},
+    {"direction_error_deg", {1.4517305922978372, 1.6958007626623233, 1.9680086628404765}, {0.7420059782914807, 0.857070120588169, 0.9882099793315743}, 2.654266172124847, 0.07604439149206685, -2.2882635374213374, 0.026076208876895525, -2.2882635374213374, 0.0257846313389507},
+    {"inclination_error_deg", {0.09819954255099346, -0.017094737870716113, 0.28459683314624495}, {1.177428342577124, 1.138181671227011, 1.4852325443031826}, 0.42674740619037344, 0.6539870429908976, -0.5386625116319657, 0.5922882457131139, -0.5386625116319657, 0.5921812589111941},
+    {"version_error_deg", {-0.033896359193528555, -0.40089026753488427, 1.0517096403334103}, {1.4187199177167331, 1.8055032917906237, 1.638859817697008}, 6.452128627534196, 0.0024388421409196437, -2.743136029943706, 0.008126318262063913, -2.743136029943706, 0.00808270259535563},
+};
+
+void expectRelative(double actual, double expected, const std::string& what) {
+  EXPECT_NEAR(actual, expected, 1e-7 * std::max(1.0, std::abs(expected))) << what;
+}
+
+class SimulatedStudy : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(SimulatedStudy, ReproducesTheKnownErrorsAndScipysStatistics) {
+  TempDir dir;
+  const std::string measurements = (dir / (std::string("study.") + GetParam())).string();
+  const CliRun sim = cli("review simulate --plan " + (sourceDir() / "plans/demo.plan.json").string() + " --out " +
+                         measurements + " --truth " + (dir / "truth.json").string());
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const std::string db = (dir / "study.sqlite").string();
+  const CliRun import = cli("review import --db " + db + " " + measurements);
+  ASSERT_EQ(import.exit_code, 0) << import.output;
+  EXPECT_THAT(import.output, HasSubstr("imported 90 trials"));
+
+  const nlohmann::json truth = nlohmann::json::parse(std::ifstream(dir / "truth.json"));
+  const auto trials = evaluation::StudyDatabase(db).trials();
+  ASSERT_EQ(trials.size(), 90u);
+  ASSERT_EQ(truth["trials"].size(), 90u);
+  double worst_mm = 0, worst_deg = 0;
+  for (size_t i = 0; i < trials.size(); ++i) {
+    const auto& known = truth["trials"][i];
+    const auto& e = trials[i].errors;
+    ASSERT_EQ(trials[i].record.points.id, known["trial"].get<std::string>());
+    worst_mm = std::max({worst_mm, std::abs(e.position_error_mm - known["position_error_mm"].get<double>()),
+                         std::abs(e.entry_offset_mm.x() - known["entry_u_mm"].get<double>()),
+                         std::abs(e.entry_offset_mm.y() - known["entry_v_mm"].get<double>())});
+    worst_deg = std::max({worst_deg, std::abs(e.direction_error_deg - known["direction_error_deg"].get<double>()),
+                          std::abs(e.inclination_error_deg - known["inclination_error_deg"].get<double>()),
+                          std::abs(e.version_error_deg - known["version_error_deg"].get<double>())});
+    EXPECT_LT(e.fre_mm, 1e-6);
+  }
+  EXPECT_LT(worst_mm, 1e-6);
+  EXPECT_LT(worst_deg, 1e-6);
+
+  const CliRun report = cli("review report --db " + db + " --out " + (dir / "report").string() + " --json --band good:2:2");
+  ASSERT_EQ(report.exit_code, 0) << report.output;
+  const nlohmann::json r = nlohmann::json::parse(report.output);
+  const char* groups[] = {"author", "author+obstacle", "volunteers"};
+  for (const auto& ref : kScipy) {
+    for (int g = 0; g < 3; ++g) {
+      const auto& d = r["groups"][groups[g]][ref.measure];
+      EXPECT_EQ(d["n"], 30);
+      expectRelative(d["mean"].get<double>(), ref.mean[g], std::string(ref.measure) + " mean " + groups[g]);
+      expectRelative(d["sd"].get<double>(), ref.sd[g], std::string(ref.measure) + " sd " + groups[g]);
+    }
+    const auto& a = r["anova_groups"][ref.measure];
+    expectRelative(a["f"].get<double>(), ref.anova_f, std::string(ref.measure) + " F");
+    expectRelative(a["p"].get<double>(), ref.anova_p, std::string(ref.measure) + " p");
+    bool found = false;
+    for (const auto& t : r["t_tests"])
+      if (t["measure"] == ref.measure && t["groups"][0] == "author" && t["groups"][1] == "volunteers") {
+        found = true;
+        expectRelative(t["welch"]["t"].get<double>(), ref.welch_t, std::string(ref.measure) + " Welch t");
+        expectRelative(t["welch"]["p"].get<double>(), ref.welch_p, std::string(ref.measure) + " Welch p");
+        expectRelative(t["student"]["t"].get<double>(), ref.student_t, std::string(ref.measure) + " Student t");
+        expectRelative(t["student"]["p"].get<double>(), ref.student_p, std::string(ref.measure) + " Student p");
+      }
+    EXPECT_TRUE(found) << ref.measure;
+  }
+  // The bands, counted from the known errors.
+  int good = 0;
+  for (int i = 0; i < 30; ++i)
+    good += truth["trials"][i]["position_error_mm"].get<double>() <= 2 && truth["trials"][i]["direction_error_deg"].get<double>() <= 2;
+  EXPECT_EQ(r["groups"]["author"]["bands"]["good"], good);
+  for (const char* f : {"report.html", "table1.csv", "table1.md", "statistics.json", "boxplot_absolute.png", "boxplot_signed.svg",
+                        "entry_scatter.png", "entry_scatter.svg", "angle_scatter.png", "angle_scatter.svg"})
+    EXPECT_TRUE(std::filesystem::exists(dir / "report" / f)) << f;
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, SimulatedStudy, ::testing::Values("csv", "json"));
 
 }  // namespace
 }  // namespace hipnav

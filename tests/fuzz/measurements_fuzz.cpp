@@ -1,4 +1,4 @@
-// Fuzz target for the post-operative measurements CSV reader.
+// Fuzz target for the post-operative measurements readers (CSV and JSON, the same bytes through both).
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -10,6 +10,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     hipnav::evaluation::parseMeasurementsCsv(text, "fuzz.csv");
+  } catch (const hipnav::Error&) {
+  }
+  try {
+    hipnav::evaluation::parseMeasurementsJson(text, "fuzz.json");
   } catch (const hipnav::Error&) {
   }
   return 0;

@@ -53,6 +53,18 @@ TEST(ReadJsonFile, ReportsUnreadableAndInvalidFiles) {
   }
 }
 
+TEST(ParseJsonText, RefusesAKeyGivenTwiceInOneObject) {
+  // nlohmann alone would keep the last value silently.
+  try {
+    parseJsonText("{\"plan\": {\"entry\": 1, \"entry\": 2}}", "p.json");
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("p.json: entry: this key is given twice"));
+  }
+  // The same key in sibling objects is fine.
+  EXPECT_EQ(parseJsonText("[{\"a\": 1}, {\"a\": 2}, {\"b\": {\"a\": 3}}]", "p.json").size(), 3u);
+}
+
 TEST(WriteJsonFile, WritesAtomicallyAndRoundTrips) {
   hipnav::testing::TempDir dir;
   const nlohmann::json j = {{"x", 0.1}, {"y", 1e-300}, {"z", 123456789.123456789}};

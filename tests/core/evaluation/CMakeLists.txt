@@ -1,2 +1,3 @@
 hipnav_add_test(NAME evaluation SOURCES statistics_test.cpp trial_errors_test.cpp measurements_test.cpp study_database_test.cpp
-  DEPS hipnav::evaluation hipnav::guidance SQLite::SQLite3)
+  report_test.cpp
+  DEPS hipnav::evaluation hipnav::guidance SQLite::SQLite3 PkgConfig::Cairo)
