@@ -93,7 +93,17 @@ std::string meanSd(const nlohmann::json& d) {
   return fixed(d.at("mean").get<double>(), 2) + " +- " + fixed(d.at("sd").get<double>(), 2);
 }
 
+std::string measureTitle(const std::string& key) {
+  for (const auto& m : kMeasures)
+    if (key == m.key) return m.title;
+  return key;
+}
+
 std::string pValue(double p) { return p < 0.001 ? "< 0.001" : fixed(p, 3); }
+
+void replaceAll(std::string& s, const std::string& from, const std::string& to) {
+  for (std::size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+}
 
 std::string html(const std::string& s) {
   std::string out;
@@ -147,10 +157,6 @@ void writeFigures(const std::vector<Split>& groups, const ReportSettings& settin
   writeFigure(scatter, out / "entry_scatter");
   scatter.scatter_panels = {angles};
   writeFigure(scatter, out / "angle_scatter");
-}
-
-void replaceAll(std::string& s, const std::string& from, const std::string& to) {
-  for (std::size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
 }
 
 // A figure's SVG for inlining into the page: cairo names its glyphs and clips glyph0-1, clip1, ... in every file,
@@ -305,7 +311,11 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
   for (const auto& split : groups) {
     const nlohmann::json& g = report["groups"][split.label];
     h << "<tr><td>" << html(split.label) << "</td><td>" << g["n"].get<int>() << "</td>";
-    for (const auto& m : kMeasures) h << "<td>" << meanSd(g[m.key]) << "</td>";
+    for (const auto& m : kMeasures) {
+      std::string cell = meanSd(g[m.key]);
+      replaceAll(cell, "+-", "&plusmn;");
+      h << "<td>" << cell << "</td>";
+    }
     for (const auto& b : bands) h << "<td>" << g["bands"][b.name].get<int>() << "/" << g["n"].get<int>() << "</td>";
     h << "</tr>\n";
   }
@@ -329,7 +339,7 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
          "<th>Welch t (df)</th><th>p</th></tr>\n";
     for (const auto& t : report["t_tests"]) {
       h << "<tr><td>" << html(t["groups"][0].get<std::string>()) << " vs " << html(t["groups"][1].get<std::string>()) << "</td><td>"
-        << t["measure"].get<std::string>() << "</td>";
+        << measureTitle(t["measure"].get<std::string>()) << "</td>";
       if (t.contains("student"))
         h << "<td>" << fixed(t["student"]["t"].get<double>(), 3) << " (" << fixed(t["student"]["df"].get<double>(), 0) << ")</td><td>"
           << pValue(t["student"]["p"].get<double>()) << "</td><td>" << fixed(t["welch"]["t"].get<double>(), 3) << " ("

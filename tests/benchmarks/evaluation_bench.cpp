@@ -1,16 +1,14 @@
 // The study database at study scale: importing 10,000 trials (13 digitized points each, with their errors and
-// residuals) in one transaction, and reading them all back with the group statistics a report computes.
+// residuals) in one transaction, and the whole report on them.
 // Target: < 5 s each.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
-#include <map>
-
 #include <sstream>
 
 #include "evaluation/measurements.h"
-#include "evaluation/statistics.h"
 #include "evaluation/study_database.h"
+#include "evaluation/study_report.h"
 #include "evaluation/trial_errors.h"
 #include "plan/femur_anatomy.h"
 #include "plan/plan.h"
@@ -61,27 +59,22 @@ void BM_Import10000Trials(benchmark::State& state) {
 }
 BENCHMARK(BM_Import10000Trials)->Unit(benchmark::kMillisecond);
 
+// What `review report` does: read every trial back, the group statistics, ANOVA and t-tests, the tables, the four
+// figures (PNG and SVG, 10,000 points in each scatter) and the HTML page.
 void BM_Report10000Trials(benchmark::State& state) {
   std::vector<TrialRecord> records;
   std::vector<TrialErrors> errors;
   makeStudy(records, errors);
   const auto file = std::filesystem::temp_directory_path() / "hipnav_bench_report.sqlite";
+  const auto out = std::filesystem::temp_directory_path() / "hipnav_bench_report";
   for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
-  StudyDatabase(file).importTrials(records, errors, {});
+  StudyDatabase(file).importTrials(records, errors, {{"plans/demo.plan.json", "{}"}});
   for (auto _ : state) {
     const StudyDatabase db(file);
-    const auto trials = db.trials();
-    std::map<std::string, std::vector<double>> by_group;
-    for (const auto& t : trials) by_group[t.record.group].push_back(t.errors.position_error_mm);
-    std::vector<std::vector<double>> groups;
-    for (auto& [name, values] : by_group) {
-      benchmark::DoNotOptimize(describe(values));
-      groups.push_back(values);
-    }
-    benchmark::DoNotOptimize(oneWayAnova(groups));
-    benchmark::DoNotOptimize(welchTTest(groups[0], groups[1]));
+    benchmark::DoNotOptimize(writeStudyReport(db.trials(), {}, out));
   }
   for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+  std::filesystem::remove_all(out);
 }
 BENCHMARK(BM_Report10000Trials)->Unit(benchmark::kMillisecond);
 
