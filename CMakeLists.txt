@@ -35,7 +35,7 @@ find_package(VTK 9 REQUIRED COMPONENTS
 
 # OpenCV and PCL stay inside a few .cpp files (export, tests) behind our own headers.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc calib3d)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io features filters kdtree search registration sample_consensus segmentation)
 
 if(HIPNAV_BUILD_TESTS)
   enable_testing()

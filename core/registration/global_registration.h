@@ -1,0 +1,60 @@
+// Global registration of the femur without an initial pose: FPFH correspondences between the ROI's points and the
+// model, PCL's SampleConsensusPrerejective for a coarse pose, refined by point-to-plane ICP. The dominant plane in
+// the ROI (the table the phantom lies on) is removed first.
+//
+// Success test (documented in docs/registration.md): after refinement, at least `min_fitness` of the scene points
+// (table removed) lie within the final correspondence distance of the model's camera-facing surface, with a
+// point-to-plane RMS of at most `max_rmse_mm`, and ICP did not run out of correspondences.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "registration/femur_model.h"
+
+namespace hipnav::registration {
+
+// A plane n.x = d in the camera frame (n unit).
+struct Plane {
+  Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
+  float d = 0;
+  float distance(const Eigen::Vector3f& p) const { return std::abs(normal.dot(p) - d); }
+};
+
+struct GlobalOptions {
+  int max_iterations = 30000;          // RANSAC iterations of the prerejective search
+  int correspondence_randomness = 3;   // nearest descriptors a sample picks from
+  double similarity = 0.9;             // edge-length similarity of the prerejection (0..1)
+  double inlier_fraction = 0.6;        // of the scene points: PCL keeps the tightest hypothesis above it, so it must be high
+  bool remove_dominant_plane = true;
+  double plane_fit_mm = 1.5;            // RANSAC's inlier distance: a thin slab, or it cuts through the curved bone
+  double plane_distance_mm = 4.0;       // points this close to the table are removed
+  double min_plane_share = 0.1;        // a plane holding less of the ROI is not a table
+  double min_fitness = 0.8;
+  double max_rmse_mm = 1.5;
+  unsigned seed = 1;
+  IcpOptions refine;
+  void validate() const;               // throws InvalidInput
+};
+
+struct GlobalResult {
+  bool success = false;
+  std::string reason;                  // why not, when not
+  geometry::Rigid3 cam_from_femur;
+  IcpResult refined;
+  double coarse_fitness = 0;           // of the prerejective hypothesis
+  int scene_points = 0;                // after the downsampling and the plane's removal
+  std::optional<Plane> table;          // the dominant plane removed, if any
+  double time_ms = 0;
+};
+
+// Scene points in the camera frame (the ROI's). Never throws for bad data: too few points or no hypothesis is an
+// unsuccessful result with its reason. Throws InvalidInput for bad options.
+GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_cam, const FemurModel& model, const GlobalOptions& options = {});
+
+// The scene points farther than `distance_mm` from the plane.
+std::vector<Eigen::Vector3f> withoutPlane(const std::vector<Eigen::Vector3f>& points, const Plane& plane, double distance_mm);
+
+}  // namespace hipnav::registration
