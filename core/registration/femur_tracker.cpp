@@ -36,6 +36,7 @@ void FemurTracker::setRoi(const RoiSphere& roi) {
   roi_ = roi;
   state_ = TrackingState::reinitialising;
   last_.reset();
+  last_known_.reset();
   table_.reset();
 }
 
@@ -71,6 +72,8 @@ TrackingResult FemurTracker::update(const sensors::DepthFrame& frame) {
       why << "fitness " << icp.fitness << " below " << options_.min_fitness;
     else if (icp.rmse_mm > options_.max_rmse_mm)
       why << "RMS " << icp.rmse_mm << " mm above " << options_.max_rmse_mm << " mm";
+    else if (icp.constraint < options_.global.min_constraint)
+      why << "an ambiguous view (constraint " << icp.constraint << "): too little besides the head";
     else if (jump_mm > options_.max_jump_mm || jump_deg > options_.max_jump_deg)
       why << "the pose jumped " << jump_mm << " mm, " << jump_deg << " deg in one frame";
     if (why.str().empty()) {
@@ -101,6 +104,7 @@ TrackingResult FemurTracker::update(const sensors::DepthFrame& frame) {
       r.cam_from_femur = g.cam_from_femur;
       last_ = g.cam_from_femur;
       if (g.table) table_ = g.table;
+      last_known_ = g.cam_from_femur;
       if (options_.detect_obstacles) r.obstacles = view;
       return r;
     } else if (g.success) {
@@ -114,7 +118,10 @@ TrackingResult FemurTracker::update(const sensors::DepthFrame& frame) {
       r.reason = "global registration: " + g.reason;
     }
   }
-  if (r.pose_valid && options_.detect_obstacles) r.obstacles = findObstacles(frame, *model_, r.cam_from_femur, options_.obstacles);
+  if (r.pose_valid) last_known_ = r.cam_from_femur;
+  // Obstacles also while lost, in the cone to where the femur was last seen: what the robot needs to clear the view.
+  if (options_.detect_obstacles && !r.obstacles && last_known_)
+    r.obstacles = findObstacles(frame, *model_, r.pose_valid ? r.cam_from_femur : *last_known_, options_.obstacles);
   return r;
 }
 

@@ -50,7 +50,7 @@ struct TrackingResult {
   bool global_run = false;        // this frame ran the global registration
   int roi_points = 0;
   std::string reason;             // why the pose is not valid
-  std::optional<ObstacleReport> obstacles;
+  std::optional<ObstacleReport> obstacles;  // in the cone to this frame's pose, or while lost to the last one seen
 };
 
 class FemurTracker {
@@ -67,7 +67,8 @@ class FemurTracker {
   RoiSphere roi_;
   TrackerOptions options_;
   TrackingState state_ = TrackingState::reinitialising;
-  std::optional<geometry::Rigid3> last_;
+  std::optional<geometry::Rigid3> last_;        // the pose to warm-start from (none while lost)
+  std::optional<geometry::Rigid3> last_known_;  // the last valid pose, for the obstacle cone while lost
   std::optional<Plane> table_;
 };
 

@@ -4,7 +4,8 @@
 //
 // Success test (documented in docs/registration.md): after refinement, at least `min_fitness` of the scene points
 // (table removed) lie within the final correspondence distance of the model's camera-facing surface, with a
-// point-to-plane RMS of at most `max_rmse_mm`, and ICP did not run out of correspondences.
+// point-to-plane RMS of at most `max_rmse_mm`, the inliers constrain all six degrees of freedom (`min_constraint`:
+// a view of little more than the spherical head is ambiguous), and ICP did not run out of correspondences.
 #pragma once
 
 #include <Eigen/Core>
@@ -24,7 +25,8 @@ struct Plane {
 };
 
 struct GlobalOptions {
-  int max_iterations = 30000;          // RANSAC iterations of the prerejective search
+  int max_iterations = 30000;          // RANSAC iterations of the prerejective search, over all attempts
+  int attempts = 3;                    // short searches with their own seeds; the first that passes is taken
   int correspondence_randomness = 3;   // nearest descriptors a sample picks from
   double similarity = 0.9;             // edge-length similarity of the prerejection (0..1)
   double inlier_fraction = 0.6;        // of the scene points: PCL keeps the tightest hypothesis above it, so it must be high
@@ -34,6 +36,7 @@ struct GlobalOptions {
   double min_plane_share = 0.1;        // a plane holding less of the ROI is not a table
   double min_fitness = 0.8;
   double max_rmse_mm = 1.5;
+  double min_constraint = 0.03;        // IcpResult::constraint: below it the view is ambiguous (the head alone)
   unsigned seed = 1;
   IcpOptions refine;
   void validate() const;               // throws InvalidInput

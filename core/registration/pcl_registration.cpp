@@ -15,6 +15,7 @@
 #include <cstring>
 #include <fstream>
 #include <iomanip>
+#include <optional>
 #include <sstream>
 
 #include "base/error.h"
@@ -175,6 +176,53 @@ double meshArea(const model::TriangleMesh& mesh) {
   return area;
 }
 
+// The table under the phantom: a plane holding enough of the ROI with (almost) nothing behind it as the camera
+// sees it. A plane cut through the curved bone can hold as many points, but has bone on both sides; it is set
+// aside and the search repeated.
+std::optional<Plane> findTable(const Cloud& cloud, const GlobalOptions& o) {
+  Cloud::Ptr search(new Cloud(cloud));
+  for (int attempt = 0; attempt < 4 && search->size() >= 30; ++attempt) {
+    pcl::SACSegmentation<pcl::PointNormal> seg;
+    seg.setModelType(pcl::SACMODEL_PLANE);
+    seg.setMethodType(pcl::SAC_RANSAC);
+    seg.setDistanceThreshold(o.plane_fit_mm);
+    seg.setMaxIterations(500);
+    pcl::PointIndices inliers;
+    pcl::ModelCoefficients coefficients;
+    seg.setInputCloud(search);
+    seg.segment(inliers, coefficients);
+    if (coefficients.values.size() != 4 || double(inliers.indices.size()) < o.min_plane_share * double(cloud.size())) return std::nullopt;
+    Plane plane;
+    plane.normal = Eigen::Vector3f(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
+    const float n = plane.normal.norm();
+    plane.normal /= n;
+    plane.d = -coefficients.values[3] / n;
+    if (plane.d < 0) {  // the camera (the origin) on the negative side: n.x < d for the points it sees in front
+      plane.normal = -plane.normal;
+      plane.d = -plane.d;
+    }
+    int behind = 0, off = 0;
+    for (const auto& p : cloud) {
+      const float s = plane.normal.dot(p.getVector3fMap()) - plane.d;  // > 0: beyond the plane, away from the camera
+      if (std::abs(s) <= 2 * o.plane_fit_mm) continue;
+      ++off;
+      behind += s > 0;
+    }
+    log::debug("global registration: plane candidate n=(" + std::to_string(plane.normal.x()) + ", " + std::to_string(plane.normal.y()) +
+               ", " + std::to_string(plane.normal.z()) + ") d=" + std::to_string(plane.d) + " holds " +
+               std::to_string(inliers.indices.size()) + " of " + std::to_string(cloud.size()) + ", " + std::to_string(behind) + "/" +
+               std::to_string(off) + " behind it");
+    if (off == 0 || behind <= off / 20) return plane;
+    Cloud::Ptr rest(new Cloud);
+    std::vector<bool> used(search->size(), false);
+    for (int i : inliers.indices) used[static_cast<size_t>(i)] = true;
+    for (size_t i = 0; i < search->size(); ++i)
+      if (!used[i]) rest->push_back((*search)[i]);
+    search = rest;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 void FemurModelOptions::validate() const {
@@ -241,9 +289,9 @@ std::filesystem::path defaultRegistrationCache() {
 }
 
 void GlobalOptions::validate() const {
-  if (max_iterations < 100 || correspondence_randomness < 1 || !(similarity > 0 && similarity < 1) ||
+  if (max_iterations < 100 || attempts < 1 || correspondence_randomness < 1 || !(similarity > 0 && similarity < 1) ||
       !(inlier_fraction > 0 && inlier_fraction <= 1) || !(plane_distance_mm > 0) || !(plane_fit_mm > 0) || !(min_fitness > 0 && min_fitness <= 1) ||
-      !(max_rmse_mm > 0))
+      !(max_rmse_mm > 0) || !(min_constraint >= 0))
     throw InvalidInput("global registration: bad options");
 }
 
@@ -271,26 +319,9 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
 
   Cloud::Ptr cloud = voxelDownsample(toCloud(scene, nullptr), mo.feature_voxel_mm);
   if (o.remove_dominant_plane && cloud->size() >= 100) {
-    pcl::SACSegmentation<pcl::PointNormal> seg;
-    seg.setModelType(pcl::SACMODEL_PLANE);
-    seg.setMethodType(pcl::SAC_RANSAC);
-    seg.setDistanceThreshold(o.plane_fit_mm);
-    seg.setMaxIterations(1000);
-    pcl::PointIndices inliers;
-    pcl::ModelCoefficients coefficients;
-    seg.setInputCloud(cloud);
-    seg.segment(inliers, coefficients);
-    if (coefficients.values.size() == 4 && double(inliers.indices.size()) >= o.min_plane_share * double(cloud->size())) {
-      Plane plane;
-      plane.normal = Eigen::Vector3f(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
-      const float n = plane.normal.norm();
-      plane.normal /= n;
-      plane.d = -coefficients.values[3] / n;
-      result.table = plane;
-      log::debug("global registration: plane n=(" + std::to_string(plane.normal.x()) + ", " + std::to_string(plane.normal.y()) + ", " +
-                 std::to_string(plane.normal.z()) + ") d=" + std::to_string(plane.d) + " holds " + std::to_string(inliers.indices.size()) +
-                 " of " + std::to_string(cloud->size()) + " voxels");
-      scene = withoutPlane(scene, plane, o.plane_distance_mm);
+    if (const std::optional<Plane> table = findTable(*cloud, o)) {
+      result.table = table;
+      scene = withoutPlane(scene, *table, o.plane_distance_mm);
       cloud = voxelDownsample(toCloud(scene, nullptr), mo.feature_voxel_mm);
     }
   }
@@ -312,29 +343,42 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
   align.setSourceFeatures(descriptors);
   align.setInputTarget(model.features().cloud);
   align.setTargetFeatures(model.features().descriptors);
-  align.setMaximumIterations(o.max_iterations);
   align.setNumberOfSamples(3);
   align.setCorrespondenceRandomness(o.correspondence_randomness);
   align.setSimilarityThreshold(static_cast<float>(o.similarity));
   align.setMaxCorrespondenceDistance(1.5 * mo.feature_voxel_mm);
   align.setInlierFraction(static_cast<float>(o.inlier_fraction));
-  std::srand(o.seed);  // PCL's sampler draws from rand(): the same seed gives the same result
-  Cloud aligned;
-  align.align(aligned);
-  if (!align.hasConverged()) return finish("no pose explains enough of the scene (descriptor RANSAC found no hypothesis)");
-  result.coarse_fitness = double(align.getInliers().size()) / double(valid->size());
-  const Eigen::Matrix4d femur_from_cam = align.getFinalTransformation().cast<double>();
-  const geometry::Rigid3 coarse = geometry::Rigid3::fromMatrix(femur_from_cam, 1e-3).inverse();
-  result.refined = alignSurface(scene, model.surface(), coarse, o.refine);
-  log::debug("global registration: " + std::to_string(valid->size()) + " scene points" + (result.table ? " (table removed)" : "") +
-             ", coarse fitness " + std::to_string(result.coarse_fitness) + ", refined fitness " + std::to_string(result.refined.fitness) +
-             ", RMS " + std::to_string(result.refined.rmse_mm) + " mm");
-  result.cam_from_femur = result.refined.cam_from_femur;
-  if (result.refined.termination == IcpTermination::too_few_correspondences) return finish("the refinement lost its correspondences");
-  if (result.refined.fitness < o.min_fitness)
-    return finish("fitness " + std::to_string(result.refined.fitness).substr(0, 4) + " below " + std::to_string(o.min_fitness).substr(0, 4));
-  if (result.refined.rmse_mm > o.max_rmse_mm)
-    return finish("RMS " + std::to_string(result.refined.rmse_mm).substr(0, 4) + " mm above " + std::to_string(o.max_rmse_mm).substr(0, 4) + " mm");
+  // Several short searches rather than one long one: PCL's search has no early exit, and a search that settled on
+  // a wrong hypothesis is better restarted than continued. The first that passes the success test is taken.
+  const int attempts = std::max(1, o.attempts);
+  align.setMaximumIterations(std::max(100, o.max_iterations / attempts));
+  std::string why = "no pose explains enough of the scene (descriptor RANSAC found no hypothesis)";
+  for (int attempt = 0; attempt < attempts; ++attempt) {
+    std::srand(o.seed + static_cast<unsigned>(attempt));  // PCL's sampler draws from rand(): reproducible
+    Cloud aligned;
+    align.align(aligned);
+    if (!align.hasConverged()) continue;
+    result.coarse_fitness = double(align.getInliers().size()) / double(valid->size());
+    const Eigen::Matrix4d femur_from_cam = align.getFinalTransformation().cast<double>();
+    const geometry::Rigid3 coarse = geometry::Rigid3::fromMatrix(femur_from_cam, 1e-3).inverse();
+    result.refined = alignSurface(scene, model.surface(), coarse, o.refine);
+    result.cam_from_femur = result.refined.cam_from_femur;
+    log::debug("global registration: attempt " + std::to_string(attempt + 1) + ", " + std::to_string(valid->size()) + " scene points" +
+               (result.table ? " (table removed)" : "") + ", coarse fitness " + std::to_string(result.coarse_fitness) +
+               ", refined fitness " + std::to_string(result.refined.fitness) + ", RMS " + std::to_string(result.refined.rmse_mm) + " mm");
+    if (result.refined.termination == IcpTermination::too_few_correspondences)
+      why = "the refinement lost its correspondences";
+    else if (result.refined.fitness < o.min_fitness)
+      why = "fitness " + std::to_string(result.refined.fitness).substr(0, 4) + " below " + std::to_string(o.min_fitness).substr(0, 4);
+    else if (result.refined.rmse_mm > o.max_rmse_mm)
+      why = "RMS " + std::to_string(result.refined.rmse_mm).substr(0, 4) + " mm above " + std::to_string(o.max_rmse_mm).substr(0, 4) + " mm";
+    else if (result.refined.constraint < o.min_constraint)
+      why = "an ambiguous view (constraint " + std::to_string(result.refined.constraint).substr(0, 5) + "): too little besides the head";
+    else
+      break;
+    if (attempt + 1 == attempts) return finish(why);
+  }
+  if (!align.hasConverged()) return finish(why);
   result.success = true;
   return finish("");
 }

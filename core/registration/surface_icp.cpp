@@ -1,6 +1,7 @@
 #include "registration/surface_icp.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -18,6 +19,41 @@ const char* terminationName(IcpTermination t) {
   }
   return "unknown";
 }
+
+namespace {
+
+double constraintOf(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const Eigen::Matrix3f& R,
+                    const Eigen::Vector3f& t, float max_d) {
+  std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> inliers;  // model-frame point, normal
+  for (const Eigen::Vector3f& p : scene) {
+    const Eigen::Vector3f q = R * p + t;
+    const int i = model.grid.lookup(q);
+    if (i < 0) continue;
+    const Eigen::Vector3f& n = model.normals[static_cast<size_t>(i)];
+    const Eigen::Vector3f& m = model.points[static_cast<size_t>(i)];
+    if (n.dot(t - m) <= 0 || std::abs(n.dot(q - m)) > max_d) continue;
+    inliers.emplace_back(q, n);
+  }
+  if (inliers.size() < 6) return 0;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& [q, n] : inliers) c += q.cast<double>();
+  c /= double(inliers.size());
+  double r2 = 0;
+  for (const auto& [q, n] : inliers) r2 += (q.cast<double>() - c).squaredNorm();
+  const double radius = std::sqrt(r2 / double(inliers.size()));
+  if (!(radius > 0)) return 0;
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+  for (const auto& [q, n] : inliers) {
+    Eigen::Matrix<double, 6, 1> J;
+    J << ((q.cast<double>() - c) / radius).cross(n.cast<double>()), n.cast<double>();
+    A += J * J.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(A);
+  const auto& ev = eig.eigenvalues();
+  return ev(5) > 0 ? std::max(0.0, ev(0)) / ev(5) : 0.0;
+}
+
+}  // namespace
 
 IcpResult alignSurface(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const geometry::Rigid3& guess,
                        const IcpOptions& o) {
@@ -99,6 +135,7 @@ IcpResult alignSurface(const std::vector<Eigen::Vector3f>& scene, const SurfaceM
   result.cam_from_femur = femur_from_cam.inverse();
   R = femur_from_cam.rotationMatrix();
   const Pass final_pass = pass(static_cast<float>(o.fitness_distance_mm), nullptr, nullptr);
+  result.constraint = constraintOf(scene, model, R.cast<float>(), t.cast<float>(), static_cast<float>(o.fitness_distance_mm));
   result.fitness = scene.empty() ? 0.0 : double(final_pass.inliers) / double(scene.size());
   result.rmse_mm = final_pass.inliers > 0 ? std::sqrt(final_pass.sum_r2 / final_pass.inliers) : 0.0;
   return result;

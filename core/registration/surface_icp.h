@@ -47,6 +47,10 @@ struct IcpResult {
   double rmse_mm = 0;     // point-to-plane RMS of those inliers (at the final pose)
   int iterations = 0;
   int correspondences = 0;
+  // How well the inliers pin all six degrees of freedom: the smallest over the largest eigenvalue of the
+  // point-to-plane normal matrix (rotations about the inliers' centroid, scaled by their RMS radius). Near 0 the
+  // view is ambiguous: a sphere-like patch (the femoral head alone) turns freely about its centre.
+  double constraint = 0;
   IcpTermination termination = IcpTermination::max_iterations;
 };
 
