@@ -220,7 +220,7 @@ int runRegEval(const RegEvalOptions& o) {
   }
   auto line = [](const char* name, const nlohmann::json& s, const char* unit) {
     std::ostringstream l;
-    l << "  " << std::left << std::setw(34) << name << std::right << std::fixed << std::setprecision(3);
+    l << "  " << std::left << std::setw(38) << name << std::right << std::fixed << std::setprecision(3);
     if (s["n"].get<int>() == 0) return l.str() + "n/a\n";
     l << "mean " << s["mean"].get<double>() << ", SD " << s["sd"].get<double>() << ", max " << s["max"].get<double>() << ' '
       << unit << " (n " << s["n"].get<int>() << ")\n";
@@ -229,9 +229,9 @@ int runRegEval(const RegEvalOptions& o) {
   std::cout << "Registration of " << o.poses << " against " << truth_file.string() << "\n"
             << line("rotation error", report["rotation_error_deg"], "deg") << line("translation error", report["translation_error_mm"], "mm")
             << line("target registration error at entry", report["tre_entry_mm"], "mm") << std::setprecision(1) << std::fixed
-            << "  tracking rate                     " << 100.0 * valid / frames << " % of " << frames << " frames\n"
-            << "  global registration success       " << global_ok << "/" << globals << "\n"
-            << "  valid poses off by 2 mm or more   " << wrong << "\n"
+            << "  tracking rate                         " << 100.0 * valid / frames << " % of " << frames << " frames\n"
+            << "  global registration success           " << global_ok << "/" << globals << "\n"
+            << "  valid poses off by 2 mm or more       " << wrong << "\n"
             << line("time per tracking frame", report["tracking_time_ms"], "ms") << line("time per global registration", report["global_time_ms"], "ms");
   return kExitOk;
 }

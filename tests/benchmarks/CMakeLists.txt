@@ -23,3 +23,8 @@ target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SO
 hipnav_add_benchmark(guidance hipnav::guidance)
 hipnav_add_benchmark(evaluation hipnav::evaluation)
 target_compile_definitions(evaluation_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+# pcl::IterativeClosestPoint as the baseline of our tracking step (benchmark only).
+hipnav_add_benchmark(registration hipnav::registration hipnav::sim hipnav::plan ${PCL_REGISTRATION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+target_include_directories(registration_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(registration_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}" ${PCL_DEFINITIONS})
+target_compile_options(registration_bench PRIVATE -Wno-array-bounds)
