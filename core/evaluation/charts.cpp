@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "base/error.h"
+#include "base/file_io.h"
 #include "evaluation/statistics.h"
 
 namespace hipnav::evaluation {
@@ -42,6 +43,16 @@ void text(cairo_t* cr, const std::string& s, double x, double y, double ax, doub
   cairo_show_text(cr, s.c_str());
   cairo_restore(cr);
   cairo_new_path(cr);  // show_text leaves a current point; the next arc would join it with a line
+}
+
+double textWidth(cairo_t* cr, const std::string& s, double size) {
+  cairo_save(cr);
+  cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr, size);
+  cairo_text_extents_t e;
+  cairo_text_extents(cr, s.c_str(), &e);
+  cairo_restore(cr);
+  return e.x_advance;
 }
 
 std::string tickLabel(double v, double step) {
@@ -86,10 +97,13 @@ struct Axis {
 Axis makeAxis(double lo, double hi, int count) {
   if (!(hi > lo)) {
     const double pad = std::max(1.0, std::abs(lo) * 0.1);
-    lo -= pad;
+    lo = lo >= 0 ? std::max(0.0, lo - pad) : lo - pad;
     hi += pad;
   }
   Axis a{lo, hi, niceTicks(lo, hi, count)};
+  if (lo >= 0) {  // no negative tick below an axis that starts at or above 0
+    while (a.ticks.size() > 1 && a.ticks.front() < 0) a.ticks.erase(a.ticks.begin());
+  }
   a.lo = std::min(a.lo, a.ticks.front());
   a.hi = std::max(a.hi, a.ticks.back());
   return a;
@@ -121,7 +135,8 @@ void drawBoxPanel(cairo_t* cr, const BoxPanel& p, const Rect& area) {
     hi = std::max(hi, r);
   }
   if (!std::isfinite(lo)) lo = hi = 0;
-  const Axis y = makeAxis(lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo), 6);
+  // Absolute errors start at 0: padding must not push the axis below it.
+  const Axis y = makeAxis(lo >= 0 ? std::max(0.0, lo - 0.04 * (hi - lo)) : lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo), 6);
   auto py = [&](double v) { return plot.y + plot.h * (y.hi - v) / (y.hi - y.lo); };
 
   cairo_set_line_width(cr, 1);
@@ -146,8 +161,12 @@ void drawBoxPanel(cairo_t* cr, const BoxPanel& p, const Rect& area) {
   const double slot = plot.w / static_cast<double>(std::max<std::size_t>(1, p.names.size()));
   for (std::size_t i = 0; i < p.names.size(); ++i) {
     const double cx = plot.x + slot * (static_cast<double>(i) + 0.5), half = std::min(40.0, slot * 0.28);
-    text(cr, p.names[i], cx, plot.y + plot.h + 8, 0.5, 0, 12);
-    text(cr, "n = " + std::to_string(finite[i].size()), cx, plot.y + plot.h + 26, 0.5, 0, 10);
+    if (textWidth(cr, p.names[i], 12) <= slot * 0.95) {
+      text(cr, p.names[i], cx, plot.y + plot.h + 8, 0.5, 0, 12);
+      text(cr, "n = " + std::to_string(finite[i].size()), cx, plot.y + plot.h + 26, 0.5, 0, 10);
+    } else {  // too wide for its slot: turned, ending under its box, with n in front
+      text(cr, p.names[i] + " (" + std::to_string(finite[i].size()) + ")", cx, plot.y + plot.h + 6, 1, 0, 10, false, -kPi / 6);
+    }
     if (finite[i].empty()) continue;
     const Descriptive d = describe(finite[i]);
     const double iqr = d.q3 - d.q1;
@@ -324,18 +343,29 @@ void writeFigure(const Figure& f, const std::filesystem::path& stem) {
                          " names for " + std::to_string(p.values.size()) + " boxes");
   const int width = f.panel_width_px * static_cast<int>(panels), height = f.panel_height_px;
 
+  // Rendered into memory and written whole (a failure never leaves half a figure beside a finished table).
+  auto append = [](void* closure, const unsigned char* data, unsigned int length) {
+    static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
+    return CAIRO_STATUS_SUCCESS;
+  };
   const std::filesystem::path png = std::filesystem::path(stem).concat(".png");
+  std::string png_bytes;
   std::unique_ptr<cairo_surface_t, SurfaceDeleter> image(cairo_image_surface_create(CAIRO_FORMAT_ARGB32, width, height));
   render(image.get(), f, width, height, png);
-  if (cairo_surface_write_to_png(image.get(), png.c_str()) != CAIRO_STATUS_SUCCESS)
-    throw FileError(png.string(), "cannot write the PNG");
+  if (cairo_surface_write_to_png_stream(image.get(), append, &png_bytes) != CAIRO_STATUS_SUCCESS)
+    throw FileError(png.string(), "cannot encode the PNG");
 
   const std::filesystem::path svg = std::filesystem::path(stem).concat(".svg");
-  std::unique_ptr<cairo_surface_t, SurfaceDeleter> vector(cairo_svg_surface_create(svg.c_str(), width, height));
-  render(vector.get(), f, width, height, svg);
-  cairo_surface_finish(vector.get());
-  if (cairo_surface_status(vector.get()) != CAIRO_STATUS_SUCCESS)
-    throw FileError(svg.string(), std::string("cannot write the SVG: ") + cairo_status_to_string(cairo_surface_status(vector.get())));
+  std::string svg_bytes;
+  {
+    std::unique_ptr<cairo_surface_t, SurfaceDeleter> vector(cairo_svg_surface_create_for_stream(append, &svg_bytes, width, height));
+    render(vector.get(), f, width, height, svg);
+    cairo_surface_finish(vector.get());
+    if (cairo_surface_status(vector.get()) != CAIRO_STATUS_SUCCESS)
+      throw FileError(svg.string(), std::string("cannot encode the SVG: ") + cairo_status_to_string(cairo_surface_status(vector.get())));
+  }
+  writeFileAtomically(png, png_bytes);
+  writeFileAtomically(svg, svg_bytes);
 }
 
 }  // namespace hipnav::evaluation

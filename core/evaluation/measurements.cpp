@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include "base/csv.h"
 #include "base/error.h"
 #include "base/file_io.h"
 #include "base/json_reader.h"
@@ -19,39 +20,8 @@ const char* const kColumns[] = {"trial", "study", "group", "operator", "date", "
                                 "point", "x", "y", "z", "units", "notes"};
 constexpr size_t kColumnCount = sizeof(kColumns) / sizeof(kColumns[0]);
 
-// The cells of one line (RFC 4180 quoting; a quote left open is an error: quoted line breaks are not supported).
-std::vector<std::string> splitCsv(const std::string& line, const std::string& where) {
-  std::vector<std::string> cells;
-  std::string cell;
-  bool quoted = false;
-  for (size_t i = 0; i < line.size(); ++i) {
-    const char c = line[i];
-    if (quoted) {
-      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
-        cell += '"';
-        ++i;
-      } else if (c == '"') {
-        quoted = false;
-      } else {
-        cell += c;
-      }
-    } else if (c == '"') {
-      quoted = true;
-    } else if (c == ',') {
-      cells.push_back(cell);
-      cell.clear();
-    } else {
-      cell += c;
-    }
-  }
-  if (quoted) throw FormatError(where, "row", "a quoted cell is not closed");
-  cells.push_back(cell);
-  for (auto& s : cells) {  // trim spaces
-    s.erase(0, s.find_first_not_of(" \t"));
-    s.erase(s.find_last_not_of(" \t") + 1);
-  }
-  return cells;
-}
+// 0 for a unit the files do not allow.
+double mmPerUnit(const std::string& unit) { return unit == "mm" ? 1.0 : unit == "cm" ? 10.0 : unit == "m" ? 1000.0 : 0.0; }
 
 double number(const std::string& cell, const std::string& where, const char* column) {
   double v = 0;
@@ -84,7 +54,7 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
     if (line.find_first_not_of(" \t") == std::string::npos || line.rfind('#', 0) == 0) continue;
     const std::string where = source + ":" + std::to_string(line_no);
     if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte order mark
-    std::vector<std::string> cells = splitCsv(line, where);
+    std::vector<std::string> cells = splitCsvLine(line, where);
     if (header.empty()) {
       header = cells;
       for (size_t i = 0; i < header.size(); ++i)
@@ -125,7 +95,7 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
       if (cell(name) != *value)
         throw FormatError(where, name, "'" + cell(name) + "' differs from the trial's first row ('" + *value + "')");
     const std::string& unit = cell("units");
-    const double scale = unit == "mm" ? 1.0 : unit == "cm" ? 10.0 : unit == "m" ? 1000.0 : 0.0;
+    const double scale = mmPerUnit(unit);
     if (scale == 0) throw FormatError(where, "units", "'" + unit + "' is not mm, cm or m");
     const auto [it, first] = units_of.try_emplace(key, scale);
     if (!first && it->second != scale) throw FormatError(where, "units", "trial " + id + " mixes units");
@@ -145,9 +115,16 @@ std::vector<TrialRecord> parseMeasurementsCsv(const std::string& text, const std
   if (header.empty()) throw FormatError(source, "header", "no header line");
   for (const TrialRecord& t : trials)
     for (const char* needed : {"entry", "along"})
-      if (!points_of[{t.study, t.points.id}].count(needed))
+      if (!points_of[{t.study, t.points.id}].count(needed)) {
+        // The same id in another study right after it is more likely a mistyped 'study' cell than two trials.
+        std::string hint;
+        for (const TrialRecord& other : trials)
+          if (other.points.id == t.points.id && other.study != t.study)
+            hint = " (rows of trial " + t.points.id + " at line " + std::to_string(other.first_line) + " name study '" +
+                   other.study + "': is 'study' mistyped?)";
         throw FormatError(source + ":" + std::to_string(t.first_line), "point",
-                          "trial " + t.points.id + " has no '" + needed + "' point");
+                          "trial " + t.points.id + " has no '" + needed + "' point" + hint);
+      }
   return trials;
 }
 
@@ -179,7 +156,7 @@ std::vector<TrialRecord> parseMeasurementsJson(const std::string& text, const st
     if (!seen.insert({r.study, r.points.id}).second)
       t.fail("trial", "trial " + r.points.id + " of study " + r.study + " is given twice");
     const std::string unit = t.string("units");
-    const double scale = unit == "mm" ? 1.0 : unit == "cm" ? 10.0 : unit == "m" ? 1000.0 : 0.0;
+    const double scale = mmPerUnit(unit);
     if (scale == 0) t.fail("units", "'" + unit + "' is not mm, cm or m");
     const nlohmann::json& points = t.array("points");
     std::set<std::string> names;
@@ -189,6 +166,7 @@ std::vector<TrialRecord> parseMeasurementsJson(const std::string& text, const st
       if (name.empty()) p.fail("name", "empty");
       if (!names.insert(name).second) p.fail("name", name + " is given twice in trial " + r.points.id);
       const Eigen::Vector3d xyz = scale * p.vector3("xyz");
+      for (const auto& key : p.unreadKeys()) p.fail(key, "unknown field (a typo?)");
       if (name == "entry")
         r.points.entry_mm = xyz;
       else if (name == "along")
@@ -218,16 +196,6 @@ std::vector<TrialRecord> readMeasurements(const std::filesystem::path& file) {
   return file.extension() == ".json" ? parseMeasurementsJson(text, file.string()) : parseMeasurementsCsv(text, file.string());
 }
 
-namespace {
-std::string csvCell(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos && s.find_first_of(" \t") != 0 &&
-      (s.empty() || s.find_last_of(" \t") != s.size() - 1))
-    return s;
-  std::string out = "\"";
-  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return out + '"';
-}
-}  // namespace
 
 std::string formatMeasurementsCsv(const std::vector<TrialRecord>& trials) {
   std::ostringstream out;

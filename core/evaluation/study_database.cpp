@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 
+#include "base/json_reader.h"
 #include "geometry/pose_json.h"
 
 #include "base/error.h"
@@ -50,6 +51,9 @@ CREATE TABLE errors_v2 (trial_id INTEGER PRIMARY KEY REFERENCES trials(id), fre_
                         dir_x REAL NOT NULL, dir_y REAL NOT NULL, dir_z REAL NOT NULL,
                         within_guidance INTEGER NOT NULL, acceptable INTEGER NOT NULL, model_from_digitizer TEXT);
 INSERT INTO errors_v2 SELECT *, NULL FROM errors;
+-- Version 1 stored 0 for a trial without version (a proximal model); a measured version error of exactly 0 is not
+-- a number real measurements give, so those zeros become NULL.
+UPDATE errors_v2 SET version_error_deg = NULL WHERE version_error_deg = 0;
 DROP TABLE errors;
 ALTER TABLE errors_v2 RENAME TO errors;
 )sql";
@@ -320,7 +324,9 @@ std::vector<StoredTrial> StudyDatabase::readTrials() const {
     e.direction = {s.real(20), s.real(21), s.real(22)};
     e.within_guidance = s.integer(23) != 0;
     e.acceptable = s.integer(24) != 0;
-    if (!s.isNull(25)) e.model_from_digitizer = geometry::readRowMajorPose(nlohmann::json::parse(s.text(25)), d.file, "model_from_digitizer");
+    if (!s.isNull(25))
+      e.model_from_digitizer = geometry::readRowMajorPose(parseJsonText(s.text(25), d.file + ": trial " + t.record.points.id),
+                                                          d.file, "model_from_digitizer");
     index[s.integer(0)] = out.size();
     out.push_back(std::move(t));
   }

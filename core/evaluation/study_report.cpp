@@ -1,10 +1,12 @@
 #include "evaluation/study_report.h"
 
+#include <cctype>
 #include <cmath>
 #include <iomanip>
 #include <map>
 #include <sstream>
 
+#include "base/csv.h"
 #include "base/error.h"
 #include "base/file_io.h"
 #include "evaluation/charts.h"
@@ -70,7 +72,8 @@ nlohmann::json anovaJson(const std::vector<Split>& splits) {
   if (splits.size() < 2) return j;
   for (std::size_t k = 0; k < kMeasureCount; ++k) {
     std::vector<std::vector<double>> groups;
-    for (const auto& s : splits) groups.push_back(s.values(k));
+    for (const auto& s : splits)  // a group without this measure (no version without condyles) is left out
+      if (auto v = s.values(k); !v.empty()) groups.push_back(std::move(v));
     try {
       const Anova a = oneWayAnova(groups);
       j[kMeasures[k].key] = {{"f", a.f}, {"df_between", a.df_between}, {"df_within", a.df_within}, {"p", a.p}};
@@ -99,6 +102,12 @@ std::string measureTitle(const std::string& key) {
   return key;
 }
 
+// "mean +- SD", with its n when fewer trials than the group's have the measure (version without condyles).
+std::string cellWithN(const nlohmann::json& d, int group_n) {
+  const int n = d.at("n").get<int>();
+  return meanSd(d) + (n > 0 && n != group_n ? " (n " + std::to_string(n) + ")" : "");
+}
+
 std::string pValue(double p) { return p < 0.001 ? "< 0.001" : fixed(p, 3); }
 
 void replaceAll(std::string& s, const std::string& from, const std::string& to) {
@@ -117,14 +126,6 @@ std::string html(const std::string& s) {
     }
   }
   return out;
-}
-
-// CSV cell: quoted when it holds a separator, a quote or a line break.
-std::string csvCell(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return out + '"';
 }
 
 void writeFigures(const std::vector<Split>& groups, const ReportSettings& settings, const std::filesystem::path& out) {
@@ -191,6 +192,11 @@ Band parseBand(const std::string& text) {
   }
   if (!(band.position_mm > 0) || !(band.angle_deg > 0) || !std::isfinite(band.position_mm) || !std::isfinite(band.angle_deg))
     throw InvalidInput("band '" + text + "': the limits must be positive and finite");
+  for (char c : band.name)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
+      throw InvalidInput("band '" + text + "': a name is letters, digits, '_' and '-'");
+  if (band.name == "guidance" || band.name == "acceptable")
+    throw InvalidInput("band '" + text + "': '" + band.name + "' is built in");
   return band;
 }
 
@@ -209,7 +215,11 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
 
   std::vector<Band> bands = {{"guidance", settings.position_threshold_mm, settings.angle_threshold_deg},
                              {"acceptable", kAcceptablePositionMm, kAcceptableAngleDeg}};
-  bands.insert(bands.end(), settings.bands.begin(), settings.bands.end());
+  for (const Band& b : settings.bands) {
+    for (const Band& known : bands)
+      if (known.name == b.name) throw InvalidInput("band '" + b.name + "' is given twice (or is built in)");
+    bands.push_back(b);
+  }
 
   nlohmann::json report = {{"format", "hipnav-review-report"}, {"version", 1}, {"trials", trials.size()},
                            {"studies", studies}, {"groups", nlohmann::json::object()}};
@@ -259,7 +269,7 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
   csv << "group,n";
   md << "| group | n |";
   for (const auto& m : kMeasures) {
-    csv << ',' << m.key << "_mean," << m.key << "_sd";
+    csv << ',' << m.key << "_n," << m.key << "_mean," << m.key << "_sd";
     md << ' ' << m.title << " (" << m.unit << ") |";
   }
   for (const auto& b : bands) {
@@ -276,11 +286,12 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
     md << "| " << split.label << " | " << g["n"].get<int>() << " |";
     for (const auto& m : kMeasures) {
       const auto& d = g[m.key];
+      csv << ',' << d["n"].get<int>();
       if (d["n"].get<int>() > 0)
         csv << ',' << d["mean"].get<double>() << ',' << d["sd"].get<double>();
       else
         csv << ",,";
-      md << ' ' << meanSd(d) << " |";
+      md << ' ' << cellWithN(d, g["n"].get<int>()) << " |";
     }
     for (const auto& b : bands) {
       const int in = g["bands"][b.name].get<int>();
@@ -290,9 +301,36 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
     csv << '\n';
     md << '\n';
   }
+  // Every trial's numbers, for scripts and for checking a surprising group.
+  std::ostringstream per_trial;
+  per_trial << "study,group,operator,trial,fre_mm,fiducial_outliers,position_error_mm,direction_error_deg,"
+               "inclination_error_deg,version_error_deg,entry_u_mm,entry_v_mm,within_guidance,acceptable\n"
+            << std::setprecision(17);
+  for (const StoredTrial* t : trials) {
+    const TrialErrors& e = t->errors;
+    int outliers = 0;
+    std::string outlier_names;
+    for (const auto& r : e.residuals)
+      if (r.outlier) {
+        ++outliers;
+        outlier_names += (outlier_names.empty() ? "" : " ") + r.name;
+      }
+    per_trial << csvCell(t->record.study) << ',' << csvCell(t->record.group) << ',' << csvCell(t->record.operator_name) << ','
+              << csvCell(t->record.points.id) << ',' << e.fre_mm << ',' << outliers << ',' << e.position_error_mm << ','
+              << e.direction_error_deg << ',' << e.inclination_error_deg << ',';
+    if (std::isfinite(e.version_error_deg)) per_trial << e.version_error_deg;
+    per_trial << ',' << e.entry_offset_mm.x() << ',' << e.entry_offset_mm.y() << ',' << e.within_guidance << ',' << e.acceptable << '\n';
+    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    report["per_trial"].push_back({{"study", t->record.study}, {"group", t->record.group}, {"operator", t->record.operator_name},
+                                   {"trial", t->record.points.id}, {"fre_mm", e.fre_mm}, {"fiducial_outliers", outlier_names},
+                                   {"position_error_mm", e.position_error_mm}, {"direction_error_deg", e.direction_error_deg},
+                                   {"inclination_error_deg", e.inclination_error_deg}, {"version_error_deg", number(e.version_error_deg)},
+                                   {"entry_u_mm", e.entry_offset_mm.x()}, {"entry_v_mm", e.entry_offset_mm.y()},
+                                   {"within_guidance", e.within_guidance}, {"acceptable", e.acceptable}});
+  }
+  writeFileAtomically(out / "trials.csv", per_trial.str());
   writeFileAtomically(out / "table1.csv", csv.str());
   writeFileAtomically(out / "table1.md", md.str());
-  writeFileAtomically(out / "statistics.json", report.dump(2) + "\n");
   writeFigures(groups, settings, out);
 
   // One HTML page: the tables, the tests and the figures inlined, readable offline and printable.
@@ -306,20 +344,25 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
   h << ". Errors of the drilled guide holes against the plan, in the femur's anatomical frame.</p>\n"
     << "<h2>Table 1: errors per group (mean &plusmn; SD)</h2>\n<table><tr><th>group</th><th>n</th>";
   for (const auto& m : kMeasures) h << "<th>" << m.title << " (" << m.unit << ")</th>";
-  for (const auto& b : bands) h << "<th>" << html(b.name) << " (&le; " << fixed(b.position_mm, 1) << " mm, " << fixed(b.angle_deg, 1) << " deg)</th>";
+  for (const auto& b : bands)
+    h << "<th>" << html(b.name)
+      << (b.name == "guidance" ? std::string(" (each plan's thresholds)")
+                               : " (&le; " + fixed(b.position_mm, 1) + " mm, " + fixed(b.angle_deg, 1) + " deg)")
+      << "</th>";
   h << "</tr>\n";
   for (const auto& split : groups) {
     const nlohmann::json& g = report["groups"][split.label];
     h << "<tr><td>" << html(split.label) << "</td><td>" << g["n"].get<int>() << "</td>";
     for (const auto& m : kMeasures) {
-      std::string cell = meanSd(g[m.key]);
+      std::string cell = cellWithN(g[m.key], g["n"].get<int>());
       replaceAll(cell, "+-", "&plusmn;");
       h << "<td>" << cell << "</td>";
     }
     for (const auto& b : bands) h << "<td>" << g["bands"][b.name].get<int>() << "/" << g["n"].get<int>() << "</td>";
     h << "</tr>\n";
   }
-  h << "</table>\n<p>The guidance band uses each trial's plan thresholds (at import); the others are &le; both limits.</p>\n";
+  h << "</table>\n<p>guidance: inside the thresholds of the trial's plan (position and angle below them, as the arrow "
+       "turns green), decided at import; the other bands: at or below both limits.</p>\n";
   for (const char* over : {"anova_groups", "anova_operators"}) {
     if (report[over].empty()) continue;
     h << "<h2>One-way ANOVA across " << (std::string(over) == "anova_groups" ? "groups" : "operators")
@@ -362,6 +405,7 @@ nlohmann::json writeStudyReport(const std::vector<StoredTrial>& all, const Repor
       << ".png, " << stem << ".svg)</figcaption></figure>\n";
   h << "</body></html>\n";
   writeFileAtomically(out / "report.html", h.str());
+  writeFileAtomically(out / "statistics.json", report.dump(2) + "\n");  // last: its presence says the rest is there
   return report;
 }
 

@@ -1,7 +1,7 @@
 // The review report of a study (the seed's Table 1 and Figures 6-8): per group the errors' mean, SD, median and
 // quartiles, the bands reached, one-way ANOVA across groups and across operators, Student's and Welch's t-tests
-// between every pair of groups; written as table1.csv/.md, report.html, statistics.json and the figures
-// (boxplot_absolute, boxplot_signed, entry_scatter, angle_scatter; PNG and SVG).
+// between every pair of groups; written as table1.csv/.md, trials.csv, report.html, statistics.json and the figures
+// (boxplot_absolute, boxplot_signed, entry_scatter, angle_scatter; PNG and SVG). Each file is replaced whole.
 #pragma once
 
 #include <filesystem>
@@ -19,7 +19,7 @@ struct Band {
   double position_mm = 0;
   double angle_deg = 0;
 };
-// "NAME:MM:DEG", e.g. "good:2:2". Throws InvalidInput naming the text.
+// "NAME:MM:DEG", e.g. "good:2:2"; a name is letters, digits, '_' and '-', not a built-in band's. Throws InvalidInput.
 Band parseBand(const std::string& text);
 
 struct ReportSettings {

@@ -46,9 +46,10 @@ DrillingGroup parseDrillingGroup(const std::string& text) {
                   parseNumber(fields[4], text), parseNumber(fields[5], text)};
   if (g.entry_sd_mm < 0 || g.inclination_sd_deg < 0 || g.version_sd_deg < 0)
     throw InvalidInput("drilling group '" + text + "': standard deviations cannot be negative");
-  if (std::abs(g.inclination_mean_deg) > 30 || std::abs(g.version_mean_deg) > 30 || g.entry_sd_mm > 20 ||
-      g.inclination_sd_deg > 15 || g.version_sd_deg > 15)
-    throw InvalidInput("drilling group '" + text + "': errors beyond 30 deg or 20 mm are not a drilling study");
+  // Mean + 4 SD within 30 deg keeps the drawn directions far from the frame's poles, where the angles wrap.
+  if (std::abs(g.inclination_mean_deg) + 4 * g.inclination_sd_deg > 30 || std::abs(g.version_mean_deg) + 4 * g.version_sd_deg > 30 ||
+      g.entry_sd_mm > 20)
+    throw InvalidInput("drilling group '" + text + "': mean + 4 SD beyond 30 deg, or entry SD beyond 20 mm, is not a drilling study");
   return g;
 }
 

@@ -81,6 +81,15 @@ TEST(Measurements, KeysTrialsByStudyAndTakesAPlusSign) {
   EXPECT_EQ(trials[0].points.fiducials_mm[0].second.x(), 1.0);
   EXPECT_EQ(trials[1].study, "S2");
   EXPECT_THROW(parseMeasurementsCsv(kHeader + row("T1", "F01", "+-1,2,3"), "m.csv"), FormatError);
+  // A mistyped study in the middle of a trial's rows is named as such, not only as a missing point.
+  const std::string typo = kHeader + row("T1", "F01", "1,2,3") + row("T1", "entry", "1,2,4") +
+                           "T1,S9,AR,op1,2026-12-01,plans/demo.plan.json,312,along,1,2,5,mm,\n";
+  try {
+    parseMeasurementsCsv(typo, "m.csv");
+    ADD_FAILURE();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("is 'study' mistyped?"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Measurements, CsvAndJsonWritersRoundTrip) {
@@ -114,6 +123,11 @@ TEST(Measurements, CsvAndJsonWritersRoundTrip) {
   };
   expectSame(parseMeasurementsCsv(formatMeasurementsCsv(trials), "w.csv"));
   expectSame(parseMeasurementsJson(measurementsJson(trials).dump(), "w.json"));
+  // Cells the reader would otherwise take for a comment or trim.
+  trials[1].points.id = "#2";
+  trials[1].group = " jig ";
+  expectSame(parseMeasurementsCsv(formatMeasurementsCsv(trials), "w.csv"));
+  EXPECT_EQ(parseMeasurementsCsv(formatMeasurementsCsv(trials), "w.csv")[1].group, " jig ");
   trials[0].notes = "two\nlines";
   EXPECT_THROW(formatMeasurementsCsv(trials), InvalidInput);
 }
@@ -147,6 +161,7 @@ TEST(Measurements, JsonFileWithDirectionAndItsFaults) {
       {with("[0, 0, -2]", "[0, 0, 0]"), "trials[0].direction: zero vector"},
       {with("\"direction\"", "\"directon\""), "trials[0].directon: unknown field"},
       {with("\"group\": \"AR\",", "\"group\": \"AR\", \"group\": \"jig\","), "group: this key is given twice"},
+      {with("\"xyz\": [1, 2, 3]}", "\"xyz\": [1, 2, 3], \"units\": \"m\"}"), "trials[0].points[0].units: unknown field"},
       {head + trial + ", " + trial + "]}", "trials[1].trial: trial T1 of study S1 is given twice"},
       {"[1, 2]", "m.json"},
   };

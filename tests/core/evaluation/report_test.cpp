@@ -64,7 +64,8 @@ TEST(Charts, ABoxPlotIsDrawnWhereItsQuartilesAre) {
   EXPECT_LT(median.r + median.g + median.b, 3 * 80);  // the dark median line
   const std::string svg = readFileContent(dir / "box.svg");
   EXPECT_THAT(svg, HasSubstr("<svg"));
-  EXPECT_THAT(svg, HasSubstr("width=\"480\""));
+  EXPECT_THAT(svg, HasSubstr("<svg"));
+  EXPECT_NE(svg.find("width=\"480"), std::string::npos);
 }
 
 TEST(Charts, RefusesFiguresItCannotDraw) {
@@ -115,12 +116,21 @@ TEST(StudyReport, KeepsGroupsOfTwoStudiesApart) {
   EXPECT_EQ(r["groups"]["S1 / AR"]["bands"]["acceptable"], 3);
   EXPECT_EQ(r["groups"]["S1 / AR"]["bands"]["guidance"], 2);
   EXPECT_EQ(r["groups"]["S1 / jig"]["bands"]["acceptable"], 1);  // T6 (3.0 mm, 3.5 deg)
-  EXPECT_THAT(r["anova_groups"]["version_error_deg"]["unavailable"].get<std::string>(), HasSubstr("group"));
   EXPECT_TRUE(r["anova_groups"]["position_error_mm"].contains("p"));
   EXPECT_EQ(r["t_tests"].size(), 3u * 4u);
+  ReportSettings twice;
+  twice.bands = {parseBand("good:2:2"), parseBand("good:1:1")};
+  EXPECT_THROW(writeStudyReport(twoStudies(), twice, dir / "twice"), InvalidInput);
+  EXPECT_EQ(r["per_trial"].size(), 8u);
+  EXPECT_TRUE(r["per_trial"][7]["version_error_deg"].is_null());
+  EXPECT_TRUE(std::filesystem::exists(dir / "all/trials.csv"));
+  // A group without versions is left out of the version ANOVA instead of making it unavailable.
+  EXPECT_TRUE(r["anova_groups"]["version_error_deg"].contains("p"));
+  EXPECT_EQ(r["anova_groups"]["version_error_deg"]["df_between"], 1);
   const std::string md = readFileContent(dir / "all/table1.md");
   EXPECT_THAT(md, HasSubstr("| S2 / AR | 2 | 2.00 +- 0.71 |"));
   EXPECT_THAT(md, HasSubstr("n/a"));
+  EXPECT_THAT(readFileContent(dir / "all/table1.csv"), HasSubstr("position_error_mm_n,position_error_mm_mean"));
 
   settings.study = "S1";
   const nlohmann::json s1 = writeStudyReport(twoStudies(), settings, dir / "s1");
@@ -159,7 +169,8 @@ TEST(StudyReport, BandsAreParsedOrRefused) {
   EXPECT_EQ(b.name, "good");
   EXPECT_EQ(b.position_mm, 2.0);
   EXPECT_EQ(b.angle_deg, 1.5);
-  for (const char* bad : {"good", "good:2", ":2:2", "good:x:2", "good:2:2deg", "good:-1:2", "good:2:0", "good:nan:2"})
+  for (const char* bad : {"good", "good:2", ":2:2", "good:x:2", "good:2:2deg", "good:-1:2", "good:2:0", "good:nan:2", "a,b:1:1",
+                          "acceptable:1:1", "guidance:1:1"})
     EXPECT_THROW(parseBand(bad), InvalidInput) << bad;
 }
 

@@ -224,8 +224,11 @@ TEST(StudyDatabase, MigratesAVersion1File) {
     INSERT INTO operators VALUES (1, 1, 'op1');
     INSERT INTO plans VALUES (1, 'plans/demo.plan.json', '{"version": 1}');
     INSERT INTO trials VALUES (1, 1, 1, 1, 1, 'T1', '2026-12-01', 300, '', 3);
+    INSERT INTO trials VALUES (2, 1, 1, 1, 1, 'T9', '2026-12-01', 300, 'proximal model', 9);
     INSERT INTO measurements VALUES (1, 'entry', 0, 1, 2, 3), (1, 'along', 1, 1, 2, 13);
     INSERT INTO errors VALUES (1, 0.2, 1.9, 2.1, -0.5, 0.7, 0.1, 0.2, 1, 2, 3, 0, 0, 1, 1, 1);
+    INSERT INTO measurements VALUES (2, 'entry', 0, 1, 2, 3), (2, 'along', 1, 1, 2, 13);
+    INSERT INTO errors VALUES (2, 0.2, 1.9, 2.1, -0.5, 0, 0.1, 0.2, 1, 2, 3, 0, 0, 1, 1, 1);
     PRAGMA user_version = 1;
   )sql";
   ASSERT_EQ(sqlite3_exec(raw, v1, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(raw);
@@ -233,12 +236,13 @@ TEST(StudyDatabase, MigratesAVersion1File) {
   StudyDatabase db(file);
   EXPECT_EQ(db.schemaVersion(), kStudySchemaVersion);
   const auto trials = db.trials();
-  ASSERT_EQ(trials.size(), 1u);
+  ASSERT_EQ(trials.size(), 2u);
   EXPECT_EQ(trials[0].errors.position_error_mm, 1.9);
   EXPECT_EQ(trials[0].errors.version_error_deg, 0.7);
+  EXPECT_TRUE(std::isnan(trials[1].errors.version_error_deg));  // v1's 0 for "no version"
   EXPECT_TRUE(trials[0].errors.model_from_digitizer.matrix().isIdentity());
   db.importTrials({record("T2", "AR")}, {errorsOf("T2", 1.0)}, kPlans);  // and writes at the new version
-  EXPECT_EQ(db.trialCount(), 2u);
+  EXPECT_EQ(db.trialCount(), 3u);
 }
 
 // trials() while another process imports 20,000 trials: every read sees the state before or after, whole.
