@@ -119,8 +119,23 @@ void panelFrame(cairo_t* cr, const Rect& plot, const std::string& title) {
   cairo_stroke(cr);
 }
 
+constexpr double kBoxLabelSpace = 60;  // under the plot: the group names and n
+
+// The space under a box panel's plot: the usual, or the longest name written vertically when a name does not fit
+// its box's slot (no two turned names can touch).
+double boxLabelSpace(cairo_t* cr, const BoxPanel& p, double panel_width) {
+  const double slot = (panel_width - 80) / static_cast<double>(std::max<std::size_t>(1, p.names.size()));
+  double widest = 0;
+  for (std::size_t i = 0; i < p.names.size(); ++i)
+    widest = std::max(widest, textWidth(cr, p.names[i] + " (n " + std::to_string(p.values[i].size()) + ")", 11));
+  for (const auto& name : p.names)
+    if (textWidth(cr, name, 12) > slot * 0.95) return std::max(kBoxLabelSpace, widest + 16);
+  return kBoxLabelSpace;
+}
+
 void drawBoxPanel(cairo_t* cr, const BoxPanel& p, const Rect& area) {
-  const Rect plot{area.x + 64, area.y + 36, area.w - 80, area.h - 36 - 60};
+  const double label_space = boxLabelSpace(cr, p, area.w);
+  const Rect plot{area.x + 64, area.y + 36, area.w - 80, area.h - 36 - label_space};
   double lo = INFINITY, hi = -INFINITY;
   std::vector<std::vector<double>> finite(p.values.size());
   for (std::size_t i = 0; i < p.values.size(); ++i)
@@ -161,11 +176,11 @@ void drawBoxPanel(cairo_t* cr, const BoxPanel& p, const Rect& area) {
   const double slot = plot.w / static_cast<double>(std::max<std::size_t>(1, p.names.size()));
   for (std::size_t i = 0; i < p.names.size(); ++i) {
     const double cx = plot.x + slot * (static_cast<double>(i) + 0.5), half = std::min(40.0, slot * 0.28);
-    if (textWidth(cr, p.names[i], 12) <= slot * 0.95) {
+    if (label_space == kBoxLabelSpace) {
       text(cr, p.names[i], cx, plot.y + plot.h + 8, 0.5, 0, 12);
       text(cr, "n = " + std::to_string(finite[i].size()), cx, plot.y + plot.h + 26, 0.5, 0, 10);
-    } else {  // too wide for its slot: turned, ending under its box, with n in front
-      text(cr, p.names[i] + " (" + std::to_string(finite[i].size()) + ")", cx, plot.y + plot.h + 6, 1, 0, 10, false, -kPi / 6);
+    } else {  // vertical, reading upwards, ending just under its box
+      text(cr, p.names[i] + " (n " + std::to_string(finite[i].size()) + ")", cx, plot.y + plot.h + 8, 1, 0.5, 11, false, -kPi / 2);
     }
     if (finite[i].empty()) continue;
     const Descriptive d = describe(finite[i]);
@@ -341,7 +356,15 @@ void writeFigure(const Figure& f, const std::filesystem::path& stem) {
     if (p.names.size() != p.values.size())
       throw InvalidInput(stem.string() + ": panel '" + p.title + "' has " + std::to_string(p.names.size()) +
                          " names for " + std::to_string(p.values.size()) + " boxes");
-  const int width = f.panel_width_px * static_cast<int>(panels), height = f.panel_height_px;
+  double extra = 0;
+  {
+    std::unique_ptr<cairo_surface_t, SurfaceDeleter> scratch(cairo_image_surface_create(CAIRO_FORMAT_ARGB32, 1, 1));
+    std::unique_ptr<cairo_t, ContextDeleter> cr(cairo_create(scratch.get()));
+    for (const auto& p : f.box_panels) extra = std::max(extra, boxLabelSpace(cr.get(), p, f.panel_width_px) - kBoxLabelSpace);
+  }
+  Figure grown = f;
+  grown.panel_height_px = f.panel_height_px + static_cast<int>(std::ceil(extra));
+  const int width = f.panel_width_px * static_cast<int>(panels), height = grown.panel_height_px;
 
   // Rendered into memory and written whole (a failure never leaves half a figure beside a finished table).
   auto append = [](void* closure, const unsigned char* data, unsigned int length) {
@@ -351,7 +374,7 @@ void writeFigure(const Figure& f, const std::filesystem::path& stem) {
   const std::filesystem::path png = std::filesystem::path(stem).concat(".png");
   std::string png_bytes;
   std::unique_ptr<cairo_surface_t, SurfaceDeleter> image(cairo_image_surface_create(CAIRO_FORMAT_ARGB32, width, height));
-  render(image.get(), f, width, height, png);
+  render(image.get(), grown, width, height, png);
   if (cairo_surface_write_to_png_stream(image.get(), append, &png_bytes) != CAIRO_STATUS_SUCCESS)
     throw FileError(png.string(), "cannot encode the PNG");
 
@@ -359,7 +382,7 @@ void writeFigure(const Figure& f, const std::filesystem::path& stem) {
   std::string svg_bytes;
   {
     std::unique_ptr<cairo_surface_t, SurfaceDeleter> vector(cairo_svg_surface_create_for_stream(append, &svg_bytes, width, height));
-    render(vector.get(), f, width, height, svg);
+    render(vector.get(), grown, width, height, svg);
     cairo_surface_finish(vector.get());
     if (cairo_surface_status(vector.get()) != CAIRO_STATUS_SUCCESS)
       throw FileError(svg.string(), std::string("cannot encode the SVG: ") + cairo_status_to_string(cairo_surface_status(vector.get())));
