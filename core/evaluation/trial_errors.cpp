@@ -28,7 +28,8 @@ TrialErrors computeTrialErrors(const plan::Plan& plan, const plan::FemurAnatomy&
   std::vector<Eigen::Vector3d> measured, model;
   std::vector<std::string> names;
   std::set<std::string> seen;
-  for (const auto& [name, point] : trial.fiducials_mm) {
+  for (const auto& [fiducial_name, point] : trial.fiducials_mm) {
+    const std::string& name = fiducial_name;  // clang 14 (the fuzz build) cannot capture a structured binding
     if (!seen.insert(name).second) throw InvalidInput(where + ": fiducial " + name + " is given twice");
     const auto it = std::find_if(plan.fiducials.begin(), plan.fiducials.end(), [&](const auto& f) { return f.name == name; });
     if (it == plan.fiducials.end()) throw InvalidInput(where + ": the plan has no fiducial " + name);
