@@ -1,0 +1,16 @@
+// The hologram's arrow: the mesh the headset draws at the planned hole, and its pose from the plan.
+#pragma once
+
+#include "geometry/rigid3.h"
+#include "model/mesh.h"
+
+namespace hipnav::streaming {
+
+// In the arrow frame: the tip at the origin, pointing along +z (the drilling direction); a cone head of
+// head_length_mm and a cylinder shaft behind it, from z = -length_mm to the head.
+model::TriangleMesh makeArrowMesh(double length_mm = 80.0, double head_length_mm = 15.0, double radius_mm = 2.0);
+
+// femur_from_arrow: origin at the planned entry, +z along the planned direction (unit), x and y completing it.
+geometry::Rigid3 femurFromArrow(const Eigen::Vector3d& entry_mm, const Eigen::Vector3d& direction);
+
+}  // namespace hipnav::streaming

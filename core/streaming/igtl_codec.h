@@ -1,0 +1,88 @@
+// The stream as OpenIGTLink messages (libOpenIGTLink does the packing, the CRC and the byte order), and a reader
+// that takes OpenIGTLink messages out of a byte stream with limits: the header's sizes are checked before
+// anything is allocated, the body's CRC before it is used. No OpenIGTLink type appears here.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "model/mesh.h"
+#include "streaming/update.h"
+
+namespace hipnav::streaming {
+
+using Bytes = std::vector<std::uint8_t>;
+
+constexpr std::size_t kIgtlHeaderBytes = 58;
+// Device names (docs/streaming.md).
+inline constexpr const char* kFemurToAnchor = "FemurToAnchor";
+inline constexpr const char* kDrillToAnchor = "DrillToAnchor";
+inline constexpr const char* kArrowToAnchor = "ArrowToAnchor";
+inline constexpr const char* kTrackingName = "Hologram";       // the TDATA message with all three
+inline constexpr const char* kStateName = "GuidanceState";     // STRING: stateJson
+inline constexpr const char* kReplyName = "CommandReply";      // STRING: the answer to a command
+inline constexpr const char* kFemurModelName = "FemurModel";   // POLYDATA, femur frame
+inline constexpr const char* kArrowModelName = "ArrowModel";   // POLYDATA, arrow frame
+inline constexpr const char* kCommandName = "Command";         // STRING from the headset
+
+// POLYDATA of a triangle mesh (float32 points in mm, one polygon per triangle).
+Bytes encodeMeshMessage(const std::string& device_name, const model::TriangleMesh& mesh, double timestamp_s);
+// STRING (US-ASCII/UTF-8 as MIBenum 3) with the given device name.
+Bytes encodeStringMessage(const std::string& device_name, const std::string& text, double timestamp_s);
+// One update: a TRANSFORM per present pose, one TDATA with the present poses, the GuidanceState STRING.
+Bytes encodeUpdateMessages(const StreamUpdate& update);
+
+// A message as read. Fields are filled by type: TRANSFORM -> matrix; TDATA -> tracking; STRING -> text;
+// POLYDATA -> counts (the polydata header's, after the CRC check).
+struct IgtlMessage {
+  std::string type;         // "TRANSFORM", "STRING", "TDATA", "POLYDATA", "STATUS", or anything else (body skipped)
+  std::string device_name;
+  double timestamp_s = 0;
+  std::size_t body_bytes = 0;
+  std::optional<Eigen::Matrix4d> matrix;
+  std::vector<std::pair<std::string, Eigen::Matrix4d>> tracking;
+  std::optional<std::string> text;
+  std::size_t polydata_points = 0;
+  std::size_t polydata_polygons = 0;
+  bool decoded = false;     // false for types this reader does not decode (their CRC is still checked)
+};
+
+struct ReaderLimits {
+  std::size_t max_body_bytes = 4096;  // a larger header is refused before any allocation (the server: commands)
+  std::size_t max_string_bytes = 1024;
+};
+
+enum class ReadStatus {
+  message,    // `message` holds the next message
+  need_more,  // the buffer holds part of a message: feed more bytes
+  rejected,   // one message was bad (CRC, body it cannot decode) and was skipped; the stream stays in step
+  fatal,      // the header cannot be trusted (oversized, bad version, garbage type): the connection must close
+};
+struct ReadResult {
+  ReadStatus status = ReadStatus::need_more;
+  IgtlMessage message;
+  std::string error;  // for rejected and fatal: what was wrong, for the log and the reply
+};
+
+// Incremental: feed() what the socket gave, then call next() until it returns need_more (or fatal).
+// Never throws for bad bytes; buffers at most one header plus max_body_bytes.
+class MessageReader {
+ public:
+  explicit MessageReader(ReaderLimits limits = {});
+  void feed(const std::uint8_t* data, std::size_t size);
+  ReadResult next();
+  std::size_t buffered() const { return buffer_.size() - start_; }
+
+ private:
+  ReaderLimits limits_;
+  std::vector<std::uint8_t> buffer_;
+  std::size_t start_ = 0;
+  bool failed_ = false;
+};
+
+}  // namespace hipnav::streaming

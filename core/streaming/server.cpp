@@ -1,0 +1,501 @@
+// The network thread: accepts (allow-list, client bound), sends the models then the updates through a bounded
+// per-client queue on non-blocking sockets, drops stalled clients, reads commands (pairing first), and sends the
+// UDP datagrams. The tracking loop's calls only take a mutex and write an eventfd.
+#include "streaming/server.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "base/error.h"
+#include "base/log.h"
+#include "base/time.h"
+#include "streaming/command.h"
+#include "streaming/datagram.h"
+#include "streaming/igtl_codec.h"
+
+namespace hipnav::streaming {
+namespace {
+
+constexpr std::size_t kMaxPendingUpdates = 4;   // between publish and the network thread
+constexpr std::size_t kMaxQueuedCommands = 32;  // between the network thread and the loop
+constexpr std::size_t kMaxQueuedReplies = 64;   // per client, replies and notices
+
+std::string systemError(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+std::optional<in_addr> parseIpv4(const std::string& text) {
+  in_addr a{};
+  if (inet_pton(AF_INET, text.c_str(), &a) != 1) return std::nullopt;
+  return a;
+}
+
+std::string addressText(const sockaddr_in& a) {
+  char text[INET_ADDRSTRLEN] = {};
+  inet_ntop(AF_INET, &a.sin_addr, text, sizeof text);
+  return std::string(text) + ":" + std::to_string(ntohs(a.sin_port));
+}
+
+bool isLoopback(const in_addr& a) { return (ntohl(a.s_addr) >> 24) == 127; }
+
+// "HOST:PORT" to an IPv4 address; throws InvalidInput.
+sockaddr_in resolveDestination(const std::string& text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == text.size())
+    throw InvalidInput("--udp: '" + text + "' is not HOST:PORT");
+  const std::string host = text.substr(0, colon), port_text = text.substr(colon + 1);
+  char* end = nullptr;
+  const long port = std::strtol(port_text.c_str(), &end, 10);
+  if (*end != '\0' || port < 1 || port > 65535) throw InvalidInput("--udp: '" + text + "': port must be 1..65535");
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_DGRAM;
+  addrinfo* found = nullptr;
+  if (getaddrinfo(host.c_str(), nullptr, &hints, &found) != 0 || !found)
+    throw InvalidInput("--udp: cannot resolve '" + host + "'");
+  sockaddr_in a{};
+  std::memcpy(&a, found->ai_addr, sizeof a);
+  freeaddrinfo(found);
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  return a;
+}
+
+struct Chunk {
+  std::shared_ptr<const Bytes> bytes;
+  bool is_update = false;
+};
+
+struct Client {
+  std::uint64_t id = 0;
+  int fd = -1;
+  std::string address;
+  MessageReader reader;
+  std::deque<Chunk> queue;
+  std::size_t offset = 0;  // into queue.front()
+  std::size_t queued_updates = 0;
+  std::size_t queued_bytes = 0;
+  TimePoint last_progress;
+  bool paired = false;
+  int wrong_codes = 0;
+  bool closing = false;  // flush what is queued, then close
+  std::uint64_t updates_sent = 0;
+  std::uint64_t updates_skipped = 0;
+};
+
+}  // namespace
+
+void ServerOptions::validate() const {
+  const auto bind = parseIpv4(bind_address);
+  if (!bind) throw InvalidInput("--bind: '" + bind_address + "' is not an IPv4 address");
+  if (port < 0 || port > 65535) throw InvalidInput("--port: " + std::to_string(port) + " is not 0..65535");
+  for (const std::string& a : allow)
+    if (!parseIpv4(a)) throw InvalidInput("--allow: '" + a + "' is not an IPv4 address");
+  if (!isLoopback(*bind) && allow.empty())
+    throw InvalidInput("--bind " + bind_address + " reaches other machines: give the headsets' addresses with --allow");
+  if (max_clients < 1 || max_clients > 64) throw InvalidInput("--max-clients: must be 1..64");
+  if (!pairing_code.empty() &&
+      (pairing_code.size() < 4 || pairing_code.size() > 32 ||
+       !std::all_of(pairing_code.begin(), pairing_code.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)); })))
+    throw InvalidInput("--pairing-code: 4 to 32 letters or digits");
+  if (max_queued_updates < 1) throw InvalidInput("max_queued_updates must be at least 1");
+  if (!(stall_timeout_s > 0)) throw InvalidInput("stall_timeout_s must be positive");
+  if (max_message_bytes < 64) throw InvalidInput("max_message_bytes must be at least 64");
+  for (const std::string& d : udp_destinations) resolveDestination(d);
+}
+
+std::string replyJson(const std::string& command, bool accepted, const std::string& message) {
+  return nlohmann::json{{"command", command}, {"accepted", accepted}, {"message", message}}.dump(
+      -1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+struct Server::Impl {
+  ServerOptions options;
+  int listen_fd = -1;
+  int wake_fd = -1;
+  int udp_fd = -1;
+  int port = 0;
+  std::string code;
+  std::vector<sockaddr_in> udp_destinations;
+  std::vector<in_addr> allowed;
+  std::shared_ptr<const Bytes> models;  // POLYDATA femur + arrow
+  std::thread thread;
+  std::atomic<bool> running{true};
+
+  // Shared with the loop.
+  mutable std::mutex mutex;
+  std::deque<StreamUpdate> pending;
+  std::vector<ServerCommand> commands;
+  std::vector<std::pair<std::uint64_t, std::string>> replies;  // client id, STRING text
+  ServerStats stats;
+  std::vector<ClientInfo> client_infos;
+  std::uint64_t sequence = 0;
+
+  // Network thread only.
+  std::map<std::uint64_t, Client> clients;
+  std::uint64_t next_client_id = 1;
+  std::optional<std::uint64_t> paired_id;
+
+  void wake() const {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] const ssize_t n = ::write(wake_fd, &one, sizeof one);  // non-blocking; a full counter still wakes
+  }
+
+  void count(std::uint64_t ServerStats::*field) {
+    std::lock_guard lock(mutex);
+    ++(stats.*field);
+  }
+
+  void enqueue(Client& c, std::shared_ptr<const Bytes> bytes, bool is_update) {
+    c.queued_bytes += bytes->size();
+    if (is_update) ++c.queued_updates;
+    c.queue.push_back({std::move(bytes), is_update});
+  }
+
+  void notice(Client& c, const std::string& device, const std::string& text) {
+    if (c.queue.size() - c.queued_updates >= kMaxQueuedReplies) return;
+    enqueue(c, std::make_shared<const Bytes>(encodeStringMessage(device, text, 0)), false);
+  }
+
+  void answer(Client& c, const std::string& command, bool accepted, const std::string& message) {
+    if (!accepted) count(&ServerStats::commands_refused);
+    notice(c, kReplyName, replyJson(command, accepted, message));
+  }
+
+  void close(Client& c, const std::string& why) {
+    log::info("streaming: client " + c.address + " disconnected (" + why + ")");
+    ::close(c.fd);
+    c.fd = -1;
+    if (paired_id == c.id) paired_id.reset();
+  }
+
+  // Writes what the socket takes now; false when the connection failed.
+  bool flush(Client& c, TimePoint now) {
+    while (!c.queue.empty()) {
+      const Chunk& chunk = c.queue.front();
+      const ssize_t n = ::send(c.fd, chunk.bytes->data() + c.offset, chunk.bytes->size() - c.offset, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n < 0) {
+        if (errno == EAGAIN || errno == EWOULDBLOCK) return true;
+        if (errno == EINTR) continue;
+        return false;
+      }
+      c.last_progress = now;
+      c.offset += static_cast<std::size_t>(n);
+      c.queued_bytes -= static_cast<std::size_t>(n);
+      if (c.offset == chunk.bytes->size()) {
+        if (chunk.is_update) {
+          --c.queued_updates;
+          ++c.updates_sent;
+        }
+        c.queue.pop_front();
+        c.offset = 0;
+      }
+    }
+    return true;
+  }
+
+  void accept(TimePoint now) {
+    for (;;) {
+      sockaddr_in peer{};
+      socklen_t len = sizeof peer;
+      const int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (fd < 0) return;
+      const std::string address = addressText(peer);
+      const bool allowed_address =
+          allowed.empty() ? isLoopback(peer.sin_addr)
+                          : std::any_of(allowed.begin(), allowed.end(), [&](const in_addr& a) { return a.s_addr == peer.sin_addr.s_addr; });
+      std::string refusal;
+      if (!allowed_address) refusal = "not on the allow-list";
+      else if (static_cast<int>(clients.size()) >= options.max_clients)
+        refusal = "already " + std::to_string(options.max_clients) + " clients (--max-clients)";
+      if (!refusal.empty()) {
+        log::warning("streaming: refused " + address + ": " + refusal);
+        count(&ServerStats::clients_refused);
+        // Best effort: say why, then close (never waits).
+        const Bytes why = encodeStringMessage(kReplyName, replyJson("connect", false, refusal), 0);
+        [[maybe_unused]] const ssize_t n = ::send(fd, why.data(), why.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+        ::close(fd);
+        continue;
+      }
+      const int one = 1;
+      setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+      Client c;
+      c.id = next_client_id++;
+      c.fd = fd;
+      c.address = address;
+      c.reader = MessageReader(ReaderLimits{.max_body_bytes = options.max_message_bytes, .max_string_bytes = kMaxCommandBytes * 4});
+      c.last_progress = now;
+      if (models) enqueue(c, models, false);
+      notice(c, kReplyName,
+             replyJson("connect", true, "hipnav streaming protocol 1; watching; send 'pair CODE' to command"));
+      log::info("streaming: client " + address + " connected");
+      count(&ServerStats::clients_accepted);
+      clients.emplace(c.id, std::move(c));
+    }
+  }
+
+  void handleMessage(Client& c, const IgtlMessage& m) {
+    if (m.type != "STRING" || !m.text) {
+      log::debug("streaming: ignored " + m.type + " from " + c.address);
+      return;
+    }
+    const ParsedCommand parsed = parseCommand(*m.text);
+    const std::string shown = m.text->substr(0, kMaxCommandBytes);
+    switch (parsed.kind) {
+      case ParsedCommand::Kind::invalid:
+        answer(c, shown, false, parsed.error);
+        return;
+      case ParsedCommand::Kind::pair:
+        if (c.paired) return answer(c, "pair", true, "already paired");
+        if (parsed.text != code) {
+          ++c.wrong_codes;
+          log::warning("streaming: wrong pairing code from " + c.address);
+          answer(c, "pair", false, "wrong pairing code");
+          if (c.wrong_codes >= options.max_pairing_attempts) c.closing = true;
+          return;
+        }
+        if (paired_id) return answer(c, "pair", false, "another headset is paired");
+        c.paired = true;
+        paired_id = c.id;
+        log::info("streaming: " + c.address + " paired");
+        return answer(c, "pair", true, "paired: commands accepted");
+      case ParsedCommand::Kind::workflow:
+        if (!c.paired) return answer(c, parsed.text, false, "not paired: send 'pair CODE' first (watching only)");
+        {
+          std::lock_guard lock(mutex);
+          if (commands.size() >= kMaxQueuedCommands) {
+            ++stats.commands_refused;
+          } else {
+            commands.push_back({c.id, parsed.text});
+            return;
+          }
+        }
+        return notice(c, kReplyName, replyJson(parsed.text, false, "busy: too many commands waiting"));
+    }
+  }
+
+  void read(Client& c) {
+    std::uint8_t buffer[4096];
+    for (;;) {
+      const ssize_t n = ::recv(c.fd, buffer, sizeof buffer, MSG_DONTWAIT);
+      if (n == 0) return close(c, "closed by the client");
+      if (n < 0) {
+        if (errno == EAGAIN || errno == EWOULDBLOCK) return;
+        if (errno == EINTR) continue;
+        return close(c, systemError("receive"));
+      }
+      c.reader.feed(buffer, static_cast<std::size_t>(n));
+      for (;;) {
+        ReadResult r = c.reader.next();
+        if (r.status == ReadStatus::need_more) break;
+        if (r.status == ReadStatus::message) {
+          handleMessage(c, r.message);
+          continue;
+        }
+        count(&ServerStats::messages_rejected);
+        log::warning("streaming: from " + c.address + ": " + r.error);
+        if (r.status == ReadStatus::rejected) {
+          answer(c, "message", false, r.error);
+          continue;
+        }
+        return close(c, r.error);
+      }
+      if (c.closing) return;
+    }
+  }
+
+  void distribute(const StreamUpdate& u) {
+    auto bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u));
+    for (auto& [id, c] : clients) {
+      if (c.queued_updates >= options.max_queued_updates) {
+        ++c.updates_skipped;
+        continue;
+      }
+      enqueue(c, bytes, true);
+    }
+    if (udp_fd >= 0) {
+      const Datagram d = encodeDatagram(u);
+      for (const sockaddr_in& to : udp_destinations) {
+        const ssize_t n = ::sendto(udp_fd, d.data(), d.size(), MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+        count(n == static_cast<ssize_t>(d.size()) ? &ServerStats::datagrams_sent : &ServerStats::datagram_errors);
+      }
+    }
+  }
+
+  void run() {
+    std::vector<pollfd> fds;
+    std::vector<std::uint64_t> ids;
+    while (running.load()) {
+      fds.clear();
+      ids.clear();
+      fds.push_back({wake_fd, POLLIN, 0});
+      fds.push_back({listen_fd, POLLIN, 0});
+      for (auto& [id, c] : clients) {
+        fds.push_back({c.fd, static_cast<short>(POLLIN | (c.queue.empty() ? 0 : POLLOUT)), 0});
+        ids.push_back(id);
+      }
+      if (::poll(fds.data(), fds.size(), 50) < 0 && errno != EINTR) {
+        log::error(systemError("streaming: poll"));
+        break;
+      }
+      const TimePoint now = Clock::now();
+      if (fds[0].revents & POLLIN) {
+        std::uint64_t value;
+        [[maybe_unused]] const ssize_t n = ::read(wake_fd, &value, sizeof value);
+      }
+      if (fds[1].revents & POLLIN) accept(now);
+      for (std::size_t i = 0; i < ids.size(); ++i) {
+        Client& c = clients.at(ids[i]);
+        if (c.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(c);
+      }
+      // Updates and replies from the loop.
+      std::deque<StreamUpdate> updates;
+      std::vector<std::pair<std::uint64_t, std::string>> answers;
+      {
+        std::lock_guard lock(mutex);
+        updates.swap(pending);
+        answers.swap(replies);
+      }
+      for (const StreamUpdate& u : updates) distribute(u);
+      for (const auto& [id, text] : answers)
+        if (auto it = clients.find(id); it != clients.end() && it->second.fd >= 0) notice(it->second, kReplyName, text);
+      // Write, drop the stalled and the failed.
+      for (auto it = clients.begin(); it != clients.end();) {
+        Client& c = it->second;
+        if (c.fd >= 0 && !c.queue.empty()) {
+          if (!flush(c, now)) close(c, systemError("send"));
+          else if (!c.queue.empty() && toSeconds(now - c.last_progress) > options.stall_timeout_s) {
+            log::warning("streaming: " + c.address + " took nothing for " + std::to_string(options.stall_timeout_s) +
+                         " s: dropped");
+            count(&ServerStats::clients_dropped);
+            close(c, "stalled");
+          }
+        } else {
+          c.last_progress = now;
+        }
+        if (c.fd >= 0 && c.closing && c.queue.empty()) close(c, "too many wrong pairing codes");
+        it = c.fd < 0 ? clients.erase(it) : std::next(it);
+      }
+      std::vector<ClientInfo> infos;
+      for (const auto& [id, c] : clients)
+        infos.push_back({c.id, c.address, c.paired, c.updates_sent, c.updates_skipped, c.queued_bytes});
+      std::lock_guard lock(mutex);
+      client_infos = std::move(infos);
+    }
+    for (auto& [id, c] : clients)
+      if (c.fd >= 0) ::close(c.fd);
+    clients.clear();
+  }
+};
+
+Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
+  options.validate();
+  Impl& s = *impl_;
+  s.options = std::move(options);
+  for (const std::string& a : s.options.allow) s.allowed.push_back(*parseIpv4(a));
+  for (const std::string& d : s.options.udp_destinations) s.udp_destinations.push_back(resolveDestination(d));
+  s.code = s.options.pairing_code;
+  if (s.code.empty()) {
+    std::random_device random;
+    s.code = std::to_string(100000 + random() % 900000);
+  }
+  Bytes models;
+  for (const auto& [name, mesh] : {std::pair{kFemurModelName, &s.options.femur_model}, std::pair{kArrowModelName, &s.options.arrow_model}})
+    if (!mesh->triangles.empty()) {
+      const Bytes m = encodeMeshMessage(name, *mesh, 0);
+      models.insert(models.end(), m.begin(), m.end());
+    }
+  if (!models.empty()) s.models = std::make_shared<const Bytes>(std::move(models));
+
+  s.listen_fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (s.listen_fd < 0) throw Error(systemError("streaming: socket"));
+  const int one = 1;
+  setsockopt(s.listen_fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr = *parseIpv4(s.options.bind_address);
+  address.sin_port = htons(static_cast<std::uint16_t>(s.options.port));
+  if (::bind(s.listen_fd, reinterpret_cast<sockaddr*>(&address), sizeof address) != 0 || ::listen(s.listen_fd, 16) != 0) {
+    const std::string why = systemError("cannot listen on " + s.options.bind_address + ":" + std::to_string(s.options.port));
+    ::close(s.listen_fd);
+    throw Error(why);
+  }
+  socklen_t len = sizeof address;
+  getsockname(s.listen_fd, reinterpret_cast<sockaddr*>(&address), &len);
+  s.port = ntohs(address.sin_port);
+  s.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (!s.udp_destinations.empty()) s.udp_fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  s.thread = std::thread([&s] { s.run(); });
+}
+
+Server::~Server() { stop(); }
+
+void Server::stop() {
+  if (!impl_ || !impl_->thread.joinable()) return;
+  impl_->running = false;
+  impl_->wake();
+  impl_->thread.join();
+  for (int* fd : {&impl_->listen_fd, &impl_->wake_fd, &impl_->udp_fd})
+    if (*fd >= 0) {
+      ::close(*fd);
+      *fd = -1;
+    }
+}
+
+int Server::port() const { return impl_->port; }
+const std::string& Server::pairingCode() const { return impl_->code; }
+
+std::uint64_t Server::publish(StreamUpdate update) {
+  std::uint64_t sequence = 0;
+  {
+    std::lock_guard lock(impl_->mutex);
+    update.sequence = sequence = ++impl_->sequence;
+    if (impl_->pending.size() >= kMaxPendingUpdates) impl_->pending.pop_front();
+    impl_->pending.push_back(std::move(update));
+    ++impl_->stats.updates_published;
+  }
+  impl_->wake();
+  return sequence;
+}
+
+std::vector<ServerCommand> Server::takeCommands() {
+  std::lock_guard lock(impl_->mutex);
+  std::vector<ServerCommand> out;
+  out.swap(impl_->commands);
+  return out;
+}
+
+void Server::reply(const ServerCommand& command, bool accepted, const std::string& message) {
+  {
+    std::lock_guard lock(impl_->mutex);
+    impl_->replies.emplace_back(command.client_id, replyJson(command.text, accepted, message));
+  }
+  impl_->wake();
+}
+
+ServerStats Server::stats() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->stats;
+}
+
+std::vector<ClientInfo> Server::clients() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->client_infos;
+}
+
+}  // namespace hipnav::streaming

@@ -1,0 +1,93 @@
+// The OpenIGTLink server the headset connects to, and the UDP datagram sender. One network thread owns every
+// socket (non-blocking, poll); the tracking loop only hands updates over (publish never touches a socket) and
+// carries out the commands of the paired headset.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model/mesh.h"
+#include "streaming/update.h"
+
+namespace hipnav::streaming {
+
+struct ServerOptions {
+  std::string bind_address = "127.0.0.1";  // IPv4; another address needs an allow-list
+  int port = 18944;                        // 0: any free port (see Server::port)
+  // IPv4 addresses of the headsets that may connect. Empty: loopback clients only.
+  std::vector<std::string> allow;
+  int max_clients = 4;
+  std::string pairing_code;  // empty: a random 6-digit code
+  int max_pairing_attempts = 5;            // wrong codes before the client is disconnected
+  std::size_t max_queued_updates = 8;      // per client: more waiting updates are skipped for that client
+  double stall_timeout_s = 2.0;            // a client that takes no byte for this long while data waits is dropped
+  std::size_t max_message_bytes = 4096;    // a larger incoming message closes the connection
+  std::vector<std::string> udp_destinations;  // "HOST:PORT" (IPv4 or a name that resolves)
+  // Sent as POLYDATA on connect (empty meshes are not sent).
+  model::TriangleMesh femur_model;  // femur frame, mm
+  model::TriangleMesh arrow_model;  // arrow frame, mm
+  // Throws InvalidInput naming the option.
+  void validate() const;
+};
+
+// A command from the paired headset, for the loop to carry out and answer.
+struct ServerCommand {
+  std::uint64_t client_id = 0;
+  std::string text;
+};
+
+struct ClientInfo {
+  std::uint64_t id = 0;
+  std::string address;  // "a.b.c.d:port"
+  bool paired = false;
+  std::uint64_t updates_sent = 0;     // queued and written
+  std::uint64_t updates_skipped = 0;  // not queued: the client's queue was full
+  std::size_t queued_bytes = 0;
+};
+
+struct ServerStats {
+  std::uint64_t updates_published = 0;
+  std::uint64_t clients_accepted = 0;
+  std::uint64_t clients_refused = 0;     // not on the allow-list, or over max_clients
+  std::uint64_t clients_dropped = 0;     // stalled
+  std::uint64_t messages_rejected = 0;   // malformed, oversized, bad CRC
+  std::uint64_t commands_refused = 0;    // unpaired, invalid
+  std::uint64_t datagrams_sent = 0;
+  std::uint64_t datagram_errors = 0;
+};
+
+class Server {
+ public:
+  // Binds and listens, then starts the network thread. Throws InvalidInput for bad options and Error when the
+  // address cannot be bound (with the system's reason).
+  explicit Server(ServerOptions options);
+  ~Server();  // stops
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  int port() const;  // the bound port (useful with port 0)
+  const std::string& pairingCode() const;
+
+  // Hands an update to the network thread and returns the sequence number it set. Never blocks on a socket;
+  // if the network thread falls behind, the oldest unsent update is replaced.
+  std::uint64_t publish(StreamUpdate update);
+  // Commands from the paired headset since the last call, in arrival order.
+  std::vector<ServerCommand> takeCommands();
+  // Answers a command: a CommandReply STRING to the client that sent it (if still connected).
+  void reply(const ServerCommand& command, bool accepted, const std::string& message);
+
+  ServerStats stats() const;
+  std::vector<ClientInfo> clients() const;
+  void stop();  // idempotent; closes every socket
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The JSON text of a CommandReply STRING.
+std::string replyJson(const std::string& command, bool accepted, const std::string& message);
+
+}  // namespace hipnav::streaming

@@ -1,0 +1,40 @@
+// What the workstation streams to the headset per guidance update, in our own types (no OpenIGTLink here).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "geometry/rigid3.h"
+
+namespace hipnav::streaming {
+
+// The arrow's state colours as the headset shows them (guidance::Indicator, by name on the wire).
+enum class ArrowState : std::uint8_t { not_tracked = 0, red = 1, green = 2 };
+const char* arrowStateName(ArrowState state);
+std::optional<ArrowState> arrowStateFromName(const std::string& name);
+
+// One guidance update. Poses map into the headset's spatial anchor; an absent pose is lost or stale and the
+// headset hides that object.
+struct StreamUpdate {
+  std::uint64_t sequence = 0;      // set by the server (1, 2, ...)
+  double timestamp_s = 0;          // the guidance time (the recording's device clock for a replay), seconds
+  std::optional<geometry::Rigid3> anchor_from_femur;
+  std::optional<geometry::Rigid3> anchor_from_drill;
+  std::optional<geometry::Rigid3> anchor_from_arrow;  // the planned hole: origin at the entry, +z along the direction
+  ArrowState head = ArrowState::not_tracked;
+  ArrowState shaft = ArrowState::not_tracked;
+  std::optional<double> position_error_mm;
+  std::optional<double> angle_error_deg;
+  int stage = 0;                   // guidance::Stage as its number (1..6)
+  std::string stage_name;
+  bool navigating = false;
+  std::string reason;              // why not tracked ("" when tracked)
+};
+
+// The STRING message "GuidanceState" body: one JSON object (see docs/streaming.md).
+std::string stateJson(const StreamUpdate& update);
+// Parses stateJson's text back (poses are not in it). Returns nullopt for anything that is not such an object.
+std::optional<StreamUpdate> parseStateJson(const std::string& text);
+
+}  // namespace hipnav::streaming
