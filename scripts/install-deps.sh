@@ -14,6 +14,8 @@ packages=(
   libopencv-dev libpcl-dev libapriltag-dev libembree-dev
   # recording, database, streaming
   libzstd-dev libsqlite3-dev libopenigtlink-dev
+  # the OpenIGTLink example receiver, built for the serve interoperability test
+  openigtlink-examples
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev xvfb xauth
 )

@@ -25,6 +25,7 @@ void addIrCommands(CLI::App& app, Action& action);
 void addCalibrateCommands(CLI::App& app, Action& action);
 void addNavigateCommands(CLI::App& app, Action& action);
 void addReviewCommands(CLI::App& app, Action& action);
+void addServeCommand(CLI::App& app, Action& action);
 
 // The folders the product ships (the source tree's, unless HIPNAV_RESOURCE_DIR / HIPNAV_PLAN_DIR say otherwise).
 std::filesystem::path resourceDir();

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   cli::addCalibrateCommands(app, action);
   cli::addNavigateCommands(app, action);
   cli::addReviewCommands(app, action);
+  cli::addServeCommand(app, action);
   cli::addDemoCommand(app, action);
 
   try {

@@ -14,15 +14,10 @@
 #include "geometry/pose_json.h"
 #include "guidance/guidance.h"
 #include "navigation/navigator.h"
+#include "navigation_setup.h"
 #include "session/recording.h"
 
 namespace hipnav::cli {
-namespace {
-
-struct TimedCommand {
-  double t_s;
-  std::string text;
-};
 
 // "T_S COMMAND ..." per line; '#' starts a comment.
 std::vector<TimedCommand> readCommands(const std::string& file) {
@@ -47,6 +42,8 @@ std::vector<TimedCommand> readCommands(const std::string& file) {
   std::stable_sort(list.begin(), list.end(), [](const auto& a, const auto& b) { return a.t_s < b.t_s; });
   return list;
 }
+
+namespace {
 
 std::vector<std::string> splitNames(const std::string& text) {
   std::vector<std::string> names;
@@ -92,9 +89,8 @@ struct TrueErrors {
 
 }  // namespace
 
-int runNavigate(const NavigateOptions& o) {
-  const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
-  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+std::unique_ptr<navigation::Navigator> makeNavigator(const NavigateOptions& o, const plan::Plan& plan,
+                                                     const session::RecordingReader& reader) {
   navigation::NavigatorOptions options;
   options.ir_sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
   options.femur_target = model::loadIrTarget(o.femur_target.empty() ? resourceDir() / "tools/ir_target_femur.json"
@@ -102,11 +98,18 @@ int runNavigate(const NavigateOptions& o) {
   options.cube = model::loadMarker(resourceDir() / "tools/drill_cube.json");
   if (o.drill != "cube") options.drill_target = model::loadIrTarget(o.drill);
   options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
-  options.drill_calibration = navigation::loadDrillCalibration(o.drill_calibration);
+  if (!o.drill_calibration.empty()) options.drill_calibration = navigation::loadDrillCalibration(o.drill_calibration);
   options.touch_fiducials = splitNames(o.touch);
   options.tag_decimate = o.decimate;
-  navigation::Navigator navigator(loaded.plan, navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording),
-                                  options);
+  return std::make_unique<navigation::Navigator>(
+      plan, navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording), options);
+}
+
+int runNavigate(const NavigateOptions& o) {
+  const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  const std::unique_ptr<navigation::Navigator> owned = makeNavigator(o, loaded.plan, reader);
+  navigation::Navigator& navigator = *owned;
   const std::vector<TimedCommand> script = o.commands.empty() ? std::vector<TimedCommand>{} : readCommands(o.commands);
   size_t next_command = 0;
   std::ofstream out(o.out);

@@ -23,3 +23,5 @@ target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SO
 hipnav_add_benchmark(guidance hipnav::guidance)
 hipnav_add_benchmark(evaluation hipnav::evaluation)
 target_compile_definitions(evaluation_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+hipnav_add_benchmark(streaming hipnav::streaming hipnav::model)
+target_compile_definitions(streaming_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")

@@ -1,0 +1,268 @@
+// hipnav-cli serve: the navigation of a recording (or of a simulated scenario, simulated first and then replayed),
+// at the recorded pace, streamed to headsets over OpenIGTLink and UDP until SIGINT/SIGTERM.
+#include <atomic>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+#include "base/error.h"
+#include "base/time.h"
+#include "commands.h"
+#include "geometry/pose_json.h"
+#include "guidance/guidance.h"
+#include "navigation_setup.h"
+#include "streaming/hologram.h"
+#include "streaming/server.h"
+
+namespace hipnav::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void onStopSignal(int) { g_stop = true; }
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+streaming::ArrowState arrowState(guidance::Indicator i) {
+  switch (i) {
+    case guidance::Indicator::green: return streaming::ArrowState::green;
+    case guidance::Indicator::red: return streaming::ArrowState::red;
+    case guidance::Indicator::not_tracked: break;
+  }
+  return streaming::ArrowState::not_tracked;
+}
+
+std::optional<geometry::Rigid3> lookup(const navigation::Navigator& n, const char* src, TimePoint now, Duration max_age) {
+  if (!n.frames().hasFrame(src) || !n.frames().hasFrame("anchor")) return std::nullopt;
+  const geometry::FrameLookup l = n.frames().resolve("anchor", src, now, max_age);
+  if (!l.ok()) return std::nullopt;
+  return l.dst_from_src;
+}
+
+nlohmann::json poseJson(const std::optional<geometry::Rigid3>& pose) {
+  if (!pose) return nullptr;
+  const auto m = pose->rowMajor();
+  return nlohmann::json(std::vector<double>(m.begin(), m.end()));
+}
+
+}  // namespace
+
+struct ServeOptions {
+  NavigateOptions nav;
+  std::string sim_scenario;
+  int port = 18944;
+  std::string bind = "127.0.0.1";
+  std::string allow, udp;
+  int max_clients = 4;
+  std::string pairing_code;
+  double rate_hz = 60;
+  double speed = 1;
+  int wait_clients = 0;
+  long exit_after_updates = 0;
+  double duration_s = 0;
+  bool auto_operate = false;
+  bool exit_at_end = false;
+};
+
+int runServe(ServeOptions o) {
+  const plan::LoadedPlan loaded =
+      plan::loadPlan(o.nav.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.nav.plan));
+  const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
+  const Duration max_age = fromMilliseconds(target.max_pose_age_ms);
+  std::filesystem::path sim_dir;
+  if (!o.sim_scenario.empty()) {
+    // Simulated first (the renderer is not real-time on a small machine), then replayed at its pace.
+    sim_dir = std::filesystem::temp_directory_path() / ("hipnav-serve-" + std::to_string(::getpid()));
+    std::cout << "serve: simulating " << o.sim_scenario << " into " << sim_dir.string() << std::endl;
+    if (runSim(o.sim_scenario, sim_dir.string(), 0) != kExitOk) throw InvalidInput("--sim: the simulation failed");
+    o.nav.recording = sim_dir.string();
+  }
+  session::RecordingReader reader = session::RecordingReader::open(o.nav.recording);
+  const std::unique_ptr<navigation::Navigator> owned = makeNavigator(o.nav, loaded.plan, reader);
+  navigation::Navigator& navigator = *owned;
+  const std::vector<TimedCommand> script = o.nav.commands.empty() ? std::vector<TimedCommand>{} : readCommands(o.nav.commands);
+  std::optional<std::ofstream> out;
+  if (!o.nav.out.empty()) {
+    out.emplace(o.nav.out);
+    if (!*out) throw FileError(o.nav.out, "cannot open for writing");
+  }
+
+  streaming::ServerOptions so;
+  so.bind_address = o.bind;
+  so.port = o.port;
+  so.allow = splitList(o.allow);
+  so.udp_destinations = splitList(o.udp);
+  so.max_clients = o.max_clients;
+  so.pairing_code = o.pairing_code;
+  if (loaded.model) so.femur_model = *loaded.model;
+  so.arrow_model = streaming::makeArrowMesh();
+  streaming::Server server(so);
+  const geometry::Rigid3 femur_from_arrow = streaming::femurFromArrow(target.entry_mm, target.direction);
+
+  std::signal(SIGINT, onStopSignal);
+  std::signal(SIGTERM, onStopSignal);
+  std::cout << "serve: OpenIGTLink on " << o.bind << ":" << server.port() << ", pairing code " << server.pairingCode()
+            << (so.udp_destinations.empty() ? "" : ", UDP datagrams to " + o.udp) << std::endl;
+  const TimePoint started = Clock::now();
+  auto finished = [&] {
+    return g_stop.load() || (o.duration_s > 0 && toSeconds(Clock::now() - started) >= o.duration_s);
+  };
+  while (static_cast<int>(server.clients().size()) < o.wait_clients && !finished())
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+
+  auto say = [&](double t, const std::string& text, const char* from) {
+    const guidance::CommandReply reply = navigator.command(text);
+    std::cout << std::fixed << std::setprecision(2) << t << " s  " << from << " " << text << ": "
+              << (reply.accepted ? "accepted" : "refused") << " (" << reply.message << ")" << std::endl;
+    return reply;
+  };
+  auto operate = [&](double t) {
+    const guidance::Workflow& w = navigator.workflow();
+    if (w.navigating()) return;
+    const guidance::WorkflowFacts facts = navigator.facts(navigator.latestFrameTime());
+    if (w.stage() == guidance::Stage::register_femur && !w.registering()) say(t, "register", "auto");
+    else if (w.stage() == guidance::Stage::register_femur && facts.femur_registered) say(t, "next", "auto");
+    else if (w.stage() == guidance::Stage::navigate && navigator.facts(navigator.latestFrameTime()).drill_calibrated) say(t, "navigate", "auto");
+  };
+
+  long published = 0;
+  TimePoint last_publish{};
+  const Duration period = fromMilliseconds(1000.0 / o.rate_hz);
+  double t_now = 0;
+  auto publish = [&](TimePoint now, double t) {
+    const navigation::NavigationUpdate u = navigator.update(now);
+    streaming::StreamUpdate s;
+    s.timestamp_s = t;
+    s.anchor_from_femur = lookup(navigator, "femur", now, max_age);
+    s.anchor_from_drill = lookup(navigator, "drill", now, max_age);
+    if (s.anchor_from_femur) s.anchor_from_arrow = *s.anchor_from_femur * femur_from_arrow;
+    s.head = arrowState(u.guidance.head);
+    s.shaft = arrowState(u.guidance.shaft);
+    if (u.guidance.errors) {
+      s.position_error_mm = u.guidance.errors->position_error_mm;
+      s.angle_error_deg = u.guidance.errors->angle_error_deg;
+    }
+    s.stage = static_cast<int>(u.stage);
+    s.stage_name = guidance::stageName(u.stage);
+    s.navigating = u.navigating;
+    s.reason = u.guidance.reason;
+    const std::uint64_t seq = server.publish(s);
+    if (out) {
+      *out << nlohmann::json{{"seq", seq}, {"t_s", t}, {"stage", s.stage}, {"navigating", s.navigating},
+                             {"head", streaming::arrowStateName(s.head)}, {"shaft", streaming::arrowStateName(s.shaft)},
+                             {"position_error_mm", s.position_error_mm ? nlohmann::json(*s.position_error_mm) : nlohmann::json()},
+                             {"angle_error_deg", s.angle_error_deg ? nlohmann::json(*s.angle_error_deg) : nlohmann::json()},
+                             {"FemurToAnchor", poseJson(s.anchor_from_femur)}, {"DrillToAnchor", poseJson(s.anchor_from_drill)},
+                             {"ArrowToAnchor", poseJson(s.anchor_from_arrow)}}
+                  .dump()
+           << '\n';
+    }
+    ++published;
+    last_publish = Clock::now();
+  };
+  auto headsetCommands = [&] {
+    for (const streaming::ServerCommand& c : server.takeCommands()) {
+      const guidance::CommandReply reply = say(t_now, c.text, "headset");
+      server.reply(c, reply.accepted, reply.message);
+    }
+  };
+  auto done = [&] { return finished() || (o.exit_after_updates > 0 && published >= o.exit_after_updates); };
+
+  std::size_t next_command = 0;
+  std::optional<double> t0;
+  TimePoint wall0{};
+  while (!done()) {
+    std::optional<session::RecordingReader::Record> record = reader.next();
+    if (!record) break;
+    const double t = static_cast<double>(sensors::headerOf(*record->frame).device_time_ns) * 1e-9;
+    if (!t0) {
+      t0 = t;
+      wall0 = Clock::now();
+    }
+    // The recorded pace (a frame is not processed before its time), serving commands while waiting.
+    const TimePoint due = wall0 + fromMilliseconds((t - *t0) * 1000.0 / o.speed);
+    while (Clock::now() < due && !done()) {
+      headsetCommands();
+      std::this_thread::sleep_until(std::min(due, Clock::now() + std::chrono::milliseconds(5)));
+    }
+    t_now = t;
+    headsetCommands();
+    for (; next_command < script.size() && script[next_command].t_s <= t; ++next_command)
+      say(script[next_command].t_s, script[next_command].text, "script");
+    if (const auto* event = std::get_if<sensors::EventRecord>(record->frame.get()); event && event->type == "command") {
+      const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
+      if (j.is_object() && j.contains("command") && j["command"].is_string()) say(t, j["command"].get<std::string>(), "recorded");
+    }
+    for (const auto& frame : navigator.process(record->stream, record->frame)) {
+      if (Clock::now() - last_publish < period) continue;
+      publish(std::max(navigation::hostTime(frame.header), navigator.latestFrameTime()), t);
+      if (done()) break;
+    }
+    if (o.auto_operate) operate(t);
+  }
+  if (o.exit_at_end) g_stop = true;
+  if (!done()) std::cout << "serve: the recording ended; serving its last state (not tracked once stale) until stopped" << std::endl;
+  // After the recording: the guidance ages on the host clock, so it turns not tracked, never stays green.
+  const TimePoint end_wall = Clock::now();
+  const TimePoint end_host = navigator.latestFrameTime();
+  while (!done()) {
+    headsetCommands();
+    std::this_thread::sleep_for(period);
+    const Duration since = Clock::now() - end_wall;
+    publish(end_host + since, t_now + toSeconds(since));
+  }
+  server.stop();
+  const streaming::ServerStats st = server.stats();
+  std::cout << "serve: " << published << " updates published; clients accepted " << st.clients_accepted << ", refused "
+            << st.clients_refused << ", dropped " << st.clients_dropped << "; messages rejected " << st.messages_rejected
+            << ", commands refused " << st.commands_refused << "; datagrams " << st.datagrams_sent << std::endl;
+  if (out && !out->flush()) throw FileError(o.nav.out, "write failed");
+  if (!sim_dir.empty()) std::filesystem::remove_all(sim_dir);
+  return kExitOk;
+}
+
+void addServeCommand(CLI::App& app, Action& action) {
+  static ServeOptions s;
+  CLI::App* c = app.add_subcommand("serve", "Run the navigation on a recording and stream it to headsets (OpenIGTLink, UDP) until SIGINT/SIGTERM");
+  c->add_option("DIR", s.nav.recording, "Recording folder (or its session.hnrec)");
+  c->add_option("--sim", s.sim_scenario, "Simulate this scenario first, then serve its replay");
+  c->add_option("--plan", s.nav.plan, "Plan (default: plans/demo.plan.json)");
+  c->add_option("--drill-calibration", s.nav.drill_calibration, "Drill calibration file (without it the drill is not tracked)");
+  c->add_option("--drill", s.nav.drill, "The drill's marker: cube (default) or an IR target definition file");
+  c->add_option("--sensor", s.nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
+  c->add_option("--femur-target", s.nav.femur_target, "The femur's IR target definition");
+  c->add_option("--touch", s.nav.touch, "Fiducials to touch, in order, comma-separated (default: all the plan's)");
+  c->add_option("--commands", s.nav.commands, "Workflow commands, one 'T_S COMMAND' per line");
+  c->add_flag("--auto-operate", s.auto_operate, "Give each stage's command as soon as it can succeed (as navigate does without a script)");
+  c->add_option("--out", s.nav.out, "Also write each published update (seq, states, poses) as a JSON line");
+  c->add_option("--port", s.port, "OpenIGTLink port (default 18944; 0: any free port, printed)")->check(CLI::Range(0, 65535));
+  c->add_option("--bind", s.bind, "Address to listen on (default 127.0.0.1; another needs --allow)");
+  c->add_option("--allow", s.allow, "Headset IPv4 addresses allowed to connect, comma-separated (default: loopback only)");
+  c->add_option("--udp", s.udp, "Datagram destinations HOST:PORT, comma-separated");
+  c->add_option("--max-clients", s.max_clients, "Most clients at once (default 4)")->check(CLI::Range(1, 64));
+  c->add_option("--pairing-code", s.pairing_code, "Pairing code (default: a random 6-digit code, printed)");
+  c->add_option("--rate-hz", s.rate_hz, "Most guidance updates per second (default 60)")->check(CLI::Range(1.0, 1000.0));
+  c->add_option("--speed", s.speed, "Replay speed factor (default 1: the recorded pace)")->check(CLI::Range(0.01, 100.0));
+  c->add_option("--wait-clients", s.wait_clients, "Start the replay once this many clients are connected")->check(CLI::Range(0, 64));
+  c->add_option("--exit-after-updates", s.exit_after_updates, "Stop after this many updates (scripts, tests)")->check(CLI::PositiveNumber);
+  c->add_flag("--exit-at-end", s.exit_at_end, "Stop when the recording ends (scripts, tests)");
+  c->add_option("--duration", s.duration_s, "Stop after this many seconds")->check(CLI::PositiveNumber);
+  c->callback([&action, c] {
+    if (s.nav.recording.empty() == s.sim_scenario.empty())
+      throw CLI::ValidationError("serve", "give a recording DIR or --sim SCENARIO (one of them)");
+    action = [] { return runServe(s); };
+  });
+}
+
+}  // namespace hipnav::cli

@@ -1,0 +1,341 @@
+// hipnav-cli serve end to end: the OpenIGTLink project's own example receiver (ReceiveClient.cxx from Debian's
+// openigtlink-examples, built by CMake) connected to it, the reference headset paired and commanding, the UDP
+// datagrams, bad options, and SIGTERM.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "support/cli_run.h"
+#include "support/temp_dir.h"
+
+namespace hipnav {
+namespace {
+
+using hipnav::testing::cli;
+using hipnav::testing::CliRun;
+using hipnav::testing::sourceDir;
+using hipnav::testing::TempDir;
+using ::testing::HasSubstr;
+
+// A child process (through sh -c 'exec ...') whose stdout and stderr come back through one pipe.
+class Process {
+ public:
+  explicit Process(const std::string& command) {
+    int fds[2];
+    if (pipe(fds) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(fds[1], 1);
+      dup2(fds[1], 2);
+      close(fds[0]);
+      close(fds[1]);
+      execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    close(fds[1]);
+    out_ = fdopen(fds[0], "r");
+  }
+  ~Process() {
+    if (pid_ > 0 && !waited_) {
+      kill(pid_, SIGKILL);
+      wait();
+    }
+    if (out_) fclose(out_);
+  }
+  // The next line of output (without the newline), or nullopt at the end.
+  std::optional<std::string> line() {
+    char buffer[8192];
+    if (!out_ || !fgets(buffer, sizeof buffer, out_)) return std::nullopt;
+    std::string s(buffer);
+    if (!s.empty() && s.back() == '\n') s.pop_back();
+    output_ += s + "\n";
+    return s;
+  }
+  std::string rest() {
+    while (line()) {
+    }
+    return output_;
+  }
+  int wait() {
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    waited_ = true;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  const std::string& output() const { return output_; }
+
+ private:
+  pid_t pid_ = -1;
+  FILE* out_ = nullptr;
+  std::string output_;
+  bool waited_ = false;
+};
+
+// Reads serve's output up to its "OpenIGTLink on ADDR:PORT" line; returns the port (0 if it never came).
+int servePort(Process& serve) {
+  static const std::regex pattern(R"(OpenIGTLink on [0-9.]+:([0-9]+))");
+  while (const auto l = serve.line()) {
+    std::smatch m;
+    if (std::regex_search(*l, m, pattern)) return std::stoi(m[1]);
+  }
+  return 0;
+}
+
+std::map<std::uint64_t, nlohmann::json> readServeLog(const std::filesystem::path& file) {
+  std::map<std::uint64_t, nlohmann::json> by_seq;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    by_seq[j["seq"].get<std::uint64_t>()] = j;
+  }
+  return by_seq;
+}
+
+class ServeCli : public ::testing::Test {
+ protected:
+  // One simulated session (31 s, stereo IR targets on the drill and the femur) and its drill calibration.
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    const CliRun sim = cli("sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --out " + rec());
+    ASSERT_EQ(sim.exit_code, 0) << sim.output;
+    const CliRun calibrate = cli("calibrate drill " + rec() + " " + drillArgs() +
+                                 " --pivot-s 0.5:4.5 --spin-s 4.5:7.5 --out " + drill() + " --json");
+    ASSERT_EQ(calibrate.exit_code, 0) << calibrate.output;
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static std::string rec() { return (*dir_ / "rec").string(); }
+  static std::string drill() { return (*dir_ / "drill.json").string(); }
+  static std::string drillArgs() {
+    return "--drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string() + " --sensor stereo";
+  }
+  static std::string serveArgs() {
+    return std::string(HIPNAV_CLI) + " serve " + rec() + " " + drillArgs() + " --drill-calibration " + drill() +
+           " --touch F01,F06,F09,F03 --port 0";
+  }
+  static TempDir* dir_;
+};
+TempDir* ServeCli::dir_ = nullptr;
+
+Eigen::Matrix4d rowMajor(const nlohmann::json& values) {
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = values[i].get<double>();
+  return m;
+}
+
+// The OpenIGTLink example receiver prints each message; we parse what it printed and compare it with what serve
+// says it published (its --out log, keyed by the sequence number in the GuidanceState STRING).
+TEST_F(ServeCli, TheOpenIgtlinkExampleReceiverGetsTheTransformsAndTheState) {
+  ASSERT_STRNE(HIPNAV_IGTL_RECEIVE_CLIENT, "")
+      << "ReceiveClient.cxx not found at configure time: install openigtlink-examples (scripts/install-deps.sh)";
+  TempDir work;
+  const std::filesystem::path log = work / "serve.jsonl";
+  Process serve(serveArgs() + " --auto-operate --speed 3 --wait-clients 1 --exit-at-end --out " + log.string());
+  const int port = servePort(serve);
+  ASSERT_GT(port, 0) << serve.rest();
+  Process receiver(std::string(HIPNAV_IGTL_RECEIVE_CLIENT) + " 127.0.0.1 " + std::to_string(port));
+  std::vector<std::string> lines;
+  while (const auto l = receiver.line()) lines.push_back(*l);  // ends when serve closes the connection
+  EXPECT_EQ(receiver.wait(), 0);
+  const std::string serve_output = serve.rest();
+  ASSERT_EQ(serve.wait(), 0) << serve_output;
+  EXPECT_THAT(serve_output, HasSubstr("femur registered to its IR target"));
+  const std::map<std::uint64_t, nlohmann::json> published = readServeLog(log);
+  ASSERT_GT(published.size(), 100u);
+
+  // Walk the receiver's output: TRANSFORM matrices, TDATA elements (name + matrix), then the state STRING.
+  auto matrixAt = [&](std::size_t i) {
+    Eigen::Matrix4d m;
+    for (int r = 0; r < 4; ++r) {
+      std::istringstream row(lines.at(i + static_cast<std::size_t>(r)));
+      for (int c = 0; c < 4; ++c) row >> m(r, c);
+      if (!row) return std::optional<Eigen::Matrix4d>();
+    }
+    return std::optional<Eigen::Matrix4d>(m);
+  };
+  std::vector<Eigen::Matrix4d> transforms;
+  std::vector<std::pair<std::string, Eigen::Matrix4d>> elements;
+  int states = 0, polydata = 0, transforms_checked = 0, elements_checked = 0, navigating_states = 0;
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const std::string& l = lines[i];
+    if (l == "Receiving : POLYDATA") ++polydata;
+    if (l == "Receiving TRANSFORM data type.") {
+      const auto m = matrixAt(i + 1);
+      ASSERT_TRUE(m) << "unparsable matrix after line " << i;
+      transforms.push_back(*m);
+    }
+    if (l.rfind(" Name       : ", 0) == 0) {
+      const std::string name = l.substr(14);
+      ASSERT_EQ(lines.at(i + 2), " Matrix : ");
+      const auto m = matrixAt(i + 3);
+      ASSERT_TRUE(m);
+      elements.emplace_back(name, *m);
+    }
+    if (l.rfind("Encoding: 3; String: {", 0) == 0) {
+      const nlohmann::json state = nlohmann::json::parse(l.substr(l.find('{')));
+      if (!state.contains("seq")) {  // the connect reply
+        transforms.clear();
+        elements.clear();
+        continue;
+      }
+      ++states;
+      const auto it = published.find(state["seq"].get<std::uint64_t>());
+      ASSERT_NE(it, published.end()) << l;
+      const nlohmann::json& p = it->second;
+      EXPECT_EQ(state["head"], p["head"]);
+      EXPECT_EQ(state["shaft"], p["shaft"]);
+      EXPECT_EQ(state["position_error_mm"], p["position_error_mm"]);
+      EXPECT_EQ(state["angle_error_deg"], p["angle_error_deg"]);
+      EXPECT_EQ(state["stage"], p["stage"]);
+      if (state["navigating"].get<bool>()) ++navigating_states;
+      // The TRANSFORMs before it are the present poses in the order FemurToAnchor, DrillToAnchor, ArrowToAnchor.
+      std::vector<std::string> present;
+      for (const char* name : {"FemurToAnchor", "DrillToAnchor", "ArrowToAnchor"})
+        if (!p[name].is_null()) present.push_back(name);
+      EXPECT_EQ(transforms.size(), present.size()) << "seq " << state["seq"];
+      for (std::size_t k = 0; k < std::min(transforms.size(), present.size()); ++k) {
+        const Eigen::Matrix4d expected = rowMajor(p[present[k]]);
+        EXPECT_LT((transforms[k] - expected).cwiseAbs().maxCoeff(), 0.01 * (1 + expected.cwiseAbs().maxCoeff()))
+            << present[k] << " seq " << state["seq"];
+        ++transforms_checked;
+      }
+      EXPECT_EQ(elements.size(), present.size());
+      for (std::size_t k = 0; k < std::min(elements.size(), present.size()); ++k) {
+        EXPECT_EQ(elements[k].first, present[k]);
+        names.insert(elements[k].first);
+        const Eigen::Matrix4d expected = rowMajor(p[present[k]]);
+        EXPECT_LT((elements[k].second - expected).cwiseAbs().maxCoeff(), 0.01 * (1 + expected.cwiseAbs().maxCoeff()));
+        ++elements_checked;
+      }
+      transforms.clear();
+      elements.clear();
+    }
+  }
+  EXPECT_EQ(polydata, 2);  // the femur model and the arrow
+  EXPECT_EQ(states, static_cast<int>(published.size()));  // every update reached it (one client, never stalled)
+  EXPECT_GT(navigating_states, 50);
+  EXPECT_GT(transforms_checked, 100);
+  EXPECT_GT(elements_checked, 100);
+  EXPECT_EQ(names, (std::set<std::string>{"FemurToAnchor", "DrillToAnchor", "ArrowToAnchor"}));
+}
+
+// The reference headset: pairs with the printed code, commands, and prints one JSON line per update.
+TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
+  Process serve(serveArgs() + " --pairing-code 2468 --wait-clients 1 --duration 60");
+  const int port = servePort(serve);
+  ASSERT_GT(port, 0) << serve.rest();
+  const std::string headset = std::string(HIPNAV_HEADSET) + " --headless --count 20 127.0.0.1:" + std::to_string(port);
+  // A wrong code: watching only, its command is refused.
+  Process watcher(headset + " --pair 1111 --command register");
+  Process paired(headset + " --pair 2468 --command register");
+  const std::string watcher_output = watcher.rest();
+  EXPECT_EQ(watcher.wait(), 0) << watcher_output;
+  const std::string paired_output = paired.rest();
+  EXPECT_EQ(paired.wait(), 0) << paired_output;
+  serve.signal(SIGINT);
+  const std::string serve_output = serve.rest();
+  EXPECT_EQ(serve.wait(), 0) << serve_output;
+
+  EXPECT_THAT(watcher_output, HasSubstr(R"("command":"pair","message":"wrong pairing code")"));
+  EXPECT_THAT(watcher_output, HasSubstr("not paired"));
+  EXPECT_THAT(paired_output, HasSubstr(R"("accepted":true,"command":"pair")"));
+  EXPECT_THAT(paired_output, HasSubstr(R"({"accepted":true,"command":"register")"));
+  EXPECT_THAT(serve_output, HasSubstr("headset register: accepted"));
+  EXPECT_EQ(serve_output.find("headset register: refused"), std::string::npos) << serve_output;
+  // Twenty JSON lines with increasing sequence numbers and the state's fields.
+  std::istringstream in(paired_output);
+  int updates = 0;
+  std::uint64_t last = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    const nlohmann::json j = nlohmann::json::parse(line);
+    ++updates;
+    EXPECT_GT(j["seq"].get<std::uint64_t>(), last);
+    last = j["seq"].get<std::uint64_t>();
+    for (const char* key : {"t_s", "stage", "head", "shaft", "position_error_mm", "angle_error_deg", "FemurToAnchor", "DrillToAnchor"})
+      EXPECT_TRUE(j.contains(key)) << key;
+    EXPECT_EQ(j["stage_name"], "register_femur");
+  }
+  EXPECT_EQ(updates, 20);
+  EXPECT_THAT(paired_output, HasSubstr("2 models"));
+}
+
+TEST_F(ServeCli, DatagramsReachTheirDestination) {
+  // A free UDP port for the headset to listen on.
+  const int probe = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(probe, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  socklen_t len = sizeof a;
+  getsockname(probe, reinterpret_cast<sockaddr*>(&a), &len);
+  const int udp_port = ntohs(a.sin_port);
+  ::close(probe);
+  Process listener(std::string(HIPNAV_HEADSET) + " --headless --udp " + std::to_string(udp_port) + " --count 10");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  Process serve(serveArgs() + " --udp 127.0.0.1:" + std::to_string(udp_port) + " --duration 30");
+  const std::string output = listener.rest();
+  EXPECT_EQ(listener.wait(), 0) << output;
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(), 0) << serve.rest();
+  std::istringstream in(output);
+  int datagrams = 0;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty() && line[0] == '{') {
+      const nlohmann::json j = nlohmann::json::parse(line);
+      EXPECT_EQ(j["seq"].get<int>(), ++datagrams);
+    }
+  EXPECT_EQ(datagrams, 10);
+}
+
+TEST_F(ServeCli, SigtermEndsItCleanly) {
+  Process serve(serveArgs() + " --duration 60");
+  ASSERT_GT(servePort(serve), 0) << serve.rest();
+  const auto before = std::chrono::steady_clock::now();
+  serve.signal(SIGTERM);
+  const std::string output = serve.rest();
+  EXPECT_EQ(serve.wait(), 0) << output;
+  EXPECT_LT(std::chrono::steady_clock::now() - before, std::chrono::seconds(5));
+  EXPECT_THAT(output, HasSubstr("updates published"));
+}
+
+TEST(ServeCliOptions, BadOptionsAreRefusedWithTheReason) {
+  CliRun r = cli("serve --plan x.json");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("give a recording DIR or --sim SCENARIO"));
+  TempDir dir;
+  const std::string rec = (dir / "rec").string();
+  ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1 --out " + rec).exit_code, 0);
+  r = cli("serve " + rec + " --port 0 --bind 0.0.0.0 --duration 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("give the headsets' addresses with --allow"));
+  r = cli("serve " + rec + " --port 0 --udp nowhere --duration 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--udp: 'nowhere' is not HOST:PORT"));
+  r = cli("serve " + rec + " --port 0 --allow 10.0.0.300 --duration 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--allow: '10.0.0.300'"));
+  r = cli("serve " + rec + " --port 0 --pairing-code 'a b' --duration 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--pairing-code"));
+}
+
+}  // namespace
+}  // namespace hipnav

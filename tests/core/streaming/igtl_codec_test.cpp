@@ -1,0 +1,193 @@
+// The OpenIGTLink codec and the checked reader: round trips, and bad bytes rejected with the reason.
+#include "streaming/igtl_codec.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "model/primitives.h"
+#include "streaming/command.h"
+#include "streaming/hologram.h"
+
+namespace hipnav::streaming {
+namespace {
+
+using ::testing::HasSubstr;
+
+StreamUpdate sampleUpdate() {
+  StreamUpdate u;
+  u.sequence = 42;
+  u.timestamp_s = 12.5;
+  u.anchor_from_femur = geometry::Rigid3::fromAxisAngle({0.1, -0.2, 0.3}, {10, 20, 30});
+  u.anchor_from_drill = geometry::Rigid3::fromAxisAngle({-0.4, 0.0, 0.2}, {-5, 7, 300});
+  u.anchor_from_arrow = geometry::Rigid3::fromAxisAngle({0.0, 1.0, 0.0}, {1, 2, 3});
+  u.head = ArrowState::green;
+  u.shaft = ArrowState::red;
+  u.position_error_mm = 1.75;
+  u.angle_error_deg = 3.25;
+  u.stage = 6;
+  u.stage_name = "navigate";
+  u.navigating = true;
+  return u;
+}
+
+std::vector<IgtlMessage> readAll(MessageReader& reader) {
+  std::vector<IgtlMessage> out;
+  for (ReadResult r = reader.next(); r.status == ReadStatus::message; r = reader.next()) out.push_back(r.message);
+  return out;
+}
+
+TEST(IgtlCodec, AnUpdateIsThreeTransformsOneTdataAndTheState) {
+  const StreamUpdate u = sampleUpdate();
+  const Bytes bytes = encodeUpdateMessages(u);
+  MessageReader reader(ReaderLimits{.max_body_bytes = 1 << 16});
+  reader.feed(bytes.data(), bytes.size());
+  const std::vector<IgtlMessage> m = readAll(reader);
+  ASSERT_EQ(m.size(), 5u);
+  const std::pair<const char*, geometry::Rigid3> expected[] = {
+      {kFemurToAnchor, *u.anchor_from_femur}, {kDrillToAnchor, *u.anchor_from_drill}, {kArrowToAnchor, *u.anchor_from_arrow}};
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(m[i].type, "TRANSFORM");
+    EXPECT_EQ(m[i].device_name, expected[i].first);
+    ASSERT_TRUE(m[i].matrix);
+    EXPECT_LT((*m[i].matrix - expected[i].second.matrix()).cwiseAbs().maxCoeff(), 1e-4) << expected[i].first;
+    EXPECT_NEAR(m[i].timestamp_s, 12.5, 1e-6);
+  }
+  EXPECT_EQ(m[3].type, "TDATA");
+  ASSERT_EQ(m[3].tracking.size(), 3u);
+  EXPECT_EQ(m[3].tracking[1].first, kDrillToAnchor);
+  EXPECT_LT((m[3].tracking[1].second - u.anchor_from_drill->matrix()).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_EQ(m[4].type, "STRING");
+  EXPECT_EQ(m[4].device_name, kStateName);
+  const std::optional<StreamUpdate> state = parseStateJson(*m[4].text);
+  ASSERT_TRUE(state);
+  EXPECT_EQ(state->sequence, 42u);
+  EXPECT_EQ(state->head, ArrowState::green);
+  EXPECT_EQ(state->shaft, ArrowState::red);
+  EXPECT_DOUBLE_EQ(*state->position_error_mm, 1.75);
+  EXPECT_DOUBLE_EQ(*state->angle_error_deg, 3.25);
+  EXPECT_EQ(state->stage_name, "navigate");
+  EXPECT_TRUE(state->navigating);
+}
+
+TEST(IgtlCodec, LostPosesAreNotSentAndTheStateSaysWhy) {
+  StreamUpdate u = sampleUpdate();
+  u.anchor_from_drill.reset();
+  u.anchor_from_femur.reset();
+  u.anchor_from_arrow.reset();
+  u.head = u.shaft = ArrowState::not_tracked;
+  u.position_error_mm.reset();
+  u.angle_error_deg.reset();
+  u.reason = "drill lost";
+  const Bytes bytes = encodeUpdateMessages(u);
+  MessageReader reader;
+  reader.feed(bytes.data(), bytes.size());
+  const std::vector<IgtlMessage> m = readAll(reader);
+  ASSERT_EQ(m.size(), 1u);
+  const std::optional<StreamUpdate> state = parseStateJson(*m[0].text);
+  ASSERT_TRUE(state);
+  EXPECT_EQ(state->head, ArrowState::not_tracked);
+  EXPECT_FALSE(state->position_error_mm);
+  EXPECT_EQ(state->reason, "drill lost");
+}
+
+TEST(IgtlCodec, ByteByByteGivesTheSameMessages) {
+  const Bytes bytes = encodeUpdateMessages(sampleUpdate());
+  MessageReader reader(ReaderLimits{.max_body_bytes = 1 << 16});
+  std::vector<IgtlMessage> m;
+  for (std::uint8_t b : bytes) {
+    reader.feed(&b, 1);
+    for (ReadResult r = reader.next(); r.status == ReadStatus::message; r = reader.next()) m.push_back(r.message);
+  }
+  EXPECT_EQ(m.size(), 5u);
+  EXPECT_EQ(reader.buffered(), 0u);
+}
+
+TEST(IgtlCodec, MeshesArePolydataWithTheirCounts) {
+  const model::TriangleMesh arrow = makeArrowMesh();
+  const Bytes bytes = encodeMeshMessage(kArrowModelName, arrow, 0);
+  MessageReader reader(ReaderLimits{.max_body_bytes = 1 << 20});
+  reader.feed(bytes.data(), bytes.size());
+  const ReadResult r = reader.next();
+  ASSERT_EQ(r.status, ReadStatus::message) << r.error;
+  EXPECT_EQ(r.message.type, "POLYDATA");
+  EXPECT_EQ(r.message.polydata_points, arrow.vertices.size());
+  EXPECT_EQ(r.message.polydata_polygons, arrow.triangles.size());
+}
+
+TEST(IgtlCodec, ATruncatedMessageWaitsForTheRest) {
+  const Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  MessageReader reader;
+  reader.feed(bytes.data(), bytes.size() - 1);
+  EXPECT_EQ(reader.next().status, ReadStatus::need_more);
+  reader.feed(bytes.data() + bytes.size() - 1, 1);
+  const ReadResult r = reader.next();
+  ASSERT_EQ(r.status, ReadStatus::message);
+  EXPECT_EQ(*r.message.text, "next");
+}
+
+TEST(IgtlCodec, ABadCrcRejectsThatMessageOnly) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  bytes.back() ^= 0x01;  // a body byte: the CRC no longer matches
+  const Bytes good = encodeStringMessage(kCommandName, "back", 0);
+  bytes.insert(bytes.end(), good.begin(), good.end());
+  MessageReader reader;
+  reader.feed(bytes.data(), bytes.size());
+  const ReadResult bad = reader.next();
+  EXPECT_EQ(bad.status, ReadStatus::rejected);
+  EXPECT_THAT(bad.error, HasSubstr("CRC"));
+  const ReadResult next = reader.next();
+  ASSERT_EQ(next.status, ReadStatus::message);
+  EXPECT_EQ(*next.message.text, "back");
+}
+
+TEST(IgtlCodec, AnOversizedHeaderIsFatalBeforeItsBodyArrives) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  for (int i = 42; i < 50; ++i) bytes[i] = 0xff;  // body size 2^64 - 1
+  MessageReader reader;
+  reader.feed(bytes.data(), kIgtlHeaderBytes);
+  const ReadResult r = reader.next();
+  EXPECT_EQ(r.status, ReadStatus::fatal);
+  EXPECT_THAT(r.error, HasSubstr("at most 4096"));
+  EXPECT_EQ(reader.buffered(), 0u);
+  EXPECT_EQ(reader.next().status, ReadStatus::fatal);
+}
+
+TEST(IgtlCodec, GarbageHeadersAreFatal) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  Bytes bad_version = bytes;
+  bad_version[1] = 9;
+  MessageReader a;
+  a.feed(bad_version.data(), bad_version.size());
+  EXPECT_THAT(a.next().error, HasSubstr("version 9"));
+  Bytes bad_type = bytes;
+  bad_type[3] = 0x07;
+  MessageReader b;
+  b.feed(bad_type.data(), bad_type.size());
+  EXPECT_EQ(b.next().status, ReadStatus::fatal);
+}
+
+TEST(IgtlCodec, AStringWhoseLengthFieldIsCorruptedIsRejectedNotRead) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  bytes[kIgtlHeaderBytes + 3] = 200;  // claims 200 characters in a 4-character body (the CRC catches it first)
+  MessageReader reader;
+  reader.feed(bytes.data(), bytes.size());
+  const ReadResult r = reader.next();
+  EXPECT_EQ(r.status, ReadStatus::rejected);
+}
+
+TEST(Command, PairAndWorkflowCommandsAreRecognisedAndTheRestRefused) {
+  ParsedCommand p = parseCommand("  pair 123456 \r\n");
+  EXPECT_EQ(p.kind, ParsedCommand::Kind::pair);
+  EXPECT_EQ(p.text, "123456");
+  p = parseCommand("select_roi 1 2 3 40");
+  EXPECT_EQ(p.kind, ParsedCommand::Kind::workflow);
+  EXPECT_EQ(p.text, "select_roi 1 2 3 40");
+  EXPECT_EQ(parseCommand("").kind, ParsedCommand::Kind::invalid);
+  EXPECT_THAT(parseCommand("format c:").error, HasSubstr("unknown command 'format'"));
+  EXPECT_THAT(parseCommand(std::string(300, 'a')).error, HasSubstr("at most 200"));
+  EXPECT_THAT(parseCommand(std::string("next\x01")).error, HasSubstr("non-printable"));
+  EXPECT_THAT(parseCommand("pair").error, HasSubstr("pair CODE"));
+}
+
+}  // namespace
+}  // namespace hipnav::streaming

@@ -1,0 +1,309 @@
+// The OpenIGTLink server with real sockets on ephemeral ports: models then updates, pairing, the allow-list and the
+// client bound, malformed input, a stalled client, and the UDP datagrams.
+#include "streaming/server.h"
+
+#include <arpa/inet.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include "base/error.h"
+#include "base/time.h"
+#include "model/primitives.h"
+#include "streaming/datagram.h"
+#include "streaming/headset_client.h"
+#include "streaming/hologram.h"
+#include "streaming/igtl_codec.h"
+
+namespace hipnav::streaming {
+namespace {
+
+using ::testing::HasSubstr;
+
+ServerOptions localOptions() {
+  ServerOptions o;
+  o.port = 0;
+  o.pairing_code = "4711";
+  o.femur_model = model::makeSphere(20.0);
+  o.arrow_model = makeArrowMesh();
+  return o;
+}
+
+StreamUpdate update(double t) {
+  StreamUpdate u;
+  u.timestamp_s = t;
+  u.anchor_from_femur = geometry::Rigid3::fromAxisAngle({0, 0, t}, {t, 2 * t, 3});
+  u.anchor_from_drill = geometry::Rigid3::translation({0, 0, 100 + t});
+  u.head = ArrowState::red;
+  u.shaft = ArrowState::green;
+  u.position_error_mm = 4 + t;
+  u.angle_error_deg = 1;
+  u.stage = 6;
+  u.stage_name = "navigate";
+  u.navigating = true;
+  return u;
+}
+
+// Waits for the reply to `command` among the client's replies.
+std::string waitReply(HeadsetClient& c, const std::string& command, double timeout_s = 3) {
+  const TimePoint deadline = Clock::now() + fromMilliseconds(timeout_s * 1000);
+  while (Clock::now() < deadline) {
+    for (const std::string& r : c.replies())
+      if (r.find("\"command\":\"" + command + "\"") != std::string::npos) return r;
+    // receive() hands every message back (receiveUpdate keeps replies itself): keep the replies here.
+    if (std::optional<IgtlMessage> m = c.receive(0.05); m && m->text && m->device_name == kReplyName) c.replies().push_back(*m->text);
+  }
+  return "";
+}
+
+bool waitFor(const std::function<bool()>& condition, double timeout_s = 3) {
+  const TimePoint deadline = Clock::now() + fromMilliseconds(timeout_s * 1000);
+  while (Clock::now() < deadline) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return condition();
+}
+
+TEST(Server, AClientGetsTheModelsThenEachUpdate) {
+  Server server(localOptions());
+  ASSERT_GT(server.port(), 0);
+  HeadsetClient client;
+  ASSERT_FALSE(client.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  for (int i = 1; i <= 3; ++i) server.publish(update(i));
+  for (int i = 1; i <= 3; ++i) {
+    const std::optional<HeadsetUpdate> u = client.receiveUpdate(3);
+    ASSERT_TRUE(u) << client.lastError();
+    EXPECT_EQ(u->state.sequence, static_cast<std::uint64_t>(i));
+    EXPECT_DOUBLE_EQ(*u->state.position_error_mm, 4.0 + i);
+    EXPECT_EQ(u->state.head, ArrowState::red);
+    ASSERT_TRUE(u->state.anchor_from_femur);
+    EXPECT_LT((u->state.anchor_from_femur->matrix() - update(i).anchor_from_femur->matrix()).cwiseAbs().maxCoeff(), 1e-4);
+    ASSERT_TRUE(u->state.anchor_from_drill);
+    EXPECT_FALSE(u->state.anchor_from_arrow);
+    EXPECT_EQ(u->tracking_elements, 2u);
+  }
+  EXPECT_EQ(client.modelsReceived(), 2u);
+  EXPECT_EQ(client.modelPoints().at(kFemurModelName), model::makeSphere(20.0).vertices.size());
+  EXPECT_EQ(client.modelPoints().at(kArrowModelName), makeArrowMesh().vertices.size());
+}
+
+TEST(Server, OnlyThePairedHeadsetCommands) {
+  Server server(localOptions());
+  HeadsetClient headset, watcher;
+  ASSERT_FALSE(headset.connect("127.0.0.1", server.port()));
+  ASSERT_FALSE(watcher.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(headset.send("next"));
+  EXPECT_THAT(waitReply(headset, "next"), HasSubstr("not paired"));
+  ASSERT_TRUE(headset.send("pair 0000"));
+  EXPECT_THAT(waitReply(headset, "pair"), HasSubstr("wrong pairing code"));
+  headset.replies().clear();
+  ASSERT_TRUE(headset.send("pair 4711"));
+  EXPECT_THAT(waitReply(headset, "pair"), HasSubstr("\"accepted\":true"));
+  ASSERT_TRUE(watcher.send("pair 4711"));
+  EXPECT_THAT(waitReply(watcher, "pair"), HasSubstr("another headset is paired"));
+  ASSERT_TRUE(watcher.send("register"));
+  EXPECT_THAT(waitReply(watcher, "register"), HasSubstr("not paired"));
+  ASSERT_TRUE(headset.send("select_roi 1 2 3 40"));
+  std::vector<ServerCommand> commands;
+  ASSERT_TRUE(waitFor([&] {
+    for (auto& c : server.takeCommands()) commands.push_back(c);
+    return !commands.empty();
+  }));
+  ASSERT_EQ(commands.size(), 1u);  // the watcher's command never reached the loop
+  EXPECT_EQ(commands[0].text, "select_roi 1 2 3 40");
+  server.reply(commands[0], false, "the robot is not connected");
+  EXPECT_THAT(waitReply(headset, "select_roi 1 2 3 40"), HasSubstr("the robot is not connected"));
+  EXPECT_TRUE(watcher.replies().end() ==
+              std::find_if(watcher.replies().begin(), watcher.replies().end(),
+                           [](const std::string& r) { return r.find("select_roi") != std::string::npos; }));
+}
+
+TEST(Server, TooManyWrongCodesDisconnect) {
+  ServerOptions o = localOptions();
+  o.max_pairing_attempts = 2;
+  Server server(o);
+  HeadsetClient c;
+  ASSERT_FALSE(c.connect("127.0.0.1", server.port()));
+  c.send("pair 1");
+  c.send("pair 2");
+  ASSERT_TRUE(waitFor([&] {
+    c.receive(0.01);
+    return !c.connected();
+  }));
+}
+
+TEST(Server, MalformedInputIsRejectedAndTheServerCarriesOn) {
+  Server server(localOptions());
+  HeadsetClient bad;
+  ASSERT_FALSE(bad.connect("127.0.0.1", server.port()));
+  // A raw socket: a message with a bad CRC, then one claiming a 1 GB body.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(server.port()));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  Bytes crc = encodeStringMessage(kCommandName, "next", 0);
+  crc.back() ^= 1;
+  ASSERT_EQ(::send(fd, crc.data(), crc.size(), 0), static_cast<ssize_t>(crc.size()));
+  ASSERT_TRUE(waitFor([&] { return server.stats().messages_rejected == 1; }));
+  Bytes huge = encodeStringMessage(kCommandName, "next", 0);
+  huge[42 + 4] = 0x40;  // body size 0x40000000 + 4
+  ASSERT_EQ(::send(fd, huge.data(), kIgtlHeaderBytes, 0), static_cast<ssize_t>(kIgtlHeaderBytes));
+  ASSERT_TRUE(waitFor([&] { return server.stats().messages_rejected == 2; }));
+  // The server closed that connection: reads end with 0 after whatever it had queued.
+  char buffer[65536];
+  ssize_t n = 0;
+  pollfd p{fd, POLLIN, 0};
+  while (::poll(&p, 1, 3000) == 1 && (n = ::recv(fd, buffer, sizeof buffer, 0)) > 0) {
+  }
+  EXPECT_EQ(n, 0);
+  ::close(fd);
+  // Others are still served.
+  server.publish(update(1));
+  const std::optional<HeadsetUpdate> u = bad.receiveUpdate(3);
+  ASSERT_TRUE(u) << bad.lastError();
+  EXPECT_EQ(u->state.sequence, 1u);
+}
+
+TEST(Server, AddressesNotOnTheAllowListAreRefused) {
+  ServerOptions o = localOptions();
+  o.allow = {"10.11.12.13"};
+  Server server(o);
+  HeadsetClient c;
+  ASSERT_FALSE(c.connect("127.0.0.1", server.port()));
+  std::optional<IgtlMessage> m = c.receive(3);
+  ASSERT_TRUE(m);
+  EXPECT_THAT(*m->text, HasSubstr("not on the allow-list"));
+  EXPECT_FALSE(c.receive(3));
+  EXPECT_FALSE(c.connected());
+  EXPECT_EQ(server.stats().clients_refused, 1u);
+  EXPECT_EQ(server.stats().clients_accepted, 0u);
+}
+
+TEST(Server, TheClientBoundIsKept) {
+  ServerOptions o = localOptions();
+  o.max_clients = 1;
+  Server server(o);
+  HeadsetClient first, second;
+  ASSERT_FALSE(first.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  ASSERT_FALSE(second.connect("127.0.0.1", server.port()));
+  const std::optional<IgtlMessage> m = second.receive(3);
+  ASSERT_TRUE(m);
+  EXPECT_THAT(*m->text, HasSubstr("--max-clients"));
+  EXPECT_TRUE(waitFor([&] { return server.stats().clients_refused == 1; }));
+}
+
+TEST(Server, AStalledClientIsSkippedThenDroppedWithoutDelayingTheOthers) {
+  ServerOptions o = localOptions();
+  o.femur_model = model::makeSphere(50.0, 300, 600);  // ~180k points: fills a stalled client's socket at once
+  o.stall_timeout_s = 0.5;
+  Server server(o);
+  // The stalled client: a small receive buffer, never reads.
+  const int stalled = ::socket(AF_INET, SOCK_STREAM, 0);
+  const int small = 4096;
+  setsockopt(stalled, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(server.port()));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  ASSERT_EQ(::connect(stalled, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  HeadsetClient healthy;
+  ASSERT_FALSE(healthy.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 2; }));
+
+  double worst_publish_ms = 0;
+  std::uint64_t received = 0, last = 0;
+  for (int i = 1; i <= 60; ++i) {
+    const TimePoint before = Clock::now();
+    server.publish(update(i));
+    worst_publish_ms = std::max(worst_publish_ms, toMilliseconds(Clock::now() - before));
+    // The healthy client reads at the guidance rate.
+    while (std::optional<HeadsetUpdate> u = healthy.receiveUpdate(i == 1 ? 5.0 : 0.05)) {
+      ++received;
+      last = u->state.sequence;
+      if (last == static_cast<std::uint64_t>(i)) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(16));
+  }
+  EXPECT_LT(worst_publish_ms, 5.0);  // publish only queues
+  EXPECT_EQ(last, 60u);
+  EXPECT_GE(received, 58u);
+  EXPECT_TRUE(waitFor([&] { return server.stats().clients_dropped == 1; }, 3));
+  ASSERT_EQ(server.clients().size(), 1u);
+  EXPECT_EQ(server.clients()[0].updates_skipped, 0u);
+  ::close(stalled);
+}
+
+TEST(Server, EachUpdateIsAlsoADatagram) {
+  const int udp = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  ASSERT_EQ(::bind(udp, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  socklen_t len = sizeof a;
+  getsockname(udp, reinterpret_cast<sockaddr*>(&a), &len);
+  ServerOptions o = localOptions();
+  o.udp_destinations = {"127.0.0.1:" + std::to_string(ntohs(a.sin_port))};
+  Server server(o);
+  server.publish(update(1));
+  server.publish(update(2));
+  for (std::uint64_t seq = 1; seq <= 2; ++seq) {
+    std::uint8_t buffer[512];
+    pollfd p{udp, POLLIN, 0};
+    ASSERT_EQ(::poll(&p, 1, 3000), 1);
+    const ssize_t n = ::recv(udp, buffer, sizeof buffer, 0);
+    const DecodedDatagram d = decodeDatagram(buffer, static_cast<std::size_t>(n));
+    ASSERT_TRUE(d.update) << d.error;
+    EXPECT_EQ(d.update->sequence, seq);
+    EXPECT_NEAR(*d.update->position_error_mm, 4.0 + static_cast<double>(seq), 1e-5);
+    ASSERT_TRUE(d.update->anchor_from_drill);
+    EXPECT_NEAR(d.update->anchor_from_drill->translation().z(), 100.0 + static_cast<double>(seq), 1e-4);
+  }
+  EXPECT_EQ(server.stats().datagrams_sent, 2u);
+  ::close(udp);
+}
+
+TEST(ServerOptions, UnsafeOrBadSettingsAreRefused) {
+  ServerOptions o = localOptions();
+  o.bind_address = "0.0.0.0";
+  EXPECT_THROW(
+      {
+        try {
+          o.validate();
+        } catch (const InvalidInput& e) {
+          EXPECT_THAT(e.what(), HasSubstr("--allow"));
+          throw;
+        }
+      },
+      InvalidInput);
+  o.allow = {"192.168.1.20"};
+  EXPECT_NO_THROW(o.validate());
+  o.allow = {"headset.local"};
+  EXPECT_THROW(o.validate(), InvalidInput);
+  o = localOptions();
+  o.udp_destinations = {"127.0.0.1"};
+  EXPECT_THROW(o.validate(), InvalidInput);
+  o.udp_destinations = {"127.0.0.1:70000"};
+  EXPECT_THROW(o.validate(), InvalidInput);
+  o = localOptions();
+  o.pairing_code = "a b";
+  EXPECT_THROW(o.validate(), InvalidInput);
+  o = localOptions();
+  o.port = 1;  // privileged (or taken): a clear Error, not a crash
+  if (::geteuid() != 0) {
+    EXPECT_THROW(Server{o}, Error);
+  }
+}
+
+}  // namespace
+}  // namespace hipnav::streaming
