@@ -9,7 +9,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <chrono>
+#include <algorithm>
+#include <set>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -160,10 +163,14 @@ TEST_F(ServeCli, TheOpenIgtlinkExampleReceiverGetsTheTransformsAndTheState) {
   ASSERT_GT(published.size(), 100u);
 
   // Walk the receiver's output: TRANSFORM matrices, TDATA elements (name + matrix), then the state STRING.
+  // igtl::PrintMatrix: a "=============" line, then four rows "a, b, c, d".
   auto matrixAt = [&](std::size_t i) {
     Eigen::Matrix4d m;
+    if (lines.at(i).rfind("=====", 0) != 0) return std::optional<Eigen::Matrix4d>();
     for (int r = 0; r < 4; ++r) {
-      std::istringstream row(lines.at(i + static_cast<std::size_t>(r)));
+      std::string text = lines.at(i + 1 + static_cast<std::size_t>(r));
+      std::replace(text.begin(), text.end(), ',', ' ');
+      std::istringstream row(text);
       for (int c = 0; c < 4; ++c) row >> m(r, c);
       if (!row) return std::optional<Eigen::Matrix4d>();
     }
