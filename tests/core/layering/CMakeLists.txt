@@ -2,7 +2,8 @@
 add_test(NAME layering/core_has_no_gui_dependencies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_core_layering.sh ${HIPNAV_SOURCE_DIR}
           $<TARGET_FILE:hipnav-cli> $<TARGET_FILE:base_test> $<TARGET_FILE:geometry_test>
-          $<TARGET_FILE:model_test> $<TARGET_FILE:plan_test>)
+          $<TARGET_FILE:model_test> $<TARGET_FILE:plan_test>
+          $<TARGET_FILE:streaming_test>)
 set_tests_properties(layering/core_has_no_gui_dependencies PROPERTIES LABELS unit)
 
 # The same rule at configure time, on the direct link libraries of every core module.
