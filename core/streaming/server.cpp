@@ -79,6 +79,7 @@ sockaddr_in resolveDestination(const std::string& text) {
 struct Chunk {
   std::shared_ptr<const Bytes> bytes;
   bool is_update = false;
+  TimePoint published{};  // updates: when publish() was called
 };
 
 struct Client {
@@ -116,6 +117,7 @@ void ServerOptions::validate() const {
   if (max_queued_updates < 1) throw InvalidInput("max_queued_updates must be at least 1");
   if (!(stall_timeout_s > 0)) throw InvalidInput("stall_timeout_s must be positive");
   if (max_message_bytes < 64) throw InvalidInput("max_message_bytes must be at least 64");
+  if (socket_send_buffer_bytes < 0) throw InvalidInput("socket_send_buffer_bytes must not be negative");
   for (const std::string& d : udp_destinations) resolveDestination(d);
 }
 
@@ -139,7 +141,8 @@ struct Server::Impl {
 
   // Shared with the loop.
   mutable std::mutex mutex;
-  std::deque<StreamUpdate> pending;
+  std::deque<std::pair<StreamUpdate, TimePoint>> pending;
+  std::deque<double> send_latencies_ms;
   std::vector<ServerCommand> commands;
   std::vector<std::pair<std::uint64_t, std::string>> replies;  // client id, STRING text
   ServerStats stats;
@@ -161,10 +164,10 @@ struct Server::Impl {
     ++(stats.*field);
   }
 
-  void enqueue(Client& c, std::shared_ptr<const Bytes> bytes, bool is_update) {
+  void enqueue(Client& c, std::shared_ptr<const Bytes> bytes, bool is_update, TimePoint published = {}) {
     c.queued_bytes += bytes->size();
     if (is_update) ++c.queued_updates;
-    c.queue.push_back({std::move(bytes), is_update});
+    c.queue.push_back({std::move(bytes), is_update, published});
   }
 
   void notice(Client& c, const std::string& device, const std::string& text) {
@@ -201,6 +204,10 @@ struct Server::Impl {
         if (chunk.is_update) {
           --c.queued_updates;
           ++c.updates_sent;
+          const double ms = toMilliseconds(Clock::now() - chunk.published);
+          std::lock_guard lock(mutex);
+          if (send_latencies_ms.size() >= 100000) send_latencies_ms.pop_front();
+          send_latencies_ms.push_back(ms);
         }
         c.queue.pop_front();
         c.offset = 0;
@@ -234,6 +241,8 @@ struct Server::Impl {
       }
       const int one = 1;
       setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+      if (options.socket_send_buffer_bytes > 0)
+        setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &options.socket_send_buffer_bytes, sizeof options.socket_send_buffer_bytes);
       Client c;
       c.id = next_client_id++;
       c.fd = fd;
@@ -319,14 +328,14 @@ struct Server::Impl {
     }
   }
 
-  void distribute(const StreamUpdate& u) {
+  void distribute(const StreamUpdate& u, TimePoint published) {
     auto bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u));
     for (auto& [id, c] : clients) {
       if (c.queued_updates >= options.max_queued_updates) {
         ++c.updates_skipped;
         continue;
       }
-      enqueue(c, bytes, true);
+      enqueue(c, bytes, true, published);
     }
     if (udp_fd >= 0) {
       const Datagram d = encodeDatagram(u);
@@ -364,14 +373,14 @@ struct Server::Impl {
         if (c.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(c);
       }
       // Updates and replies from the loop.
-      std::deque<StreamUpdate> updates;
+      std::deque<std::pair<StreamUpdate, TimePoint>> updates;
       std::vector<std::pair<std::uint64_t, std::string>> answers;
       {
         std::lock_guard lock(mutex);
         updates.swap(pending);
         answers.swap(replies);
       }
-      for (const StreamUpdate& u : updates) distribute(u);
+      for (const auto& [u, published] : updates) distribute(u, published);
       for (const auto& [id, text] : answers)
         if (auto it = clients.find(id); it != clients.end() && it->second.fd >= 0) notice(it->second, kReplyName, text);
       // Write, drop the stalled and the failed.
@@ -466,7 +475,7 @@ std::uint64_t Server::publish(StreamUpdate update) {
     std::lock_guard lock(impl_->mutex);
     update.sequence = sequence = ++impl_->sequence;
     if (impl_->pending.size() >= kMaxPendingUpdates) impl_->pending.pop_front();
-    impl_->pending.push_back(std::move(update));
+    impl_->pending.emplace_back(std::move(update), Clock::now());
     ++impl_->stats.updates_published;
   }
   impl_->wake();
@@ -491,6 +500,13 @@ void Server::reply(const ServerCommand& command, bool accepted, const std::strin
 ServerStats Server::stats() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->stats;
+}
+
+std::vector<double> Server::takeSendLatenciesMs() {
+  std::lock_guard lock(impl_->mutex);
+  std::vector<double> out(impl_->send_latencies_ms.begin(), impl_->send_latencies_ms.end());
+  impl_->send_latencies_ms.clear();
+  return out;
 }
 
 std::vector<ClientInfo> Server::clients() const {

@@ -23,6 +23,9 @@ struct ServerOptions {
   int max_pairing_attempts = 5;            // wrong codes before the client is disconnected
   std::size_t max_queued_updates = 8;      // per client: more waiting updates are skipped for that client
   double stall_timeout_s = 2.0;            // a client that takes no byte for this long while data waits is dropped
+  // SO_SNDBUF per client: bounds what the kernel holds for a lagging client (Linux grows it to megabytes
+  // otherwise), so that its updates are skipped, rather than delivered late, once this much is waiting. 0: the system's.
+  int socket_send_buffer_bytes = 128 * 1024;
   std::size_t max_message_bytes = 4096;    // a larger incoming message closes the connection
   std::vector<std::string> udp_destinations;  // "HOST:PORT" (IPv4 or a name that resolves)
   // Sent as POLYDATA on connect (empty meshes are not sent).
@@ -80,6 +83,9 @@ class Server {
 
   ServerStats stats() const;
   std::vector<ClientInfo> clients() const;
+  // Milliseconds from publish() to the last byte of that update accepted by a client's socket, one sample per
+  // update and client, since the last call (at most the latest 100000). For benchmarks and monitoring.
+  std::vector<double> takeSendLatenciesMs();
   void stop();  // idempotent; closes every socket
 
  private:

@@ -1,7 +1,9 @@
 // Latency from a guidance update (Server::publish) to its bytes read by headset clients on loopback: 4 clients at
 // 60 Hz, with and without a fifth client that never reads (stalled). The clients are HeadsetClients on their own
-// threads; latency is taken when a client has read and parsed the update's GuidanceState STRING, so it bounds
-// "update to bytes on the socket" from above. Counters: p50/p99/max in ms over all clients' updates.
+// threads. Two figures: socket_* is the server's own, publish() to the update's last byte accepted by each
+// client's socket (the "update to its bytes on the socket"); p50/p99/max add the client side (woken,
+// read and parsed the GuidanceState STRING), an upper bound that includes scheduling 4 reader threads on the
+// machine's cores. All in ms over every client's updates.
 #include <arpa/inet.h>
 #include <benchmark/benchmark.h>
 #include <netinet/in.h>
@@ -67,7 +69,8 @@ void BM_PublishToClients(benchmark::State& state) {
     std::vector<std::atomic<Clock::rep>> published(kUpdates + 1);  // steady-clock ticks; atomics: read by the clients
     std::vector<std::vector<double>> latency_ms(kClients);
     std::atomic<int> ready{0};
-    std::atomic<std::uint64_t> sequence_base{0};
+    constexpr int kWarmUp = 60;
+    const std::uint64_t sequence_base = kWarmUp;  // publish numbers from 1: the warm-up is 1..60
     std::vector<std::thread> threads;
     for (int c = 0; c < kClients; ++c)
       threads.emplace_back([&, c] {
@@ -77,9 +80,8 @@ void BM_PublishToClients(benchmark::State& state) {
         latency_ms[c].reserve(kUpdates);
         while (auto u = client.receiveUpdate(3.0)) {
           const TimePoint now = Clock::now();
-          const std::uint64_t base = sequence_base.load();
-          if (u->state.sequence <= base) continue;  // warm-up
-          const std::uint64_t k = u->state.sequence - base;
+          if (u->state.sequence <= sequence_base) continue;  // warm-up
+          const std::uint64_t k = u->state.sequence - sequence_base;
           if (k > kUpdates) break;
           latency_ms[c].push_back(toMilliseconds(now - TimePoint(Duration(published[k].load()))));
           if (k == kUpdates) break;
@@ -87,12 +89,12 @@ void BM_PublishToClients(benchmark::State& state) {
       });
     while (ready < kClients) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     // Warm-up: every client has its models and the first updates.
-    for (int i = 0; i < 60; ++i) {
+    for (int i = 0; i < kWarmUp; ++i) {
       server.publish(sampleUpdate(i));
       std::this_thread::sleep_for(std::chrono::milliseconds(16));
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    sequence_base = 60;
+    server.takeSendLatenciesMs();  // drop the warm-up's
     const TimePoint start = Clock::now();
     for (int i = 1; i <= kUpdates; ++i) {
       std::this_thread::sleep_until(start + fromMilliseconds(i * 1000.0 / 60.0));
@@ -113,6 +115,15 @@ void BM_PublishToClients(benchmark::State& state) {
     state.counters["max_ms"] = all.back();
     state.counters["received"] = static_cast<double>(all.size());
     state.counters["expected"] = kClients * kUpdates;
+    // The server's own figure: publish() to the update's last byte accepted by each client's socket.
+    std::vector<double> sent = server.takeSendLatenciesMs();
+    std::sort(sent.begin(), sent.end());
+    if (!sent.empty()) {
+      state.counters["socket_p50_ms"] = sent[sent.size() / 2];
+      state.counters["socket_p99_ms"] = sent[std::min(sent.size() - 1, sent.size() * 99 / 100)];
+      state.counters["socket_max_ms"] = sent.back();
+      state.counters["socket_samples"] = static_cast<double>(sent.size());
+    }
     std::uint64_t skipped = 0;
     for (const ClientInfo& ci : server.clients()) skipped += ci.updates_skipped;
     state.counters["skipped"] = static_cast<double>(skipped);

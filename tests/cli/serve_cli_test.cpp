@@ -251,7 +251,7 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   const std::string headset = std::string(HIPNAV_HEADSET) + " --headless --count 20 127.0.0.1:" + std::to_string(port);
   // A wrong code: watching only, its command is refused.
   Process watcher(headset + " --pair 1111 --command register");
-  Process paired(headset + " --pair 2468 --command register");
+  Process paired(headset + " --pair 2468 --command navigate --command register");
   const std::string watcher_output = watcher.rest();
   EXPECT_EQ(watcher.wait(), 0) << watcher_output;
   const std::string paired_output = paired.rest();
@@ -265,6 +265,9 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   EXPECT_THAT(paired_output, HasSubstr(R"("accepted":true,"command":"pair")"));
   EXPECT_THAT(paired_output, HasSubstr(R"({"accepted":true,"command":"register")"));
   EXPECT_THAT(serve_output, HasSubstr("headset register: accepted"));
+  // A command the workflow refuses comes back refused, with the workflow's reason.
+  EXPECT_THAT(paired_output, HasSubstr(R"({"accepted":false,"command":"navigate","message":")"));
+  EXPECT_THAT(serve_output, HasSubstr("headset navigate: refused"));
   EXPECT_EQ(serve_output.find("headset register: refused"), std::string::npos) << serve_output;
   // Twenty JSON lines with increasing sequence numbers and the state's fields.
   std::istringstream in(paired_output);
