@@ -204,11 +204,10 @@ int runServe(ServeOptions o) {
       const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
       if (j.is_object() && j.contains("command") && j["command"].is_string()) say(t, j["command"].get<std::string>(), "recorded");
     }
-    for (const auto& frame : navigator.process(record->stream, record->frame)) {
-      if (Clock::now() - last_publish < period) continue;
-      publish(std::max(navigation::hostTime(frame.header), navigator.latestFrameTime()), t);
-      if (done()) break;
-    }
+    navigator.process(record->stream, record->frame);
+    // At the guidance rate whatever the trackers produced (a lost drill is streamed as not tracked), judged at
+    // the newest frame time seen.
+    if (Clock::now() - last_publish >= period) publish(navigator.latestFrameTime(), t);
     if (o.auto_operate) operate(t);
   }
   if (o.exit_at_end) g_stop = true;
