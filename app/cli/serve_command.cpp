@@ -73,6 +73,7 @@ struct ServeOptions {
   double duration_s = 0;
   bool auto_operate = false;
   bool exit_at_end = false;
+  bool realtime = false;
 };
 
 int runServe(ServeOptions o) {
@@ -105,6 +106,7 @@ int runServe(ServeOptions o) {
   so.udp_destinations = splitList(o.udp);
   so.max_clients = o.max_clients;
   so.pairing_code = o.pairing_code;
+  so.realtime_network_thread = o.realtime;
   if (loaded.model) so.femur_model = *loaded.model;
   so.arrow_model = streaming::makeArrowMesh();
   streaming::Server server(so);
@@ -255,6 +257,7 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("--speed", s.speed, "Replay speed factor (default 1: the recorded pace)")->check(CLI::Range(0.01, 100.0));
   c->add_option("--wait-clients", s.wait_clients, "Start the replay once this many clients are connected")->check(CLI::Range(0, 64));
   c->add_option("--exit-after-updates", s.exit_after_updates, "Stop after this many updates (scripts, tests)")->check(CLI::PositiveNumber);
+  c->add_flag("--realtime", s.realtime, "Run the network thread under SCHED_FIFO (needs CAP_SYS_NICE): sends not delayed by other work on the cores");
   c->add_flag("--exit-at-end", s.exit_at_end, "Stop when the recording ends (scripts, tests)");
   c->add_option("--duration", s.duration_s, "Stop after this many seconds")->check(CLI::PositiveNumber);
   c->callback([&action, c] {

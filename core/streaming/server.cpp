@@ -9,6 +9,8 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -449,7 +451,15 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
   s.port = ntohs(address.sin_port);
   s.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (!s.udp_destinations.empty()) s.udp_fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-  s.thread = std::thread([&s] { s.run(); });
+  s.thread = std::thread([&s] {
+    if (s.options.realtime_network_thread) {
+      sched_param param{};
+      param.sched_priority = 10;
+      if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e != 0)
+        log::warning(std::string("streaming: no real-time priority for the network thread: ") + std::strerror(e));
+    }
+    s.run();
+  });
 }
 
 Server::~Server() { stop(); }

@@ -28,6 +28,9 @@ struct ServerOptions {
   int socket_send_buffer_bytes = 128 * 1024;
   std::size_t max_message_bytes = 4096;    // a larger incoming message closes the connection
   std::vector<std::string> udp_destinations;  // "HOST:PORT" (IPv4 or a name that resolves)
+  // Run the network thread under SCHED_FIFO (priority 10) so that compiles or trackers on the same cores do not
+  // delay the sends; needs CAP_SYS_NICE (else a warning, and the normal scheduler). It only ever blocks in poll.
+  bool realtime_network_thread = false;
   // Sent as POLYDATA on connect (empty meshes are not sent).
   model::TriangleMesh femur_model;  // femur frame, mm
   model::TriangleMesh arrow_model;  // arrow frame, mm

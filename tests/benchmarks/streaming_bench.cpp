@@ -47,12 +47,14 @@ StreamUpdate sampleUpdate(int i) {
 
 void BM_PublishToClients(benchmark::State& state) {
   const bool with_stalled = state.range(0) != 0;
+  const bool realtime = state.range(1) != 0;
   ServerOptions o;
   o.port = 0;
   o.max_clients = kClients + 1;
   o.stall_timeout_s = 1000;  // the stalled client stays connected (skipped) for the whole run: the worst case
   o.femur_model = model::loadMesh(std::string(HIPNAV_SOURCE_DIR) + "/resources/models/femur_right_mm.stl");
   o.arrow_model = makeArrowMesh();
+  o.realtime_network_thread = realtime;
   for (auto _ : state) {
     Server server(o);
     int stalled = -1;
@@ -130,7 +132,7 @@ void BM_PublishToClients(benchmark::State& state) {
     if (stalled >= 0) ::close(stalled);
   }
 }
-BENCHMARK(BM_PublishToClients)->ArgName("stalled")->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PublishToClients)->ArgNames({"stalled", "realtime"})->ArgsProduct({{0, 1}, {0, 1}})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
