@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
   app.add_option("--pair", pair, "Pairing code shown by the server: pair, so that commands are accepted");
   app.add_option("--command", commands, "Workflow command to send after connecting (repeatable), e.g. --command next")
       ->expected(1)
+      ->allow_extra_args(false)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--udp", udp_port, "Receive the UDP datagrams on this port instead")->check(CLI::Range(1, 65535));
   CLI11_PARSE(app, argc, argv);

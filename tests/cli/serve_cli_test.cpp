@@ -248,10 +248,11 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   Process serve(serveArgs() + " --pairing-code 2468 --wait-clients 1 --duration 60");
   const int port = servePort(serve);
   ASSERT_GT(port, 0) << serve.rest();
-  const std::string headset = std::string(HIPNAV_HEADSET) + " --headless --count 20 127.0.0.1:" + std::to_string(port);
-  // A wrong code: watching only, its command is refused.
-  Process watcher(headset + " --pair 1111 --command register");
-  Process paired(headset + " --pair 2468 --command navigate --command register");
+  const std::string headset = std::string(HIPNAV_HEADSET) + " --headless --count 20";
+  const std::string address = " 127.0.0.1:" + std::to_string(port);
+  // A wrong code: watching only, its command is refused. (The address after repeated --command options.)
+  Process watcher(headset + " --pair 1111 --command register" + address);
+  Process paired(headset + " --pair 2468 --command navigate --command register" + address);
   const std::string watcher_output = watcher.rest();
   EXPECT_EQ(watcher.wait(), 0) << watcher_output;
   const std::string paired_output = paired.rest();
