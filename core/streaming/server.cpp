@@ -302,7 +302,8 @@ struct Server::Impl {
 
   void read(Client& c) {
     std::uint8_t buffer[4096];
-    for (;;) {
+    // At most 16 reads per client per turn: a flooding client cannot hold the thread from the others.
+    for (int turn = 0; turn < 16; ++turn) {
       const ssize_t n = ::recv(c.fd, buffer, sizeof buffer, MSG_DONTWAIT);
       if (n == 0) return close(c, "closed by the client");
       if (n < 0) {
@@ -458,7 +459,12 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
       if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e != 0)
         log::warning(std::string("streaming: no real-time priority for the network thread: ") + std::strerror(e));
     }
-    s.run();
+    // No exception leaves the thread (DESIGN.md): the server stops streaming, says why, and the loop carries on.
+    try {
+      s.run();
+    } catch (const std::exception& e) {
+      log::error(std::string("streaming: the network thread stopped: ") + e.what());
+    }
   });
 }
 

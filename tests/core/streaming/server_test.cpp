@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <thread>
 
@@ -174,6 +175,35 @@ TEST(Server, MalformedInputIsRejectedAndTheServerCarriesOn) {
   EXPECT_EQ(u->state.sequence, 1u);
 }
 
+TEST(Server, AFloodingClientDoesNotStarveTheOthers) {
+  Server server(localOptions());
+  HeadsetClient healthy;
+  ASSERT_FALSE(healthy.connect("127.0.0.1", server.port()));
+  // 20,000 unpaired commands (1.4 MB) as fast as the socket takes them; their replies are capped, never read.
+  std::atomic<bool> stop{false};
+  std::thread flood([&] {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(server.port()));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return;
+    const Bytes one = encodeStringMessage(kCommandName, "status", 0);
+    for (int i = 0; i < 20000 && !stop; ++i)
+      if (::send(fd, one.data(), one.size(), MSG_NOSIGNAL) <= 0) break;
+    ::close(fd);
+  });
+  int received = 0;
+  for (int i = 1; i <= 30; ++i) {
+    server.publish(update(i));
+    if (healthy.receiveUpdate(2.0)) ++received;
+  }
+  stop = true;
+  flood.join();
+  EXPECT_EQ(received, 30);
+  EXPECT_GT(server.stats().commands_refused, 0u);
+}
+
 TEST(Server, AddressesNotOnTheAllowListAreRefused) {
   ServerOptions o = localOptions();
   o.allow = {"10.11.12.13"};
@@ -269,7 +299,7 @@ TEST(Server, EachUpdateIsAlsoADatagram) {
     ASSERT_TRUE(d.update->anchor_from_drill);
     EXPECT_NEAR(d.update->anchor_from_drill->translation().z(), 100.0 + static_cast<double>(seq), 1e-4);
   }
-  EXPECT_EQ(server.stats().datagrams_sent, 2u);
+  EXPECT_TRUE(waitFor([&] { return server.stats().datagrams_sent == 2; }));  // counted just after sendto returns
   ::close(udp);
 }
 
