@@ -30,5 +30,12 @@ if hits=$(grep -rnE '#include\s*[<"](vtk|pcl/|opencv2/)' --include='*.h' "$sourc
   status=1
 fi
 
-[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV ($# binaries)"
+# OpenIGTLink stays inside core/streaming's .cpp files.
+if hits=$(grep -rnE '#include\s*[<"]igtl' "$source_dir/core" | grep -v '^'"$source_dir"'/core/streaming/[a-z_]*\.cpp:'); then
+  echo "FAIL: OpenIGTLink headers outside core/streaming's .cpp files:"
+  echo "$hits"
+  status=1
+fi
+
+[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV/OpenIGTLink ($# binaries)"
 exit $status
