@@ -179,7 +179,7 @@ TEST(Server, AFloodingClientDoesNotStarveTheOthers) {
   Server server(localOptions());
   HeadsetClient healthy;
   ASSERT_FALSE(healthy.connect("127.0.0.1", server.port()));
-  // 20,000 unpaired commands (1.4 MB) as fast as the socket takes them; their replies are capped, never read.
+  // Unpaired commands as fast as the socket takes them (their replies are capped, never read), until told to stop.
   std::atomic<bool> stop{false};
   std::thread flood([&] {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -188,20 +188,28 @@ TEST(Server, AFloodingClientDoesNotStarveTheOthers) {
     a.sin_port = htons(static_cast<std::uint16_t>(server.port()));
     inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
     if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return;
-    const Bytes one = encodeStringMessage(kCommandName, "status", 0);
-    for (int i = 0; i < 20000 && !stop; ++i)
-      if (::send(fd, one.data(), one.size(), MSG_NOSIGNAL) <= 0) break;
+    Bytes many;
+    for (int i = 0; i < 1000; ++i) {
+      const Bytes one = encodeStringMessage(kCommandName, "status", 0);
+      many.insert(many.end(), one.begin(), one.end());
+    }
+    while (!stop)
+      if (::send(fd, many.data(), many.size(), MSG_NOSIGNAL) <= 0) break;
     ::close(fd);
   });
+  ASSERT_TRUE(waitFor([&] { return server.stats().commands_refused > 1000; }));  // the flood is under way
   int received = 0;
   for (int i = 1; i <= 30; ++i) {
     server.publish(update(i));
-    if (healthy.receiveUpdate(2.0)) ++received;
+    if (std::optional<HeadsetUpdate> u = healthy.receiveUpdate(1.0); u && u->state.sequence == static_cast<std::uint64_t>(i))
+      ++received;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  const std::uint64_t refused_while_publishing = server.stats().commands_refused;
   stop = true;
   flood.join();
-  EXPECT_EQ(received, 30);
-  EXPECT_GT(server.stats().commands_refused, 0u);
+  EXPECT_EQ(received, 30);  // each update arrived, in order, within a second, while the flood went on
+  EXPECT_GT(refused_while_publishing, 2000u);
 }
 
 TEST(Server, AddressesNotOnTheAllowListAreRefused) {
