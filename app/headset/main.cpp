@@ -1,5 +1,6 @@
 // hipnav-headset: the reference headset client. Connects to hipnav-cli serve as a headset would, pairs and sends
-// workflow commands if asked, and prints each guidance update as one JSON line (--headless). Exit codes: 0 ok,
+// workflow commands if asked, and shows the hologram-equivalent view in a VTK window, or prints each guidance
+// update as one JSON line (--headless). Exit codes: 0 ok,
 // 1 connection failure or fewer updates than asked, 2 bad usage.
 #include <CLI/CLI.hpp>
 #include <arpa/inet.h>
@@ -14,6 +15,7 @@
 #include "base/time.h"
 #include "streaming/datagram.h"
 #include "streaming/headset_client.h"
+#include "viewer.h"
 
 namespace {
 
@@ -86,8 +88,9 @@ int main(int argc, char** argv) {
   long count = 10;
   double timeout_s = 10;
   int udp_port = 0;
+  std::string screenshot;
   app.add_option("HOST[:PORT]", where, "Server (default 127.0.0.1:18944)");
-  app.add_flag("--headless", headless, "No window: print each update as a JSON line");
+  app.add_flag("--headless", headless, "No window: print each update as a JSON line (default: the VTK window)");
   app.add_option("--count", count, "Updates to receive, then exit (default 10)")->check(CLI::PositiveNumber);
   app.add_option("--timeout", timeout_s, "Seconds to wait for each update (default 10)")->check(CLI::PositiveNumber);
   app.add_option("--pair", pair, "Pairing code shown by the server: pair, so that commands are accepted");
@@ -95,12 +98,9 @@ int main(int argc, char** argv) {
       ->expected(1)
       ->allow_extra_args(false)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--screenshot", screenshot, "Window mode: write the view to this PNG after --count updates, then exit");
   app.add_option("--udp", udp_port, "Receive the UDP datagrams on this port instead")->check(CLI::Range(1, 65535));
   CLI11_PARSE(app, argc, argv);
-  if (!headless) {
-    std::cerr << "headset: the VTK view is not built yet; use --headless\n";
-    return 2;
-  }
   if (udp_port) return runUdp(udp_port, count, timeout_s);
 
   std::string host = where;
@@ -124,6 +124,14 @@ int main(int argc, char** argv) {
   }
   if (!pair.empty()) client.send("pair " + pair);
   for (const std::string& c : commands) client.send(c);
+  if (!headless) {
+    hipnav::headset::ViewerOptions v;
+    v.server = host + ":" + std::to_string(port);
+    v.pair_code = pair;
+    v.screenshot = screenshot;
+    v.count = count;
+    return hipnav::headset::runViewer(client, v);
+  }
   long received = 0;
   std::size_t replies_shown = 0;
   while (received < count) {

@@ -10,7 +10,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <chrono>
 #include <cstring>
 
@@ -79,10 +81,12 @@ std::optional<IgtlMessage> HeadsetClient::receive(double timeout_s) {
       return std::nullopt;
     }
     if (fd_ < 0) return std::nullopt;
-    const double left_ms = toMilliseconds(deadline - Clock::now());
-    if (left_ms <= 0) return std::nullopt;
+    const double left_ms = std::max(0.0, toMilliseconds(deadline - Clock::now()));
     pollfd p{fd_, POLLIN, 0};
-    if (::poll(&p, 1, static_cast<int>(left_ms) + 1) <= 0) continue;
+    if (::poll(&p, 1, static_cast<int>(std::ceil(left_ms))) <= 0) {
+      if (left_ms <= 0) return std::nullopt;
+      continue;
+    }
     std::uint8_t buffer[65536];
     const ssize_t n = ::recv(fd_, buffer, sizeof buffer, MSG_DONTWAIT);
     if (n == 0) {
@@ -100,13 +104,12 @@ std::optional<IgtlMessage> HeadsetClient::receive(double timeout_s) {
 std::optional<HeadsetUpdate> HeadsetClient::receiveUpdate(double timeout_s) {
   const TimePoint deadline = Clock::now() + fromMilliseconds(timeout_s * 1000);
   for (;;) {
-    const double left_s = toSeconds(deadline - Clock::now());
-    if (left_s <= 0) return std::nullopt;
-    std::optional<IgtlMessage> m = receive(left_s);
+    std::optional<IgtlMessage> m = receive(std::max(0.0, toSeconds(deadline - Clock::now())));
     if (!m) return std::nullopt;
     if (m->type == "POLYDATA") {
       ++models_;
       model_points_[m->device_name] = m->polydata_points;
+      if (m->mesh) meshes_[m->device_name] = std::move(*m->mesh);
     } else if (m->type == "TRANSFORM" && m->matrix) {
       building_.transforms[m->device_name] = *m->matrix;
     } else if (m->type == "TDATA") {

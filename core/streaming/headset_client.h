@@ -32,7 +32,7 @@ class HeadsetClient {
   bool connected() const { return fd_ >= 0; }
   const std::string& lastError() const { return error_; }
 
-  // The next message within timeout_s, or nullopt (timeout, or closed: see connected()).
+  // The next message within timeout_s (0: only what has arrived), or nullopt (timeout, or closed: see connected()).
   std::optional<IgtlMessage> receive(double timeout_s);
   // The next complete update; models, replies and other messages seen on the way are kept below.
   std::optional<HeadsetUpdate> receiveUpdate(double timeout_s);
@@ -42,12 +42,15 @@ class HeadsetClient {
 
   std::size_t modelsReceived() const { return models_; }
   std::map<std::string, std::size_t> modelPoints() const { return model_points_; }
+  // The POLYDATA models by device name (FemurModel, ArrowModel), as received.
+  const std::map<std::string, model::TriangleMesh>& models() const { return meshes_; }
   // CommandReply texts in arrival order (read them and clear as you like).
   std::vector<std::string>& replies() { return replies_; }
 
  private:
   int fd_ = -1;
-  MessageReader reader_{ReaderLimits{.max_body_bytes = 64u << 20, .max_string_bytes = 1u << 16}};
+  MessageReader reader_{ReaderLimits{.max_body_bytes = 64u << 20, .max_string_bytes = 1u << 16, .decode_meshes = true}};
+  std::map<std::string, model::TriangleMesh> meshes_;
   std::string error_;
   std::size_t models_ = 0;
   std::map<std::string, std::size_t> model_points_;

@@ -256,6 +256,52 @@ ReadResult MessageReader::next() {
     result.message.polydata_points = static_cast<std::size_t>(bigEndian(body, 4));
     result.message.polydata_polygons = static_cast<std::size_t>(bigEndian(body + 20, 4));
     if (result.message.polydata_points * 12 > body_bytes) return reject("more points than the body holds");
+    if (limits_.decode_meshes) {
+      // The section sizes in the polydata header must fit the body before libOpenIGTLink walks them.
+      // Decoded here, not by igtl::PolyDataMessage: libOpenIGTLink 1.11's PolyDataMessage::UnpackBody leaks its
+      // section tables on every call (igtl_polydata_alloc_info, found by the fuzzer). The body is the one the
+      // library packs (igtl_polydata.h): a 40-byte header of big-endian uint32 counts and sizes, the points as
+      // big-endian float32 triples, then the vertex, line, polygon and strip cell lists (count, indices...) and
+      // the attributes, which our models do not have. Its CRC was checked above.
+      const std::uint64_t npoints = bigEndian(body, 4);
+      std::uint64_t need = 40 + 12 * npoints;
+      for (int field : {8, 16, 24, 32}) need += bigEndian(body + field, 4);
+      if (bigEndian(body + 36, 4) != 0) return reject("POLYDATA attributes are not decoded");
+      if (need != body_bytes) return reject("polydata sections do not add up to the body");
+      model::TriangleMesh mesh;
+      mesh.vertices.reserve(static_cast<std::size_t>(npoints));
+      for (std::uint64_t i = 0; i < npoints; ++i) {
+        float xyz[3];
+        for (int k = 0; k < 3; ++k) {
+          const auto bits = static_cast<std::uint32_t>(bigEndian(body + 40 + 12 * i + 4 * static_cast<std::uint64_t>(k), 4));
+          std::memcpy(&xyz[k], &bits, 4);
+        }
+        mesh.vertices.emplace_back(xyz[0], xyz[1], xyz[2]);
+      }
+      std::uint64_t offset = 40 + 12 * npoints;
+      for (int field : {4, 12, 20, 28}) {  // (count, bytes) of vertices, lines, polygons, strips
+        const std::uint64_t cells = bigEndian(body + field, 4), bytes = bigEndian(body + field + 4, 4);
+        std::uint64_t at = 0;
+        for (std::uint64_t i = 0; i < cells; ++i) {
+          if (at + 4 > bytes) return reject("a polydata cell list is shorter than its count");
+          const std::uint64_t k = bigEndian(body + offset + at, 4);
+          if (at + 4 + 4 * k > bytes) return reject("a polydata cell runs past its section");
+          if (field == 20) {  // polygons, fanned into triangles
+            std::vector<std::uint64_t> v(static_cast<std::size_t>(k));
+            for (std::uint64_t j = 0; j < k; ++j) {
+              v[j] = bigEndian(body + offset + at + 4 + 4 * j, 4);
+              if (v[j] >= npoints) return reject("a polygon indexes a point that does not exist");
+            }
+            for (std::size_t j = 2; j < v.size(); ++j)
+              mesh.triangles.emplace_back(static_cast<int>(v[0]), static_cast<int>(v[j - 1]), static_cast<int>(v[j]));
+          }
+          at += 4 + 4 * k;
+        }
+        if (at != bytes) return reject("a polydata cell section has bytes beyond its cells");
+        offset += bytes;
+      }
+      result.message.mesh = std::move(mesh);
+    }
     result.message.decoded = true;
   }
   consume();

@@ -49,12 +49,14 @@ struct IgtlMessage {
   std::optional<std::string> text;
   std::size_t polydata_points = 0;
   std::size_t polydata_polygons = 0;
+  std::optional<model::TriangleMesh> mesh;  // POLYDATA with decode_meshes: polygons fanned into triangles
   bool decoded = false;     // false for types this reader does not decode (their CRC is still checked)
 };
 
 struct ReaderLimits {
   std::size_t max_body_bytes = 4096;  // a larger header is refused before any allocation (the server: commands)
   std::size_t max_string_bytes = 1024;
+  bool decode_meshes = false;  // POLYDATA into `mesh` (the headset viewer); otherwise only the counts
 };
 
 enum class ReadStatus {

@@ -36,7 +36,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // The last byte picks the chunk size (1..256) the socket "delivers".
   const std::size_t chunk = size > 0 ? static_cast<std::size_t>(data[size - 1]) + 1 : 1;
   readAll(data, size, ReaderLimits{.max_body_bytes = 4096, .max_string_bytes = 800}, chunk);
-  readAll(data, size, ReaderLimits{.max_body_bytes = 1 << 20, .max_string_bytes = 1 << 16}, size > 0 ? size : 1);
+  readAll(data, size, ReaderLimits{.max_body_bytes = 1 << 20, .max_string_bytes = 1 << 16, .decode_meshes = true}, size > 0 ? size : 1);
   decodeDatagram(data, size);
   parseCommand(std::string(reinterpret_cast<const char*>(data), size));
   return 0;

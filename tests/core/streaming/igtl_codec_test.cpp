@@ -112,6 +112,15 @@ TEST(IgtlCodec, MeshesArePolydataWithTheirCounts) {
   EXPECT_EQ(r.message.type, "POLYDATA");
   EXPECT_EQ(r.message.polydata_points, arrow.vertices.size());
   EXPECT_EQ(r.message.polydata_polygons, arrow.triangles.size());
+  EXPECT_FALSE(r.message.mesh);  // counts only, unless asked
+  MessageReader viewer(ReaderLimits{.max_body_bytes = 1 << 20, .decode_meshes = true});
+  viewer.feed(bytes.data(), bytes.size());
+  const ReadResult full = viewer.next();
+  ASSERT_EQ(full.status, ReadStatus::message) << full.error;
+  ASSERT_TRUE(full.message.mesh);
+  ASSERT_EQ(full.message.mesh->triangles.size(), arrow.triangles.size());
+  EXPECT_EQ(full.message.mesh->triangles[5], arrow.triangles[5]);
+  EXPECT_LT((full.message.mesh->vertices[7] - arrow.vertices[7]).norm(), 1e-5);
 }
 
 TEST(IgtlCodec, ATruncatedMessageWaitsForTheRest) {
