@@ -15,6 +15,7 @@
 #include <set>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -286,6 +287,27 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   }
   EXPECT_EQ(updates, 20);
   EXPECT_THAT(paired_output, HasSubstr("2 models"));
+}
+
+// The window mode under a virtual display: it renders what the stream carries and writes the view.
+TEST_F(ServeCli, TheHeadsetWindowRendersTheStream) {
+  TempDir work;
+  const std::filesystem::path png = work / "view.png";
+  Process serve(serveArgs() + " --auto-operate --speed 3 --wait-clients 1 --duration 60");
+  const int port = servePort(serve);
+  ASSERT_GT(port, 0) << serve.rest();
+  Process viewer("xvfb-run -a " + std::string(HIPNAV_HEADSET) + " --screenshot " + png.string() +
+                 " --count 120 127.0.0.1:" + std::to_string(port));
+  const std::string output = viewer.rest();
+  EXPECT_EQ(viewer.wait(), 0) << output;
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(), 0) << serve.rest();
+  EXPECT_THAT(output, HasSubstr("updates; view written to"));
+  std::ifstream in(png, std::ios::binary);
+  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  ASSERT_GT(bytes.size(), 8u);
+  EXPECT_EQ(bytes.substr(1, 3), "PNG");
+  EXPECT_GT(bytes.size(), 5000u);  // a rendered 960x720 frame (its content is not compared with a baseline)
 }
 
 TEST_F(ServeCli, DatagramsReachTheirDestination) {
