@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <thread>
@@ -260,11 +261,13 @@ TEST(Server, AStalledClientIsSkippedThenDroppedWithoutDelayingTheOthers) {
   ASSERT_TRUE(waitFor([&] { return server.clients().size() == 2; }));
 
   double worst_publish_ms = 0;
+  std::vector<double> publish_ms;
   std::uint64_t received = 0, last = 0;
   for (int i = 1; i <= 60; ++i) {
     const TimePoint before = Clock::now();
     server.publish(update(i));
-    worst_publish_ms = std::max(worst_publish_ms, toMilliseconds(Clock::now() - before));
+    publish_ms.push_back(toMilliseconds(Clock::now() - before));
+    worst_publish_ms = std::max(worst_publish_ms, publish_ms.back());
     // The healthy client reads at the guidance rate.
     while (std::optional<HeadsetUpdate> u = healthy.receiveUpdate(i == 1 ? 5.0 : 0.05)) {
       ++received;
@@ -273,7 +276,11 @@ TEST(Server, AStalledClientIsSkippedThenDroppedWithoutDelayingTheOthers) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(16));
   }
-  EXPECT_LT(worst_publish_ms, 5.0);  // publish only queues
+  // publish only queues: typically microseconds; the bound on the worst allows for preemption on a loaded
+  // machine, while a send blocked on the stalled socket would last until the 0.5 s stall timeout or forever.
+  std::sort(publish_ms.begin(), publish_ms.end());
+  EXPECT_LT(publish_ms[publish_ms.size() / 2], 1.0);
+  EXPECT_LT(worst_publish_ms, 100.0);
   EXPECT_EQ(last, 60u);
   EXPECT_GE(received, 58u);
   EXPECT_TRUE(waitFor([&] { return server.stats().clients_dropped == 1; }, 3));
