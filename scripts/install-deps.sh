@@ -16,6 +16,8 @@ packages=(
   libzstd-dev libsqlite3-dev libopenigtlink-dev
   # review charts (PNG and SVG)
   libcairo2-dev
+  # the OpenIGTLink example receiver, built for the serve interoperability test
+  openigtlink-examples
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev xvfb xauth
 )

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   cli::addNavigateCommands(app, action);
   cli::addReviewCommands(app, action);
   cli::addRegisterCommands(app, action);
+  cli::addServeCommand(app, action);
   cli::addDemoCommand(app, action);
 
   try {

@@ -28,3 +28,5 @@ hipnav_add_benchmark(registration hipnav::registration hipnav::sim hipnav::plan 
 target_include_directories(registration_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(registration_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}" ${PCL_DEFINITIONS})
 target_compile_options(registration_bench PRIVATE -Wno-array-bounds)
+hipnav_add_benchmark(streaming hipnav::streaming hipnav::model)
+target_compile_definitions(streaming_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
