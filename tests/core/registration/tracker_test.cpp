@@ -83,11 +83,15 @@ TEST_P(GlobalRegistrationFrom, RandomPosesFindsTheFemurAndNeverAcceptsAWrongPose
 
 INSTANTIATE_TEST_SUITE_P(Turns, GlobalRegistrationFrom, ::testing::Values(GlobalCase{45, 95}, GlobalCase{180, 85}));
 
-TEST(FemurTracker, TracksAMovingFemurWithinHalfAMillimetreAndHalfADegree) {
+// The range: the camera 500 to 900 mm from the femoral head, the default noise (it grows with z^2).
+class FemurTrackerAt : public ::testing::TestWithParam<double> {};
+
+TEST_P(FemurTrackerAt, TracksAMovingFemurWithinHalfAMillimetreAndHalfADegree) {
   sim::Scenario s = depthScenario();  // gentle sway of 5 mm and up to 0.6 deg of roll
   s.duration_s = 6;
+  s.depth_camera.distance_mm = GetParam();
   sim::OperatingRoom room(s);
-  FemurTracker tracker(demoFemur().model, kRoi);
+  FemurTracker tracker(demoFemur().model, RoiSphere{{0, 0, GetParam()}, testing::kRoiRadiusMm});
   double tre_sum = 0, rot_sum = 0, tre_max = 0;
   int valid = 0;
   const int frames = 180;
@@ -110,7 +114,11 @@ TEST(FemurTracker, TracksAMovingFemurWithinHalfAMillimetreAndHalfADegree) {
   EXPECT_LE(tre_sum / valid, 0.5);
   EXPECT_LE(rot_sum / valid, 0.5);
   EXPECT_LT(tre_max, 1.0);
+  std::cout << GetParam() << " mm: TRE at entry " << tre_sum / valid << " mm mean, " << tre_max << " max; rotation "
+            << rot_sum / valid << " deg mean\n";
 }
+
+INSTANTIATE_TEST_SUITE_P(Distances, FemurTrackerAt, ::testing::Values(500.0, 700.0, 900.0));
 
 TEST(FemurTracker, DetectsLossAndRecoversByItself) {
   sim::Scenario s = depthScenario();
