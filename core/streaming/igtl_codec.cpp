@@ -131,12 +131,31 @@ Bytes encodeUpdateMessages(const StreamUpdate& update) {
   return out;
 }
 
+std::size_t refreshCrcs(std::uint8_t* data, std::size_t size) {
+  std::size_t at = 0, messages = 0;
+  while (size - at >= kIgtlHeaderBytes) {
+    std::uint8_t* h = data + at;
+    const std::uint64_t body_size = bigEndian(h + 42, 8);
+    if (body_size > size - at - kIgtlHeaderBytes) break;
+    std::uint64_t crc = crc64(h + kIgtlHeaderBytes, body_size, 0ULL);
+    for (int i = 7; i >= 0; --i) {
+      h[50 + i] = static_cast<std::uint8_t>(crc & 0xff);
+      crc >>= 8;
+    }
+    at += kIgtlHeaderBytes + static_cast<std::size_t>(body_size);
+    ++messages;
+  }
+  return messages;
+}
+
 MessageReader::MessageReader(ReaderLimits limits) : limits_(limits) {}
 
 void MessageReader::feed(const std::uint8_t* data, std::size_t size) {
   if (failed_ || size == 0) return;
-  if (start_ > 0 && start_ == buffer_.size()) {
-    buffer_.clear();
+  // Free what next() consumed, whether or not the buffer ends on a message boundary: the storage stays within
+  // the unread part (at most one header plus max_body_bytes before next() refuses) plus this feed.
+  if (start_ > 0) {
+    buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(start_));
     start_ = 0;
   }
   buffer_.insert(buffer_.end(), data, data + size);
@@ -161,7 +180,9 @@ ReadResult MessageReader::next() {
   };
   // Raw checks before libOpenIGTLink sees the header.
   const std::uint64_t version = bigEndian(h, 2);
-  if (version != 1 && version != 2) return fail("OpenIGTLink header version " + std::to_string(version) + " (expected 1 or 2)");
+  if (version == 2)
+    return fail("OpenIGTLink header version 2 (extended header and metadata) is not supported: send version 1");
+  if (version != 1) return fail("OpenIGTLink header version " + std::to_string(version) + " (expected 1)");
   const std::optional<std::string> type = headerText(h + 2, 12, false);
   if (!type) return fail("the header's type field is not printable ASCII");
   const std::optional<std::string> name = headerText(h + 14, 20, true);

@@ -37,6 +37,10 @@ Bytes encodeStringMessage(const std::string& device_name, const std::string& tex
 // One update: a TRANSFORM per present pose, one TDATA with the present poses, the GuidanceState STRING.
 Bytes encodeUpdateMessages(const StreamUpdate& update);
 
+// Rewrites the CRC field of each whole message at the start of data (walking the headers' body sizes) to match
+// its body; returns how many. For tests and the fuzzer, which corrupt bodies on purpose.
+std::size_t refreshCrcs(std::uint8_t* data, std::size_t size);
+
 // A message as read. Fields are filled by type: TRANSFORM -> matrix; TDATA -> tracking; STRING -> text;
 // POLYDATA -> counts (the polydata header's, after the CRC check).
 struct IgtlMessage {
@@ -79,6 +83,7 @@ class MessageReader {
   void feed(const std::uint8_t* data, std::size_t size);
   ReadResult next();
   std::size_t buffered() const { return buffer_.size() - start_; }
+  std::size_t storedBytes() const { return buffer_.size(); }  // including consumed bytes not yet freed
 
  private:
   ReaderLimits limits_;

@@ -1,6 +1,8 @@
 // The OpenIGTLink codec and the checked reader: round trips, and bad bytes rejected with the reason.
 #include "streaming/igtl_codec.h"
 
+#include <algorithm>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -177,11 +179,62 @@ TEST(IgtlCodec, GarbageHeadersAreFatal) {
 
 TEST(IgtlCodec, AStringWhoseLengthFieldIsCorruptedIsRejectedNotRead) {
   Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
-  bytes[kIgtlHeaderBytes + 3] = 200;  // claims 200 characters in a 4-character body (the CRC catches it first)
+  bytes[kIgtlHeaderBytes + 3] = 200;  // claims 200 characters in a 4-character body
+  ASSERT_EQ(refreshCrcs(bytes.data(), bytes.size()), 1u);  // so that the length check, not the CRC, is what refuses
   MessageReader reader;
   reader.feed(bytes.data(), bytes.size());
   const ReadResult r = reader.next();
   EXPECT_EQ(r.status, ReadStatus::rejected);
+  EXPECT_THAT(r.error, HasSubstr("string length 200 does not match the body"));
+}
+
+TEST(IgtlCodec, ACorruptedBodyWithAFreshCrcIsNotACrcMismatch) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  bytes[kIgtlHeaderBytes + 4] = 'N';
+  MessageReader a;
+  a.feed(bytes.data(), bytes.size());
+  EXPECT_THAT(a.next().error, HasSubstr("CRC mismatch"));
+  refreshCrcs(bytes.data(), bytes.size());
+  MessageReader b;
+  b.feed(bytes.data(), bytes.size());
+  const ReadResult r = b.next();
+  ASSERT_EQ(r.status, ReadStatus::message);
+  EXPECT_EQ(r.message.text, "Next");
+}
+
+TEST(IgtlCodec, TheBufferStaysBoundedWhenItNeverEndsOnAMessageBoundary) {
+  // Each feed: the rest of one message and the first byte of the next, so the buffer never empties.
+  const Bytes one = encodeStringMessage(kCommandName, "next", 0);
+  Bytes stream;
+  for (int i = 0; i < 2000; ++i) stream.insert(stream.end(), one.begin(), one.end());
+  MessageReader reader;
+  std::size_t at = 0, largest = 0, messages = 0;
+  reader.feed(stream.data(), 1);
+  at = 1;
+  while (at < stream.size()) {
+    const std::size_t n = std::min(one.size(), stream.size() - at);
+    reader.feed(stream.data() + at, n);
+    at += n;
+    for (ReadResult r = reader.next(); r.status != ReadStatus::need_more; r = reader.next()) {
+      ASSERT_EQ(r.status, ReadStatus::message);
+      ++messages;
+    }
+    largest = std::max(largest, reader.storedBytes());
+  }
+  EXPECT_EQ(messages, 2000u);
+  EXPECT_LE(largest, 2 * one.size());  // was 2000 messages' worth before the fix
+}
+
+TEST(IgtlCodec, Version2HeadersAreRefusedWithAReason) {
+  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
+  bytes[0] = 0;
+  bytes[1] = 2;
+  MessageReader reader;
+  reader.feed(bytes.data(), bytes.size());
+  const ReadResult r = reader.next();
+  EXPECT_EQ(r.status, ReadStatus::fatal);
+  EXPECT_THAT(r.error, HasSubstr("version 2"));
+  EXPECT_THAT(r.error, HasSubstr("not supported"));
 }
 
 TEST(Command, PairAndWorkflowCommandsAreRecognisedAndTheRestRefused) {
