@@ -19,6 +19,7 @@
 #include <atomic>
 #include <cctype>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <deque>
 #include <map>
@@ -89,6 +90,7 @@ struct Client {
   std::uint64_t id = 0;
   int fd = -1;
   std::string address;
+  std::uint32_t ip = 0;  // network order
   MessageReader reader;
   std::deque<Chunk> queue;
   std::size_t offset = 0;  // into queue.front()
@@ -97,7 +99,12 @@ struct Client {
   TimePoint last_progress;
   bool paired = false;
   int wrong_codes = 0;
-  bool closing = false;  // flush what is queued, then close
+  int rejected = 0;      // malformed messages and invalid commands
+  bool closing = false;  // no more input is read; closed at the end of this turn
+  std::string closing_why;
+  TimePoint log_window{};  // rate limit of the warnings about this client's input
+  int logs_in_window = 0;
+  int logs_suppressed = 0;
   std::uint64_t updates_sent = 0;
   std::uint64_t updates_skipped = 0;
 };
@@ -117,7 +124,9 @@ void ServerOptions::validate() const {
       (pairing_code.size() < 4 || pairing_code.size() > 32 ||
        !std::all_of(pairing_code.begin(), pairing_code.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)); })))
     throw InvalidInput("--pairing-code: 4 to 32 letters or digits");
-  if (max_queued_updates < 1) throw InvalidInput("max_queued_updates must be at least 1");
+  if (!(pairing_backoff_s >= 0)) throw InvalidInput("pairing_backoff_s must not be negative");
+  if (max_rejected_messages < 1) throw InvalidInput("max_rejected_messages must be at least 1");
+  if (socket_notsent_lowat_bytes < 0) throw InvalidInput("socket_notsent_lowat_bytes must not be negative");
   if (!(stall_timeout_s > 0)) throw InvalidInput("stall_timeout_s must be positive");
   if (max_message_bytes < 64) throw InvalidInput("max_message_bytes must be at least 64");
   if (socket_send_buffer_bytes < 0) throw InvalidInput("socket_send_buffer_bytes must not be negative");
@@ -141,6 +150,8 @@ struct Server::Impl {
   std::shared_ptr<const Bytes> models;  // POLYDATA femur + arrow
   std::thread thread;
   std::atomic<bool> running{true};
+  std::atomic<bool> failed{false};
+  std::string failure;  // under mutex
 
   // Shared with the loop.
   mutable std::mutex mutex;
@@ -156,6 +167,8 @@ struct Server::Impl {
   std::map<std::uint64_t, Client> clients;
   std::uint64_t next_client_id = 1;
   std::optional<std::uint64_t> paired_id;
+  std::map<std::uint32_t, TimePoint> backoff_until;  // IPv4 address (network order) -> refused until
+  TimePoint accept_paused_until{};                   // after an accept error such as EMFILE
 
   void wake() const {
     const std::uint64_t one = 1;
@@ -183,7 +196,37 @@ struct Server::Impl {
     notice(c, kReplyName, replyJson(command, accepted, message));
   }
 
+  // At most 3 warnings per client and second; the rest are counted and summarised in the next window.
+  void warnAbout(Client& c, const std::string& text, TimePoint now) {
+    if (now - c.log_window >= std::chrono::seconds(1)) {
+      if (c.logs_suppressed > 0)
+        log::warning("streaming: " + std::to_string(c.logs_suppressed) + " more warnings about " + c.address + " not logged");
+      c.log_window = now;
+      c.logs_in_window = 0;
+      c.logs_suppressed = 0;
+    }
+    if (c.logs_in_window >= 3) {
+      ++c.logs_suppressed;
+      return;
+    }
+    ++c.logs_in_window;
+    log::warning(text);
+  }
+
+  void startClosing(Client& c, const std::string& why) {
+    c.closing = true;
+    c.closing_why = why;
+  }
+
+  // A malformed message or an invalid command: too many close the connection.
+  void rejectedInput(Client& c) {
+    if (++c.rejected >= options.max_rejected_messages && !c.closing)
+      startClosing(c, std::to_string(c.rejected) + " rejected messages");
+  }
+
   void close(Client& c, const std::string& why) {
+    if (c.logs_suppressed > 0)
+      log::warning("streaming: " + std::to_string(c.logs_suppressed) + " more warnings about " + c.address + " not logged");
     log::info("streaming: client " + c.address + " disconnected (" + why + ")");
     ::close(c.fd);
     c.fd = -1;
@@ -224,13 +267,26 @@ struct Server::Impl {
       sockaddr_in peer{};
       socklen_t len = sizeof peer;
       const int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
-      if (fd < 0) return;
+      if (fd < 0) {
+        if (errno == EINTR || errno == ECONNABORTED) continue;
+        if (errno != EAGAIN && errno != EWOULDBLOCK) {
+          // EMFILE, ENFILE, ENOBUFS, ENOMEM: the connection stays in the backlog; retrying at once would spin.
+          log::warning(systemError("streaming: accept (retrying in 50 ms)"));
+          accept_paused_until = now + std::chrono::milliseconds(50);
+        }
+        return;
+      }
       const std::string address = addressText(peer);
       const bool allowed_address =
           allowed.empty() ? isLoopback(peer.sin_addr)
                           : std::any_of(allowed.begin(), allowed.end(), [&](const in_addr& a) { return a.s_addr == peer.sin_addr.s_addr; });
       std::string refusal;
+      const auto backoff = backoff_until.find(peer.sin_addr.s_addr);
+      if (backoff != backoff_until.end() && now >= backoff->second) backoff_until.erase(backoff);
       if (!allowed_address) refusal = "not on the allow-list";
+      else if (backoff != backoff_until.end() && now < backoff->second)
+        refusal = "too many wrong pairing codes from this address: wait " +
+                  std::to_string(static_cast<int>(std::ceil(toSeconds(backoff->second - now)))) + " s";
       else if (static_cast<int>(clients.size()) >= options.max_clients)
         refusal = "already " + std::to_string(options.max_clients) + " clients (--max-clients)";
       if (!refusal.empty()) {
@@ -246,7 +302,11 @@ struct Server::Impl {
       setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
       if (options.socket_send_buffer_bytes > 0)
         setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &options.socket_send_buffer_bytes, sizeof options.socket_send_buffer_bytes);
+      if (options.socket_notsent_lowat_bytes > 0)
+        setsockopt(fd, IPPROTO_TCP, TCP_NOTSENT_LOWAT, &options.socket_notsent_lowat_bytes,
+                   sizeof options.socket_notsent_lowat_bytes);
       Client c;
+      c.ip = peer.sin_addr.s_addr;
       c.id = next_client_id++;
       c.fd = fd;
       c.address = address;
@@ -261,7 +321,7 @@ struct Server::Impl {
     }
   }
 
-  void handleMessage(Client& c, const IgtlMessage& m) {
+  void handleMessage(Client& c, const IgtlMessage& m, TimePoint now) {
     if (m.type != "STRING" || !m.text) {
       log::debug("streaming: ignored " + m.type + " from " + c.address);
       return;
@@ -271,14 +331,20 @@ struct Server::Impl {
     switch (parsed.kind) {
       case ParsedCommand::Kind::invalid:
         answer(c, shown, false, parsed.error);
+        rejectedInput(c);
         return;
       case ParsedCommand::Kind::pair:
         if (c.paired) return answer(c, "pair", true, "already paired");
         if (parsed.text != code) {
           ++c.wrong_codes;
-          log::warning("streaming: wrong pairing code from " + c.address);
+          warnAbout(c, "streaming: wrong pairing code from " + c.address, now);
           answer(c, "pair", false, "wrong pairing code");
-          if (c.wrong_codes >= options.max_pairing_attempts) c.closing = true;
+          if (c.wrong_codes >= options.max_pairing_attempts) {
+            // Nothing more from this connection is read, and the address waits before it may try again.
+            startClosing(c, "too many wrong pairing codes");
+            if (options.pairing_backoff_s > 0)
+              backoff_until[c.ip] = now + fromMilliseconds(options.pairing_backoff_s * 1000);
+          }
           return;
         }
         if (paired_id) return answer(c, "pair", false, "another headset is paired");
@@ -301,7 +367,8 @@ struct Server::Impl {
     }
   }
 
-  void read(Client& c) {
+  void read(Client& c, TimePoint now) {
+    if (c.closing) return;
     std::uint8_t buffer[4096];
     // At most 16 reads per client per turn: a flooding client cannot hold the thread from the others.
     for (int turn = 0; turn < 16; ++turn) {
@@ -317,29 +384,37 @@ struct Server::Impl {
         ReadResult r = c.reader.next();
         if (r.status == ReadStatus::need_more) break;
         if (r.status == ReadStatus::message) {
-          handleMessage(c, r.message);
-          continue;
-        }
-        count(&ServerStats::messages_rejected);
-        log::warning("streaming: from " + c.address + ": " + r.error);
-        if (r.status == ReadStatus::rejected) {
+          handleMessage(c, r.message, now);
+        } else {
+          count(&ServerStats::messages_rejected);
+          warnAbout(c, "streaming: from " + c.address + ": " + r.error, now);
+          if (r.status != ReadStatus::rejected) return close(c, r.error);
           answer(c, "message", false, r.error);
-          continue;
+          rejectedInput(c);
         }
-        return close(c, r.error);
+        if (c.closing) return;  // the rest of the input is not looked at
       }
       if (c.closing) return;
     }
   }
 
-  void distribute(const StreamUpdate& u, TimePoint published) {
+  void distribute(const StreamUpdate& u, TimePoint published, TimePoint now) {
     auto bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u));
     for (auto& [id, c] : clients) {
-      if (c.queued_updates >= options.max_queued_updates) {
-        ++c.updates_skipped;
-        continue;
+      if (c.fd < 0 || c.closing) continue;
+      // Latest wins: an update not yet started is replaced (the one being written, models and replies stay).
+      for (auto it = c.queue.begin(); it != c.queue.end();) {
+        if (it->is_update && !(it == c.queue.begin() && c.offset > 0)) {
+          c.queued_bytes -= it->bytes->size();
+          --c.queued_updates;
+          ++c.updates_skipped;
+          it = c.queue.erase(it);
+        } else {
+          ++it;
+        }
       }
       enqueue(c, bytes, true, published);
+      if (!flush(c, now)) startClosing(c, systemError("send"));
     }
     if (udp_fd >= 0) {
       const Datagram d = encodeDatagram(u);
@@ -357,15 +432,12 @@ struct Server::Impl {
       fds.clear();
       ids.clear();
       fds.push_back({wake_fd, POLLIN, 0});
-      fds.push_back({listen_fd, POLLIN, 0});
+      fds.push_back({listen_fd, static_cast<short>(Clock::now() < accept_paused_until ? 0 : POLLIN), 0});
       for (auto& [id, c] : clients) {
         fds.push_back({c.fd, static_cast<short>(POLLIN | (c.queue.empty() ? 0 : POLLOUT)), 0});
         ids.push_back(id);
       }
-      if (::poll(fds.data(), fds.size(), 50) < 0 && errno != EINTR) {
-        log::error(systemError("streaming: poll"));
-        break;
-      }
+      if (::poll(fds.data(), fds.size(), 50) < 0 && errno != EINTR) throw Error(systemError("poll"));
       const TimePoint now = Clock::now();
       if (fds[0].revents & POLLIN) {
         std::uint64_t value;
@@ -374,7 +446,7 @@ struct Server::Impl {
       if (fds[1].revents & POLLIN) accept(now);
       for (std::size_t i = 0; i < ids.size(); ++i) {
         Client& c = clients.at(ids[i]);
-        if (c.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(c);
+        if (c.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(c, now);
       }
       // Updates and replies from the loop.
       std::deque<std::pair<StreamUpdate, TimePoint>> updates;
@@ -384,13 +456,16 @@ struct Server::Impl {
         updates.swap(pending);
         answers.swap(replies);
       }
-      for (const auto& [u, published] : updates) distribute(u, published);
+      for (const auto& [u, published] : updates) distribute(u, published, now);
       for (const auto& [id, text] : answers)
         if (auto it = clients.find(id); it != clients.end() && it->second.fd >= 0) notice(it->second, kReplyName, text);
       // Write, drop the stalled and the failed.
       for (auto it = clients.begin(); it != clients.end();) {
         Client& c = it->second;
-        if (c.fd >= 0 && !c.queue.empty()) {
+        if (c.fd >= 0 && c.closing) {
+          flush(c, now);  // one try, so that the reason may reach it; never waits for the queue
+          close(c, c.closing_why);
+        } else if (c.fd >= 0 && !c.queue.empty()) {
           if (!flush(c, now)) close(c, systemError("send"));
           else if (!c.queue.empty() && toSeconds(now - c.last_progress) > options.stall_timeout_s) {
             log::warning("streaming: " + c.address + " took nothing for " + std::to_string(options.stall_timeout_s) +
@@ -401,7 +476,6 @@ struct Server::Impl {
         } else {
           c.last_progress = now;
         }
-        if (c.fd >= 0 && c.closing && c.queue.empty()) close(c, "too many wrong pairing codes");
         it = c.fd < 0 ? clients.erase(it) : std::next(it);
       }
       std::vector<ClientInfo> infos;
@@ -410,9 +484,16 @@ struct Server::Impl {
       std::lock_guard lock(mutex);
       client_infos = std::move(infos);
     }
+    closeAll();
+  }
+
+  void closeAll() {
     for (auto& [id, c] : clients)
       if (c.fd >= 0) ::close(c.fd);
     clients.clear();
+    paired_id.reset();
+    std::lock_guard lock(mutex);
+    client_infos.clear();
   }
 };
 
@@ -452,6 +533,11 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
   getsockname(s.listen_fd, reinterpret_cast<sockaddr*>(&address), &len);
   s.port = ntohs(address.sin_port);
   s.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (s.wake_fd < 0) {
+    const std::string why = systemError("streaming: eventfd");
+    ::close(s.listen_fd);
+    throw Error(why);
+  }
   if (!s.udp_destinations.empty()) s.udp_fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   s.thread = std::thread([&s] {
     if (s.options.realtime_network_thread) {
@@ -465,6 +551,13 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
       s.run();
     } catch (const std::exception& e) {
       log::error(std::string("streaming: the network thread stopped: ") + e.what());
+      {
+        std::lock_guard lock(s.mutex);
+        s.failure = e.what();
+        s.pending.clear();
+      }
+      s.failed = true;
+      s.closeAll();  // the headsets see the connection end rather than a frozen stream
     }
   });
 }
@@ -488,6 +581,7 @@ const std::string& Server::pairingCode() const { return impl_->code; }
 
 std::uint64_t Server::publish(StreamUpdate update) {
   std::uint64_t sequence = 0;
+  if (impl_->failed) return 0;
   {
     std::lock_guard lock(impl_->mutex);
     update.sequence = sequence = ++impl_->sequence;
@@ -497,6 +591,13 @@ std::uint64_t Server::publish(StreamUpdate update) {
   }
   impl_->wake();
   return sequence;
+}
+
+bool Server::failed() const { return impl_->failed; }
+
+std::string Server::failure() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->failure;
 }
 
 std::vector<ServerCommand> Server::takeCommands() {

@@ -20,12 +20,15 @@ struct ServerOptions {
   std::vector<std::string> allow;
   int max_clients = 4;
   std::string pairing_code;  // empty: a random 6-digit code
-  int max_pairing_attempts = 5;            // wrong codes before the client is disconnected
-  std::size_t max_queued_updates = 8;      // per client: more waiting updates are skipped for that client
+  int max_pairing_attempts = 5;            // wrong codes before the client is disconnected (without reading more)
+  double pairing_backoff_s = 30.0;         // then its address is refused for this long
+  int max_rejected_messages = 20;          // malformed messages (bad CRC, bad body, invalid command) before a disconnect
   double stall_timeout_s = 2.0;            // a client that takes no byte for this long while data waits is dropped
-  // SO_SNDBUF per client: bounds what the kernel holds for a lagging client (Linux grows it to megabytes
-  // otherwise), so that its updates are skipped, rather than delivered late, once this much is waiting. 0: the system's.
-  int socket_send_buffer_bytes = 128 * 1024;
+  // Latest wins per client: a new update replaces that client's queued, not yet started update (models and replies
+  // are kept). The kernel is held to little so that a lagging client gets fresh updates with gaps, not a backlog:
+  // SO_SNDBUF (Linux doubles it; 0: the system's) and TCP_NOTSENT_LOWAT (unsent bytes the kernel takes; 0: unset).
+  int socket_send_buffer_bytes = 64 * 1024;
+  int socket_notsent_lowat_bytes = 8 * 1024;
   std::size_t max_message_bytes = 4096;    // a larger incoming message closes the connection
   std::vector<std::string> udp_destinations;  // "HOST:PORT" (IPv4 or a name that resolves)
   // Run the network thread under SCHED_FIFO (priority 10) so that compiles or trackers on the same cores do not
@@ -49,14 +52,14 @@ struct ClientInfo {
   std::string address;  // "a.b.c.d:port"
   bool paired = false;
   std::uint64_t updates_sent = 0;     // queued and written
-  std::uint64_t updates_skipped = 0;  // not queued: the client's queue was full
+  std::uint64_t updates_skipped = 0;  // replaced by a newer update before any byte of it was sent
   std::size_t queued_bytes = 0;
 };
 
 struct ServerStats {
   std::uint64_t updates_published = 0;
   std::uint64_t clients_accepted = 0;
-  std::uint64_t clients_refused = 0;     // not on the allow-list, or over max_clients
+  std::uint64_t clients_refused = 0;     // not on the allow-list, over max_clients, or in its pairing backoff
   std::uint64_t clients_dropped = 0;     // stalled
   std::uint64_t messages_rejected = 0;   // malformed, oversized, bad CRC
   std::uint64_t commands_refused = 0;    // unpaired, invalid
@@ -77,8 +80,12 @@ class Server {
   const std::string& pairingCode() const;
 
   // Hands an update to the network thread and returns the sequence number it set. Never blocks on a socket;
-  // if the network thread falls behind, the oldest unsent update is replaced.
+  // if the network thread falls behind, the oldest unsent update is replaced. Returns 0 (and drops the update)
+  // once the network thread has failed.
   std::uint64_t publish(StreamUpdate update);
+  // True once the network thread stopped on an error (its sockets are closed); failure() says why.
+  bool failed() const;
+  std::string failure() const;
   // Commands from the paired headset since the last call, in arrival order.
   std::vector<ServerCommand> takeCommands();
   // Answers a command: a CommandReply STRING to the client that sent it (if still connected).

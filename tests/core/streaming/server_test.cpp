@@ -142,6 +142,125 @@ TEST(Server, TooManyWrongCodesDisconnect) {
   }));
 }
 
+int rawConnect(int port, int receive_buffer = 0) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (receive_buffer > 0) setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// Reads until the server closes (0) or nothing comes for timeout_ms; the bytes read.
+Bytes readUntilClosed(int fd, int timeout_ms, bool* closed) {
+  Bytes all;
+  std::uint8_t buffer[65536];
+  pollfd p{fd, POLLIN, 0};
+  *closed = false;
+  while (::poll(&p, 1, timeout_ms) == 1) {
+    const ssize_t n = ::recv(fd, buffer, sizeof buffer, 0);
+    if (n <= 0) {
+      *closed = n == 0;
+      break;
+    }
+    all.insert(all.end(), buffer, buffer + n);
+  }
+  return all;
+}
+
+TEST(Server, AfterTheLastWrongCodeNothingMoreIsReadAndTheAddressWaits) {
+  ServerOptions o = localOptions();
+  o.max_pairing_attempts = 2;
+  Server server(o);
+  // Guesses sent in one go by a client that never reads: the right code after the limit must not pair.
+  const int fd = rawConnect(server.port());
+  ASSERT_GE(fd, 0);
+  Bytes guesses;
+  for (const char* text : {"pair 1111", "pair 2222", "pair 4711", "next"}) {
+    const Bytes one = encodeStringMessage(kCommandName, text, 0);
+    guesses.insert(guesses.end(), one.begin(), one.end());
+  }
+  ASSERT_EQ(::send(fd, guesses.data(), guesses.size(), 0), static_cast<ssize_t>(guesses.size()));
+  bool closed = false;
+  const Bytes got = readUntilClosed(fd, 3000, &closed);
+  EXPECT_TRUE(closed);
+  const std::string text(got.begin(), got.end());
+  EXPECT_EQ(text.find("paired: commands accepted"), std::string::npos);
+  EXPECT_TRUE(server.takeCommands().empty());
+  ::close(fd);
+  // The same address is refused on reconnect, with the reason.
+  HeadsetClient again;
+  ASSERT_FALSE(again.connect("127.0.0.1", server.port()));
+  const std::string refusal = waitReply(again, "connect");
+  EXPECT_THAT(refusal, HasSubstr("\"accepted\":false"));
+  EXPECT_THAT(refusal, HasSubstr("too many wrong pairing codes"));
+  EXPECT_GE(server.stats().clients_refused, 1u);
+}
+
+TEST(Server, AClientSendingOnlyMalformedMessagesIsDisconnected) {
+  ServerOptions o = localOptions();
+  o.max_rejected_messages = 5;
+  Server server(o);
+  const int fd = rawConnect(server.port());
+  ASSERT_GE(fd, 0);
+  Bytes bad;
+  for (int i = 0; i < 50; ++i) {
+    Bytes one = encodeStringMessage(kCommandName, "next", 0);
+    one.back() ^= 1;  // bad CRC
+    bad.insert(bad.end(), one.begin(), one.end());
+  }
+  ASSERT_EQ(::send(fd, bad.data(), bad.size(), 0), static_cast<ssize_t>(bad.size()));
+  bool closed = false;
+  readUntilClosed(fd, 3000, &closed);
+  EXPECT_TRUE(closed);
+  EXPECT_EQ(server.stats().messages_rejected, 5u);  // the rest was never looked at
+  ::close(fd);
+}
+
+TEST(Server, ASlowReaderGetsRecentUpdatesNotABacklog) {
+  ServerOptions o = localOptions();
+  o.femur_model = {};
+  o.arrow_model = {};
+  o.stall_timeout_s = 10;
+  Server server(o);
+  const int fd = rawConnect(server.port(), 4096);  // a headset that does not read for a while
+  ASSERT_GE(fd, 0);
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  constexpr int kUpdates = 600;
+  for (int i = 1; i <= kUpdates; ++i) {
+    server.publish(update(i));
+    std::this_thread::sleep_for(std::chrono::microseconds(1500));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  // Now it reads everything: what the kernels held, then the latest.
+  MessageReader reader(ReaderLimits{.max_body_bytes = 1 << 20, .max_string_bytes = 1 << 16});
+  std::vector<std::uint64_t> sequences;
+  std::uint8_t buffer[4096];
+  pollfd p{fd, POLLIN, 0};
+  while (::poll(&p, 1, 500) == 1) {
+    const ssize_t n = ::recv(fd, buffer, sizeof buffer, 0);
+    if (n <= 0) break;
+    reader.feed(buffer, static_cast<std::size_t>(n));
+    for (ReadResult r = reader.next(); r.status == ReadStatus::message; r = reader.next())
+      if (r.message.device_name == kStateName && r.message.text)
+        if (const auto s = parseStateJson(*r.message.text)) sequences.push_back(s->sequence);
+  }
+  const std::vector<ClientInfo> infos = server.clients();
+  ::close(fd);
+  ASSERT_EQ(infos.size(), 1u);
+  EXPECT_GT(infos[0].updates_skipped, 0u);
+  ASSERT_FALSE(sequences.empty());
+  EXPECT_EQ(sequences.back(), static_cast<std::uint64_t>(kUpdates));  // the newest arrives
+  EXPECT_TRUE(std::is_sorted(sequences.begin(), sequences.end()));
+  // What was waiting when it started to read is small: a few kernel buffers' worth, not hundreds of updates.
+  EXPECT_LT(sequences.size(), 80u) << "first " << sequences.front();
+}
+
 TEST(Server, MalformedInputIsRejectedAndTheServerCarriesOn) {
   Server server(localOptions());
   HeadsetClient bad;
