@@ -170,8 +170,11 @@ struct Viewer {
       if (head) {
         place(head, last->state.anchor_from_arrow);
         place(shaft, last->state.anchor_from_arrow);
-        colour(head, last->state.head);
-        colour(shaft, last->state.shaft);
+        // Stale guidance or a dropped connection: grey, never the last green.
+        const bool connected = client.connected();
+        const double age_s = toSeconds(Clock::now() - last_at);
+        colour(head, streaming::displayedArrowState(last->state.head, connected, age_s));
+        colour(shaft, streaming::displayedArrowState(last->state.shaft, connected, age_s));
       }
       place(drill, last->state.anchor_from_drill);
     }
@@ -187,7 +190,8 @@ struct Viewer {
       if (s.angle_error_deg) t << ", angle " << *s.angle_error_deg << " deg";
       if (!s.reason.empty()) t << "\n" << s.reason.substr(0, 90);
       t << "\nupdate " << s.sequence << ": " << arrivals.size() << "/s, last " << toMilliseconds(Clock::now() - last_at)
-        << " ms ago";
+        << " ms ago"
+        << (!client.connected() || toSeconds(Clock::now() - last_at) > streaming::kMaxGuidanceAgeS ? " (stale: arrow grey)" : "");
     } else {
       t << "waiting for the first update";
     }

@@ -64,4 +64,9 @@ std::optional<StreamUpdate> parseStateJson(const std::string& text) {
   return u;
 }
 
+ArrowState displayedArrowState(ArrowState received, bool connected, double age_s) {
+  if (!connected || !(age_s >= 0 && age_s <= kMaxGuidanceAgeS)) return ArrowState::not_tracked;
+  return received;
+}
+
 }  // namespace hipnav::streaming

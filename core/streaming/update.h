@@ -32,6 +32,11 @@ struct StreamUpdate {
   std::string reason;              // why not tracked ("" when tracked)
 };
 
+// The headset shows an update's colours only while it is fresh: guidance older than this, or a dropped
+// connection, is shown not tracked (grey), never the last green.
+inline constexpr double kMaxGuidanceAgeS = 0.2;
+ArrowState displayedArrowState(ArrowState received, bool connected, double age_s);
+
 // The STRING message "GuidanceState" body: one JSON object (see docs/streaming.md).
 std::string stateJson(const StreamUpdate& update);
 // Parses stateJson's text back (poses are not in it). Returns nullopt for anything that is not such an object.

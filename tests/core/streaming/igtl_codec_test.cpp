@@ -251,5 +251,14 @@ TEST(Command, PairAndWorkflowCommandsAreRecognisedAndTheRestRefused) {
   EXPECT_THAT(parseCommand("pair").error, HasSubstr("pair CODE"));
 }
 
+TEST(Update, TheArrowIsShownNotTrackedWhenTheGuidanceIsStaleOrTheConnectionDropped) {
+  EXPECT_EQ(displayedArrowState(ArrowState::green, true, 0.0), ArrowState::green);
+  EXPECT_EQ(displayedArrowState(ArrowState::red, true, 0.19), ArrowState::red);
+  EXPECT_EQ(displayedArrowState(ArrowState::green, true, 0.21), ArrowState::not_tracked);
+  EXPECT_EQ(displayedArrowState(ArrowState::green, true, 5.0), ArrowState::not_tracked);
+  EXPECT_EQ(displayedArrowState(ArrowState::green, false, 0.0), ArrowState::not_tracked);
+  EXPECT_EQ(displayedArrowState(ArrowState::green, true, -1.0), ArrowState::not_tracked);  // a clock going back
+}
+
 }  // namespace
 }  // namespace hipnav::streaming
