@@ -159,6 +159,8 @@ int runServe(ServeOptions o) {
     s.stage_name = guidance::stageName(u.stage);
     s.navigating = u.navigating;
     s.reason = u.guidance.reason;
+    // The network thread failed (its sockets are closed): stop rather than go on serving nobody.
+    if (server.failed()) throw Error("serve: streaming stopped: " + server.failure());
     const std::uint64_t seq = server.publish(s);
     if (out) {
       *out << nlohmann::json{{"seq", seq}, {"t_s", t}, {"stage", s.stage}, {"navigating", s.navigating},
