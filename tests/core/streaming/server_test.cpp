@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -259,6 +260,42 @@ TEST(Server, ASlowReaderGetsRecentUpdatesNotABacklog) {
   EXPECT_TRUE(std::is_sorted(sequences.begin(), sequences.end()));
   // What was waiting when it started to read is small: a few kernel buffers' worth, not hundreds of updates.
   EXPECT_LT(sequences.size(), 80u) << "first " << sequences.front();
+}
+
+TEST(Server, AnAcceptErrorSuchAsEmfileBacksOffInsteadOfSpinning) {
+  Server server(localOptions());
+  rlimit old{};
+  ASSERT_EQ(getrlimit(RLIMIT_NOFILE, &old), 0);
+  // Use every descriptor but one, for the connecting socket: the server's accept then fails with EMFILE.
+  std::vector<int> filler;
+  rlimit low = old;
+  low.rlim_cur = 256;
+  ASSERT_EQ(setrlimit(RLIMIT_NOFILE, &low), 0);
+  for (int fd; (fd = ::dup(0)) >= 0;) filler.push_back(fd);
+  if (filler.empty()) {
+    setrlimit(RLIMIT_NOFILE, &old);
+    GTEST_SKIP() << "more than 256 descriptors already open";
+  }
+  ::close(filler.back());
+  filler.pop_back();
+  const int fd = rawConnect(server.port());
+  rusage before{}, after{};
+  getrusage(RUSAGE_SELF, &before);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  getrusage(RUSAGE_SELF, &after);
+  const auto cpu_ms = [](const rusage& r) {
+    return (r.ru_utime.tv_sec + r.ru_stime.tv_sec) * 1000.0 + (r.ru_utime.tv_usec + r.ru_stime.tv_usec) / 1000.0;
+  };
+  const double busy_ms = cpu_ms(after) - cpu_ms(before);
+  const std::size_t clients_while_full = server.clients().size();
+  for (int f : filler) ::close(f);
+  setrlimit(RLIMIT_NOFILE, &old);
+  ASSERT_GE(fd, 0);
+  EXPECT_EQ(clients_while_full, 0u);
+  EXPECT_LT(busy_ms, 100.0);  // a retry loop on EMFILE would burn the whole 300 ms
+  // Once descriptors are free again the waiting connection is accepted.
+  EXPECT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  ::close(fd);
 }
 
 TEST(Server, MalformedInputIsRejectedAndTheServerCarriesOn) {
