@@ -342,8 +342,10 @@ struct Server::Impl {
           if (c.wrong_codes >= options.max_pairing_attempts) {
             // Nothing more from this connection is read, and the address waits before it may try again.
             startClosing(c, "too many wrong pairing codes");
-            if (options.pairing_backoff_s > 0)
+            if (options.pairing_backoff_s > 0) {
+              std::erase_if(backoff_until, [&](const auto& entry) { return entry.second <= now; });  // stays small
               backoff_until[c.ip] = now + fromMilliseconds(options.pairing_backoff_s * 1000);
+            }
           }
           return;
         }
