@@ -81,7 +81,8 @@ TEST_P(GlobalRegistrationFrom, RandomPosesFindsTheFemurAndNeverAcceptsAWrongPose
   EXPECT_EQ(wrong_accepted, 0);  // a wrong pose must fail the success test, not be tracked
 }
 
-INSTANTIATE_TEST_SUITE_P(Turns, GlobalRegistrationFrom, ::testing::Values(GlobalCase{45, 95}, GlobalCase{180, 85}));
+INSTANTIATE_TEST_SUITE_P(Turns, GlobalRegistrationFrom, ::testing::Values(GlobalCase{45, 95}, GlobalCase{180, 85}),
+                         [](const auto& test) { return "within" + std::to_string(int(test.param.max_turn_deg)) + "deg"; });
 
 // The range: the camera 500 to 900 mm from the femoral head, the default noise (it grows with z^2).
 class FemurTrackerAt : public ::testing::TestWithParam<double> {};
@@ -118,7 +119,8 @@ TEST_P(FemurTrackerAt, TracksAMovingFemurWithinHalfAMillimetreAndHalfADegree) {
             << rot_sum / valid << " deg mean\n";
 }
 
-INSTANTIATE_TEST_SUITE_P(Distances, FemurTrackerAt, ::testing::Values(500.0, 700.0, 900.0));
+INSTANTIATE_TEST_SUITE_P(Distances, FemurTrackerAt, ::testing::Values(500.0, 700.0, 900.0),
+                         [](const auto& test) { return std::to_string(int(test.param)) + "mm"; });
 
 TEST(FemurTracker, DetectsLossAndRecoversByItself) {
   sim::Scenario s = depthScenario();
