@@ -268,13 +268,17 @@ TEST(Server, AnAcceptErrorSuchAsEmfileBacksOffInsteadOfSpinning) {
   ASSERT_EQ(getrlimit(RLIMIT_NOFILE, &old), 0);
   // Use every descriptor but one, for the connecting socket: the server's accept then fails with EMFILE.
   std::vector<int> filler;
+  // The limit just above the descriptors open now (the lowest free one tells), so there is always some to fill.
+  const int first_free = ::dup(0);
+  ASSERT_GE(first_free, 0);
+  ::close(first_free);
   rlimit low = old;
-  low.rlim_cur = 256;
+  low.rlim_cur = static_cast<rlim_t>(first_free) + 32;
   ASSERT_EQ(setrlimit(RLIMIT_NOFILE, &low), 0);
   for (int fd; (fd = ::dup(0)) >= 0;) filler.push_back(fd);
   if (filler.empty()) {
     setrlimit(RLIMIT_NOFILE, &old);
-    GTEST_SKIP() << "more than 256 descriptors already open";
+    FAIL() << "no descriptor could be opened below the lowered limit";
   }
   ::close(filler.back());
   filler.pop_back();
