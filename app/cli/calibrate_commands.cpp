@@ -21,6 +21,7 @@
 #include "robot/hand_eye.h"
 #include "robot/hand_eye_io.h"
 #include "session/recording.h"
+#include "sim/scenario.h"
 
 namespace hipnav::cli {
 namespace {
@@ -116,6 +117,7 @@ struct HandEyeCliOptions {
   std::string method = "best";
   bool no_refine = false;
   int simulate = 0;          // > 0: write this many simulated pairs instead of calibrating
+  std::string scenario;      // with --simulate: the camera mounted as in this scenario's robot (its ee_from_cam)
   std::uint64_t seed = 1;
   double noise_mm = 0.5, noise_deg = 0.2;                 // on the camera's marker poses
   double flange_noise_mm = 0.1, flange_noise_deg = 0.02;  // on the flange poses
@@ -134,6 +136,7 @@ int runHandEyeSimulation(const HandEyeCliOptions& o) {
   sim_options.marker_noise_rad = o.noise_deg * M_PI / 180;
   sim_options.flange_noise_mm = o.flange_noise_mm;
   sim_options.flange_noise_rad = o.flange_noise_deg * M_PI / 180;
+  if (!o.scenario.empty()) sim_options.ee_from_cam = sim::loadScenario(o.scenario, resourceDir()).scenario.robot.ee_from_cam;
   const robot::HandEyeSimulation sim = robot::simulateHandEyePairs(robot::ArmModel::iiwa14R820(), sim_options);
   robot::HandEyePairsFile data;
   data.pairs = sim.pairs;
@@ -152,6 +155,7 @@ int runHandEyeSimulation(const HandEyeCliOptions& o) {
 
 int runHandEye(const HandEyeCliOptions& o) {
   if (o.simulate > 0) return runHandEyeSimulation(o);
+  if (!o.scenario.empty()) throw InvalidInput("calibrate hand-eye: --scenario is for --simulate N");
   if (o.file.empty()) throw InvalidInput("calibrate hand-eye: FILE (a hipnav-hand-eye-pairs file) or --simulate N is required");
   const robot::HandEyePairsFile data = robot::loadHandEyePairs(o.file);
   robot::HandEyeOptions options;
@@ -325,6 +329,8 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   he->add_option("--simulate", hand_eye.simulate, "Write N simulated pairs (simulated LBR iiwa 14 and marker) to --out instead")
       ->check(CLI::Range(1, 10000));
   he->add_option("--seed", hand_eye.seed, "Simulation seed (default 1)");
+  he->add_option("--scenario", hand_eye.scenario,
+                 "With --simulate: mount the camera as the scenario's robot does (its ee_from_cam), to calibrate that room");
   he->add_option("--noise-mm", hand_eye.noise_mm, "Simulated camera noise per axis, mm (default 0.5)")->check(CLI::NonNegativeNumber);
   he->add_option("--noise-deg", hand_eye.noise_deg, "Simulated camera noise per axis, deg (default 0.2)")->check(CLI::NonNegativeNumber);
   he->add_option("--flange-noise-mm", hand_eye.flange_noise_mm, "Simulated flange noise per axis, mm (default 0.1)")

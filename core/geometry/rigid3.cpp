@@ -134,6 +134,19 @@ Rigid3 interpolate(const Rigid3& a, const Rigid3& b, double t) {
   return Rigid3(rotation, translation);
 }
 
+Rigid3 meanPose(const std::vector<Rigid3>& poses) {
+  if (poses.empty()) throw InvalidInput("mean pose: no poses");
+  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
+  Eigen::Vector3d t_sum = Eigen::Vector3d::Zero();
+  const Eigen::Vector4d first = poses.front().rotation().coeffs();
+  for (const Rigid3& p : poses) {
+    const Eigen::Vector4d q = p.rotation().coeffs();
+    q_sum += q.dot(first) < 0 ? Eigen::Vector4d(-q) : q;  // q and -q are the same rotation
+    t_sum += p.translation();
+  }
+  return Rigid3(Eigen::Quaterniond(q_sum), t_sum / static_cast<double>(poses.size()));
+}
+
 std::ostream& operator<<(std::ostream& os, const Rigid3& pose) {
   const Eigen::Vector3d rv = pose.rotationVector();
   const double angle_deg = rv.norm() * 180.0 / M_PI;

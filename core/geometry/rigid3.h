@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <iosfwd>
+#include <vector>
 
 namespace hipnav::geometry {
 
@@ -59,6 +60,11 @@ double translationDistance(const Rigid3& a, const Rigid3& b);
 // Interpolates between two poses: slerp for the rotation (shortest arc), lerp for the translation.
 // t = 0 gives a, t = 1 gives b; t outside [0, 1] extrapolates.
 Rigid3 interpolate(const Rigid3& a, const Rigid3& b, double t);
+
+// The mean of repeated measurements of one pose: the translations' mean and the rotations' normalised quaternion
+// mean (each turned into the first one's hemisphere). Good for poses within a few degrees of each other.
+// Throws InvalidInput when there are none.
+Rigid3 meanPose(const std::vector<Rigid3>& poses);
 
 std::ostream& operator<<(std::ostream& os, const Rigid3& pose);
 

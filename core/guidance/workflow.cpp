@@ -179,6 +179,7 @@ CommandReply Workflow::complete(Stage stage, const WorkflowFacts& facts, const s
       if (args.size() != 4 || !parseNumber(args[0], v[0]) || !parseNumber(args[1], v[1]) ||
           !parseNumber(args[2], v[2]) || !parseNumber(args[3], v[3]))
         return refuse("select_roi needs four numbers: X Y Z R (mm, camera frame)");
+      if (!(v[2] > 0)) return refuse("select_roi: the centre must be in front of the camera (Z > 0), not Z = " + args[2]);
       if (v[3] < kMinRoiRadiusMm || v[3] > kMaxRoiRadiusMm)
         return refuse("select_roi: radius " + args[3] + " mm is outside [10, 300] mm");
       roi_ = RegionOfInterest{{v[0], v[1], v[2]}, v[3]};

@@ -18,20 +18,6 @@ using geometry::Rigid3;
 namespace fiducial = tracking::fiducial;
 namespace ir = tracking::ir;
 
-constexpr std::size_t kFreezeSamples = 1024;  // pixels compared between frames to spot a frozen sensor
-
-// Evenly spaced bytes of an image: a live sensor's noise changes most of them from frame to frame.
-template <typename Image>
-std::vector<std::uint8_t> sampleBytes(const Image& image) {
-  const auto* bytes = reinterpret_cast<const std::uint8_t*>(image.data.data());
-  const std::size_t size = image.data.size() * sizeof(image.data[0]);
-  std::vector<std::uint8_t> out;
-  if (size == 0) return out;
-  const std::size_t step = std::max<std::size_t>(1, size / kFreezeSamples);
-  for (std::size_t i = 0; i < size; i += step) out.push_back(bytes[i]);
-  return out;
-}
-
 }  // namespace
 
 TimePoint hostTime(const sensors::FrameHeader& header) {
@@ -145,16 +131,6 @@ void AnchoredTracking::track(const sensors::Frame& frame) {
   }
 }
 
-bool AnchoredTracking::frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample) {
-  auto [time, first] = last_device_time_.try_emplace(stream, header.device_time_ns);
-  const bool repeated_time = !first && header.device_time_ns <= time->second;
-  time->second = std::max(time->second, header.device_time_ns);
-  auto& last = last_samples_[stream];
-  const bool same_image = !sample.empty() && sample == last;
-  last = std::move(sample);
-  return repeated_time || same_image;
-}
-
 void AnchoredTracking::setAnchored(const std::string& name, const std::optional<Rigid3>& anchor_from_thing,
                                    const std::string& status, const std::string& reason, double quality, TimePoint stamp) {
   statuses_[name] = {name, status, reason, quality, stamp};
@@ -193,7 +169,7 @@ void AnchoredTracking::processHeadset(const sensors::PoseRecord& pose) {
 void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
   const TimePoint stamp = hostTime(frame.header);
   const auto head = head_.at(frame.header.device_time_ns);
-  const bool is_frozen = frozen("pv", frame.header, sampleBytes(frame.rgb));
+  const bool is_frozen = freeze_.frozen("pv", frame.header, sampleBytes(frame.rgb));
   const auto detections = is_frozen || !head ? std::vector<fiducial::TagDetection>{} : trackers_->detector.detect(frame.rgb);
   for (const model::MarkerDefinition& marker : options_.image_markers) {
     if (is_frozen) {
@@ -250,7 +226,7 @@ void AnchoredTracking::processIr(const sensors::Frame& frame) {
   const TimePoint stamp = hostTime(header);
   const auto* tof = std::get_if<sensors::TofFrame>(&frame);
   const std::string stream = tof ? "tof" : "stereo_ir";
-  if (frozen(stream, header, tof ? sampleBytes(tof->reflectivity) : sampleBytes(std::get<sensors::StereoIrFrame>(frame).left))) {
+  if (freeze_.frozen(stream, header, tof ? sampleBytes(tof->reflectivity) : sampleBytes(std::get<sensors::StereoIrFrame>(frame).left))) {
     for (const auto& t : options_.ir_targets)
       setAnchored(t.name, std::nullopt, "frozen", "the " + stream + " sensor repeats its last image", 0, stamp);
     return;

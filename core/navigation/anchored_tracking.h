@@ -18,6 +18,7 @@
 #include "model/ir_target.h"
 #include "model/marker.h"
 #include "navigation/calibration.h"
+#include "navigation/freeze_detector.h"
 #include "navigation/head_pose.h"
 #include "sensors/frames.h"
 
@@ -83,8 +84,6 @@ class AnchoredTracking {
   // Of a single tag's two solutions, the one that continues the marker's last good pose, if one clearly does.
   std::optional<geometry::Rigid3> byContinuity(const std::string& marker, const geometry::Rigid3& a,
                                                const geometry::Rigid3& b, TimePoint stamp) const;
-  // Whether a sensor repeats itself: its time does not advance, or its image is the last one again.
-  bool frozen(const std::string& stream, const sensors::FrameHeader& header, std::vector<std::uint8_t> sample);
 
   RigCalibration rig_;
   AnchoredTrackingOptions options_;
@@ -93,8 +92,7 @@ class AnchoredTracking {
   HeadPoseHistory head_;
   std::optional<Eigen::Matrix4d> last_head_pose_;  // the last one received, to spot a stuck head tracker
   std::map<std::string, SourceStatus> statuses_;
-  std::map<std::string, std::vector<std::uint8_t>> last_samples_;
-  std::map<std::string, std::int64_t> last_device_time_;
+  FreezeDetector freeze_;
   std::optional<geometry::Rigid3> base_from_ee_;
   std::map<std::string, sensors::FramePtr> waiting_;  // per stream: a frame newer than the last head pose
   struct GoodPose {

@@ -14,6 +14,19 @@ std::optional<std::string> automaticCommand(const Navigator& navigator) {
   const guidance::Workflow& w = navigator.workflow();
   if (w.navigating()) return std::nullopt;
   const guidance::WorkflowFacts facts = navigator.facts(navigator.latestFrameTime());
+  using guidance::Stage;
+  if (w.stage() == Stage::place_camera && facts.robot_connected) return "placed";
+  if (w.stage() == Stage::align_headset && facts.marker2_seen) return "align";
+  if (w.stage() == Stage::select_roi) {
+    // The camera was placed aiming at the femoral head (stage 1): the region about the image centre.
+    const auto roi = navigator.roiAtImageCentre(kAutomaticRoiRadiusMm);
+    if (!roi) return std::nullopt;
+    std::ostringstream command;
+    command << std::fixed << std::setprecision(1) << "select_roi " << roi->centre_mm.x() << ' ' << roi->centre_mm.y() << ' '
+            << roi->centre_mm.z() << ' ' << roi->radius_mm;
+    return command.str();
+  }
+  if (w.stage() == Stage::link_marker1 && facts.marker1_seen) return "link";
   if (w.stage() == guidance::Stage::register_femur && !w.registering()) return "register";
   if (w.stage() == guidance::Stage::register_femur && facts.femur_registered) return "next";
   if (w.stage() == guidance::Stage::navigate && facts.drill_calibrated) return "navigate";
@@ -142,6 +155,7 @@ void LiveSession::refreshLocked(TimePoint now) {
   }
   s.frames = frames_;
   s.latest_depth = latest_depth_;
+  s.camera_view = navigator_->cameraView();
   std::lock_guard lock(snapshot_mutex_);
   snapshot_ = std::move(s);
   last_refresh_ = wall;

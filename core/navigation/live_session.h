@@ -21,9 +21,11 @@
 
 namespace hipnav::navigation {
 
-// The command an operator would give next to move the workflow on as soon as it can succeed (register, next,
-// navigate), or nothing. For demos and unattended runs.
+// The command an operator would give next to move the workflow on as soon as it can succeed (placed, align,
+// select_roi about the depth image's centre, register, next, link, navigate), or nothing. For demos and unattended
+// runs.
 std::optional<std::string> automaticCommand(const Navigator& navigator);
+constexpr double kAutomaticRoiRadiusMm = 70;
 
 struct LiveSessionOptions {
   bool auto_operate = false;    // give automaticCommand() as each stage allows it
@@ -53,6 +55,7 @@ struct SessionSnapshot {
   double newest_frame_age_ms = 0;          // wall time since the newest frame arrived
   std::uint64_t frames = 0, dropped = 0;  // processed; dropped by the queue because the navigator was behind
   sensors::FramePtr latest_depth;          // the depth camera's newest frame (its cam frame), for display
+  std::shared_ptr<const CameraFemurView> camera_view;  // the depth path's newest tracked depth frame
   // femur_from_drill when both are fresh (what the 3-D view draws in the femur frame)
   std::optional<geometry::Rigid3> femurFromDrill() const;
   std::optional<geometry::Rigid3> femurFrom(const std::string& thing) const;

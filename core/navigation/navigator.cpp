@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include "base/error.h"
 #include "geometry/paired_point.h"
@@ -18,10 +19,12 @@ AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
   o.validate();
   AnchoredTrackingOptions t;
   t.ir_sensor = o.ir_sensor;
-  t.ir_targets.push_back(o.femur_target);
+  const bool depth = o.femur_source == guidance::FemurSource::depth_camera;
+  if (!depth) t.ir_targets.push_back(o.femur_target);
   if (o.drill_target) t.ir_targets.push_back(*o.drill_target);
   if (!o.drill_target) t.image_markers.push_back(o.cube);
   if (!o.marker2.tags.empty()) t.image_markers.push_back(o.marker2);
+  if (depth) t.image_markers.push_back(o.marker1);  // the headset's half of the link (stage 5)
   t.max_marker_reprojection_px = o.max_marker_reprojection_px;
   t.tag_decimate = o.tag_decimate;
   return t;
@@ -31,10 +34,14 @@ AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
 }  // namespace
 
 void NavigatorOptions::validate() const {
-  if (femur_source != guidance::FemurSource::ir_target)
-    throw InvalidInput("navigation: the femur can only be tracked by its IR target so far (the depth camera's "
-                       "registration is a later issue)");
-  if (femur_target.spheres_mm.size() < 3)
+  if (femur_source == guidance::FemurSource::depth_camera) {
+    if (!femur_model) throw InvalidInput("navigation: the depth camera's femur tracking needs the femur model prepared");
+    if (marker1.tags.empty()) throw InvalidInput("navigation: the depth path needs marker1 (stage 5), it has no tags");
+    if (marker2.tags.empty()) throw InvalidInput("navigation: the depth path needs marker2 (stage 2), it has no tags");
+    femur_tracker.validate();
+    if (!(align_window_s > 0) || !(align_spread_mm > 0))
+      throw InvalidInput("navigation: align_window_s and align_spread_mm must be positive");
+  } else if (femur_target.spheres_mm.size() < 3)
     throw InvalidInput("navigation: the femur's IR target '" + femur_target.name + "' has " +
                        std::to_string(femur_target.spheres_mm.size()) + " spheres, 3 or more are needed");
   if (drill_target && drill_target->name == femur_target.name)
@@ -53,6 +60,20 @@ void NavigatorOptions::validate() const {
 Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
     : plan_(plan), target_(guidance::targetFromPlan(plan)), options_(std::move(options)),
       tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source) {
+  if (options_.drill_calibration)
+    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill);
+  if (options_.femur_source == guidance::FemurSource::depth_camera) {
+    const RigCalibration& r = tracking_.rig();
+    if (!r.ee_from_cam)
+      throw InvalidInput("navigation: the depth path needs the robot-held camera's hand-eye calibration (ee_from_cam)");
+    CameraTrackingOptions c;
+    c.femur_model = options_.femur_model;
+    c.tracker = options_.femur_tracker;
+    c.marker1 = options_.marker1;
+    c.max_marker_reprojection_px = options_.max_marker_reprojection_px;
+    camera_ = std::make_unique<CameraTracking>(*r.ee_from_cam, r.cam_from_cam_rgb, c);
+    return;  // no fiducials are touched
+  }
   if (options_.touch_fiducials.empty())
     for (const auto& f : plan_.fiducials) options_.touch_fiducials.push_back(f.name);
   for (const auto& name : options_.touch_fiducials) {
@@ -61,8 +82,6 @@ Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOption
     fiducials_mm_.push_back(it->position_mm);
   }
   if (fiducials_mm_.size() < 3) throw InvalidInput("navigation: registering the femur needs 3 or more fiducials to touch");
-  if (options_.drill_calibration)
-    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill);
   registration_.needed = fiducials_mm_.size();
 }
 
@@ -72,14 +91,112 @@ std::string Navigator::drillMarkerName() const {
   return options_.drill_target ? options_.drill_target->name : options_.cube.name;
 }
 
+std::string Navigator::femurTrackerName() const { return depthPath() ? "femur" : options_.femur_target.name; }
+
 std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& stream, const sensors::FramePtr& frame) {
   const auto started = Clock::now();
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
   if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
-  // A tip sample whenever the drill's marker or the femur's target moved.
-  for (const auto& p : done) recordTip(hostTime(p.header));
+  if (depthPath()) {
+    // The headset's sightings of the markers that align (marker2) and link (marker1) the robot with the anchor.
+    for (const auto& p : done) {
+      if (p.stream != "pv") continue;
+      for (const auto* marker : {&options_.marker2, &options_.marker1}) {
+        const auto it = tracking_.statuses().find(marker->name);
+        if (it == tracking_.statuses().end() || it->second.status != "ok" || it->second.stamp != hostTime(p.header)) continue;
+        const geometry::FrameLookup l = tracking_.graph().resolve("anchor", marker->name);
+        if (l.ok()) keep(marker == &options_.marker2 ? anchor_from_marker2_ : anchor_from_marker1_, l.dst_from_src, *it->second.stamp);
+      }
+    }
+    for (const auto& p : camera_->process(stream, frame)) {
+      afterCameraFrame(p);
+      done.push_back(p);
+    }
+  } else {
+    // A tip sample whenever the drill's marker or the femur's target moved.
+    for (const auto& p : done) recordTip(hostTime(p.header));
+  }
   if (!done.empty()) processing_ms_ = toMilliseconds(Clock::now() - started);
   return done;
+}
+
+void Navigator::keep(std::deque<Sighting>& sightings, const Rigid3& pose, TimePoint stamp) {
+  if (!sightings.empty() && sightings.back().stamp >= stamp) return;
+  sightings.push_back({pose, stamp});
+  while (sightings.front().stamp < stamp - fromMilliseconds(options_.align_window_s * 1e3)) sightings.pop_front();
+}
+
+std::optional<Rigid3> Navigator::stillMean(const std::deque<Sighting>& sightings, std::string* why) const {
+  constexpr std::size_t kMinSightings = 5;
+  auto fail = [&](std::string text) -> std::optional<Rigid3> {
+    if (why) *why = std::move(text);
+    return std::nullopt;
+  };
+  if (sightings.empty() || latest_ - sightings.back().stamp > fromMilliseconds(target_.max_pose_age_ms)) return fail("not seen now");
+  std::vector<Rigid3> poses;
+  for (const Sighting& s : sightings)
+    if (s.stamp >= latest_ - fromMilliseconds(options_.align_window_s * 1e3)) poses.push_back(s.pose);
+  if (poses.size() < kMinSightings)
+    return fail("seen in " + std::to_string(poses.size()) + " frames of the last " + std::to_string(options_.align_window_s) +
+                " s, " + std::to_string(kMinSightings) + " needed");
+  const Rigid3 mean = geometry::meanPose(poses);
+  double spread = 0;
+  for (const Rigid3& p : poses) spread = std::max(spread, geometry::translationDistance(p, mean));
+  if (spread > options_.align_spread_mm)
+    return fail("moved " + std::to_string(spread) + " mm within " + std::to_string(options_.align_window_s) + " s; hold still");
+  return mean;
+}
+
+void Navigator::afterCameraFrame(const AnchoredTracking::Processed& frame) {
+  const TimePoint stamp = hostTime(frame.header);
+  if (frame.stream == "color") {
+    if (const auto& m = camera_->marker1(); m && m->stamp == stamp) keep(base_from_marker1_, m->base_from_marker, stamp);
+    return;
+  }
+  // The femur in the anchor: anchor_from_base * base_from_cam(t) * cam_from_femur(t), once the base is aligned.
+  const auto& view = camera_->femur();
+  if (anchor_from_base_ && view && view->stamp == stamp && view->base_from_femur)
+    tracking_.graph().setTransform("anchor", "femur", *anchor_from_base_ * *view->base_from_femur, stamp);
+  else
+    tracking_.graph().removeTransform("anchor", "femur");
+}
+
+guidance::CommandReply Navigator::align() {
+  std::string why;
+  const auto anchor_from_marker2 = stillMean(anchor_from_marker2_, &why);
+  if (!anchor_from_marker2) return {false, "align refused: marker2 " + why, ""};
+  anchor_from_base_ = *anchor_from_marker2 * tracking_.rig().base_from_marker2.inverse();
+  anchored_by_ = "marker2";
+  tracking_.graph().removeTransform("anchor", "femur");  // re-anchored by the next depth frame
+  return {true, "headset aligned with the robot through marker2 (" + std::to_string(anchor_from_marker2_.size()) +
+                    " sightings); now " + guidance::stageDescription(workflow_.stage()), "align"};
+}
+
+guidance::CommandReply Navigator::link() {
+  std::string why;
+  const auto anchor_from_marker1 = stillMean(anchor_from_marker1_, &why);
+  if (!anchor_from_marker1) return {false, "link refused: marker1 (headset) " + why, ""};
+  const auto base_from_marker1 = stillMean(base_from_marker1_, &why);
+  if (!base_from_marker1) return {false, "link refused: marker1 (camera) " + why, ""};
+  const Rigid3 linked = *anchor_from_marker1 * base_from_marker1->inverse();
+  std::ostringstream message;
+  message.precision(3);
+  message << "linked through marker1";
+  if (anchor_from_base_)
+    message << " (" << geometry::translationDistance(linked, *anchor_from_base_) << " mm, "
+            << geometry::rotationDistance(linked, *anchor_from_base_) * 180 / M_PI << " deg from the " << anchored_by_
+            << " alignment)";
+  anchor_from_base_ = linked;
+  anchored_by_ = "marker1";
+  tracking_.graph().removeTransform("anchor", "femur");
+  message << "; now " << guidance::stageDescription(workflow_.stage());
+  return {true, message.str(), "link"};
+}
+
+std::shared_ptr<const CameraFemurView> Navigator::cameraView() const { return camera_ ? camera_->femur() : nullptr; }
+
+std::optional<registration::RoiSphere> Navigator::roiAtImageCentre(double radius_mm) const {
+  return camera_ ? camera_->roiAtImageCentre(radius_mm) : std::nullopt;
 }
 
 void Navigator::recordTip(TimePoint stamp) {
@@ -158,15 +275,38 @@ guidance::WorkflowFacts Navigator::facts(TimePoint now) const {
   const auto robot = tracking_.statuses().find("robot");
   f.robot_connected = robot != tracking_.statuses().end() && robot->second.stamp && now - *robot->second.stamp <= max_age;
   const geometry::FrameGraph& graph = tracking_.graph();
-  f.marker2_seen = graph.hasFrame(options_.marker2.name) && graph.resolve("anchor", options_.marker2.name, now, max_age).ok();
-  f.marker1_seen = false;  // needs the depth camera's colour stream (the depth-camera path)
-  f.femur_registered = registration_.registered;
+  if (depthPath()) {
+    // Seen means usable: seen now, and still over the align window (what align and link average).
+    f.marker2_seen = stillMean(anchor_from_marker2_).has_value();
+    f.marker1_seen = stillMean(anchor_from_marker1_).has_value() && stillMean(base_from_marker1_).has_value();
+    const auto& view = camera_->femur();
+    f.femur_registered = view && view->result.pose_valid && now - view->stamp <= max_age;
+  } else {
+    f.marker2_seen = graph.hasFrame(options_.marker2.name) && graph.resolve("anchor", options_.marker2.name, now, max_age).ok();
+    f.femur_registered = registration_.registered;
+  }
   f.drill_calibrated = options_.drill_calibration.has_value();
   return f;
 }
 
 guidance::CommandReply Navigator::command(std::string_view text) {
   guidance::CommandReply reply = workflow_.handle(text, facts(latest_));
+  if (depthPath() && reply.accepted) {
+    if (reply.action == "align" || reply.action == "link") {
+      // The workflow saw the markers usable; the poses are taken now (the same test, so this cannot fail).
+      reply = reply.action == "align" ? align() : link();
+      workflow_.amendLastReply(reply);
+    } else if (reply.action == "select_roi") {
+      camera_->trackFemur(std::nullopt);  // a new region: registered again by 'register'
+    } else if (reply.action == "register") {
+      const guidance::RegionOfInterest& roi = *workflow_.roi();
+      camera_->trackFemur(registration::RoiSphere{roi.centre_mm, roi.radius_mm});
+      tracking_.graph().removeTransform("anchor", "femur");
+      reply.message = "registering the femur in the region of interest (global registration, then tracking)";
+      workflow_.amendLastReply(reply);
+    }
+    return reply;
+  }
   if (reply.accepted && reply.action == "touch") {
     reply = takeTouch();
     workflow_.amendLastReply(reply);
@@ -187,8 +327,14 @@ NavigationUpdate Navigator::update(TimePoint now) const {
   u.stage = workflow_.stage();
   u.navigating = workflow_.navigating();
   u.registration = registration_;
-  if (!registration_.registered && registration_.touched < options_.touch_fiducials.size())
+  if (depthPath()) {
+    const auto status = camera_->statuses().find("femur");
+    u.registration.registered = facts(now).femur_registered;
+    u.registration.message = status->second.status + (status->second.reason.empty() ? "" : ": " + status->second.reason);
+    for (const auto& [name, s] : camera_->statuses()) u.sources.push_back(s);
+  } else if (!registration_.registered && registration_.touched < options_.touch_fiducials.size()) {
     u.registration.next_fiducial = options_.touch_fiducials[registration_.touched];
+  }
   for (const auto& [name, status] : tracking_.statuses()) u.sources.push_back(status);
   u.processing_ms = processing_ms_;
   if (!u.navigating) {
@@ -199,9 +345,10 @@ NavigationUpdate Navigator::update(TimePoint now) const {
   u.guidance = guidance::evaluateGuidance(target_, tracking_.graph(), now);
   if (!u.guidance.tracked()) {
     // Name the tracker that failed before the frame graph's view of it.
-    for (const std::string& name : {options_.femur_target.name, drillMarkerName(), std::string("headset")}) {
-      const auto it = tracking_.statuses().find(name);
-      if (it == tracking_.statuses().end())
+    for (const std::string& name : {femurTrackerName(), drillMarkerName(), std::string("headset")}) {
+      const auto& statuses = depthPath() && name == "femur" ? camera_->statuses() : tracking_.statuses();
+      const auto it = statuses.find(name);
+      if (it == statuses.end())
         u.guidance.reason = name + ": never seen; " + u.guidance.reason;
       else if (it->second.status != "ok")
         u.guidance.reason = name + ": " + it->second.status + (it->second.reason.empty() ? "" : " (" + it->second.reason + ")") +

@@ -18,6 +18,7 @@
 #include "model/marker.h"
 #include "navigation/anchored_tracking.h"
 #include "navigation/calibration.h"
+#include "navigation/camera_tracking.h"
 #include "plan/plan.h"
 #include "sensors/frames.h"
 
@@ -26,12 +27,20 @@ namespace hipnav::navigation {
 struct NavigatorOptions {
   guidance::FemurSource femur_source = guidance::FemurSource::ir_target;
   IrSensor ir_sensor = IrSensor::tof;
-  model::IrTargetDefinition femur_target;       // the IR target on the femur
+  model::IrTargetDefinition femur_target;       // the IR target on the femur (ir_target source)
+  // The depth path (depth_camera source; the rig needs its ee_from_cam): the femur model prepared for
+  // registration, the depth tracker's options, and marker1 on the table (stage 5).
+  std::shared_ptr<const registration::FemurModel> femur_model;
+  registration::TrackerOptions femur_tracker;
+  model::MarkerDefinition marker1;
+  // align (marker2) and link (marker1) average the markers' poses over this window, held within this spread.
+  double align_window_s = 0.5;
+  double align_spread_mm = 2.0;
   // The drill's marker: the cube (seen by the headset's pv camera), or an IR target when drill_target is set.
   model::MarkerDefinition cube;
   std::optional<model::IrTargetDefinition> drill_target;
   std::optional<DrillCalibration> drill_calibration;  // its marker must be the cube's or the drill target's name
-  model::MarkerDefinition marker2;              // on the robot base (stage 2)
+  model::MarkerDefinition marker2;              // on the robot base (stage 2 of the depth path)
   // Fiducials touched to register the femur's IR target, in the order the operator is prompted (default: the
   // plan's, all of them), at least 3. Each is taken by the command 'touch' while the tip rests on it.
   std::vector<std::string> touch_fiducials;
@@ -87,6 +96,12 @@ class Navigator {
   const guidance::Workflow& workflow() const { return workflow_; }
   double maxPoseAgeMs() const { return target_.max_pose_age_ms; }
   const geometry::FrameGraph& frames() const { return tracking_.graph(); }
+  // The depth path's newest depth frame as tracked (nothing on the IR path or before the ROI is tracked).
+  std::shared_ptr<const CameraFemurView> cameraView() const;
+  // A region of interest about what the depth camera looks at (see CameraTracking::roiAtImageCentre).
+  std::optional<registration::RoiSphere> roiAtImageCentre(double radius_mm) const;
+  // anchor_from_base once aligned (marker2) or linked (marker1), with which.
+  const std::optional<geometry::Rigid3>& anchorFromBase() const { return anchor_from_base_; }
 
  private:
   struct Touch {
@@ -98,6 +113,19 @@ class Navigator {
   guidance::CommandReply takeTouch();
   void finishRegistration();
   std::string drillMarkerName() const;
+  std::string femurTrackerName() const;
+  bool depthPath() const { return camera_ != nullptr; }
+  // The depth path: markers seen by the headset and the camera, kept over the align window.
+  struct Sighting {
+    geometry::Rigid3 pose;
+    TimePoint stamp;
+  };
+  void keep(std::deque<Sighting>& sightings, const geometry::Rigid3& pose, TimePoint stamp);
+  // Their mean when the newest is fresh at latest_, there are enough over the window and they held still.
+  std::optional<geometry::Rigid3> stillMean(const std::deque<Sighting>& sightings, std::string* why = nullptr) const;
+  void afterCameraFrame(const AnchoredTracking::Processed& frame);
+  guidance::CommandReply align();
+  guidance::CommandReply link();
 
   plan::Plan plan_;
   guidance::GuidanceTarget target_;
@@ -111,6 +139,11 @@ class Navigator {
   std::deque<Touch> recent_tips_;              // the tip in the target frame over the last touch window
   std::vector<Eigen::Vector3d> touches_;
   RegistrationStatus registration_;
+  // The depth path.
+  std::unique_ptr<CameraTracking> camera_;
+  std::deque<Sighting> anchor_from_marker2_, anchor_from_marker1_, base_from_marker1_;
+  std::optional<geometry::Rigid3> anchor_from_base_;
+  std::string anchored_by_;  // "marker2" (align) or "marker1" (link)
 };
 
 }  // namespace hipnav::navigation

@@ -29,6 +29,7 @@ ObstacleReport findObstacles(const sensors::DepthFrame& frame, const FemurModel&
   const int stride = std::max(1, o.stride);
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int count = 0;
+  std::vector<Eigen::Vector3f> obstacle_points;
   for (int row = box.row_min; row <= box.row_max && !box.empty(); row += stride)
     for (int col = box.col_min; col <= box.col_max; col += stride) {
       const std::uint16_t d = depth.at(row, col);
@@ -42,11 +43,13 @@ ObstacleReport findObstacles(const sensors::DepthFrame& frame, const FemurModel&
       if (before_sphere || inside_unexplained) {
         sum += p.cast<double>();
         ++count;
+        obstacle_points.push_back(p);
       }
     }
   if (count >= o.min_obstacle_points) {
     report.obstacle_points = count;
     report.obstacle_centre_mm = sum / count;
+    report.points_mm = std::move(obstacle_points);
   }
 
   // Occlusion of the femur: its camera-facing samples, with a coarse z-buffer of the femur itself so the far side

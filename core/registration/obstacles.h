@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <vector>
 
 #include "geometry/rigid3.h"
 #include "registration/femur_model.h"
@@ -21,6 +22,7 @@ struct ObstacleOptions {
 struct ObstacleReport {
   int obstacle_points = 0;
   Eigen::Vector3d obstacle_centre_mm = Eigen::Vector3d::Zero();  // camera frame; valid with obstacle_points > 0
+  std::vector<Eigen::Vector3f> points_mm;  // the obstacle points (camera frame), for display; empty below the minimum
   double occluded_fraction = 0;    // of the femur's visible surface samples with a depth measurement
   int femur_samples = 0;           // camera-facing, unoccluded-by-itself samples that had a measurement
   bool blocked() const { return obstacle_points > 0; }

@@ -2,6 +2,6 @@
 # simulator and the navigator; trackers never see the simulator's truth).
 hipnav_add_module(NAME setup
   SOURCES live_setup.cpp
-  PUBLIC_DEPS hipnav::navigation hipnav::plan hipnav::model
-  PRIVATE_DEPS hipnav::sim hipnav::session nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS hipnav::navigation hipnav::plan hipnav::model hipnav::registration
+  PRIVATE_DEPS hipnav::sim hipnav::session hipnav::robot nlohmann_json::nlohmann_json)
 target_compile_definitions(hipnav_setup PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")

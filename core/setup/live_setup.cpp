@@ -6,6 +6,8 @@
 #include "base/error.h"
 #include "model/marker.h"
 #include "navigation/calibration.h"
+#include "plan/femur_anatomy.h"
+#include "robot/hand_eye_io.h"
 #include "session/recording.h"
 #include "session/replay_source.h"
 #include "sim/scenario.h"
@@ -19,7 +21,23 @@ std::filesystem::path fromEnvironment(const char* variable, const std::filesyste
   return value && *value ? std::filesystem::path(value) : fallback;
 }
 
+bool hasStream(const session::RecordingReader& reader, const std::string& name) {
+  for (const session::StreamSummary& s : reader.streams())
+    if (s.info.name == name) return true;
+  return false;
+}
+
 }  // namespace
+
+std::shared_ptr<const registration::FemurModel> prepareFemurForDepth(const model::TriangleMesh& mesh, plan::Side side,
+                                                                      double roi_radius_mm, const std::filesystem::path& cache_dir) {
+  plan::AnatomyOptions anatomy_options;
+  anatomy_options.side = side;
+  const plan::FemurAnatomy anatomy = plan::analyzeFemur(mesh, anatomy_options);
+  registration::FemurModelOptions options;
+  options.region = {anatomy.head.centre_mm, roi_radius_mm + 30.0};
+  return registration::FemurModel::prepare(mesh, options, cache_dir);
+}
 
 std::filesystem::path resourceDir() { return fromEnvironment("HIPNAV_RESOURCE_DIR", std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources"); }
 std::filesystem::path planDir() { return fromEnvironment("HIPNAV_PLAN_DIR", std::filesystem::path(HIPNAV_SOURCE_DIR) / "plans"); }
@@ -34,9 +52,12 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   std::unique_ptr<sensors::Source> src;
   navigation::RigCalibration rig;
   const bool simulated = source.extension() == ".json";
+  bool depth_possible = false, ir_sensor = false;  // for FemurTracking::automatic
   if (simulated) {
     const sim::LoadedScenario loaded = sim::loadScenario(source, resourceDir());
     const sim::Scenario& scenario = loaded.scenario;
+    depth_possible = scenario.depth_camera.enabled && scenario.robot.enabled;
+    ir_sensor = scenario.tof.enabled || scenario.stereo.enabled;
     options.ir_sensor = scenario.stereo.enabled ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
     for (const sim::IrTargetPlacement& t : scenario.ir_targets)
       if (t.on_drill) options.drill_target = t.definition;
@@ -49,10 +70,9 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   } else {
     const session::RecordingReader reader = session::RecordingReader::open(source);
     rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), source.string());
-    options.ir_sensor = navigation::IrSensor::stereo;
-    bool has_tof = false;
-    for (const session::StreamSummary& s : reader.streams()) has_tof = has_tof || s.info.name == "tof";
-    if (has_tof) options.ir_sensor = navigation::IrSensor::tof;
+    options.ir_sensor = hasStream(reader, "tof") ? navigation::IrSensor::tof : navigation::IrSensor::stereo;
+    depth_possible = hasStream(reader, "depth") && hasStream(reader, "robot");
+    ir_sensor = hasStream(reader, "tof") || hasStream(reader, "stereo_ir");
     options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
     src = std::make_unique<session::ReplaySource>(source, session::ReplayOptions{session::ReplayPacing::recorded, request.speed});
     opened.description = "recording: " + source.string();
@@ -60,14 +80,30 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   // The demo drill's calibration is the simulator's drill; a recording's drill is whatever was recorded, so without
   // a calibration given it is not tracked (a wrong tip offset would give confidently wrong guidance).
   std::filesystem::path calibration = request.drill_calibration;
-  if (calibration.empty() && simulated) calibration = resourceDir() / "tools/drill_calibration_demo.json";
+  if (calibration.empty() && simulated)
+    calibration = resourceDir() / (options.drill_target ? "tools/drill_calibration_demo.json" : "tools/drill_calibration_cube_demo.json");
   if (!calibration.empty()) {
     options.drill_calibration = navigation::loadDrillCalibration(calibration);
     if (options.drill_target && options.drill_calibration->marker != options.drill_target->name) options.drill_target.reset();
     if (options.drill_calibration->marker != "cube" && !options.drill_target) options.drill_calibration.reset();
   }
   if (!options.drill_calibration) opened.description += " (drill not calibrated: not tracked)";
-  opened.ir_targets.push_back(options.femur_target);
+  const bool depth = request.femur == FemurTracking::depth_camera || (request.femur == FemurTracking::automatic && depth_possible && !ir_sensor);
+  if (depth) {
+    if (!depth_possible) throw InvalidInput(source.string() + ": the depth camera's femur tracking needs depth and robot streams");
+    options.femur_source = guidance::FemurSource::depth_camera;
+    std::filesystem::path hand_eye = request.hand_eye;
+    if (hand_eye.empty() && simulated) hand_eye = resourceDir() / "tools/hand_eye_demo.json";
+    if (!hand_eye.empty()) rig.ee_from_cam = robot::loadHandEyeCalibration(hand_eye);
+    if (!rig.ee_from_cam)
+      throw InvalidInput(source.string() + ": the depth path needs a hand-eye calibration (the recording's metadata has no ee_from_cam)");
+    const model::TriangleMesh mesh = model::loadMesh(plan.model_path, plan::toMillimetres(plan.model_units));
+    options.femur_model = prepareFemurForDepth(mesh, plan.side, kDefaultRoiRadiusMm, registration::defaultRegistrationCache());
+    options.marker1 = model::loadMarker(resourceDir() / "tools/marker1.json");
+    opened.description += " (femur: depth camera)";
+  }
+  opened.femur_source = options.femur_source;
+  if (!depth) opened.ir_targets.push_back(options.femur_target);
   if (options.drill_target) opened.ir_targets.push_back(*options.drill_target);
   opened.recording_metadata_json =
       nlohmann::json{{"source", "hipnav"}, {"session", opened.description}, {"calibration", navigation::rigCalibrationJson(rig)}}.dump();

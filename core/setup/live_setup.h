@@ -9,7 +9,9 @@
 #include <vector>
 
 #include "model/ir_target.h"
+#include "model/mesh.h"
 #include "navigation/live_session.h"
+#include "registration/femur_model.h"
 #include "plan/plan.h"
 
 namespace hipnav::setup {
@@ -17,12 +19,28 @@ namespace hipnav::setup {
 std::filesystem::path resourceDir();  // HIPNAV_RESOURCE_DIR or the source tree's resources/
 std::filesystem::path planDir();      // HIPNAV_PLAN_DIR or the source tree's plans/
 
+// The femur model of a plan prepared for the depth camera's registration: the part a camera aimed at the hip sees,
+// a sphere about the femoral head of the ROI's radius + 30 mm. The descriptors are cached in `cache_dir` (empty:
+// none). Throws hipnav::Error for a mesh without a recognisable femoral head.
+std::shared_ptr<const registration::FemurModel> prepareFemurForDepth(const model::TriangleMesh& mesh, plan::Side side,
+                                                                      double roi_radius_mm, const std::filesystem::path& cache_dir);
+constexpr double kDefaultRoiRadiusMm = 70;
+
+// How the femur is tracked: by the IR target on it (registered by touching fiducials) or by the robot-held depth
+// camera (markerless, all six stages); auto: the depth camera when the source has depth and robot streams and no
+// IR sensor of the headset.
+enum class FemurTracking { automatic, ir_target, depth_camera };
+
 struct SessionRequest {
   // A scenario (.json: simulated live) or a recording (folder or session.hnrec: replayed). Empty: the built-in
   // navigate-ir scenario (stereo IR targets on the femur and the drill; fiducials touched, then drilling).
   std::string source;
-  // Empty: for a scenario the demo calibration of the simulator's drill (resources/tools/drill_calibration_demo.json);
-  // for a recording none (the drill is not tracked).
+  FemurTracking femur = FemurTracking::automatic;
+  // The depth path's hand-eye calibration (calibrate hand-eye --out). Empty: for a scenario the simulator's demo
+  // calibration (resources/tools/hand_eye_demo.json); for a recording its metadata's ee_from_cam.
+  std::filesystem::path hand_eye;
+  // Empty: for a scenario the demo calibration of the simulator's drill (resources/tools/drill_calibration_demo.json
+  // for its IR target, drill_calibration_cube_demo.json for its cube); for a recording none (the drill is not tracked).
   std::filesystem::path drill_calibration;
   bool auto_operate = true;  // give each stage's command as soon as it can succeed
   double speed = 1.0;        // replay speed
@@ -33,9 +51,11 @@ struct OpenedSession {
   std::string description;  // "simulator: navigate-ir" or "recording: DIR"
   std::vector<model::IrTargetDefinition> ir_targets;  // the tracked targets, to draw their spheres
   std::string recording_metadata_json;                // for a recording of the session (its rig calibration)
+  guidance::FemurSource femur_source = guidance::FemurSource::ir_target;
 };
 
-// Throws hipnav::Error (naming the file and field) when the source, plan or calibration cannot be used.
+// Throws hipnav::Error (naming the file and field) when the source, plan or calibration cannot be used. The depth
+// path loads the plan's femur model and prepares it (seconds the first time, then from the registration cache).
 OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan);
 
 }  // namespace hipnav::setup

@@ -1,0 +1,210 @@
+// The robot-held camera's trackers: flange poses, the femur in depth, marker1 in colour, all in the base frame.
+#include "navigation/camera_tracking.h"
+
+#include <algorithm>
+#include <sstream>
+
+#include "base/error.h"
+#include "registration/roi.h"
+#include "tracking/fiducial/apriltag_detector.h"
+#include "tracking/fiducial/marker_pose.h"
+
+namespace hipnav::navigation {
+
+using geometry::Rigid3;
+namespace fiducial = tracking::fiducial;
+
+struct CameraTracking::Detector {
+  fiducial::AprilTagDetector tags;
+  explicit Detector(fiducial::AprilTagDetectorOptions options) : tags(std::move(options)) {}
+};
+
+void CameraTrackingOptions::validate() const {
+  if (!femur_model) throw InvalidInput("camera tracking: no femur model prepared for the depth camera");
+  tracker.validate();
+  if (marker1.tags.empty()) throw InvalidInput("camera tracking: marker1 has no tags");
+  if (!(max_marker_reprojection_px > 0)) throw InvalidInput("camera tracking: max_marker_reprojection_px must be positive");
+  if (!(tag_decimate >= 1)) throw InvalidInput("camera tracking: tag_decimate must be at least 1");
+  if (display_stride < 1 || display_stride > 16) throw InvalidInput("camera tracking: display_stride must be in 1..16");
+}
+
+CameraTracking::CameraTracking(Rigid3 ee_from_cam, Rigid3 cam_from_cam_rgb, CameraTrackingOptions options)
+    : ee_from_cam_(ee_from_cam), cam_from_cam_rgb_(cam_from_cam_rgb), options_(std::move(options)) {
+  options_.validate();
+  fiducial::AprilTagDetectorOptions detector;
+  detector.family = options_.marker1.family;
+  detector.quad_decimate = options_.tag_decimate;
+  detector_ = std::make_unique<Detector>(detector);
+  statuses_["femur"] = {"femur", "not_started", "no region of interest selected yet", 0, std::nullopt};
+}
+
+CameraTracking::~CameraTracking() = default;
+
+void CameraTracking::trackFemur(const std::optional<registration::RoiSphere>& roi) {
+  if (!roi) {
+    tracker_.reset();
+    femur_.reset();
+    statuses_["femur"] = {"femur", "not_started", "no region of interest selected yet", 0, std::nullopt};
+    return;
+  }
+  tracker_ = std::make_unique<registration::FemurTracker>(options_.femur_model, *roi, options_.tracker);
+  roi_ = *roi;
+  last_base_from_cam_.reset();
+  femur_.reset();
+  statuses_["femur"] = {"femur", "reinitialising", "global registration in the region of interest", 0, std::nullopt};
+}
+
+std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::string& stream, const sensors::FramePtr& frame) {
+  std::vector<AnchoredTracking::Processed> done;
+  if (!frame) return done;
+  auto run = [&](const std::string& name, const sensors::Frame& f) {
+    track(name, f);
+    done.push_back({name, sensors::headerOf(f)});
+  };
+  if (const auto* robot = std::get_if<sensors::RobotState>(frame.get()); robot && stream == "robot") {
+    flange_.add(robot->header.device_time_ns, robot->base_from_ee);
+    for (auto it = waiting_.begin(); it != waiting_.end();) {
+      if (sensors::headerOf(*it->second).device_time_ns <= robot->header.device_time_ns) {
+        const sensors::FramePtr waiting = it->second;
+        const std::string name = it->first;
+        it = waiting_.erase(it);
+        run(name, *waiting);
+      } else {
+        ++it;
+      }
+    }
+    return done;
+  }
+  const bool used = (stream == "depth" && std::holds_alternative<sensors::DepthFrame>(*frame)) ||
+                    (stream == "color" && std::holds_alternative<sensors::ColorFrame>(*frame));
+  if (!used) return done;
+  if (stream == "depth") last_depth_ = frame;
+  const auto latest = flange_.latest();
+  if (latest && sensors::headerOf(*frame).device_time_ns <= *latest) {
+    run(stream, *frame);
+    return done;
+  }
+  if (const auto it = waiting_.find(stream); it != waiting_.end()) {
+    const sensors::FramePtr older = it->second;
+    waiting_.erase(it);
+    run(stream, *older);  // its flange pose never came: tracked without (no_robot_pose)
+  }
+  waiting_[stream] = frame;
+  return done;
+}
+
+void CameraTracking::setStatus(const std::string& name, std::string status, std::string reason, double quality, TimePoint stamp) {
+  statuses_[name] = {name, std::move(status), std::move(reason), quality, stamp};
+}
+
+void CameraTracking::track(const std::string& stream, const sensors::Frame& frame) {
+  try {
+    if (const auto* depth = std::get_if<sensors::DepthFrame>(&frame))
+      processDepth(*depth);
+    else
+      processColor(std::get<sensors::ColorFrame>(frame));
+  } catch (const std::exception& e) {
+    // A malformed frame (impossible intrinsics, a wrong channel count) loses what it would have shown.
+    const TimePoint stamp = hostTime(sensors::headerOf(frame));
+    if (stream == "depth") {
+      femur_.reset();
+      setStatus("femur", "bad_frame", e.what(), 0, stamp);
+    } else {
+      setStatus(marker1StatusName(), "bad_frame", e.what(), 0, stamp);
+    }
+  }
+}
+
+void CameraTracking::processDepth(const sensors::DepthFrame& frame) {
+  const TimePoint stamp = hostTime(frame.header);
+  const bool frozen = freeze_.frozen("depth", frame.header, sampleBytes(frame.depth_mm));
+  if (!tracker_) return;  // the status says why (no ROI yet)
+  auto view = std::make_shared<CameraFemurView>();
+  view->stamp = stamp;
+  if (frozen) {
+    femur_.reset();
+    setStatus("femur", "frozen", "the depth camera repeats its last frame", 0, stamp);
+    return;
+  }
+  const auto base_from_ee = flange_.at(frame.header.device_time_ns);
+  if (!base_from_ee) {
+    femur_.reset();
+    setStatus("femur", "no_robot_pose", "no flange pose at the depth frame's time (is the robot connected?)", 0, stamp);
+    return;
+  }
+  const Rigid3 base_from_cam = *base_from_ee * ee_from_cam_;
+  view->base_from_cam = base_from_cam;
+  // The camera's own motion since the last frame is the arm's: the tracker's warm start moves with it.
+  if (last_base_from_cam_) {
+    const Rigid3 moved = base_from_cam.inverse() * *last_base_from_cam_;
+    if (moved.translation().norm() > 1e-3 || moved.rotationAngle() > 1e-6) tracker_->cameraMoved(moved);
+  }
+  last_base_from_cam_ = base_from_cam;
+  view->result = tracker_->update(frame);
+  const registration::TrackingResult& r = view->result;
+  if (r.pose_valid) view->base_from_femur = base_from_cam * r.cam_from_femur;
+  // The region's points for display (a coarse stride: the view needs the shape, not every pixel).
+  if (r.roi_points > 0) view->roi_points_mm = registration::cropToRoi(frame, roi_, options_.display_stride);
+  std::ostringstream quality;
+  quality.precision(3);
+  quality << "fitness " << r.fitness << ", RMSE " << r.rmse_mm << " mm";
+  if (r.obstacles && r.obstacles->blocked())
+    quality << ", " << r.obstacles->obstacle_points << " obstacle points, " << static_cast<int>(100 * r.obstacles->occluded_fraction)
+            << " % occluded";
+  if (r.pose_valid)
+    setStatus("femur", "ok", quality.str(), r.rmse_mm, stamp);
+  else
+    setStatus("femur", registration::trackingStateName(r.state), r.reason.empty() ? quality.str() : r.reason, r.rmse_mm, stamp);
+  femur_ = std::move(view);
+}
+
+void CameraTracking::processColor(const sensors::ColorFrame& frame) {
+  const TimePoint stamp = hostTime(frame.header);
+  const std::string name = marker1StatusName();
+  if (freeze_.frozen("color", frame.header, sampleBytes(frame.rgb))) {
+    setStatus(name, "frozen", "the colour camera repeats its last image", 0, stamp);
+    return;
+  }
+  const auto base_from_ee = flange_.at(frame.header.device_time_ns);
+  if (!base_from_ee) {
+    setStatus(name, "no_robot_pose", "no flange pose at the colour frame's time", 0, stamp);
+    return;
+  }
+  const fiducial::MarkerPose pose = fiducial::estimateMarkerPose(detector_->tags.detect(frame.rgb), options_.marker1, frame.intrinsics);
+  std::string status = fiducial::markerStatusName(pose.status);
+  std::string reason = pose.reason;
+  if (status == "ok" && pose.reprojection_px > options_.max_marker_reprojection_px) {
+    status = "bad_fit";
+    reason = "corners reproject to " + std::to_string(pose.reprojection_px) + " px (limit " +
+             std::to_string(options_.max_marker_reprojection_px) + ")";
+  }
+  setStatus(name, status, reason, pose.reprojection_px, stamp);
+  if (status == "ok")
+    marker1_ = CameraMarkerView{*base_from_ee * ee_from_cam_ * cam_from_cam_rgb_ * pose.cam_from_marker, pose.reprojection_px, stamp};
+}
+
+std::optional<registration::RoiSphere> CameraTracking::roiAtImageCentre(double radius_mm) const {
+  if (!last_depth_) return std::nullopt;
+  const auto& frame = std::get<sensors::DepthFrame>(*last_depth_);
+  const sensors::ImageU16& depth = frame.depth_mm;
+  const sensors::PinholeIntrinsics& k = frame.intrinsics;
+  if (depth.width != k.width || depth.height != k.height || depth.pixelCount() == 0 || !(k.fx > 0 && k.fy > 0)) return std::nullopt;
+  std::vector<std::uint16_t> values;
+  const int half = std::min(15, std::min(depth.width, depth.height) / 2 - 1);
+  const int col0 = static_cast<int>(k.cx), row0 = static_cast<int>(k.cy);
+  for (int row = std::max(0, row0 - half); row <= std::min(depth.height - 1, row0 + half); ++row)
+    for (int col = std::max(0, col0 - half); col <= std::min(depth.width - 1, col0 + half); ++col)
+      if (const std::uint16_t d = depth.at(row, col); d > 0) values.push_back(d);
+  if (values.size() < 10) return std::nullopt;
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2), values.end());
+  const double z = values[values.size() / 2] + 20.0;
+  registration::RoiSphere roi{{(col0 - k.cx) * z / k.fx, (row0 - k.cy) * z / k.fy, z}, radius_mm};
+  try {
+    roi.validate();
+  } catch (const InvalidInput&) {
+    return std::nullopt;
+  }
+  return roi;
+}
+
+}  // namespace hipnav::navigation

@@ -1,0 +1,103 @@
+// The robot-held depth camera's trackers (the depth path of the second seed): the arm's flange poses, the femur
+// tracked without markers in the depth frames, and marker1 in the colour camera beside it. Every pose is carried
+// into the robot base's frame with the flange pose of its own instant (base_from_cam = base_from_ee * ee_from_cam):
+// the base stands still while the arm moves the camera, so one more transform, anchor_from_base, puts the femur in
+// the headset's spatial anchor (equation 3).
+//
+// Streams: "robot" (RobotState), "depth" (DepthFrame), "color" (ColorFrame of the camera's colour sensor); others are
+// ignored. A depth or colour frame newer than the last flange pose waits for the one after it (one per stream; a
+// newer frame replaces a waiting one, which is then tracked with the poses there are).
+#pragma once
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/time.h"
+#include "geometry/rigid3.h"
+#include "model/marker.h"
+#include "navigation/anchored_tracking.h"
+#include "navigation/freeze_detector.h"
+#include "navigation/head_pose.h"
+#include "registration/femur_tracker.h"
+#include "sensors/frames.h"
+
+namespace hipnav::navigation {
+
+struct CameraTrackingOptions {
+  std::shared_ptr<const registration::FemurModel> femur_model;
+  registration::TrackerOptions tracker;
+  model::MarkerDefinition marker1;           // on the table, seen by this camera and the headset (stage 5)
+  double max_marker_reprojection_px = 1.0;   // marker1 fitting worse is bad_fit
+  double tag_decimate = 1.0;                 // AprilTag quad decimation in the colour frames
+  int display_stride = 4;                    // pixels of the ROI kept for display
+  void validate() const;                     // throws InvalidInput
+};
+
+// The femur as the depth camera saw it in one frame.
+struct CameraFemurView {
+  registration::TrackingResult result;
+  std::optional<geometry::Rigid3> base_from_femur;  // with a valid pose and the flange pose of the frame's instant
+  std::optional<geometry::Rigid3> base_from_cam;    // the flange pose of the frame's instant, when there was one
+  TimePoint stamp{};                                 // the frame's host time
+  std::vector<Eigen::Vector3f> roi_points_mm;        // the ROI's points (camera frame), for display
+};
+
+// marker1 as the camera's colour sensor saw it.
+struct CameraMarkerView {
+  geometry::Rigid3 base_from_marker;
+  double reprojection_px = 0;
+  TimePoint stamp{};
+};
+
+class CameraTracking {
+ public:
+  // Throws InvalidInput for bad options.
+  CameraTracking(geometry::Rigid3 ee_from_cam, geometry::Rigid3 cam_from_cam_rgb, CameraTrackingOptions options);
+  ~CameraTracking();
+  CameraTracking(const CameraTracking&) = delete;
+  CameraTracking& operator=(const CameraTracking&) = delete;
+
+  // One frame, in arrival order; returns the depth and colour frames processed now. Bad frames set statuses.
+  std::vector<AnchoredTracking::Processed> process(const std::string& stream, const sensors::FramePtr& frame);
+  // Tracks the femur in this region of interest (camera frame) from now on, starting from global registration;
+  // nothing stops the femur tracker. Throws InvalidInput for a bad ROI.
+  void trackFemur(const std::optional<registration::RoiSphere>& roi);
+  bool trackingFemur() const { return tracker_ != nullptr; }
+  // The region the femur tracker uses (while trackingFemur()).
+  const registration::RoiSphere& roi() const { return roi_; }
+
+  const std::shared_ptr<const CameraFemurView>& femur() const { return femur_; }  // the newest depth frame's
+  const std::optional<CameraMarkerView>& marker1() const { return marker1_; }      // the newest good sighting
+  // "femur" (the depth tracker) and "<marker1> (camera)".
+  const std::map<std::string, SourceStatus>& statuses() const { return statuses_; }
+  std::string marker1StatusName() const { return options_.marker1.name + " (camera)"; }
+  // A region of interest about what the camera looks at: the median depth of the image centre, 20 mm further
+  // (a femoral head's centre lies about its radius behind its surface), with this radius. Nothing without depth.
+  std::optional<registration::RoiSphere> roiAtImageCentre(double radius_mm) const;
+
+ private:
+  void track(const std::string& stream, const sensors::Frame& frame);
+  void processDepth(const sensors::DepthFrame& frame);
+  void processColor(const sensors::ColorFrame& frame);
+  void setStatus(const std::string& name, std::string status, std::string reason, double quality, TimePoint stamp);
+
+  geometry::Rigid3 ee_from_cam_, cam_from_cam_rgb_;
+  CameraTrackingOptions options_;
+  struct Detector;
+  std::unique_ptr<Detector> detector_;
+  std::unique_ptr<registration::FemurTracker> tracker_;
+  registration::RoiSphere roi_;
+  PoseHistory flange_{1'000'000'000, 60'000'000};  // base_from_ee
+  std::optional<geometry::Rigid3> last_base_from_cam_;  // of the last depth frame tracked
+  FreezeDetector freeze_;
+  std::map<std::string, sensors::FramePtr> waiting_;
+  sensors::FramePtr last_depth_;
+  std::shared_ptr<const CameraFemurView> femur_;
+  std::optional<CameraMarkerView> marker1_;
+  std::map<std::string, SourceStatus> statuses_;
+};
+
+}  // namespace hipnav::navigation

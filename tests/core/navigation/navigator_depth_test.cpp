@@ -1,0 +1,252 @@
+// The navigator's depth path on the simulated operating room: the robot-held camera registers the femur without
+// markers, marker2 aligns the headset with the robot, marker1 links them, and the guidance follows the truth; it
+// is never green once the depth camera stops.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <map>
+
+#include "base/error.h"
+#include "guidance/guidance.h"
+#include "navigation/live_session.h"
+#include "navigation/navigator.h"
+#include "plan/plan.h"
+#include "robot/hand_eye_io.h"
+#include "sim/operating_room.h"
+#include "sim/scenario.h"
+#include "support/temp_dir.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+using hipnav::testing::sourceDir;
+
+struct Item {
+  std::string stream;
+  sensors::FramePtr frame;
+  double t_s;
+};
+
+// The session's frames in time order, as a recording holds them.
+std::vector<Item> renderSession(sim::OperatingRoom& room, double until_s) {
+  struct Stream {
+    std::string name;
+    double rate_hz;
+    std::function<sensors::Frame(std::uint64_t)> render;
+    std::uint64_t next = 0;
+  };
+  std::vector<Stream> streams{
+      {"headset", room.headsetRateHz(), [&](std::uint64_t i) { return sensors::Frame(room.renderHeadset(i)); }},
+      {"robot", room.robotRateHz(), [&](std::uint64_t i) { return sensors::Frame(room.renderRobot(i)); }},
+      {"pv", room.pvRateHz(), [&](std::uint64_t i) { return sensors::Frame(room.renderPv(i)); }},
+      {"color", room.colorRateHz(), [&](std::uint64_t i) { return sensors::Frame(room.renderColor(i)); }},
+      {"depth", room.depthRateHz(), [&](std::uint64_t i) { return sensors::Frame(room.renderDepth(i)); }}};
+  std::vector<Item> items;
+  for (;;) {
+    Stream* next = nullptr;
+    for (Stream& s : streams)
+      if (!next || static_cast<double>(s.next) / s.rate_hz < static_cast<double>(next->next) / next->rate_hz) next = &s;
+    const double t = static_cast<double>(next->next) / next->rate_hz;
+    if (t >= until_s) break;
+    items.push_back({next->name, std::make_shared<sensors::Frame>(next->render(next->next++)), t});
+  }
+  return items;
+}
+
+class NavigatorDepthTest : public ::testing::Test {
+ protected:
+  static constexpr double kSessionS = 12;  // through the approach and into the hold
+
+  static void SetUpTestSuite() {
+    sim::LoadedScenario loaded = sim::loadScenario(sourceDir() / "resources/scenarios/navigate-depth.json", sourceDir() / "resources");
+    scenario_ = new sim::Scenario(loaded.scenario);
+    room_ = new sim::OperatingRoom(*scenario_);
+    session_ = new std::vector<Item>();
+    plan_ = plan::loadPlan(sourceDir() / "plans/demo.plan.json").plan;
+    const plan::LoadedPlan loaded_plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json");
+    registration::FemurModelOptions model_options;
+    model_options.region = {sim::OperatingRoom::femoralHeadInFemur(), 100};
+    model_ = new std::shared_ptr<const registration::FemurModel>(registration::FemurModel::prepare(*loaded_plan.model, model_options));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    delete session_;
+    delete room_;
+    delete scenario_;
+  }
+
+  static RigCalibration rig(bool with_hand_eye = true) {
+    const sim::RigCalibration& c = room_->calibration();
+    RigCalibration r{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}};
+    // The shipped demo calibration: measured (simulated pairs, 0.6 mm / 0.1 deg off), not the truth.
+    if (with_hand_eye)
+      r.ee_from_cam = robot::loadHandEyeCalibration(sourceDir() / "resources/tools/hand_eye_demo.json");
+    return r;
+  }
+
+  static NavigatorOptions options() {
+    NavigatorOptions o;
+    o.femur_source = guidance::FemurSource::depth_camera;
+    o.femur_model = *model_;
+    o.marker1 = model::loadMarker(sourceDir() / "resources/tools/marker1.json");
+    o.marker2 = model::loadMarker(sourceDir() / "resources/tools/marker2.json");
+    o.cube = model::loadMarker(sourceDir() / "resources/tools/drill_cube.json");
+    // The drill calibrated from the truth (the calibration itself is tested elsewhere).
+    const sim::Truth t = room_->truth(15);
+    o.drill_calibration = DrillCalibration{"cube", t.world_from_cube.inverse() * t.world_from_drill};
+    return o;
+  }
+
+  // Plays the session, the operator giving each stage's command as soon as it can succeed; `filter` may drop
+  // items. Calls `check` after every tracked frame (which may have waited for a later flange or head pose), with
+// the frame's time.
+  // The session's first `until_s` seconds (rendered once, as far as a test needs).
+  static const std::vector<Item>& session(double until_s = kSessionS) {
+    if (session_->empty() || session_->back().t_s < until_s - 0.05) *session_ = renderSession(*room_, until_s);
+    return *session_;
+  }
+
+  static void play(Navigator& nav, std::map<std::string, double>* accepted,
+                   const std::function<bool(const Item&)>& filter,
+                   const std::function<void(const AnchoredTracking::Processed&, double t_s, const NavigationUpdate&)>& check) {
+    for (const Item& item : session()) {
+      if (filter && !filter(item)) continue;
+      for (const auto& done : nav.process(item.stream, item.frame))
+        check(done, static_cast<double>(done.header.device_time_ns) * 1e-9, nav.update(hostTime(done.header)));
+      if (const auto command = automaticCommand(nav)) {
+        const guidance::CommandReply reply = nav.command(*command);
+        if (reply.accepted && accepted) accepted->emplace(command->substr(0, command->find(' ')), item.t_s);
+      }
+    }
+  }
+
+  static sim::Scenario* scenario_;
+  static sim::OperatingRoom* room_;
+  static std::vector<Item>* session_;
+  static plan::Plan plan_;
+  static std::shared_ptr<const registration::FemurModel>* model_;
+};
+sim::Scenario* NavigatorDepthTest::scenario_ = nullptr;
+sim::OperatingRoom* NavigatorDepthTest::room_ = nullptr;
+std::vector<Item>* NavigatorDepthTest::session_ = nullptr;
+plan::Plan NavigatorDepthTest::plan_;
+std::shared_ptr<const registration::FemurModel>* NavigatorDepthTest::model_ = nullptr;
+
+// All six stages in order, then the femur in the anchor within a millimetre of the truth at the planned entry (the
+// registration's 0.1 mm plus the two sightings of marker1 that link the camera to the anchor), and the guidance
+// errors within a millimetre and a degree of the true ones.
+TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
+  Navigator nav(plan_, rig(), options());
+  std::map<std::string, double> accepted;
+  std::vector<double> entry_error_mm, position_diff_mm, angle_diff_deg;
+  int green_head = 0;
+  play(nav, &accepted, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
+    const sim::Truth truth = room_->truth(t_s);
+    const Rigid3 anchor_from_femur_true = truth.world_from_anchor.inverse() * truth.world_from_femur;
+    if (nav.workflow().stage() == guidance::Stage::navigate && done.stream == "depth") {
+      const geometry::FrameLookup l = nav.frames().resolve("anchor", "femur", hostTime(done.header), fromMilliseconds(100));
+      if (l.ok()) entry_error_mm.push_back((l.dst_from_src * plan_.entry_mm - anchor_from_femur_true * plan_.entry_mm).norm());
+    }
+    if (!u.guidance.tracked()) return;
+    const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
+    position_diff_mm.push_back(std::abs(u.guidance.errors->position_error_mm - t.position_error_mm));
+    angle_diff_deg.push_back(std::abs(u.guidance.errors->angle_error_deg - t.angle_error_deg));
+    if (u.guidance.head == guidance::Indicator::green) ++green_head;
+  });
+  for (const char* command : {"placed", "align", "select_roi", "register", "next", "link", "navigate"})
+    EXPECT_TRUE(accepted.count(command)) << command << " was never accepted";
+  EXPECT_LT(accepted["navigate"], 5.0) << "navigation should start before the drill approaches";
+  ASSERT_GT(entry_error_mm.size(), 100u);
+  double mean = 0, max = 0;
+  for (double e : entry_error_mm) mean += e / static_cast<double>(entry_error_mm.size()), max = std::max(max, e);
+  std::cout << "anchored femur at the entry: mean " << mean << " mm, max " << max << " mm over " << entry_error_mm.size()
+            << " depth frames\n";
+  EXPECT_LT(mean, 1.0);
+  EXPECT_LT(max, 1.5);
+  ASSERT_GT(position_diff_mm.size(), 100u);
+  double pmax = 0, amax = 0, pmean = 0;
+  for (double d : position_diff_mm) pmax = std::max(pmax, d), pmean += d / static_cast<double>(position_diff_mm.size());
+  for (double d : angle_diff_deg) amax = std::max(amax, d);
+  std::cout << "guidance against the truth: position error off by " << pmean << " mm mean, " << pmax << " mm max; angle off by "
+            << amax << " deg max; head green in " << green_head << " updates\n";
+  EXPECT_LT(pmean, 1.0);
+  EXPECT_LT(amax, 1.0);
+  EXPECT_GT(green_head, 10) << "the drill reaches the entry in the hold phase";
+}
+
+// Once the depth camera stops, the femur's pose ages out: not tracked within the plan's pose age, never green.
+TEST_F(NavigatorDepthTest, NeverGreenAfterTheDepthCameraStops) {
+  Navigator nav(plan_, rig(), options());
+  const double stop_s = 10.0;
+  int late_tracked = 0, tracked_before = 0;
+  play(nav, nullptr, [&](const Item& item) { return !(item.stream == "depth" && item.t_s > stop_s); },
+       [&](const AnchoredTracking::Processed&, double t_s, const NavigationUpdate& u) {
+         if (t_s < stop_s && u.guidance.tracked()) ++tracked_before;
+         if (t_s > stop_s + 0.15 && u.guidance.tracked()) ++late_tracked;
+         if (t_s > stop_s + 0.15) EXPECT_NE(u.guidance.head, guidance::Indicator::green);
+       });
+  EXPECT_GT(tracked_before, 10);
+  EXPECT_EQ(late_tracked, 0);
+  const NavigationUpdate u = nav.update(nav.latestFrameTime());
+  EXPECT_NE(u.guidance.reason.find("femur"), std::string::npos) << u.guidance.reason;
+}
+
+// Without the hand-eye calibration or the model the depth path cannot work: refused at construction, saying why.
+TEST_F(NavigatorDepthTest, RefusesWhatCannotWork) {
+  try {
+    Navigator nav(plan_, rig(false), options());
+    ADD_FAILURE() << "no hand-eye calibration accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("ee_from_cam"), std::string::npos) << e.what();
+  }
+  NavigatorOptions o = options();
+  o.femur_model.reset();
+  EXPECT_THROW(Navigator(plan_, rig(), o), InvalidInput);
+  o = options();
+  o.marker1 = {};
+  EXPECT_THROW(Navigator(plan_, rig(), o), InvalidInput);
+}
+
+// The ROI must lie in front of the camera; the stages cannot be skipped; 'link' without marker1 in view is refused
+// with the reason.
+TEST_F(NavigatorDepthTest, CommandsOutOfOrderOrWithoutTheirDataAreRefused) {
+  Navigator nav(plan_, rig(), options());
+  EXPECT_FALSE(nav.command("register").accepted);
+  EXPECT_FALSE(nav.command("navigate").accepted);
+  // Frames up to 1 s: the robot is connected, the headset looks at marker2.
+  for (const Item& item : session(1.0)) {
+    if (item.t_s > 1.0) break;
+    nav.process(item.stream, item.frame);
+  }
+  EXPECT_TRUE(nav.command("placed").accepted);
+  const guidance::CommandReply align = nav.command("align");
+  EXPECT_TRUE(align.accepted) << align.message;
+  EXPECT_TRUE(nav.anchorFromBase().has_value());
+  const guidance::CommandReply behind = nav.command("select_roi 0 0 -700 70");
+  EXPECT_FALSE(behind.accepted);
+  EXPECT_NE(behind.message.find("in front of the camera"), std::string::npos) << behind.message;
+  EXPECT_TRUE(nav.command("select_roi 0 0 700 70").accepted);
+  EXPECT_TRUE(nav.command("register").accepted);
+  const guidance::CommandReply next = nav.command("next");
+  EXPECT_FALSE(next.accepted) << "no depth frame registered yet";
+  EXPECT_FALSE(nav.command("link").accepted);
+}
+
+// The region the automatic operator selects lies about the femoral head (the camera was placed aiming at it).
+TEST_F(NavigatorDepthTest, AutomaticRoiIsAboutTheFemoralHead) {
+  Navigator nav(plan_, rig(), options());
+  for (const Item& item : session(0.2)) {
+    if (item.t_s > 0.2) break;
+    nav.process(item.stream, item.frame);
+  }
+  const auto roi = nav.roiAtImageCentre(70);
+  ASSERT_TRUE(roi.has_value());
+  const sim::Truth truth = room_->truth(0.2);
+  const Eigen::Vector3d head_cam = truth.world_from_cam.inverse() * (truth.world_from_femur * sim::OperatingRoom::femoralHeadInFemur());
+  EXPECT_LT((roi->centre_mm - head_cam).norm(), 25.0) << roi->centre_mm.transpose() << " vs " << head_cam.transpose();
+}
+
+}  // namespace
+}  // namespace hipnav::navigation
