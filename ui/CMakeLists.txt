@@ -18,7 +18,7 @@ vtk_module_autoinit(TARGETS hipnav_ui_scene MODULES VTK::RenderingOpenGL2 VTK::I
 if(HIPNAV_BUILD_UI)
   find_package(Qt5 5.15 REQUIRED COMPONENTS Widgets Concurrent)
   add_library(hipnav_ui STATIC
-    widgets/bullseye_widget.cpp widgets/strip_chart.cpp
+    widgets/bullseye_widget.cpp widgets/strip_chart.cpp widgets/depth_image_widget.cpp
     views/plan_document.cpp views/planning_view.cpp views/monitoring_view.cpp views/review_view.cpp
     main_window.cpp)
   add_library(hipnav::ui ALIAS hipnav_ui)

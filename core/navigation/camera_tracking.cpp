@@ -93,7 +93,8 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
   return done;
 }
 
-void CameraTracking::setStatus(const std::string& name, std::string status, std::string reason, double quality, TimePoint stamp) {
+void CameraTracking::setStatus(const std::string& name, std::string status, std::string reason, double quality,
+                               std::optional<TimePoint> stamp) {
   statuses_[name] = {name, std::move(status), std::move(reason), quality, stamp};
 }
 

@@ -74,6 +74,8 @@ class CameraTracking {
   // "femur" (the depth tracker) and "<marker1> (camera)".
   const std::map<std::string, SourceStatus>& statuses() const { return statuses_; }
   std::string marker1StatusName() const { return options_.marker1.name + " (camera)"; }
+  // The colour frames are not searched for marker1 now (status "idle" with the reason).
+  void idleMarker1(const std::string& reason) { setStatus(marker1StatusName(), "idle", reason, 0, std::nullopt); }
   // A region of interest about what the camera looks at: the median depth of the image centre, 20 mm further
   // (a femoral head's centre lies about its radius behind its surface), with this radius. Nothing without depth.
   std::optional<registration::RoiSphere> roiAtImageCentre(double radius_mm) const;
@@ -82,7 +84,7 @@ class CameraTracking {
   void track(const std::string& stream, const sensors::Frame& frame);
   void processDepth(const sensors::DepthFrame& frame);
   void processColor(const sensors::ColorFrame& frame);
-  void setStatus(const std::string& name, std::string status, std::string reason, double quality, TimePoint stamp);
+  void setStatus(const std::string& name, std::string status, std::string reason, double quality, std::optional<TimePoint> stamp);
 
   geometry::Rigid3 ee_from_cam_, cam_from_cam_rgb_;
   CameraTrackingOptions options_;

@@ -156,6 +156,7 @@ void LiveSession::refreshLocked(TimePoint now) {
   s.frames = frames_;
   s.latest_depth = latest_depth_;
   s.camera_view = navigator_->cameraView();
+  s.roi = navigator_->workflow().roi();
   std::lock_guard lock(snapshot_mutex_);
   snapshot_ = std::move(s);
   last_refresh_ = wall;

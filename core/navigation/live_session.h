@@ -56,6 +56,7 @@ struct SessionSnapshot {
   std::uint64_t frames = 0, dropped = 0;  // processed; dropped by the queue because the navigator was behind
   sensors::FramePtr latest_depth;          // the depth camera's newest frame (its cam frame), for display
   std::shared_ptr<const CameraFemurView> camera_view;  // the depth path's newest tracked depth frame
+  std::optional<guidance::RegionOfInterest> roi;       // the operator's region of interest (depth path)
   // femur_from_drill when both are fresh (what the 3-D view draws in the femur frame)
   std::optional<geometry::Rigid3> femurFromDrill() const;
   std::optional<geometry::Rigid3> femurFrom(const std::string& thing) const;

@@ -108,6 +108,12 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
         if (l.ok()) keep(marker == &options_.marker2 ? anchor_from_marker2_ : anchor_from_marker1_, l.dst_from_src, *it->second.stamp);
       }
     }
+    // marker1 in the camera's colour frames matters only while linking: the tag search is skipped otherwise.
+    const bool linking = workflow_.stage() == guidance::Stage::link_marker1;
+    if (stream == "color" && !linking) {
+      camera_->idleMarker1("searched for only while linking (stage 5)");
+      return done;
+    }
     for (const auto& p : camera_->process(stream, frame)) {
       afterCameraFrame(p);
       done.push_back(p);
@@ -330,7 +336,9 @@ NavigationUpdate Navigator::update(TimePoint now) const {
   if (depthPath()) {
     const auto status = camera_->statuses().find("femur");
     u.registration.registered = facts(now).femur_registered;
-    u.registration.message = status->second.status + (status->second.reason.empty() ? "" : ": " + status->second.reason);
+    // The state only: the fit's numbers change every frame and are in the sources' reasons.
+    u.registration.message = u.registration.registered ? "femur registered by the depth camera (tracking)"
+                                                       : "femur not registered: " + status->second.status;
     for (const auto& [name, s] : camera_->statuses()) u.sources.push_back(s);
   } else if (!registration_.registered && registration_.touched < options_.touch_fiducials.size()) {
     u.registration.next_fiducial = options_.touch_fiducials[registration_.touched];

@@ -34,7 +34,7 @@ struct NavigatorOptions {
   registration::TrackerOptions femur_tracker;
   model::MarkerDefinition marker1;
   // align (marker2) and link (marker1) average the markers' poses over this window, held within this spread.
-  double align_window_s = 0.5;
+  double align_window_s = 1.0;
   double align_spread_mm = 2.0;
   // The drill's marker: the cube (seen by the headset's pv camera), or an IR target when drill_target is set.
   model::MarkerDefinition cube;

@@ -2,6 +2,7 @@
 // a headset connected to the window's stream receives the guidance and is answered when it commands, once paired.
 #include <gtest/gtest.h>
 
+#include <QTabWidget>
 #include <QTest>
 
 #include "setup/live_setup.h"
@@ -9,6 +10,7 @@
 #include "streaming/server.h"
 #include "ui_fixtures.h"
 #include "views/monitoring_view.h"
+#include "widgets/depth_image_widget.h"
 
 namespace hipnav::ui {
 namespace {
@@ -56,6 +58,41 @@ TEST(MonitoringView, ALiveSessionIsShownAndStreamedToAPairedHeadset) {
   ASSERT_TRUE(after);
   EXPECT_EQ(after->state.head, streaming::ArrowState::not_tracked);
   EXPECT_EQ(after->state.shaft, streaming::ArrowState::not_tracked);
+}
+
+// The depth path operated by hand: after 'placed' and 'align', the depth camera's image is shown; a click on the
+// femoral head selects the region of interest about it; after 'register' the 3-D view shows the depth camera's
+// points on the femur.
+TEST(MonitoringView, TheDepthPathsRegionIsPickedOnTheDepthImage) {
+  MonitoringView view;
+  view.resize(1400, 900);
+  view.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&view));
+  setup::SessionRequest request;
+  request.source = (std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources/scenarios/navigate-depth.json").string();
+  request.auto_operate = false;
+  setup::OpenedSession opened = setup::openSession(request, demoPlanData().loaded.plan);
+  ASSERT_EQ(opened.femur_source, guidance::FemurSource::depth_camera);
+  view.monitor(std::move(opened), demoPlanData().loaded.plan, demoPlanData().loaded.model, demoPlanData().anatomy);
+  QTRY_VERIFY_WITH_TIMEOUT(view.command("placed").accepted, 5000);
+  QTRY_VERIFY_WITH_TIMEOUT(view.command("align").accepted, 5000);
+  auto* tabs = view.findChild<QTabWidget*>();
+  ASSERT_NE(tabs, nullptr);
+  QTRY_COMPARE_WITH_TIMEOUT(tabs->currentIndex(), 1, 2000);  // stage 3 shows the depth image
+  DepthImageWidget* image = view.depthImage();
+  QTRY_VERIFY_WITH_TIMEOUT(image->pick(QPointF(image->width() / 2.0, image->height() / 2.0)).has_value(), 3000);
+  // The camera looks at the femoral head from 700 mm: the image's centre is on it.
+  QTest::mouseClick(image, Qt::LeftButton, Qt::NoModifier, QPoint(image->width() / 2, image->height() / 2));
+  QTRY_VERIFY_WITH_TIMEOUT(view.lastSnapshot().roi.has_value(), 2000);
+  const guidance::RegionOfInterest roi = *view.lastSnapshot().roi;
+  EXPECT_NEAR(roi.centre_mm.z(), 700, 25);
+  EXPECT_LT(roi.centre_mm.head<2>().norm(), 10);
+  EXPECT_EQ(roi.radius_mm, 70);
+  EXPECT_EQ(view.lastSnapshot().update.stage, guidance::Stage::register_femur);
+  EXPECT_TRUE(view.command("register").accepted);
+  QTRY_VERIFY_WITH_TIMEOUT(view.scene().depthPointCount() > 100, 10000);
+  QTRY_VERIFY_WITH_TIMEOUT(view.command("next").accepted, 5000);
+  EXPECT_EQ(view.lastSnapshot().update.stage, guidance::Stage::link_marker1);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 
 #include "baseline.h"
 #include "widgets/bullseye_widget.h"
+#include "widgets/depth_image_widget.h"
 #include "widgets/strip_chart.h"
 
 namespace hipnav::ui {
@@ -62,6 +63,35 @@ TEST(WidgetsRender, TheStripChartKeepsItsWindowAndBreaksAtNotTracked) {
   EXPECT_EQ(chart.size(tip), 201u) << "only the last 10 s are kept";
   chart.resize(420, 140);
   EXPECT_EQ(compareWithBaseline(fromQImage(chart.grab().toImage()), "strip_chart_errors"), "");
+}
+
+// A click on the depth image picks the point under it (the median depth there, pushed 20 mm along the ray); a
+// click where there is no depth picks nothing; the ROI is drawn as its projected circle.
+TEST(WidgetsRender, TheDepthImagePicksThePointUnderTheClick) {
+  sensors::DepthFrame d;
+  d.intrinsics = {640, 480, 570.3, 570.3, 319.5, 239.5, {}};
+  d.depth_mm = sensors::ImageU16(640, 480);
+  for (int row = 0; row < 480; ++row)
+    for (int col = 0; col < 640; ++col) d.depth_mm.at(row, col) = col < 40 ? 0 : 700;
+  DepthImageWidget w;
+  w.resize(640, 480);
+  w.setFrame(std::make_shared<sensors::Frame>(d));
+  const auto centre = w.pick(QPointF(320, 240));
+  ASSERT_TRUE(centre.has_value());
+  EXPECT_NEAR(centre->x(), 0, 1e-9);
+  EXPECT_NEAR(centre->z(), 720, 1e-9);
+  const auto right = w.pick(QPointF(420, 240));
+  ASSERT_TRUE(right.has_value());
+  const Eigen::Vector3d surface(100 * 700 / 570.3, 0, 700);
+  EXPECT_NEAR((*right - (surface + 20 * surface.normalized())).norm(), 0, 1e-6);
+  EXPECT_FALSE(w.pick(QPointF(10, 240)).has_value()) << "no depth there";
+  EXPECT_FALSE(w.pick(QPointF(700, 240)).has_value()) << "outside the widget's image";
+  // The ROI: 70 mm at 720 mm deep is a 55 px circle about the image centre.
+  w.setRoi(registration::RoiSphere{{0, 0, 720}, 70});
+  const QImage image = w.grab().toImage();
+  const QColor on_circle = image.pixelColor(320 + static_cast<int>(std::lround(570.3 * 70 / 720)), 240);
+  EXPECT_GT(on_circle.red(), 180);
+  EXPECT_LT(on_circle.blue(), 120) << "yellow";
 }
 
 }  // namespace

@@ -165,10 +165,12 @@ void NavigationScene::setIrSpheres(const std::vector<Eigen::Vector3d>& centres_m
 
 void NavigationScene::setDepthPoints(const std::vector<Eigen::Vector3d>& points_mm) {
   a_->points(a_->depth, points_mm, {0.3, 0.75, 0.95}, 2.0f);
+  depth_points_ = points_mm.size();
 }
 
 void NavigationScene::setObstaclePoints(const std::vector<Eigen::Vector3d>& points_mm) {
   a_->points(a_->obstacles, points_mm, {1.0, 0.55, 0.0}, 3.0f);
+  obstacle_points_ = points_mm.size();
 }
 
 void NavigationScene::setFiducials(const std::vector<Eigen::Vector3d>& points_mm, int selected) {

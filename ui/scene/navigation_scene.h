@@ -46,6 +46,8 @@ class NavigationScene {
   void setIrSpheres(const std::vector<Eigen::Vector3d>& centres_mm, double radius_mm);  // femur frame
   void setDepthPoints(const std::vector<Eigen::Vector3d>& points_mm);     // femur frame
   void setObstaclePoints(const std::vector<Eigen::Vector3d>& points_mm);  // femur frame
+  std::size_t depthPointCount() const { return depth_points_; }
+  std::size_t obstaclePointCount() const { return obstacle_points_; }
   void setFiducials(const std::vector<Eigen::Vector3d>& points_mm, int selected = -1);
   void setCaption(const std::string& text);  // top-left text
 
@@ -56,6 +58,7 @@ class NavigationScene {
  private:
   struct Actors;
   std::unique_ptr<Actors> a_;
+  std::size_t depth_points_ = 0, obstacle_points_ = 0;
 };
 
 }  // namespace hipnav::ui

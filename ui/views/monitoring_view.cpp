@@ -10,7 +10,9 @@
 #include <QListWidget>
 #include <QPlainTextEdit>
 #include <QPushButton>
+#include <QDoubleSpinBox>
 #include <QSplitter>
+#include <QTabWidget>
 #include <QTableWidget>
 #include <QTimer>
 #include <QVBoxLayout>
@@ -26,6 +28,7 @@
 #include "streaming/hologram.h"
 #include "streaming/server.h"
 #include "widgets/bullseye_widget.h"
+#include "widgets/depth_image_widget.h"
 #include "widgets/strip_chart.h"
 
 namespace hipnav::ui {
@@ -58,14 +61,17 @@ MonitoringView::MonitoringView(QWidget* parent) : QWidget(parent), scene_(std::m
   // The workflow: its stages, the current one selected, and the commands.
   auto* workflow = new QGroupBox(tr("Workflow"));
   auto* wl = new QVBoxLayout(workflow);
-  // One label per stage: the current one highlighted, those this femur source skips greyed.
+  // One label per stage, in two columns: the current one highlighted, those this femur source skips greyed.
+  auto* stage_grid = new QGridLayout;
+  stage_grid->setVerticalSpacing(2);
+  wl->addLayout(stage_grid);
   for (int i = 1; i <= guidance::kStageCount; ++i) {
     const auto stage = static_cast<guidance::Stage>(i);
     auto* label = new QLabel(QString("%1  %2").arg(i).arg(QString(guidance::stageName(stage)).replace('_', ' ')));
     label->setToolTip(guidance::stageDescription(stage));
     label->setAutoFillBackground(true);
     label->setContentsMargins(6, 1, 6, 1);
-    wl->addWidget(label);
+    stage_grid->addWidget(label, (i - 1) % 3, (i - 1) / 3);
     stages_.push_back(label);
   }
   auto* buttons = new QGridLayout;
@@ -90,11 +96,31 @@ MonitoringView::MonitoringView(QWidget* parent) : QWidget(parent), scene_(std::m
   reply_ = new QLabel;
   reply_->setWordWrap(true);
   wl->addWidget(reply_);
+  workflow->setMinimumHeight(workflow->sizeHint().height());  // never squeezed below its buttons
 
   bullseye_ = new BullseyeWidget;
-  bullseye_->setMinimumHeight(250);
-  auto* target = new QGroupBox(tr("Target (along the plan)"));
-  (new QVBoxLayout(target))->addWidget(bullseye_);
+  bullseye_->setMinimumHeight(180);
+  // The depth camera's image (the depth path's stage 3): a click on the femoral head selects the region.
+  depth_image_ = new DepthImageWidget;
+  connect(depth_image_, &DepthImageWidget::centrePicked, this, [this](const Eigen::Vector3d& c) {
+    command(QString("select_roi %1 %2 %3 %4").arg(c.x(), 0, 'f', 1).arg(c.y(), 0, 'f', 1).arg(c.z(), 0, 'f', 1).arg(roi_radius_->value(), 0, 'f', 0));
+  });
+  roi_radius_ = new QDoubleSpinBox;
+  roi_radius_->setRange(10, 300);
+  roi_radius_->setValue(70);
+  roi_radius_->setSuffix(tr(" mm"));
+  roi_radius_->setToolTip(tr("The radius of the region of interest the next click selects"));
+  auto* depth_page = new QWidget;
+  auto* dl = new QVBoxLayout(depth_page);
+  dl->addWidget(depth_image_, 1);
+  auto* radius_row = new QHBoxLayout;
+  radius_row->addWidget(new QLabel(tr("Click the femoral head. Radius")));
+  radius_row->addWidget(roi_radius_);
+  dl->addLayout(radius_row);
+  target_tabs_ = new QTabWidget;
+  target_tabs_->addTab(bullseye_, tr("Target (along the plan)"));
+  target_tabs_->addTab(depth_page, tr("Depth camera"));
+  QWidget* target = target_tabs_;
 
   auto* sources = new QGroupBox(tr("Sources"));
   auto* sl = new QVBoxLayout(sources);
@@ -203,6 +229,12 @@ void MonitoringView::monitor(setup::OpenedSession opened, const plan::Plan& plan
   opened_ = std::move(opened);
   plan_ = plan;
   mesh_ = mesh;
+  shown_view_.reset();
+  shown_stage_ = 0;
+  depth_path_ = opened_.femur_source == guidance::FemurSource::depth_camera;
+  target_tabs_->setTabVisible(1, depth_path_);
+  scene_->setDepthPoints({});
+  scene_->setObstaclePoints({});
   if (mesh) scene_->setFemur(*mesh);
   scene_->setAnatomy(anatomy, /*draw=*/false);
   scene_->setPlannedHole(plan.entry_mm, plan.direction);
@@ -298,6 +330,20 @@ void MonitoringView::frameRendered() {
   ++frames_per_second_[static_cast<long>(std::floor(t1))];
 }
 
+void MonitoringView::showCameraView(const std::shared_ptr<const navigation::CameraFemurView>& view) {
+  shown_view_ = view;
+  // The depth camera's points in the femur frame through this frame's own registration (none while lost).
+  std::vector<Eigen::Vector3d> points, obstacles;
+  if (view && view->result.pose_valid) {
+    const geometry::Rigid3 femur_from_cam = view->result.cam_from_femur.inverse();
+    for (const Eigen::Vector3f& p : view->roi_points_mm) points.push_back(femur_from_cam * p.cast<double>());
+    if (view->result.obstacles)
+      for (const Eigen::Vector3f& p : view->result.obstacles->points_mm) obstacles.push_back(femur_from_cam * p.cast<double>());
+  }
+  scene_->setDepthPoints(points);
+  scene_->setObstaclePoints(obstacles);
+}
+
 void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool panels) {
   last_ = s;
   const guidance::GuidanceState& g = s.update.guidance;
@@ -312,6 +358,7 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
     }
   }
   scene_->setIrSpheres(spheres, radius);
+  if (s.camera_view != shown_view_) showCameraView(s.camera_view);
   std::ostringstream caption;
   caption.setf(std::ios::fixed);
   caption.precision(1);
@@ -327,6 +374,14 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
     log_->appendPlainText(QString("%1 s  %2").arg(l.session_s, 6, 'f', 2).arg(QString::fromStdString(l.text)));
 
   const int stage = static_cast<int>(s.update.stage);
+  if (depth_path_) {
+    depth_image_->setFrame(s.latest_depth);
+    depth_image_->setRoi(s.roi ? std::optional<registration::RoiSphere>({s.roi->centre_mm, s.roi->radius_mm}) : std::nullopt);
+    // The depth image while the region is chosen, the target once navigating; the operator may switch between.
+    if (stage != shown_stage_ && s.update.stage == guidance::Stage::select_roi) target_tabs_->setCurrentIndex(1);
+    if (stage != shown_stage_ && s.update.stage == guidance::Stage::navigate) target_tabs_->setCurrentIndex(0);
+  }
+  shown_stage_ = stage;
   for (int i = 0; i < static_cast<int>(stages_.size()); ++i) {
     QLabel* label = stages_[static_cast<std::size_t>(i)];
     const bool current = i + 1 == stage, needed = s.stage_needed[static_cast<std::size_t>(i)];
@@ -363,7 +418,8 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
     status->setForeground(src.status == "ok" ? QColor(26, 160, 51) : QColor(214, 84, 0));
     set(2, src.quality > 0 ? QString::number(src.quality, 'f', 2) : QString());
     set(3, QString::fromStdString(src.reason));
-    if (src.name == opened_.ir_targets.front().name && src.status == "ok") fit = src.quality;
+    const std::string femur = depth_path_ ? "femur" : opened_.ir_targets.empty() ? "" : opened_.ir_targets.front().name;
+    if (src.name == femur && src.status == "ok") fit = src.quality;
     ++row;
   }
   fit_chart_->append(fit_series_, t, fit);

@@ -18,7 +18,9 @@ class QLabel;
 class QLineEdit;
 class QListWidget;
 class QPlainTextEdit;
+class QDoubleSpinBox;
 class QPushButton;
+class QTabWidget;
 class QTableWidget;
 
 namespace hipnav::session {
@@ -32,6 +34,7 @@ struct ServerOptions;
 namespace hipnav::ui {
 
 class BullseyeWidget;
+class DepthImageWidget;
 class StripChart;
 
 struct RenderLoopStatistics {
@@ -67,6 +70,7 @@ class MonitoringView : public QWidget {
   streaming::Server* server() const { return server_.get(); }
 
   NavigationScene& scene() const { return *scene_; }
+  DepthImageWidget* depthImage() const { return depth_image_; }
   QVTKOpenGLNativeWidget* view() const { return view_; }
   RenderLoopStatistics renderStatistics() const;
   const navigation::SessionSnapshot& lastSnapshot() const { return last_; }
@@ -79,6 +83,7 @@ class MonitoringView : public QWidget {
   void tick();
   void frameRendered();  // the render window's EndEvent: the frames really drawn
   void showSnapshot(const navigation::SessionSnapshot& s, bool panels);
+  void showCameraView(const std::shared_ptr<const navigation::CameraFemurView>& view);
 
   std::unique_ptr<NavigationScene> scene_;
   QVTKOpenGLNativeWidget* view_ = nullptr;
@@ -87,6 +92,12 @@ class MonitoringView : public QWidget {
   QLabel* reply_ = nullptr;
   QPushButton* record_ = nullptr;
   BullseyeWidget* bullseye_ = nullptr;
+  DepthImageWidget* depth_image_ = nullptr;
+  QDoubleSpinBox* roi_radius_ = nullptr;
+  QTabWidget* target_tabs_ = nullptr;
+  bool depth_path_ = false;
+  int shown_stage_ = 0;
+  std::shared_ptr<const navigation::CameraFemurView> shown_view_;
   StripChart* errors_chart_ = nullptr;
   StripChart* rates_chart_ = nullptr;
   StripChart* latency_chart_ = nullptr;
