@@ -2,6 +2,7 @@
 // angles, edit fiducials, save, and reload the same plan. Bad files are messages that name them.
 #include <gtest/gtest.h>
 
+#include <QDoubleSpinBox>
 #include <QTest>
 #include <QVTKOpenGLNativeWidget.h>
 #include <vtkGenericOpenGLRenderWindow.h>
@@ -74,6 +75,28 @@ TEST_F(PlanningFixture, InclinationAndVersionSetTheDirectionTheChecksThenReport)
   EXPECT_NEAR(doc.report().stem_shaft_angle_deg, 180.0 - doc.report().inclination_deg, 1e-9);
   doc.undoStack().undo();
   EXPECT_NEAR(doc.report().inclination_deg, before.inclination_deg, 1e-9);
+}
+
+// The offset spin boxes move the entry across the hole (and onto the surface) until the axis passes the head's
+// centre where they say; the direction stays; undo puts the entry back.
+TEST_F(PlanningFixture, TheOffsetSpinBoxesMoveTheAxisPastTheHeadCentre) {
+  const plan::Plan original = doc.plan();
+  const plan::FemurAnatomy& anatomy = demoPlanData().anatomy;
+  const Eigen::Vector2d before = axisOffsetFromHeadCentre(anatomy, original.entry_mm, original.direction);
+  auto boxes = view->findChildren<QDoubleSpinBox*>();
+  QDoubleSpinBox* superior = nullptr;
+  for (QDoubleSpinBox* b : boxes)
+    if (b->toolTip().contains("superior")) superior = b;
+  ASSERT_NE(superior, nullptr);
+  EXPECT_NEAR(superior->value(), before.y(), 0.05) << "the box shows the plan's offset";
+  superior->setValue(before.y() + 3.0);
+  const Eigen::Vector2d after = axisOffsetFromHeadCentre(anatomy, doc.plan().entry_mm, doc.plan().direction);
+  EXPECT_NEAR(after.y(), before.y() + 3.0, 0.2);
+  EXPECT_NEAR(after.x(), before.x(), 0.2);
+  EXPECT_LT((doc.plan().direction - original.direction).norm(), 1e-12);
+  EXPECT_LT(doc.report().entry_distance_to_surface_mm, 0.01);
+  doc.undoStack().undo();
+  EXPECT_LT((doc.plan().entry_mm - original.entry_mm).norm(), 1e-12);
 }
 
 TEST_F(PlanningFixture, AimingTurnsTheHoleThroughTheEntry) {

@@ -101,6 +101,41 @@ void PlanDocument::setAngles(double inclination_deg, double version_deg) {
   setPlan(p, tr("set inclination and version"));
 }
 
+namespace {
+
+// The anterior and superior axes of the offset, perpendicular to the direction.
+std::pair<Eigen::Vector3d, Eigen::Vector3d> offsetAxes(const plan::FemurAnatomy& anatomy, const Eigen::Vector3d& direction) {
+  const Eigen::Vector3d d = direction.normalized();
+  const Eigen::Matrix3d r = anatomy.femur_from_anatomical.rotation().toRotationMatrix();
+  Eigen::Vector3d anterior = r.col(1) - r.col(1).dot(d) * d;
+  if (anterior.norm() < 1e-6) anterior = r.col(0) - r.col(0).dot(d) * d;
+  anterior.normalize();
+  return {anterior, d.cross(anterior).dot(r.col(2)) >= 0 ? d.cross(anterior) : Eigen::Vector3d(-d.cross(anterior))};
+}
+
+}  // namespace
+
+Eigen::Vector2d axisOffsetFromHeadCentre(const plan::FemurAnatomy& anatomy, const Eigen::Vector3d& entry_mm,
+                                         const Eigen::Vector3d& direction) {
+  const auto [anterior, superior] = offsetAxes(anatomy, direction);
+  const Eigen::Vector3d from_centre = entry_mm - anatomy.head.centre_mm;
+  return {from_centre.dot(anterior), from_centre.dot(superior)};
+}
+
+void PlanDocument::setAxisOffset(double anterior_mm, double superior_mm) {
+  if (!data_) return;
+  plan::Plan p = plan_;
+  const auto axes = offsetAxes(data_->anatomy, p.direction);
+  // Across the direction, then back onto the surface (which moves it a little along the normal): a few rounds.
+  for (int round = 0; round < 4; ++round) {
+    const Eigen::Vector2d now = axisOffsetFromHeadCentre(data_->anatomy, p.entry_mm, p.direction);
+    const Eigen::Vector3d step = (anterior_mm - now.x()) * axes.first + (superior_mm - now.y()) * axes.second;
+    if (step.norm() < 0.01) break;
+    p.entry_mm = data_->surface->closest(p.entry_mm + step).point;
+  }
+  setPlan(p, tr("set the axis offset"));
+}
+
 void PlanDocument::setFiducial(int index, const Eigen::Vector3d& point_mm) {
   if (!data_ || index < 0 || index >= static_cast<int>(plan_.fiducials.size())) return;
   plan::Plan p = plan_;

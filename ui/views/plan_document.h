@@ -31,6 +31,12 @@ LoadedPlanData loadPlanData(const std::filesystem::path& file);
 Eigen::Vector3d directionFromAngles(const plan::FemurAnatomy& anatomy, double inclination_deg, double version_deg,
                                     const Eigen::Vector3d& like);
 
+// Where the planned axis passes the femoral head's centre: the offset (mm) of the axis line from the centre,
+// anterior and superior (the anatomical frame's y and z, each made perpendicular to the direction). A resurfacing
+// pin is aimed through the centre or a little superior of it.
+Eigen::Vector2d axisOffsetFromHeadCentre(const plan::FemurAnatomy& anatomy, const Eigen::Vector3d& entry_mm,
+                                         const Eigen::Vector3d& direction);
+
 class PlanDocument : public QObject {
   Q_OBJECT
  public:
@@ -51,6 +57,9 @@ class PlanDocument : public QObject {
   // The direction through the entry towards `point_mm` (a second click), in the plan's sense.
   void aimAt(const Eigen::Vector3d& point_mm);
   void setAngles(double inclination_deg, double version_deg);
+  // Moves the entry across the direction (and back onto the surface) until the axis passes the head's centre at
+  // this anterior and superior offset (mm); the direction is kept.
+  void setAxisOffset(double anterior_mm, double superior_mm);
   void setFiducial(int index, const Eigen::Vector3d& point_mm);
   void addFiducial(const Eigen::Vector3d& point_mm);
   void removeFiducial(int index);

@@ -51,6 +51,18 @@ PlanningView::PlanningView(PlanDocument& document, QWidget* parent)
   version_->setToolTip(tr("In the transverse plane from medial; positive is anteversion"));
   form->addRow(tr("Inclination"), inclination_);
   form->addRow(tr("Version"), version_);
+  // The axis's offset from the head's centre: the entry moves across the direction, which stays.
+  for (QDoubleSpinBox** box : {&offset_anterior_, &offset_superior_}) {
+    *box = new QDoubleSpinBox;
+    (*box)->setRange(-30, 30);
+    (*box)->setDecimals(1);
+    (*box)->setSingleStep(0.5);
+    (*box)->setSuffix(" mm");
+  }
+  offset_anterior_->setToolTip(tr("Where the axis passes the femoral head's centre: + anterior of it"));
+  offset_superior_->setToolTip(tr("Where the axis passes the femoral head's centre: + superior of it"));
+  form->addRow(tr("Offset anterior"), offset_anterior_);
+  form->addRow(tr("Offset superior"), offset_superior_);
   side->addWidget(edit);
 
   auto* checks = new QGroupBox(tr("Checks"));
@@ -85,6 +97,11 @@ PlanningView::PlanningView(PlanDocument& document, QWidget* parent)
   };
   connect(inclination_, qOverload<double>(&QDoubleSpinBox::valueChanged), this, angles);
   connect(version_, qOverload<double>(&QDoubleSpinBox::valueChanged), this, angles);
+  auto offset = [this] {
+    if (!updating_) doc_.setAxisOffset(offset_anterior_->value(), offset_superior_->value());
+  };
+  connect(offset_anterior_, qOverload<double>(&QDoubleSpinBox::valueChanged), this, offset);
+  connect(offset_superior_, qOverload<double>(&QDoubleSpinBox::valueChanged), this, offset);
   connect(remove, &QPushButton::clicked, this, [this] { doc_.removeFiducial(fiducials_->currentRow()); });
   connect(fiducials_, &QListWidget::currentRowChanged, this, [this](int row) {
     if (!updating_) {
@@ -157,6 +174,9 @@ void PlanningView::refresh() {
   inclination_->setValue(r.inclination_deg);
   version_->setValue(r.version_deg);
   version_->setEnabled(r.version_available);
+  const Eigen::Vector2d offset = axisOffsetFromHeadCentre(doc_.anatomy(), p.entry_mm, p.direction);
+  offset_anterior_->setValue(offset.x());
+  offset_superior_->setValue(offset.y());
   QString html = QString("<b>%1</b><br>").arg(QString::fromStdString(p.name).toHtmlEscaped());
   html += tr("Stem-shaft angle %1° (CCD %2°)<br>").arg(r.stem_shaft_angle_deg, 0, 'f', 1).arg(doc_.anatomy().ccd_deg, 0, 'f', 1);
   html += tr("Inclination %1°, version %2<br>").arg(r.inclination_deg, 0, 'f', 1)

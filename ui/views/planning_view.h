@@ -1,6 +1,6 @@
 // Planning: the femur with its head sphere, neck and shaft axes, the planned hole as the arrow and the fiducials.
 // A click on the surface places what the mode says (the entry, the direction's aim, a fiducial); spin boxes set
-// inclination and version; the clinical checks update with every edit; undo/redo; save.
+// inclination, version and the axis's offset from the head's centre; the clinical checks update with every edit; undo/redo; save.
 #pragma once
 
 #include <QWidget>
@@ -43,6 +43,8 @@ class PlanningView : public QWidget {
   QComboBox* mode_ = nullptr;
   QDoubleSpinBox* inclination_ = nullptr;
   QDoubleSpinBox* version_ = nullptr;
+  QDoubleSpinBox* offset_anterior_ = nullptr;
+  QDoubleSpinBox* offset_superior_ = nullptr;
   QLabel* checks_ = nullptr;
   QListWidget* fiducials_ = nullptr;
   QPoint press_;
