@@ -15,11 +15,11 @@
 #include "base/json_reader.h"
 #include "commands.h"
 #include "geometry/pose_json.h"
-#include "plan/femur_anatomy.h"
 #include "plan/plan.h"
 #include "registration/femur_tracker.h"
 #include "robot/hand_eye_io.h"
 #include "session/recording.h"
+#include "setup/live_setup.h"
 
 namespace hipnav::cli {
 namespace {
@@ -84,22 +84,11 @@ registration::RoiSphere parseRoi(const std::string& text) {
   return roi;
 }
 
-// The part of the femur a robot-held camera aimed at the hip sees: a sphere about the femoral head.
-std::shared_ptr<const registration::FemurModel> prepareFemur(const plan::LoadedPlan& loaded, double roi_radius_mm,
-                                                              const std::filesystem::path& cache) {
-  plan::AnatomyOptions anatomy_options;
-  anatomy_options.side = loaded.plan.side;
-  const plan::FemurAnatomy anatomy = plan::analyzeFemur(*loaded.model, anatomy_options);
-  registration::FemurModelOptions options;
-  options.region = {anatomy.head.centre_mm, roi_radius_mm + 30.0};
-  return registration::FemurModel::prepare(*loaded.model, options, cache);
-}
-
 int runRegister(const RegisterOptions& o) {
   const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
   const registration::RoiSphere roi = parseRoi(o.roi);
   const auto prepared_at = Clock::now();
-  const auto model = prepareFemur(loaded, roi.radius_mm, o.no_cache ? std::filesystem::path() :
+  const auto model = setup::prepareFemurForDepth(*loaded.model, loaded.plan.side, roi.radius_mm, o.no_cache ? std::filesystem::path() :
                                                          o.cache.empty() ? registration::defaultRegistrationCache() : std::filesystem::path(o.cache));
   std::cout << "femur model: " << model->surface().points.size() << " surface points, " << model->featurePointCount()
             << " descriptors" << (model->featuresFromCache() ? " (from the cache)" : "") << ", prepared in " << std::fixed
