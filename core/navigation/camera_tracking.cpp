@@ -2,6 +2,7 @@
 #include "navigation/camera_tracking.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <sstream>
 
 #include "base/error.h"
@@ -48,7 +49,6 @@ void CameraTracking::trackFemur(const std::optional<registration::RoiSphere>& ro
     return;
   }
   tracker_ = std::make_unique<registration::FemurTracker>(options_.femur_model, *roi, options_.tracker);
-  roi_ = *roi;
   last_base_from_cam_.reset();
   femur_.reset();
   statuses_["femur"] = {"femur", "reinitialising", "global registration in the region of interest", 0, std::nullopt};
@@ -62,6 +62,7 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
     done.push_back({name, sensors::headerOf(f)});
   };
   if (const auto* robot = std::get_if<sensors::RobotState>(frame.get()); robot && stream == "robot") {
+    noteClock("robot", robot->header);
     flange_.add(robot->header.device_time_ns, robot->base_from_ee);
     for (auto it = waiting_.begin(); it != waiting_.end();) {
       if (sensors::headerOf(*it->second).device_time_ns <= robot->header.device_time_ns) {
@@ -78,6 +79,7 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
   const bool used = (stream == "depth" && std::holds_alternative<sensors::DepthFrame>(*frame)) ||
                     (stream == "color" && std::holds_alternative<sensors::ColorFrame>(*frame));
   if (!used) return done;
+  noteClock(stream, sensors::headerOf(*frame));
   if (stream == "depth") last_depth_ = frame;
   const auto latest = flange_.latest();
   if (latest && sensors::headerOf(*frame).device_time_ns <= *latest) {
@@ -91,6 +93,25 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
   }
   waiting_[stream] = frame;
   return done;
+}
+
+void CameraTracking::noteClock(const std::string& stream, const sensors::FrameHeader& header) {
+  const std::int64_t offset = header.host_time_ns - header.device_time_ns;
+  auto [it, first] = clock_offset_ns_.try_emplace(stream, offset);
+  if (!first) it->second = std::min(it->second, offset);
+}
+
+bool CameraTracking::clocksAgree(const std::string& stream, std::string* why) const {
+  // Host stamps carry each device's transport delay, which is tens of milliseconds at most: clocks that differ by
+  // more are separate clocks, and a flange pose matched by device time would belong to another instant.
+  constexpr std::int64_t kMaxClockDifferenceNs = 100'000'000;
+  const auto robot = clock_offset_ns_.find("robot"), camera = clock_offset_ns_.find(stream);
+  if (robot == clock_offset_ns_.end() || camera == clock_offset_ns_.end()) return true;
+  const std::int64_t difference = std::llabs(robot->second - camera->second);
+  if (difference <= kMaxClockDifferenceNs) return true;
+  *why = "the robot's and the " + stream + " camera's clocks differ by " + std::to_string(difference / 1'000'000) +
+         " ms: flange poses cannot be matched to frames (synchronise them, e.g. PTP)";
+  return false;
 }
 
 void CameraTracking::setStatus(const std::string& name, std::string status, std::string reason, double quality,
@@ -122,9 +143,16 @@ void CameraTracking::processDepth(const sensors::DepthFrame& frame) {
   if (!tracker_) return;  // the status says why (no ROI yet)
   auto view = std::make_shared<CameraFemurView>();
   view->stamp = stamp;
+  view->device_time_ns = frame.header.device_time_ns;
   if (frozen) {
     femur_.reset();
     setStatus("femur", "frozen", "the depth camera repeats its last frame", 0, stamp);
+    return;
+  }
+  std::string clock_problem;
+  if (!clocksAgree("depth", &clock_problem)) {
+    femur_.reset();
+    setStatus("femur", "clock_mismatch", clock_problem, 0, stamp);
     return;
   }
   const auto base_from_ee = flange_.at(frame.header.device_time_ns);
@@ -145,7 +173,8 @@ void CameraTracking::processDepth(const sensors::DepthFrame& frame) {
   const registration::TrackingResult& r = view->result;
   if (r.pose_valid) view->base_from_femur = base_from_cam * r.cam_from_femur;
   // The region's points for display (a coarse stride: the view needs the shape, not every pixel).
-  if (r.roi_points > 0) view->roi_points_mm = registration::cropToRoi(frame, roi_, options_.display_stride);
+  view->roi = tracker_->roi();
+  if (r.roi_points > 0) view->roi_points_mm = registration::cropToRoi(frame, view->roi, options_.display_stride);
   std::ostringstream quality;
   quality.precision(3);
   quality << "fitness " << r.fitness << ", RMSE " << r.rmse_mm << " mm";
@@ -164,6 +193,11 @@ void CameraTracking::processColor(const sensors::ColorFrame& frame) {
   const std::string name = marker1StatusName();
   if (freeze_.frozen("color", frame.header, sampleBytes(frame.rgb))) {
     setStatus(name, "frozen", "the colour camera repeats its last image", 0, stamp);
+    return;
+  }
+  std::string clock_problem;
+  if (!clocksAgree("color", &clock_problem)) {
+    setStatus(name, "clock_mismatch", clock_problem, 0, stamp);
     return;
   }
   const auto base_from_ee = flange_.at(frame.header.device_time_ns);

@@ -42,7 +42,9 @@ struct CameraFemurView {
   std::optional<geometry::Rigid3> base_from_femur;  // with a valid pose and the flange pose of the frame's instant
   std::optional<geometry::Rigid3> base_from_cam;    // the flange pose of the frame's instant, when there was one
   TimePoint stamp{};                                 // the frame's host time
+  std::int64_t device_time_ns = 0;                   // and its device time
   std::vector<Eigen::Vector3f> roi_points_mm;        // the ROI's points (camera frame), for display
+  registration::RoiSphere roi;                       // the region tracked in this frame (it follows the camera's motion)
 };
 
 // marker1 as the camera's colour sensor saw it.
@@ -66,8 +68,6 @@ class CameraTracking {
   // nothing stops the femur tracker. Throws InvalidInput for a bad ROI.
   void trackFemur(const std::optional<registration::RoiSphere>& roi);
   bool trackingFemur() const { return tracker_ != nullptr; }
-  // The region the femur tracker uses (while trackingFemur()).
-  const registration::RoiSphere& roi() const { return roi_; }
 
   const std::shared_ptr<const CameraFemurView>& femur() const { return femur_; }  // the newest depth frame's
   const std::optional<CameraMarkerView>& marker1() const { return marker1_; }      // the newest good sighting
@@ -91,7 +91,11 @@ class CameraTracking {
   struct Detector;
   std::unique_ptr<Detector> detector_;
   std::unique_ptr<registration::FemurTracker> tracker_;
-  registration::RoiSphere roi_;
+  // Clocks: flange poses are paired with camera frames by device time, which needs the two devices on one clock
+  // (PTP, or the simulator's). The smallest host-minus-device offset of each stream shows whether they are.
+  std::map<std::string, std::int64_t> clock_offset_ns_;
+  void noteClock(const std::string& stream, const sensors::FrameHeader& header);
+  bool clocksAgree(const std::string& stream, std::string* why) const;
   PoseHistory flange_{1'000'000'000, 60'000'000};  // base_from_ee
   std::optional<geometry::Rigid3> last_base_from_cam_;  // of the last depth frame tracked
   FreezeDetector freeze_;

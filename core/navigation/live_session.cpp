@@ -191,6 +191,12 @@ void LiveSession::run(std::stop_token stop) {
       }
     }
     navigator_->process(item->stream, item->frame);
+    if (keeper_) {
+      if (auto view = navigator_->cameraView(); view && view != kept_view_) {
+        kept_view_ = view;
+        if (std::optional<std::string> line = keeper_->update(*view)) logLocked("robot: " + *line);
+      }
+    }
     ++frames_;
     ++frame_counts_[item->stream];
     arrivals_[item->stream].push_back(last_frame_wall_);

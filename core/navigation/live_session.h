@@ -17,6 +17,7 @@
 #include "base/time.h"
 #include "geometry/rigid3.h"
 #include "navigation/navigator.h"
+#include "navigation/view_keeper.h"
 #include "sensors/source.h"
 
 namespace hipnav::navigation {
@@ -75,6 +76,8 @@ class LiveSession {
   LiveSession(const LiveSession&) = delete;
   LiveSession& operator=(const LiveSession&) = delete;
 
+  // The depth path with an arm the workstation commands: keep the camera's view free (before start()).
+  void setViewKeeper(std::unique_ptr<ViewKeeper> keeper) { keeper_ = std::move(keeper); }
   void start();
   void stop();  // the source and the worker; idempotent
   bool finished() const;  // the source ended (or failed) and the worker has processed every frame
@@ -96,6 +99,8 @@ class LiveSession {
 
   std::unique_ptr<sensors::Source> source_;
   std::unique_ptr<Navigator> navigator_;
+  std::unique_ptr<ViewKeeper> keeper_;
+  std::shared_ptr<const CameraFemurView> kept_view_;  // the last depth frame the keeper saw
   LiveSessionOptions options_;
   double max_pose_age_ms_ = 100;  // the plan's, set before any thread starts
   std::shared_ptr<sensors::FrameQueue> queue_;

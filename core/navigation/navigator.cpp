@@ -146,10 +146,17 @@ std::optional<Rigid3> Navigator::stillMean(const std::deque<Sighting>& sightings
     return fail("seen in " + std::to_string(poses.size()) + " frames of the last " + std::to_string(options_.align_window_s) +
                 " s, " + std::to_string(kMinSightings) + " needed");
   const Rigid3 mean = geometry::meanPose(poses);
-  double spread = 0;
-  for (const Rigid3& p : poses) spread = std::max(spread, geometry::translationDistance(p, mean));
-  if (spread > options_.align_spread_mm)
-    return fail("moved " + std::to_string(spread) + " mm within " + std::to_string(options_.align_window_s) + " s; hold still");
+  double spread = 0, turn = 0;
+  for (const Rigid3& p : poses) {
+    spread = std::max(spread, geometry::translationDistance(p, mean));
+    turn = std::max(turn, geometry::rotationDistance(p, mean));
+  }
+  // A pose flipped by a single tag's ambiguity moves little but turns far: both must stay within bounds.
+  constexpr double kMaxTurnRad = 1.0 * M_PI / 180;
+  if (spread > options_.align_spread_mm || turn > kMaxTurnRad)
+    return fail("moved " + std::to_string(spread) + " mm and turned " + std::to_string(turn * 180 / M_PI) + " deg within " +
+                std::to_string(options_.align_window_s) + " s (limits " + std::to_string(options_.align_spread_mm) +
+                " mm, 1 deg); hold still");
   return mean;
 }
 

@@ -41,6 +41,7 @@ void FemurTracker::setRoi(const RoiSphere& roi) {
 }
 
 void FemurTracker::cameraMoved(const geometry::Rigid3& cam_now_from_cam_before) {
+  roi_.centre_mm = cam_now_from_cam_before * roi_.centre_mm;  // the region is about the femur, not the camera
   if (last_) last_ = cam_now_from_cam_before * *last_;
   if (last_known_) last_known_ = cam_now_from_cam_before * *last_known_;
   if (table_) {

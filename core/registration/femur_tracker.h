@@ -61,9 +61,10 @@ class FemurTracker {
   TrackingResult update(const sensors::DepthFrame& frame);
   void setRoi(const RoiSphere& roi);  // restarts from global registration
   // The camera moved by cam_now_from_cam_before since the last frame (a robot-held camera: the arm's forward
-  // kinematics and the hand-eye calibration). The warm start, the last known pose and the table plane move with
-  // it, so tracking goes on through the motion instead of seeing the femur jump.
+  // kinematics and the hand-eye calibration). The warm start, the last known pose, the table plane and the region
+  // of interest move with it, so tracking goes on through the motion instead of seeing the femur jump or leave.
   void cameraMoved(const geometry::Rigid3& cam_now_from_cam_before);
+  const RoiSphere& roi() const { return roi_; }  // in the camera's frame now
   TrackingState state() const { return state_; }
 
  private:

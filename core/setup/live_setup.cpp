@@ -53,6 +53,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   navigation::RigCalibration rig;
   const bool simulated = source.extension() == ".json";
   bool depth_possible = false, ir_sensor = false;  // for FemurTracking::automatic
+  std::shared_ptr<robot::RobotArm> live_arm;       // an arm the workstation commands
   if (simulated) {
     const sim::LoadedScenario loaded = sim::loadScenario(source, resourceDir());
     const sim::Scenario& scenario = loaded.scenario;
@@ -63,6 +64,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
       if (t.on_drill) options.drill_target = t.definition;
     options.touch_fiducials = scenario.drill.touch_fiducials;
     auto sim_source = std::make_unique<sim::SimSource>(scenario, sim::SimSourceOptions{.realtime = true, .duration_s = 0});
+    live_arm = sim_source->liveArm();
     const sim::RigCalibration& c = sim_source->calibration();
     rig = navigation::RigCalibration{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}};
     src = std::move(sim_source);
@@ -110,6 +112,10 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   auto navigator = std::make_unique<navigation::Navigator>(plan, rig, options);
   opened.session = std::make_unique<navigation::LiveSession>(std::move(src), std::move(navigator),
                                                              navigation::LiveSessionOptions{.auto_operate = request.auto_operate});
+  if (depth && live_arm) {
+    opened.session->setViewKeeper(std::make_unique<navigation::ViewKeeper>(live_arm, *rig.ee_from_cam, options.femur_model->bounds()));
+    opened.description += " (the arm keeps the view free)";
+  }
   return opened;
 }
 

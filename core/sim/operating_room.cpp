@@ -1,6 +1,7 @@
 // The room's layout, the scripted motions (femur, headset, drill, occluders, digitizer) and the ground truth. The
 // sensors are rendered in ir_render.cpp (ToF, stereo IR) and camera_render.cpp (depth, colour).
 #include "sim/operating_room.h"
+#include "sim/live_arm.h"
 
 #include <algorithm>
 #include <cmath>
@@ -277,6 +278,10 @@ void OperatingRoom::buildArmTrack() {
                        start.message + ")");
   robot::SimulatedArmOptions arm_options;
   arm_options.velocity_scale = s.robot.arm_velocity_scale;
+  if (s.robot.workstation_control) {
+    live_arm_ = std::make_shared<LiveArm>(track->model, start.q, arm_options);
+    return;
+  }
   robot::SimulatedArm arm(track->model, start.q, arm_options);
   robot::OcclusionAvoidance avoidance(track->model, s.robot.ee_from_cam);
   arm_track_ = track;
@@ -323,9 +328,11 @@ void OperatingRoom::buildArmTrack() {
   }
 }
 
+std::shared_ptr<robot::RobotArm> OperatingRoom::liveArm() const { return live_arm_; }
+
 std::vector<double> OperatingRoom::armJoints(double t_s) const {
-  if (!arm_track_) return {};
-  const robot::JointVector q = arm_track_->at(t_s);
+  if (!arm_track_ && !live_arm_) return {};
+  const robot::JointVector q = live_arm_ ? live_arm_->jointsAt(t_s) : arm_track_->at(t_s);
   return {q.data(), q.data() + q.size()};
 }
 
@@ -531,7 +538,10 @@ Truth OperatingRoom::truth(double t_s) const {
   truth.world_from_anchor = worldFromTof(0) * calibration_.holo_from_tof.inverse();
   truth.world_from_pv = truth.world_from_holo * calibration_.holo_from_pv;
   truth.world_from_stereo_left = truth.world_from_holo * calibration_.holo_from_stereo_left;
-  if (arm_track_) {
+  if (live_arm_) {
+    truth.world_from_ee = world_from_base_ * live_arm_->model().forward(live_arm_->jointsAt(t_s));
+    truth.world_from_cam = truth.world_from_ee * scenario_.robot.ee_from_cam;
+  } else if (arm_track_) {
     truth.world_from_ee = world_from_base_ * arm_track_->model.forward(arm_track_->at(t_s));
     truth.world_from_cam = truth.world_from_ee * scenario_.robot.ee_from_cam;
   } else {

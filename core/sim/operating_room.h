@@ -11,6 +11,7 @@
 #include <string>
 
 #include "model/mesh.h"
+#include "robot/robot_arm.h"
 #include "sensors/frames.h"
 #include "sim/rasterizer.h"
 #include "sim/raycaster.h"
@@ -61,6 +62,8 @@ struct Truth {
   bool settled = true;     // false while the hexapod is moving
 };
 
+class LiveArm;
+
 class OperatingRoom {
  public:
   // Loads the femur model. Throws FileError / FormatError.
@@ -108,6 +111,9 @@ class OperatingRoom {
   double depthRateHz() const { return scenario_.depth_camera.rate_hz; }
   // With robot.arm: the arm's joints at t (radians, 7), the camera following them; empty without the arm.
   std::vector<double> armJoints(double t_s) const;
+  // With robot.control "workstation": the arm the workstation commands (nothing otherwise). Asking for the truth or
+  // a frame at t steps it to t.
+  std::shared_ptr<robot::RobotArm> liveArm() const;
 
  private:
   struct CameraState;
@@ -189,6 +195,7 @@ class OperatingRoom {
   std::unique_ptr<CameraState, CameraStateDeleter> depth_state_, color_state_, pv_state_;
   struct ArmTrack;  // the simulated arm's joints over the run (robot.arm), operating_room.cpp
   std::shared_ptr<const ArmTrack> arm_track_;
+  std::shared_ptr<LiveArm> live_arm_;
 };
 
 // A camera pose at `eye` looking at `target` (camera +z forward, +y down in the image, x right), world frame.

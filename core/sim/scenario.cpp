@@ -379,6 +379,14 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
     s.robot.avoid_occlusion = r->boolean("avoid_occlusion", s.robot.avoid_occlusion);
     s.robot.arm = r->boolean("arm", s.robot.arm || s.robot.avoid_occlusion);
     if (s.robot.avoid_occlusion && !s.robot.arm) r->fail("arm", "avoid_occlusion needs the arm (arm: true)");
+    if (r->has("control")) {
+      const std::string control = r->string("control");
+      if (control != "scenario" && control != "workstation") r->fail("control", "'scenario' or 'workstation', not '" + control + "'");
+      s.robot.workstation_control = control == "workstation";
+      if (s.robot.workstation_control && s.robot.avoid_occlusion)
+        r->fail("control", "the workstation controls the arm: the scenario's own avoid_occlusion is off");
+      if (s.robot.workstation_control) s.robot.arm = true;
+    }
     s.robot.arm_velocity_scale = positive(*r, "arm_velocity_scale", s.robot.arm_velocity_scale, 1);
     s.robot.avoid_femur_radius_mm = positive(*r, "avoid_femur_radius_mm", s.robot.avoid_femur_radius_mm, 300);
     collect(*r, loaded.warnings);

@@ -173,6 +173,9 @@ struct RobotSpec {
   // default): the camera stays still, as before.
   bool arm = false;
   bool avoid_occlusion = false;
+  // control "workstation": the arm is not scripted but commanded live by the workstation (OperatingRoom::liveArm();
+  // live runs only: the frames then depend on its commands). "scenario" (the default): simulated once beforehand.
+  bool workstation_control = false;
   double arm_velocity_scale = 0.5;  // of the joint speed limits
   // The sphere about the femoral head the avoidance keeps in view: the registration's cone ends at the prepared
   // femur's bounds (its ROI radius + 30 mm, so 100 mm with the usual 70 mm ROI).

@@ -29,6 +29,8 @@ class SimSource : public sensors::Source {
   double frameTime(const std::string& stream, std::uint64_t sequence) const;
   // The rig's fixed calibrations, which a real workstation would have on file.
   const RigCalibration& calibration() const { return room_.calibration(); }
+  // The arm the workstation commands (scenario robot.control "workstation"), else nothing.
+  std::shared_ptr<robot::RobotArm> liveArm() const { return room_.liveArm(); }
   std::uint64_t skippedFrames() const { return skipped_.load(); }
 
  protected:

@@ -86,10 +86,10 @@ TEST(WidgetsRender, TheDepthImagePicksThePointUnderTheClick) {
   EXPECT_NEAR((*right - (surface + 20 * surface.normalized())).norm(), 0, 1e-6);
   EXPECT_FALSE(w.pick(QPointF(10, 240)).has_value()) << "no depth there";
   EXPECT_FALSE(w.pick(QPointF(700, 240)).has_value()) << "outside the widget's image";
-  // The ROI: 70 mm at 720 mm deep is a 55 px circle about the image centre.
+  // The ROI: a 70 mm sphere 720 mm deep outlines a 56 px circle about the image centre.
   w.setRoi(registration::RoiSphere{{0, 0, 720}, 70});
   const QImage image = w.grab().toImage();
-  const QColor on_circle = image.pixelColor(320 + static_cast<int>(std::lround(570.3 * 70 / 720)), 240);
+  const QColor on_circle = image.pixelColor(320 + static_cast<int>(std::lround(570.3 * 70 / std::sqrt(720.0 * 720 - 70 * 70))), 240);
   EXPECT_GT(on_circle.red(), 180);
   EXPECT_LT(on_circle.blue(), 120) << "yellow";
 }

@@ -103,7 +103,13 @@ MonitoringView::MonitoringView(QWidget* parent) : QWidget(parent), scene_(std::m
   // The depth camera's image (the depth path's stage 3): a click on the femoral head selects the region.
   depth_image_ = new DepthImageWidget;
   connect(depth_image_, &DepthImageWidget::centrePicked, this, [this](const Eigen::Vector3d& c) {
-    command(QString("select_roi %1 %2 %3 %4").arg(c.x(), 0, 'f', 1).arg(c.y(), 0, 'f', 1).arg(c.z(), 0, 'f', 1).arg(roi_radius_->value(), 0, 'f', 0));
+    // Only while the region is chosen or registered: a stray click while drilling must not restart the stages.
+    const guidance::Stage stage = last_.update.stage;
+    if (stage != guidance::Stage::select_roi && stage != guidance::Stage::register_femur) {
+      reply_->setText(tr("The region of interest is selected in stages 3 and 4; say 'back' to return there"));
+      return;
+    }
+    command(QString("select_roi %1 %2 %3 %4").arg(c.x(), 0, 'f', 1).arg(c.y(), 0, 'f', 1).arg(c.z(), 0, 'f', 1).arg(roi_radius_->value(), 0, 'f', 1));
   });
   roi_radius_ = new QDoubleSpinBox;
   roi_radius_->setRange(10, 300);
@@ -375,8 +381,13 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
 
   const int stage = static_cast<int>(s.update.stage);
   if (depth_path_) {
-    depth_image_->setFrame(s.latest_depth);
-    depth_image_->setRoi(s.roi ? std::optional<registration::RoiSphere>({s.roi->centre_mm, s.roi->radius_mm}) : std::nullopt);
+    // Shaded only while shown (a few milliseconds a frame on this machine).
+    if (target_tabs_->currentIndex() == 1) depth_image_->setFrame(s.latest_depth);
+    // The region as tracked now (it follows the camera's motion), else as selected.
+    std::optional<registration::RoiSphere> roi;
+    if (s.camera_view) roi = s.camera_view->roi;
+    else if (s.roi) roi = registration::RoiSphere{s.roi->centre_mm, s.roi->radius_mm};
+    depth_image_->setRoi(roi);
     // The depth image while the region is chosen, the target once navigating; the operator may switch between.
     if (stage != shown_stage_ && s.update.stage == guidance::Stage::select_roi) target_tabs_->setCurrentIndex(1);
     if (stage != shown_stage_ && s.update.stage == guidance::Stage::navigate) target_tabs_->setCurrentIndex(0);

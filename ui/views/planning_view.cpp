@@ -58,6 +58,7 @@ PlanningView::PlanningView(PlanDocument& document, QWidget* parent)
     (*box)->setDecimals(1);
     (*box)->setSingleStep(0.5);
     (*box)->setSuffix(" mm");
+    (*box)->setKeyboardTracking(false);  // one edit when the value is entered, not one per keystroke
   }
   offset_anterior_->setToolTip(tr("Where the axis passes the femoral head's centre: + anterior of it"));
   offset_superior_->setToolTip(tr("Where the axis passes the femoral head's centre: + superior of it"));

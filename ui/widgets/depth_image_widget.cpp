@@ -3,6 +3,7 @@
 #include <QMouseEvent>
 #include <QPainter>
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 namespace hipnav::ui {
@@ -108,15 +109,21 @@ void DepthImageWidget::paintEvent(QPaintEvent*) {
   const QRectF r = imageRect();
   p.drawImage(r, image_);
   const sensors::DepthFrame* d = depthOf(frame_);
-  if (!roi_ || !d || !(roi_->centre_mm.z() > 0)) return;
-  // The sphere's outline in the image: its centre projected, its radius at the centre's depth.
-  const sensors::PinholeIntrinsics& k = d->intrinsics;
-  const double sx = r.width() / d->depth_mm.width, sy = r.height() / d->depth_mm.height;
-  const Eigen::Vector3d& c = roi_->centre_mm;
-  const QPointF centre(r.left() + (k.cx + k.fx * c.x() / c.z() + 0.5) * sx, r.top() + (k.cy + k.fy * c.y() / c.z() + 0.5) * sy);
-  const double rx = k.fx * roi_->radius_mm / c.z() * sx, ry = k.fy * roi_->radius_mm / c.z() * sy;
+  if (!roi_ || !d) return;
   p.setRenderHint(QPainter::Antialiasing);
   p.setPen(QPen(QColor(240, 200, 40), 2));
+  const Eigen::Vector3d& c = roi_->centre_mm;
+  const double rr = roi_->radius_mm;
+  if (!(c.z() > rr)) {  // the camera inside or beside the sphere: it may cover the whole view
+    p.drawRect(r.adjusted(1, 1, -1, -1));
+    return;
+  }
+  // The sphere's outline about its projected centre: radius f R / sqrt(z^2 - R^2) (exact on the optical axis).
+  const sensors::PinholeIntrinsics& k = d->intrinsics;
+  const double sx = r.width() / d->depth_mm.width, sy = r.height() / d->depth_mm.height;
+  const QPointF centre(r.left() + (k.cx + k.fx * c.x() / c.z() + 0.5) * sx, r.top() + (k.cy + k.fy * c.y() / c.z() + 0.5) * sy);
+  const double extent = rr / std::sqrt(c.z() * c.z() - rr * rr);
+  const double rx = k.fx * extent * sx, ry = k.fy * extent * sy;
   p.drawEllipse(centre, rx, ry);
   p.drawLine(centre - QPointF(6, 0), centre + QPointF(6, 0));
   p.drawLine(centre - QPointF(0, 6), centre + QPointF(0, 6));

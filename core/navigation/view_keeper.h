@@ -1,0 +1,35 @@
+// Keeps the robot-held camera's view of the femur free (the second seed's occlusion avoidance): every depth frame's
+// obstacle report, carried into the robot base's frame with the flange pose of its instant, goes to the view
+// planner (robot::OcclusionAvoidance); a new free, reachable view is sent to the arm, a view that cannot be freed
+// stops the arm and says so. The femur tracker follows the camera's motion through the flange poses.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "navigation/camera_tracking.h"
+#include "robot/robot_arm.h"
+#include "robot/view_planner.h"
+
+namespace hipnav::navigation {
+
+class ViewKeeper {
+ public:
+  // `femur_region`: the prepared femur's bounding sphere (femur frame), the end of the cone kept free.
+  // Throws InvalidInput without an arm.
+  ViewKeeper(std::shared_ptr<robot::RobotArm> arm, geometry::Rigid3 ee_from_cam, registration::ModelRegion femur_region);
+  // One tracked depth frame; returns what it did worth a log line (a new plan, no reachable view), else nothing.
+  std::optional<std::string> update(const CameraFemurView& view);
+  int plansMade() const { return avoidance_.plansMade(); }
+
+ private:
+  std::shared_ptr<robot::RobotArm> arm_;
+  geometry::Rigid3 ee_from_cam_;
+  registration::ModelRegion region_;
+  robot::OcclusionAvoidance avoidance_;
+  std::optional<geometry::Rigid3> base_from_femur_;  // the last registered pose: the femur stays while the view is lost
+  robot::OcclusionAvoidance::Action last_action_ = robot::OcclusionAvoidance::Action::none;
+};
+
+}  // namespace hipnav::navigation

@@ -1,0 +1,96 @@
+// The seed's 'Author + Obstacle' run, live: the workstation tracks the femur from the robot-held camera, a hand
+// enters the cone, the workstation's obstacle report makes the arm move the camera to a free view, and tracking
+// resumes; the guidance is never green while the femur is not tracked.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <thread>
+
+#include "plan/plan.h"
+#include "setup/live_setup.h"
+#include "sim/sim_source.h"
+#include "support/temp_dir.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using hipnav::testing::sourceDir;
+
+TEST(OcclusionAvoidance, TheArmMovesTheCameraToAFreeViewAndTrackingResumes) {
+  const plan::LoadedPlan loaded = plan::loadPlan(sourceDir() / "plans/demo.plan.json");
+  setup::SessionRequest request;
+  request.source = (sourceDir() / "resources/scenarios/navigate-depth-obstacle.json").string();
+  setup::OpenedSession opened = setup::openSession(request, loaded.plan);
+  ASSERT_EQ(opened.femur_source, guidance::FemurSource::depth_camera);
+  LiveSession& session = *opened.session;
+  auto* sim = dynamic_cast<sim::SimSource*>(&session.source());
+  ASSERT_NE(sim, nullptr);
+  session.start();
+
+  std::optional<double> blocked_at, free_at, resumed_at;
+  bool was_lost_after_block = false;
+  int green_while_not_ok = 0, snapshots = 0;
+  std::vector<double> entry_error_after_mm, registration_error_after_mm;
+  std::shared_ptr<const CameraFemurView> last_view;
+  std::vector<std::string> log;
+  Eigen::Vector3d camera_start = Eigen::Vector3d::Zero(), camera_end = Eigen::Vector3d::Zero();
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (!session.finished() && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(15));
+    const SessionSnapshot s = session.snapshot();
+    for (const LogLine& l : session.takeLog()) log.push_back(l.text);
+    if (s.frames == 0) continue;
+    const double t = s.session_s;  // the simulated time, to within the first frame's rendering
+    if (t > 15.5) break;
+    const sim::Truth truth = sim->truth(t);
+    if (snapshots++ == 0) camera_start = truth.world_from_cam.translation();
+    camera_end = truth.world_from_cam.translation();
+    bool femur_ok = false;
+    for (const SourceStatus& src : s.update.sources)
+      if (src.name == "femur") femur_ok = src.status == "ok";
+    if (!femur_ok && (s.update.guidance.head == guidance::Indicator::green || s.update.guidance.shaft == guidance::Indicator::green))
+      ++green_while_not_ok;
+    if (!blocked_at && truth.cone_blocked && s.update.navigating) blocked_at = t;
+    if (blocked_at && !free_at && !truth.cone_blocked) free_at = t;
+    if (blocked_at && !femur_ok) was_lost_after_block = true;
+    if (blocked_at && free_at && femur_ok && !resumed_at) resumed_at = t;
+    // After recovery: the registration in the camera frame (the registration issue's bound) at the frame's own
+    // instant, and the femur in the anchor (which adds the marker1 link's error and the hand-eye calibration's).
+    if (resumed_at && t > *resumed_at + 0.5 && s.camera_view && s.camera_view->result.pose_valid &&
+        s.camera_view != last_view) {
+      last_view = s.camera_view;
+      const sim::Truth at_frame = sim->truth(static_cast<double>(s.camera_view->device_time_ns) * 1e-9);
+      const geometry::Rigid3 cam_from_femur = at_frame.world_from_cam.inverse() * at_frame.world_from_femur;
+      registration_error_after_mm.push_back(
+          (s.camera_view->result.cam_from_femur * loaded.plan.entry_mm - cam_from_femur * loaded.plan.entry_mm).norm());
+      if (s.anchor_from_femur) {
+        const geometry::Rigid3 truth_anchor_from_femur = truth.world_from_anchor.inverse() * truth.world_from_femur;
+        entry_error_after_mm.push_back((*s.anchor_from_femur * loaded.plan.entry_mm - truth_anchor_from_femur * loaded.plan.entry_mm).norm());
+      }
+    }
+  }
+  session.stop();
+  for (const std::string& line : log)
+    if (line.rfind("robot:", 0) == 0) std::cout << line << '\n';
+  ASSERT_TRUE(blocked_at.has_value()) << "the hand never entered the cone while navigating";
+  ASSERT_TRUE(free_at.has_value()) << "the view never came free";
+  std::cout << "cone blocked at " << *blocked_at << " s, free at " << *free_at << " s, tracking "
+            << (resumed_at ? "resumed at " + std::to_string(*resumed_at) + " s" : std::string("never resumed"))
+            << (was_lost_after_block ? " (lost in between)" : " (never lost)") << "; camera moved "
+            << (camera_end - camera_start).norm() << " mm\n";
+  // Printed, not asserted: the time to a free view depends on how the hand sweeps and on the machine's load.
+  EXPECT_GT((camera_end - camera_start).norm(), 30.0) << "the arm moved the camera";
+  ASSERT_TRUE(resumed_at.has_value()) << "tracking never resumed";
+  EXPECT_EQ(green_while_not_ok, 0) << "green while the femur was not tracked";
+  ASSERT_GT(registration_error_after_mm.size(), 20u);
+  double mean = 0;
+  for (double e : registration_error_after_mm) mean += e / static_cast<double>(registration_error_after_mm.size());
+  std::sort(entry_error_after_mm.begin(), entry_error_after_mm.end());
+  std::cout << "after recovery, from the moved camera: registration error at the entry " << mean << " mm mean over "
+            << registration_error_after_mm.size() << " frames; the anchored femur "
+            << (entry_error_after_mm.empty() ? 0.0 : entry_error_after_mm[entry_error_after_mm.size() / 2]) << " mm median\n";
+  EXPECT_LT(mean, 0.5) << "the registration issue's bound";
+}
+
+}  // namespace
+}  // namespace hipnav::navigation
