@@ -111,7 +111,12 @@ class NavigatorDepthTest : public ::testing::Test {
   static void play(Navigator& nav, std::map<std::string, double>* accepted,
                    const std::function<bool(const Item&)>& filter,
                    const std::function<void(const AnchoredTracking::Processed&, double t_s, const NavigationUpdate&)>& check) {
-    for (const Item& item : session()) {
+    play(nav, session(), accepted, filter, check);
+  }
+  static void play(Navigator& nav, const std::vector<Item>& items, std::map<std::string, double>* accepted,
+                   const std::function<bool(const Item&)>& filter,
+                   const std::function<void(const AnchoredTracking::Processed&, double t_s, const NavigationUpdate&)>& check) {
+    for (const Item& item : items) {
       if (filter && !filter(item)) continue;
       for (const auto& done : nav.process(item.stream, item.frame))
         check(done, static_cast<double>(done.header.device_time_ns) * 1e-9, nav.update(hostTime(done.header)));
@@ -193,6 +198,39 @@ TEST_F(NavigatorDepthTest, NeverGreenAfterTheDepthCameraStops) {
   EXPECT_NE(u.guidance.reason.find("femur"), std::string::npos) << u.guidance.reason;
 }
 
+// A depth camera that repeats its last frame (its clock still advancing), or a robot that stops reporting its
+// flange: the femur is not tracked from the next depth frame on, and the guidance never green.
+TEST_F(NavigatorDepthTest, NeverGreenOnAFrozenDepthCameraOrWithoutTheRobot) {
+  const double from_s = 10.0;
+  for (const std::string fault : {"frozen", "no_robot_pose"}) {
+    std::vector<Item> items = session();
+    sensors::FramePtr frozen;
+    for (Item& item : items) {
+      if (item.stream != "depth" || item.t_s < from_s || fault != "frozen") continue;
+      if (!frozen) frozen = item.frame;
+      auto copy = std::make_shared<sensors::Frame>(*frozen);
+      sensors::headerOf(*copy) = sensors::headerOf(*item.frame);  // the same image at the new frame's time
+      item.frame = copy;
+    }
+    Navigator nav(plan_, rig(), options());
+    int late_green = 0, tracked_before = 0;
+    std::string late_status;
+    play(nav, items, nullptr, [&](const Item& item) { return !(fault == "no_robot_pose" && item.stream == "robot" && item.t_s > from_s); },
+         [&](const AnchoredTracking::Processed&, double t_s, const NavigationUpdate& u) {
+           if (t_s < from_s && u.guidance.tracked()) ++tracked_before;
+           if (t_s > from_s + 0.1) {
+             if (u.guidance.head == guidance::Indicator::green || u.guidance.shaft == guidance::Indicator::green) ++late_green;
+             for (const SourceStatus& src : u.sources)
+               if (src.name == "femur") late_status = src.status;
+           }
+         });
+    EXPECT_GT(tracked_before, 10) << fault;
+    EXPECT_EQ(late_green, 0) << fault;
+    EXPECT_EQ(late_status, fault);
+    EXPECT_FALSE(nav.frames().hasFrame("femur") && nav.frames().resolve("anchor", "femur").ok()) << fault << ": the femur's edge is gone";
+  }
+}
+
 // Without the hand-eye calibration or the model the depth path cannot work: refused at construction, saying why.
 TEST_F(NavigatorDepthTest, RefusesWhatCannotWork) {
   try {
@@ -209,8 +247,8 @@ TEST_F(NavigatorDepthTest, RefusesWhatCannotWork) {
   EXPECT_THROW(Navigator(plan_, rig(), o), InvalidInput);
 }
 
-// The ROI must lie in front of the camera; the stages cannot be skipped; 'link' without marker1 in view is refused
-// with the reason.
+// The ROI must lie in front of the camera; the stages cannot be skipped: 'link' before the femur is registered is
+// refused with the stage needed first.
 TEST_F(NavigatorDepthTest, CommandsOutOfOrderOrWithoutTheirDataAreRefused) {
   Navigator nav(plan_, rig(), options());
   EXPECT_FALSE(nav.command("register").accepted);
@@ -231,7 +269,9 @@ TEST_F(NavigatorDepthTest, CommandsOutOfOrderOrWithoutTheirDataAreRefused) {
   EXPECT_TRUE(nav.command("register").accepted);
   const guidance::CommandReply next = nav.command("next");
   EXPECT_FALSE(next.accepted) << "no depth frame registered yet";
-  EXPECT_FALSE(nav.command("link").accepted);
+  const guidance::CommandReply link = nav.command("link");
+  EXPECT_FALSE(link.accepted);
+  EXPECT_NE(link.message.find("register the femur"), std::string::npos) << "stage 4 comes first: " << link.message;
 }
 
 // The region the automatic operator selects lies about the femoral head (the camera was placed aiming at it).
