@@ -311,6 +311,10 @@ guidance::CommandReply Navigator::command(std::string_view text) {
       workflow_.amendLastReply(reply);
     } else if (reply.action == "select_roi") {
       camera_->trackFemur(std::nullopt);  // a new region: registered again by 'register'
+      tracking_.graph().removeTransform("anchor", "femur");
+    } else if (reply.action == "touch") {
+      reply = {false, "touch refused: fiducials are touched to register the femur's IR target; the depth camera registers it by itself", ""};
+      workflow_.amendLastReply(reply);
     } else if (reply.action == "register") {
       const guidance::RegionOfInterest& roi = *workflow_.roi();
       camera_->trackFemur(registration::RoiSphere{roi.centre_mm, roi.radius_mm});

@@ -267,6 +267,7 @@ TEST_F(NavigatorDepthTest, CommandsOutOfOrderOrWithoutTheirDataAreRefused) {
   EXPECT_NE(behind.message.find("in front of the camera"), std::string::npos) << behind.message;
   EXPECT_TRUE(nav.command("select_roi 0 0 700 70").accepted);
   EXPECT_TRUE(nav.command("register").accepted);
+  EXPECT_FALSE(nav.command("touch").accepted) << "no fiducials are touched on the depth path";
   const guidance::CommandReply next = nav.command("next");
   EXPECT_FALSE(next.accepted) << "no depth frame registered yet";
   const guidance::CommandReply link = nav.command("link");
