@@ -348,8 +348,10 @@ NavigationUpdate Navigator::update(TimePoint now) const {
     const auto status = camera_->statuses().find("femur");
     u.registration.registered = facts(now).femur_registered;
     // The state only: the fit's numbers change every frame and are in the sources' reasons.
+    const bool stale = status->second.status == "ok";  // a valid pose, but older than the pose age now
     u.registration.message = u.registration.registered ? "femur registered by the depth camera (tracking)"
-                                                       : "femur not registered: " + status->second.status;
+                             : stale ? "femur not registered: no fresh depth frame"
+                                     : "femur not registered: " + status->second.status;
     for (const auto& [name, s] : camera_->statuses()) u.sources.push_back(s);
   } else if (!registration_.registered && registration_.touched < options_.touch_fiducials.size()) {
     u.registration.next_fiducial = options_.touch_fiducials[registration_.touched];
