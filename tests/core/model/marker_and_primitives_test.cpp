@@ -2,6 +2,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include "base/error.h"
 #include "model/marker.h"
 #include "model/mesh.h"
@@ -57,12 +59,19 @@ TEST(Marker, ShippedDefinitionsLoad) {
   }
   ASSERT_NE(cube.findTag(4), nullptr);
   EXPECT_EQ(cube.findTag(0), nullptr);
+  // marker1 and marker2: 2 x 2 boards of 50 mm tags 70 mm apart, no id shared with the cube or each other.
   const MarkerDefinition marker1 = loadMarker(sourceDir() / "resources/tools/marker1.json");
-  ASSERT_EQ(marker1.tags.size(), 1u);
-  EXPECT_EQ(marker1.tags[0].size_mm, 60);
-  const MarkerDefinition marker2 = loadMarker(sourceDir() / "resources/tools/marker2.json");  // a 2 x 2 board
-  ASSERT_EQ(marker2.tags.size(), 4u);
-  for (const auto& tag : marker2.tags) EXPECT_NEAR(tag.marker_from_tag.translation().norm(), 35 * std::sqrt(2.0), 1e-9);
+  const MarkerDefinition marker2 = loadMarker(sourceDir() / "resources/tools/marker2.json");
+  std::set<int> ids;
+  for (const auto& tag : cube.tags) ids.insert(tag.id);
+  for (const MarkerDefinition* board : {&marker1, &marker2}) {
+    ASSERT_EQ(board->tags.size(), 4u) << board->name;
+    for (const auto& tag : board->tags) {
+      EXPECT_EQ(tag.size_mm, 50) << board->name;
+      EXPECT_NEAR(tag.marker_from_tag.translation().norm(), 35 * std::sqrt(2.0), 1e-9) << board->name;
+      EXPECT_TRUE(ids.insert(tag.id).second) << board->name << " reuses tag id " << tag.id;
+    }
+  }
 }
 
 TEST(Marker, BadDefinitionsAreRefusedNamingTheField) {

@@ -112,7 +112,7 @@ double angleDeg(const geometry::Rigid3& a, const geometry::Rigid3& b) {
   return Eigen::AngleAxisd(a.rotation() * b.rotation().inverse()).angle() * 180 / 3.14159265358979;
 }
 
-// In the simulated room: marker1 (one 60 mm tag) and the drill's cube (five 30 mm tags) seen by cam_rgb and pv.
+// In the simulated room: marker1 (a 2 x 2 board of 50 mm tags) and the drill's cube (five 30 mm tags) seen by cam_rgb and pv.
 TEST(MarkerPose, MarkersInTheSimulatedRoomMatchTheTruth) {
   sim::Scenario s = sim::defaultScenario(sourceDir() / "resources");
   sim::OperatingRoom room(s);
