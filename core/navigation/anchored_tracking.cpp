@@ -84,32 +84,12 @@ std::vector<AnchoredTracking::Processed> AnchoredTracking::process(const std::st
   if (const auto* pose = std::get_if<sensors::PoseRecord>(frame.get()); pose && stream == "headset") {
     processHeadset(*pose);
     // Frames that waited for this head pose (or are older than it) can be anchored now.
-    for (auto it = waiting_.begin(); it != waiting_.end();) {
-      if (sensors::headerOf(*it->second).device_time_ns <= pose->header.device_time_ns) {
-        const sensors::FramePtr waiting = it->second;
-        const std::string name = it->first;
-        it = waiting_.erase(it);
-        run(name, *waiting);
-      } else {
-        ++it;
-      }
-    }
+    for (const auto& [name, waiting] : wait_.release(pose->header.device_time_ns)) run(name, *waiting);
   } else if (const auto* robot = std::get_if<sensors::RobotState>(frame.get())) {
     base_from_ee_ = robot->base_from_ee;
     statuses_["robot"] = {"robot", "ok", "", 0, hostTime(robot->header)};
   } else if (usesFrame(stream, *frame)) {
-    const auto latest = head_.latest();
-    if (latest && sensors::headerOf(*frame).device_time_ns <= *latest) {
-      run(stream, *frame);
-    } else {
-      const auto it = waiting_.find(stream);
-      if (it != waiting_.end()) {
-        const sensors::FramePtr older = it->second;
-        waiting_.erase(it);
-        run(stream, *older);  // its head pose never came: tracked without (no_head_pose)
-      }
-      waiting_[stream] = frame;
-    }
+    for (const auto& [name, ready] : wait_.admit(stream, frame, head_.latest())) run(name, *ready);
   }
   return done;
 }

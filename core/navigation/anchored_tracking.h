@@ -20,6 +20,7 @@
 #include "navigation/calibration.h"
 #include "navigation/freeze_detector.h"
 #include "navigation/head_pose.h"
+#include "navigation/pose_wait.h"
 #include "sensors/frames.h"
 
 namespace hipnav::navigation {
@@ -94,7 +95,7 @@ class AnchoredTracking {
   std::map<std::string, SourceStatus> statuses_;
   FreezeDetector freeze_;
   std::optional<geometry::Rigid3> base_from_ee_;
-  std::map<std::string, sensors::FramePtr> waiting_;  // per stream: a frame newer than the last head pose
+  PoseWait wait_;  // per stream: a frame newer than the last head pose
   struct GoodPose {
     geometry::Rigid3 anchor_from_marker;
     TimePoint stamp;

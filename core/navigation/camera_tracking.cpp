@@ -64,16 +64,7 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
   if (const auto* robot = std::get_if<sensors::RobotState>(frame.get()); robot && stream == "robot") {
     noteClock("robot", robot->header);
     flange_.add(robot->header.device_time_ns, robot->base_from_ee);
-    for (auto it = waiting_.begin(); it != waiting_.end();) {
-      if (sensors::headerOf(*it->second).device_time_ns <= robot->header.device_time_ns) {
-        const sensors::FramePtr waiting = it->second;
-        const std::string name = it->first;
-        it = waiting_.erase(it);
-        run(name, *waiting);
-      } else {
-        ++it;
-      }
-    }
+    for (const auto& [name, waiting] : wait_.release(robot->header.device_time_ns)) run(name, *waiting);
     return done;
   }
   const bool used = (stream == "depth" && std::holds_alternative<sensors::DepthFrame>(*frame)) ||
@@ -81,17 +72,7 @@ std::vector<AnchoredTracking::Processed> CameraTracking::process(const std::stri
   if (!used) return done;
   noteClock(stream, sensors::headerOf(*frame));
   if (stream == "depth") last_depth_ = frame;
-  const auto latest = flange_.latest();
-  if (latest && sensors::headerOf(*frame).device_time_ns <= *latest) {
-    run(stream, *frame);
-    return done;
-  }
-  if (const auto it = waiting_.find(stream); it != waiting_.end()) {
-    const sensors::FramePtr older = it->second;
-    waiting_.erase(it);
-    run(stream, *older);  // its flange pose never came: tracked without (no_robot_pose)
-  }
-  waiting_[stream] = frame;
+  for (const auto& [name, ready] : wait_.admit(stream, frame, flange_.latest())) run(name, *ready);
   return done;
 }
 

@@ -21,6 +21,7 @@
 #include "navigation/anchored_tracking.h"
 #include "navigation/freeze_detector.h"
 #include "navigation/head_pose.h"
+#include "navigation/pose_wait.h"
 #include "registration/femur_tracker.h"
 #include "sensors/frames.h"
 
@@ -99,7 +100,7 @@ class CameraTracking {
   PoseHistory flange_{1'000'000'000, 60'000'000};  // base_from_ee
   std::optional<geometry::Rigid3> last_base_from_cam_;  // of the last depth frame tracked
   FreezeDetector freeze_;
-  std::map<std::string, sensors::FramePtr> waiting_;
+  PoseWait wait_;  // frames waiting for the flange pose after them
   sensors::FramePtr last_depth_;
   std::shared_ptr<const CameraFemurView> femur_;
   std::optional<CameraMarkerView> marker1_;
