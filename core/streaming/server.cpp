@@ -1,6 +1,7 @@
-// The network thread: accepts (allow-list, client bound), sends the models then the updates through a bounded
-// per-client queue on non-blocking sockets, drops stalled clients, reads commands (pairing first), and sends the
-// UDP datagrams. The tracking loop's calls only take a mutex and write an eventfd.
+// The network thread accepts (allow-list, client bound), sends the models, reads commands (pairing first), finishes
+// what the sockets did not take and drops stalled clients. Updates go through a bounded per-client queue (latest
+// wins) on non-blocking sockets, with the UDP datagrams; publish() distributes them itself when it gets the client
+// table's lock at once, else it hands them to the network thread (a mutex and an eventfd write).
 #include "streaming/server.h"
 
 #include <arpa/inet.h>
@@ -163,8 +164,11 @@ struct Server::Impl {
   std::vector<ClientInfo> client_infos;
   std::uint64_t sequence = 0;
 
-  // Network thread only.
+  // The network thread's turn, and publish() when it gets this lock at once (try_lock: it never waits for a turn).
+  // Lock order: clients_mutex, then mutex.
+  std::mutex clients_mutex;
   std::map<std::uint64_t, Client> clients;
+  std::uint64_t last_distributed = 0;  // sequence: an update handed over late never follows a newer one
   std::uint64_t next_client_id = 1;
   std::optional<std::uint64_t> paired_id;
   std::map<std::uint32_t, TimePoint> backoff_until;  // IPv4 address (network order) -> refused until
@@ -400,10 +404,16 @@ struct Server::Impl {
     }
   }
 
-  void distribute(const StreamUpdate& u, TimePoint published, TimePoint now) {
+  // Queues the update for every client and writes what the sockets take. True when the network thread must look
+  // again: a client's queue it polls without POLLOUT now waits, or a client is to be closed.
+  bool distribute(const StreamUpdate& u, TimePoint published, TimePoint now) {
+    if (u.sequence <= last_distributed) return false;
+    last_distributed = u.sequence;
+    bool network_thread_needed = false;
     auto bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u));
     for (auto& [id, c] : clients) {
       if (c.fd < 0 || c.closing) continue;
+      const bool was_idle = c.queue.empty();
       // Latest wins: an update not yet started is replaced (the one being written, models and replies stay).
       for (auto it = c.queue.begin(); it != c.queue.end();) {
         if (it->is_update && !(it == c.queue.begin() && c.offset > 0)) {
@@ -417,6 +427,7 @@ struct Server::Impl {
       }
       enqueue(c, bytes, true, published);
       if (!flush(c, now)) startClosing(c, systemError("send"));
+      network_thread_needed |= c.closing || (was_idle && !c.queue.empty());
     }
     if (udp_fd >= 0) {
       const Datagram d = encodeDatagram(u);
@@ -425,6 +436,45 @@ struct Server::Impl {
         count(n == static_cast<ssize_t>(d.size()) ? &ServerStats::datagrams_sent : &ServerStats::datagram_errors);
       }
     }
+    return network_thread_needed;
+  }
+
+  // publish(): sends now when the network thread is not in a turn; else hands the update over.
+  void publish(StreamUpdate update, TimePoint published) {
+    if (options.send_on_publish) {
+      std::unique_lock clients_lock(clients_mutex, std::try_to_lock);
+      if (clients_lock.owns_lock() && running.load()) {
+        bool network_thread_needed = false;
+        for (const auto& [u, when] : takePending()) network_thread_needed |= distribute(u, when, published);
+        network_thread_needed |= distribute(update, published, published);
+        snapshotClients();
+        clients_lock.unlock();
+        if (network_thread_needed) wake();
+        return;
+      }
+    }
+    {
+      std::lock_guard lock(mutex);
+      if (pending.size() >= kMaxPendingUpdates) pending.pop_front();
+      pending.emplace_back(std::move(update), published);
+    }
+    wake();
+  }
+
+  std::deque<std::pair<StreamUpdate, TimePoint>> takePending() {
+    std::deque<std::pair<StreamUpdate, TimePoint>> updates;
+    std::lock_guard lock(mutex);
+    updates.swap(pending);
+    return updates;
+  }
+
+  // For Server::clients(); under clients_mutex.
+  void snapshotClients() {
+    std::vector<ClientInfo> infos;
+    for (const auto& [id, c] : clients)
+      infos.push_back({c.id, c.address, c.paired, c.updates_sent, c.updates_skipped, c.queued_bytes});
+    std::lock_guard lock(mutex);
+    client_infos = std::move(infos);
   }
 
   void run() {
@@ -435,11 +485,15 @@ struct Server::Impl {
       ids.clear();
       fds.push_back({wake_fd, POLLIN, 0});
       fds.push_back({listen_fd, static_cast<short>(Clock::now() < accept_paused_until ? 0 : POLLIN), 0});
-      for (auto& [id, c] : clients) {
-        fds.push_back({c.fd, static_cast<short>(POLLIN | (c.queue.empty() ? 0 : POLLOUT)), 0});
-        ids.push_back(id);
+      {
+        std::lock_guard clients_lock(clients_mutex);
+        for (auto& [id, c] : clients) {
+          fds.push_back({c.fd, static_cast<short>(POLLIN | (c.queue.empty() ? 0 : POLLOUT)), 0});
+          ids.push_back(id);
+        }
       }
       if (::poll(fds.data(), fds.size(), 50) < 0 && errno != EINTR) throw Error(systemError("poll"));
+      std::lock_guard clients_lock(clients_mutex);
       const TimePoint now = Clock::now();
       if (fds[0].revents & POLLIN) {
         std::uint64_t value;
@@ -447,18 +501,16 @@ struct Server::Impl {
       }
       if (fds[1].revents & POLLIN) accept(now);
       for (std::size_t i = 0; i < ids.size(); ++i) {
-        Client& c = clients.at(ids[i]);
-        if (c.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(c, now);
+        const auto it = clients.find(ids[i]);  // only this thread erases clients: still there
+        if (it->second.fd >= 0 && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) read(it->second, now);
       }
-      // Updates and replies from the loop.
-      std::deque<std::pair<StreamUpdate, TimePoint>> updates;
+      // Updates handed over and replies from the loop.
       std::vector<std::pair<std::uint64_t, std::string>> answers;
       {
         std::lock_guard lock(mutex);
-        updates.swap(pending);
         answers.swap(replies);
       }
-      for (const auto& [u, published] : updates) distribute(u, published, now);
+      for (const auto& [u, published] : takePending()) distribute(u, published, now);
       for (const auto& [id, text] : answers)
         if (auto it = clients.find(id); it != clients.end() && it->second.fd >= 0) notice(it->second, kReplyName, text);
       // Write, drop the stalled and the failed.
@@ -480,16 +532,13 @@ struct Server::Impl {
         }
         it = c.fd < 0 ? clients.erase(it) : std::next(it);
       }
-      std::vector<ClientInfo> infos;
-      for (const auto& [id, c] : clients)
-        infos.push_back({c.id, c.address, c.paired, c.updates_sent, c.updates_skipped, c.queued_bytes});
-      std::lock_guard lock(mutex);
-      client_infos = std::move(infos);
+      snapshotClients();
     }
     closeAll();
   }
 
   void closeAll() {
+    std::lock_guard clients_lock(clients_mutex);
     for (auto& [id, c] : clients)
       if (c.fd >= 0) ::close(c.fd);
     clients.clear();
@@ -571,6 +620,7 @@ void Server::stop() {
   impl_->running = false;
   impl_->wake();
   impl_->thread.join();
+  std::lock_guard clients_lock(impl_->clients_mutex);  // a publish() on another thread may be sending
   for (int* fd : {&impl_->listen_fd, &impl_->wake_fd, &impl_->udp_fd})
     if (*fd >= 0) {
       ::close(*fd);
@@ -582,16 +632,15 @@ int Server::port() const { return impl_->port; }
 const std::string& Server::pairingCode() const { return impl_->code; }
 
 std::uint64_t Server::publish(StreamUpdate update) {
+  const TimePoint published = Clock::now();
+  if (impl_->failed || !impl_->running) return 0;
   std::uint64_t sequence = 0;
-  if (impl_->failed) return 0;
   {
     std::lock_guard lock(impl_->mutex);
     update.sequence = sequence = ++impl_->sequence;
-    if (impl_->pending.size() >= kMaxPendingUpdates) impl_->pending.pop_front();
-    impl_->pending.emplace_back(std::move(update), Clock::now());
     ++impl_->stats.updates_published;
   }
-  impl_->wake();
+  impl_->publish(std::move(update), published);
   return sequence;
 }
 

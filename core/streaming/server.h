@@ -1,5 +1,6 @@
-// The OpenIGTLink server the headset connects to, and the UDP datagram sender. One network thread owns every
-// socket (non-blocking, poll); the tracking loop only hands updates over (publish never touches a socket) and
+// The OpenIGTLink server the headset connects to, and the UDP datagram sender. Every socket is non-blocking. The
+// network thread accepts, reads the commands, finishes partial writes and drops stalled clients; publish() writes
+// each update to the sockets itself (no hand-over to another thread on the latency path) and the tracking loop
 // carries out the commands of the paired headset.
 #pragma once
 
@@ -34,6 +35,11 @@ struct ServerOptions {
   // Run the network thread under SCHED_FIFO (priority 10) so that compiles or trackers on the same cores do not
   // delay the sends; needs CAP_SYS_NICE (else a warning, and the normal scheduler). It only ever blocks in poll.
   bool realtime_network_thread = false;
+  // publish() encodes the update and writes what each socket takes at once, on the caller's thread (about 0.1 ms
+  // for 4 clients; sends never block, the rest is left to the network thread). False: publish() only queues and
+  // wakes the network thread, whose wake-up adds a thread hand-over to the latency (up to milliseconds on a loaded
+  // or virtual machine).
+  bool send_on_publish = true;
   // Sent as POLYDATA on connect (empty meshes are not sent).
   model::TriangleMesh femur_model;  // femur frame, mm
   model::TriangleMesh arrow_model;  // arrow frame, mm
@@ -79,9 +85,10 @@ class Server {
   int port() const;  // the bound port (useful with port 0)
   const std::string& pairingCode() const;
 
-  // Hands an update to the network thread and returns the sequence number it set. Never blocks on a socket;
-  // if the network thread falls behind, the oldest unsent update is replaced. Returns 0 (and drops the update)
-  // once the network thread has failed.
+  // Sends an update (see ServerOptions::send_on_publish) and returns the sequence number it set. Never blocks on
+  // a socket, nor on the network thread: while that thread is busy with its clients, the update is handed to it
+  // instead; if it falls behind, the oldest unsent update is replaced. Clients receive updates in sequence order.
+  // Returns 0 (and drops the update) once the network thread has failed or the server was stopped.
   std::uint64_t publish(StreamUpdate update);
   // True once the network thread stopped on an error (its sockets are closed); failure() says why.
   bool failed() const;

@@ -98,6 +98,84 @@ TEST(Server, AClientGetsTheModelsThenEachUpdate) {
   EXPECT_EQ(client.modelPoints().at(kArrowModelName), makeArrowMesh().vertices.size());
 }
 
+// send_on_publish: each client's socket has taken the update when publish() returns (the server's latency sample
+// is recorded before it returns); a network thread's turn at the same moment hands the update over instead, rarely.
+TEST(Server, TheUpdateIsOnEveryClientsSocketWhenPublishReturns) {
+  Server server(localOptions());
+  HeadsetClient first, second;
+  ASSERT_FALSE(first.connect("127.0.0.1", server.port()));
+  ASSERT_FALSE(second.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 2; }));
+  server.publish(update(0));
+  ASSERT_TRUE(first.receiveUpdate(3) && second.receiveUpdate(3));  // the models are read
+  server.takeSendLatenciesMs();
+  int sent_within_publish = 0;
+  for (int i = 1; i <= 20; ++i) {
+    const TimePoint before = Clock::now();
+    server.publish(update(i));
+    const double publish_ms = toMilliseconds(Clock::now() - before);
+    const std::vector<double> sent = server.takeSendLatenciesMs();
+    if (sent.size() == 2 && std::all_of(sent.begin(), sent.end(), [&](double ms) { return ms <= publish_ms; }))
+      ++sent_within_publish;
+    for (HeadsetClient* c : {&first, &second}) {
+      const std::optional<HeadsetUpdate> u = c->receiveUpdate(3);
+      ASSERT_TRUE(u) << c->lastError();
+      EXPECT_EQ(u->state.sequence, static_cast<std::uint64_t>(i + 1));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_GE(sent_within_publish, 19);
+}
+
+// Handed over to the network thread (send_on_publish off, or its turn holds the clients): delivered all the same.
+TEST(Server, UpdatesHandedToTheNetworkThreadArriveToo) {
+  ServerOptions o = localOptions();
+  o.send_on_publish = false;
+  Server server(o);
+  HeadsetClient client;
+  ASSERT_FALSE(client.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  for (int i = 1; i <= 3; ++i) {
+    server.publish(update(i));
+    const std::optional<HeadsetUpdate> u = client.receiveUpdate(3);
+    ASSERT_TRUE(u) << client.lastError();
+    EXPECT_EQ(u->state.sequence, static_cast<std::uint64_t>(i));
+    EXPECT_DOUBLE_EQ(*u->state.position_error_mm, 4.0 + i);
+  }
+}
+
+// Two threads publishing at once: one sends while the other's update is handed over; a client never sees an older
+// update after a newer one, and the newest arrives.
+TEST(Server, UpdatesPublishedFromTwoThreadsArriveInSequenceOrder) {
+  Server server(localOptions());
+  HeadsetClient client;
+  ASSERT_FALSE(client.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  constexpr int kEach = 2000;
+  std::atomic<std::uint64_t> highest{0};
+  auto publisher = [&] {
+    for (int i = 0; i < kEach; ++i) {
+      const std::uint64_t s = server.publish(update(i));
+      for (std::uint64_t h = highest.load(); s > h && !highest.compare_exchange_weak(h, s);) {
+      }
+    }
+  };
+  std::thread a(publisher), b(publisher);
+  std::vector<std::uint64_t> received;
+  const TimePoint deadline = Clock::now() + std::chrono::seconds(20);
+  while (Clock::now() < deadline && (received.empty() || received.back() < 2 * kEach)) {
+    const std::optional<HeadsetUpdate> u = client.receiveUpdate(3);
+    if (!u) break;
+    received.push_back(u->state.sequence);
+  }
+  a.join();
+  b.join();
+  ASSERT_FALSE(received.empty()) << client.lastError();
+  EXPECT_EQ(highest.load(), 2u * kEach);
+  EXPECT_EQ(received.back(), 2u * kEach);
+  EXPECT_TRUE(std::is_sorted(received.begin(), received.end(), std::less_equal<>()));  // strictly increasing
+}
+
 TEST(Server, OnlyThePairedHeadsetCommands) {
   Server server(localOptions());
   HeadsetClient headset, watcher;
@@ -288,7 +366,8 @@ TEST(Server, AnAcceptErrorSuchAsEmfileBacksOffInsteadOfSpinning) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   getrusage(RUSAGE_SELF, &after);
   const auto cpu_ms = [](const rusage& r) {
-    return (r.ru_utime.tv_sec + r.ru_stime.tv_sec) * 1000.0 + (r.ru_utime.tv_usec + r.ru_stime.tv_usec) / 1000.0;
+    return static_cast<double>(r.ru_utime.tv_sec + r.ru_stime.tv_sec) * 1000.0 +
+           static_cast<double>(r.ru_utime.tv_usec + r.ru_stime.tv_usec) / 1000.0;
   };
   const double busy_ms = cpu_ms(after) - cpu_ms(before);
   const std::size_t clients_while_full = server.clients().size();
@@ -436,7 +515,7 @@ TEST(Server, AStalledClientIsSkippedThenDroppedWithoutDelayingTheOthers) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(16));
   }
-  // publish only queues: typically microseconds; the bound on the worst allows for preemption on a loaded
+  // publish never waits for a socket: typically 0.1 ms; the bound on the worst allows for preemption on a loaded
   // machine, while a send blocked on the stalled socket would last until the 0.5 s stall timeout or forever.
   std::sort(publish_ms.begin(), publish_ms.end());
   EXPECT_LT(publish_ms[publish_ms.size() / 2], 1.0);
