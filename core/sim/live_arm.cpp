@@ -6,6 +6,7 @@ namespace hipnav::sim {
 
 constexpr double kStepS = 0.005;
 constexpr double kHistoryS = 2.0;
+constexpr std::size_t kMaxUnpublished = 2000;  // 10 s of steps: a first jointsAt far into the run does not hoard
 
 robot::Wrench pushWrench(const std::vector<ArmPush>& pushes, double t_s, const Eigen::Matrix3d& base_from_cam_rotation) {
   robot::Wrench w;
@@ -29,8 +30,7 @@ LiveArm::LiveArm(robot::ArmModel model, const robot::JointVector& start_rad, con
 
 robot::JointVector LiveArm::jointsAt(double t_s) {
   robot::JointVector q;
-  robot::JointState stepped;
-  double stepped_s = -1;
+  bool stepped = false;
   {
     std::lock_guard lock(mutex_);
     while (time_s_ + kStepS <= t_s + 1e-12) {
@@ -52,8 +52,8 @@ robot::JointVector LiveArm::jointsAt(double t_s) {
       time_s_ += kStepS;
       history_.emplace_back(time_s_, arm_.state().position_rad);
       while (history_.size() > 2 && history_.front().first < time_s_ - kHistoryS) history_.pop_front();
-      stepped = arm_.state();
-      stepped_s = time_s_;
+      if (unpublished_.size() < kMaxUnpublished) unpublished_.push_back(arm_.state());
+      stepped = true;
     }
     if (t_s >= history_.back().first) {
       q = history_.back().second;
@@ -66,12 +66,16 @@ robot::JointVector LiveArm::jointsAt(double t_s) {
       q = (1 - f) * before->second + f * after->second;
     }
   }
-  if (stepped_s >= 0) {
+  if (stepped) {
+    // Whichever stream's thread gets here first publishes every state stepped so far, in time order.
     std::lock_guard lock(listeners_mutex_);
-    if (stepped_s > published_s_) {  // another stream's thread may have published a later state already
-      published_s_ = stepped_s;
-      for (const auto& [id, listener] : listeners_) listener(stepped);
+    std::deque<robot::JointState> states;
+    {
+      std::lock_guard state_lock(mutex_);
+      states.swap(unpublished_);
     }
+    for (const robot::JointState& state : states)
+      for (const auto& [id, listener] : listeners_) listener(state);
   }
   return q;
 }

@@ -54,11 +54,12 @@ class LiveArm final : public robot::RobotArm {
   bool was_pushing_ = false;         // a scenario push was compliant at the last step
   bool compliant_for_push_ = false;  // that push switched compliance on (and switches it off at its end)
   // Listeners are called outside mutex_ (they may call state() or command the arm; not add or remove listeners),
-  // each state once and in time order, whichever stream's thread stepped the arm.
+  // with every step's state (5 ms) once and in time order, whichever stream's thread stepped the arm.
+  // Lock order: listeners_mutex_, then mutex_.
   std::mutex listeners_mutex_;
   std::map<int, std::function<void(const robot::JointState&)>> listeners_;
   int next_listener_ = 1;
-  double published_s_ = -1;
+  std::deque<robot::JointState> unpublished_;  // under mutex_: stepped, not yet given to the listeners
   double time_s_ = 0;
   std::deque<std::pair<double, robot::JointVector>> history_;  // (t, q) every step, the last two seconds
 };

@@ -122,8 +122,12 @@ TEST(LiveArm, AHandsWrenchMovesTheCompliantArmOnlyAndListenersMayCallBack) {
   q0 << 0, 0.5, 0, -1.2, 0, 0.9, 0;
   LiveArm arm(model, q0, {});
   int calls = 0;
-  arm.addStateListener([&](const robot::JointState&) {
+  double last_time_s = -1, largest_step_s = 0;
+  arm.addStateListener([&](const robot::JointState& state) {
     ++calls;
+    if (last_time_s >= 0) largest_step_s = std::max(largest_step_s, state.time_s - last_time_s);
+    EXPECT_GT(state.time_s, last_time_s) << "in time order, each once";
+    last_time_s = state.time_s;
     (void)arm.state();  // calling back from a listener must not deadlock
   });
   const Eigen::Vector3d start = model.forward(arm.jointsAt(0)).translation();
@@ -145,7 +149,6 @@ TEST(LiveArm, AHandsWrenchMovesTheCompliantArmOnlyAndListenersMayCallBack) {
   arm.setCompliant(false);
   const Eigen::Vector3d held = model.forward(arm.jointsAt(2.0)).translation();
   EXPECT_LT((model.forward(arm.jointsAt(3.0)).translation() - held).norm(), 1e-6);
-  EXPECT_GT(calls, 0);
 
   // The hand's wrench is a dead man's switch: not renewed, it lapses after 0.15 s.
   arm.setCompliant(true);
@@ -154,6 +157,9 @@ TEST(LiveArm, AHandsWrenchMovesTheCompliantArmOnlyAndListenersMayCallBack) {
   const Eigen::Vector3d lapsed = model.forward(arm.jointsAt(4.5)).translation();
   EXPECT_LT((lapsed - before_lapse).norm(), 0.15 * 100 + 5) << "at most 0.15 s of 100 mm/s";
   EXPECT_LT((model.forward(arm.jointsAt(5.5)).translation() - lapsed).norm(), 1e-3) << "still once it lapsed";
+  // Every 5 ms step's state reached the listener, though jointsAt stepped up to 0.5 s at a time.
+  EXPECT_EQ(calls, 1100);
+  EXPECT_NEAR(largest_step_s, 0.005, 1e-9);
 }
 
 // A scenario's push on a camera mounted turned on the flange: along the camera's x axis, compliant while it acts
