@@ -27,6 +27,7 @@ AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
   if (depth) t.image_markers.push_back(o.marker1);  // the headset's half of the link (stage 5)
   t.max_marker_reprojection_px = o.max_marker_reprojection_px;
   t.tag_decimate = o.tag_decimate;
+  t.tag_regions = o.tag_regions;
   return t;
 }
 
@@ -55,6 +56,7 @@ void NavigatorOptions::validate() const {
                                     {"touch_consistency_mm", touch_consistency_mm}, {"max_fre_mm", max_fre_mm},
                                     {"max_marker_reprojection_px", max_marker_reprojection_px}})
     if (!(value > 0)) throw InvalidInput(std::string("navigation: ") + name + " must be positive, not " + std::to_string(value));
+  tag_regions.validate();
 }
 
 Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
@@ -71,6 +73,7 @@ Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOption
     c.tracker = options_.femur_tracker;
     c.marker1 = options_.marker1;
     c.max_marker_reprojection_px = options_.max_marker_reprojection_px;
+    c.tag_regions = options_.tag_regions;
     camera_ = std::make_unique<CameraTracking>(*r.ee_from_cam, r.cam_from_cam_rgb, c);
     return;  // no fiducials are touched
   }

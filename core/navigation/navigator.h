@@ -21,6 +21,7 @@
 #include "navigation/camera_tracking.h"
 #include "plan/plan.h"
 #include "sensors/frames.h"
+#include "tracking/fiducial/tag_regions.h"
 
 namespace hipnav::navigation {
 
@@ -50,6 +51,8 @@ struct NavigatorOptions {
   double max_fre_mm = 2.0;              // the registration is refused above this fiducial registration error
   double max_marker_reprojection_px = 1.0;  // an image marker whose corners fit worse is bad_fit
   double tag_decimate = 2.0;            // AprilTag quad decimation in the pv frames
+  // AprilTags searched around the last frame's tags in the pv and the colour frames (interval 0: whole frames).
+  tracking::fiducial::TagRegionOptions tag_regions;
   // Throws InvalidInput for settings that cannot work (e.g. a calibration for another marker).
   void validate() const;
 };

@@ -81,6 +81,28 @@ sockaddr_in resolveDestination(const std::string& text) {
   return a;
 }
 
+// The client table's lock: priority inheritance, so that a SCHED_FIFO network thread waiting for a publish() on a
+// normal thread is not held up behind whatever preempts that thread. Lockable for the std lock types.
+class InheritingMutex {
+ public:
+  InheritingMutex() {
+    pthread_mutexattr_t attributes;
+    pthread_mutexattr_init(&attributes);
+    pthread_mutexattr_setprotocol(&attributes, PTHREAD_PRIO_INHERIT);
+    pthread_mutex_init(&mutex_, &attributes);
+    pthread_mutexattr_destroy(&attributes);
+  }
+  ~InheritingMutex() { pthread_mutex_destroy(&mutex_); }
+  InheritingMutex(const InheritingMutex&) = delete;
+  InheritingMutex& operator=(const InheritingMutex&) = delete;
+  void lock() { pthread_mutex_lock(&mutex_); }
+  bool try_lock() { return pthread_mutex_trylock(&mutex_) == 0; }
+  void unlock() { pthread_mutex_unlock(&mutex_); }
+
+ private:
+  pthread_mutex_t mutex_;
+};
+
 struct Chunk {
   std::shared_ptr<const Bytes> bytes;
   bool is_update = false;
@@ -166,7 +188,7 @@ struct Server::Impl {
 
   // The network thread's turn, and publish() when it gets this lock at once (try_lock: it never waits for a turn).
   // Lock order: clients_mutex, then mutex.
-  std::mutex clients_mutex;
+  InheritingMutex clients_mutex;
   std::map<std::uint64_t, Client> clients;
   std::uint64_t last_distributed = 0;  // sequence: an update handed over late never follows a newer one
   std::uint64_t next_client_id = 1;
@@ -439,26 +461,35 @@ struct Server::Impl {
     return network_thread_needed;
   }
 
-  // publish(): sends now when the network thread is not in a turn; else hands the update over.
-  void publish(StreamUpdate update, TimePoint published) {
+  // publish(): sends now when the network thread is not in a turn; else hands the update over. False: dropped
+  // (the server stopped or failed, or memory ran out).
+  bool publish(StreamUpdate update, TimePoint published) {
     if (options.send_on_publish) {
       std::unique_lock clients_lock(clients_mutex, std::try_to_lock);
-      if (clients_lock.owns_lock() && running.load()) {
+      if (clients_lock.owns_lock()) {
+        if (!running.load() || failed.load()) return false;
         bool network_thread_needed = false;
-        for (const auto& [u, when] : takePending()) network_thread_needed |= distribute(u, when, published);
-        network_thread_needed |= distribute(update, published, published);
-        snapshotClients();
+        try {
+          for (const auto& [u, when] : takePending()) network_thread_needed |= distribute(u, when, published);
+          network_thread_needed |= distribute(update, published, published);
+          snapshotClients();
+        } catch (const std::exception& e) {  // no exception reaches the tracking loop (DESIGN.md)
+          log::error(std::string("streaming: an update could not be sent: ") + e.what());
+          return false;
+        }
         clients_lock.unlock();
         if (network_thread_needed) wake();
-        return;
+        return true;
       }
     }
     {
       std::lock_guard lock(mutex);
+      if (!running.load()) return false;  // stop() clears it under this lock: nothing is queued after the thread
       if (pending.size() >= kMaxPendingUpdates) pending.pop_front();
       pending.emplace_back(std::move(update), published);
     }
     wake();
+    return true;
   }
 
   std::deque<std::pair<StreamUpdate, TimePoint>> takePending() {
@@ -613,15 +644,21 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
   });
 }
 
-Server::~Server() { stop(); }
+Server::~Server() {
+  stop();
+  if (impl_ && impl_->wake_fd >= 0) ::close(impl_->wake_fd);  // here, not in stop(): a publish() may still wake()
+}
 
 void Server::stop() {
   if (!impl_ || !impl_->thread.joinable()) return;
-  impl_->running = false;
+  {
+    std::lock_guard lock(impl_->mutex);  // a publish() handing over sees either the thread running or this
+    impl_->running = false;
+  }
   impl_->wake();
   impl_->thread.join();
   std::lock_guard clients_lock(impl_->clients_mutex);  // a publish() on another thread may be sending
-  for (int* fd : {&impl_->listen_fd, &impl_->wake_fd, &impl_->udp_fd})
+  for (int* fd : {&impl_->listen_fd, &impl_->udp_fd})
     if (*fd >= 0) {
       ::close(*fd);
       *fd = -1;
@@ -640,8 +677,7 @@ std::uint64_t Server::publish(StreamUpdate update) {
     update.sequence = sequence = ++impl_->sequence;
     ++impl_->stats.updates_published;
   }
-  impl_->publish(std::move(update), published);
-  return sequence;
+  return impl_->publish(std::move(update), published) ? sequence : 0;
 }
 
 bool Server::failed() const { return impl_->failed; }

@@ -1,7 +1,7 @@
 // The OpenIGTLink server the headset connects to, and the UDP datagram sender. Every socket is non-blocking. The
 // network thread accepts, reads the commands, finishes partial writes and drops stalled clients; publish() writes
-// each update to the sockets itself (no hand-over to another thread on the latency path) and the tracking loop
-// carries out the commands of the paired headset.
+// each update to the sockets itself (no hand-over to another thread on the latency path, except while the network
+// thread is in a turn) and the tracking loop carries out the commands of the paired headset.
 #pragma once
 
 #include <cstdint>
@@ -33,12 +33,13 @@ struct ServerOptions {
   std::size_t max_message_bytes = 4096;    // a larger incoming message closes the connection
   std::vector<std::string> udp_destinations;  // "HOST:PORT" (IPv4 or a name that resolves)
   // Run the network thread under SCHED_FIFO (priority 10) so that compiles or trackers on the same cores do not
-  // delay the sends; needs CAP_SYS_NICE (else a warning, and the normal scheduler). It only ever blocks in poll.
+  // delay its sends; needs CAP_SYS_NICE (else a warning, and the normal scheduler). It blocks in poll and, while a
+  // publish() sends, on the client table's lock (priority inheritance).
   bool realtime_network_thread = false;
-  // publish() encodes the update and writes what each socket takes at once, on the caller's thread (about 0.1 ms
-  // for 4 clients; sends never block, the rest is left to the network thread). False: publish() only queues and
-  // wakes the network thread, whose wake-up adds a thread hand-over to the latency (up to milliseconds on a loaded
-  // or virtual machine).
+  // publish() encodes the update and writes what each socket takes at once, on the caller's thread (sends never
+  // block, the rest is left to the network thread): 0.4-0.6 ms p99 with 4 loopback clients, whose delivery runs
+  // inside each send, less to remote headsets. False: publish() only queues and wakes the network thread, which
+  // puts a thread hand-over on the latency (up to milliseconds on a loaded or virtual machine).
   bool send_on_publish = true;
   // Sent as POLYDATA on connect (empty meshes are not sent).
   model::TriangleMesh femur_model;  // femur frame, mm
@@ -86,9 +87,10 @@ class Server {
   const std::string& pairingCode() const;
 
   // Sends an update (see ServerOptions::send_on_publish) and returns the sequence number it set. Never blocks on
-  // a socket, nor on the network thread: while that thread is busy with its clients, the update is handed to it
-  // instead; if it falls behind, the oldest unsent update is replaced. Clients receive updates in sequence order.
-  // Returns 0 (and drops the update) once the network thread has failed or the server was stopped.
+  // a socket, nor waits for the network thread's turn (only for its short bookkeeping under a mutex): while that
+  // thread is busy with its clients, the update is handed to it instead; if it falls behind, the oldest unsent
+  // update is replaced. Clients receive updates in sequence order. Returns 0 (and drops the update) once the
+  // network thread has failed or the server is stopping. Any thread may call it, not after the destructor began.
   std::uint64_t publish(StreamUpdate update);
   // True once the network thread stopped on an error (its sockets are closed); failure() says why.
   bool failed() const;

@@ -11,7 +11,8 @@
 // the server no such wake-up. On this virtual machine waking a thread on the other (idle) vCPU sometimes costs the
 // waker about 3 ms (perf: inside the hypervisor's interrupt enable under sock_def_readable / eventfd_write), which
 // BM_WakeAThread measures in the same run as the baseline: with one_core the harness keeps its own wake-ups on
-// one core and the figure is the server's.
+// one core, and the figure is the server's plus the local readers' turns on that core (a woken reader may run
+// inside publish()).
 #include <arpa/inet.h>
 #include <benchmark/benchmark.h>
 #include <netinet/in.h>
@@ -57,18 +58,31 @@ StreamUpdate sampleUpdate(int i) {
   return u;
 }
 
-void pinToCpu(int cpu) {
+// The benchmark's threads pinned to one CPU, and back to the mask they started with.
+bool pinToCpu(int cpu) {
   cpu_set_t set;
   CPU_ZERO(&set);
   CPU_SET(cpu, &set);
-  pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+  return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
 }
 
+cpu_set_t currentMask() {
+  cpu_set_t m;
+  CPU_ZERO(&m);
+  pthread_getaffinity_np(pthread_self(), sizeof m, &m);
+  return m;
+}
+const cpu_set_t kStartMask = currentMask();  // the main thread's, before any benchmark ran
+
 void unpin() {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) CPU_SET(cpu, &set);
-  pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+  pthread_setaffinity_np(pthread_self(), sizeof kStartMask, &kStartMask);
+}
+
+// Another CPU the process may run on, or -1.
+int otherCpu(int cpu) {
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (c != cpu && CPU_ISSET(c, &kStartMask)) return c;
+  return -1;
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -82,13 +96,18 @@ double percentile(std::vector<double> v, double p) {
 void BM_WakeAThread(benchmark::State& state) {
   const bool other_core = state.range(0) != 0;
   const int cpu = sched_getcpu();
+  const int sleeper_cpu = other_core ? otherCpu(cpu) : cpu;
+  if (sleeper_cpu < 0) {
+    state.SkipWithError("one CPU only: no other core to wake a thread on");
+    return;
+  }
   for (auto _ : state) {
     const int fd = ::eventfd(0, EFD_NONBLOCK);
     std::atomic<Clock::rep> written{0};
     std::atomic<bool> done{false};
     std::vector<double> wake_ms, write_ms;
     std::thread sleeper([&] {
-      pinToCpu(other_core ? (cpu + 1) % static_cast<int>(std::thread::hardware_concurrency()) : cpu);
+      pinToCpu(sleeper_cpu);
       pollfd p{fd, POLLIN, 0};
       while (!done) {
         if (::poll(&p, 1, 100) != 1) continue;
@@ -98,9 +117,8 @@ void BM_WakeAThread(benchmark::State& state) {
         wake_ms.push_back(toMilliseconds(now - TimePoint(Duration(written.load()))));
       }
     });
-    pinToCpu(cpu);
+    if (!pinToCpu(cpu)) state.SkipWithError("cannot pin the waker");
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    std::vector<double> publish_ms;
     const TimePoint start = Clock::now();
     for (int i = 1; i <= kUpdates; ++i) {
       std::this_thread::sleep_until(start + fromMilliseconds(i * 1000.0 / 60.0));
@@ -156,7 +174,7 @@ void BM_PublishToClients(benchmark::State& state) {
     std::vector<std::thread> threads;
     for (int c = 0; c < kClients; ++c)
       threads.emplace_back([&, c] {
-        if (one_core) pinToCpu(cpu);
+        if (one_core && !pinToCpu(cpu)) state.SkipWithError("cannot pin the publisher");
         HeadsetClient client;
         if (client.connect("127.0.0.1", server.port())) return;
         ++ready;
@@ -171,7 +189,7 @@ void BM_PublishToClients(benchmark::State& state) {
         }
       });
     while (ready < kClients) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    if (one_core) pinToCpu(cpu);
+    if (one_core && !pinToCpu(cpu)) state.SkipWithError("cannot pin the publisher");
     // Warm-up: every client has its models and the first updates.
     for (int i = 0; i < kWarmUp; ++i) {
       server.publish(sampleUpdate(i));

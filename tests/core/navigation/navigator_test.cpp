@@ -2,6 +2,7 @@
 // matches the truth, and never green on dropped, frozen or unanchored input.
 #include "navigation/navigator.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <functional>
@@ -321,6 +322,14 @@ TEST(Navigator, RefusesOptionsThatCannotWork) {
   NavigatorOptions two = o;
   two.touch_fiducials = {"F01", "F03"};
   EXPECT_THROW(Navigator(plan, {}, two), InvalidInput);
+  NavigatorOptions tight = o;
+  tight.tag_regions.margin_min_px = 4;  // would lose the tags' borders
+  try {
+    Navigator refused(plan, {}, tight);
+    ADD_FAILURE() << "a 4 px margin around the tags was accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("margin_min_px"));
+  }
 }
 
 }  // namespace
