@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <sstream>
 
 #include "base/error.h"
@@ -49,6 +50,9 @@ void ViewPlanOptions::validate() const {
   if (!(clearance_mm >= 0) || !(report_obstacle_radius_mm >= 0) || !(min_obstacle_move_mm >= 0))
     throw InvalidInput("view plan options: clearance, obstacle radius and re-plan distance must not be negative");
   if (roll_offsets_rad.empty()) throw InvalidInput("view plan options: roll_offsets_rad needs at least one roll (0)");
+  for (double f : nearer_fractions)
+    if (!(f > 0 && f < 1)) throw InvalidInput("view plan options: nearer_fractions must be in (0, 1), not " + fmt(f, 3));
+  if (!(min_distance_mm >= 0)) throw InvalidInput("view plan options: min_distance_mm must not be negative");
   ik.validate();
 }
 
@@ -93,6 +97,7 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
   ViewPlanResult result;
   result.base_from_cam = base_from_cam;
   result.q_rad = in.q_rad;
+  result.distance_mm = offset.norm();
   const bool current_free = coneIsFree(camera, in.femur_centre_mm, in.femur_radius_mm, in.obstacles, options.clearance_mm);
   if (current_free && std::abs(offset.norm() - distance) < 1.0) {
     result.status = ViewPlanStatus::already_free;
@@ -106,54 +111,73 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
   // Rings out to the far edge of the cap as seen from the current direction.
   const double cap_offset = std::acos(std::clamp(current_dir.dot(cap_axis), -1.0, 1.0));
   const int rings = static_cast<int>(std::ceil((options.max_cap_angle_rad + cap_offset) / options.angular_step_rad));
-  for (int ring = 0; ring <= rings; ++ring) {
-    const double polar = ring * options.angular_step_rad;
-    if (polar > std::numbers::pi) break;
-    const int count = ring == 0 ? 1 : std::max(6, static_cast<int>(std::round(2 * std::numbers::pi * std::sin(polar) / options.angular_step_rad)));
-    std::optional<ViewPlanResult> best_in_ring;
-    for (int k = 0; k < count; ++k) {
-      const double azimuth = 2 * std::numbers::pi * k / count;
-      const Eigen::Vector3d dir =
-          (std::cos(polar) * current_dir + std::sin(polar) * (std::cos(azimuth) * e1 + std::sin(azimuth) * e2)).normalized();
-      if (std::acos(std::clamp(dir.dot(cap_axis), -1.0, 1.0)) > options.max_cap_angle_rad + 1e-9) continue;
-      ++result.candidates;
-      const Eigen::Vector3d position = in.femur_centre_mm + distance * dir;
-      if (!coneIsFree(position, in.femur_centre_mm, in.femur_radius_mm, in.obstacles, options.clearance_mm)) continue;
-      ++result.free_candidates;
-      // The least rotation that points the camera's z axis at the femur's centre, then the rolls to try.
-      const Eigen::Vector3d z = -dir;
-      const Eigen::Matrix3d aligned = Eigen::Quaterniond::FromTwoVectors(current_z, z).toRotationMatrix() * current_rotation;
-      bool reached = false;
-      for (double roll : options.roll_offsets_rad) {
-        const Eigen::Matrix3d r = Eigen::AngleAxisd(roll, z).toRotationMatrix() * aligned;
-        const geometry::Rigid3 candidate(r, position);
-        const IkResult ik = solveIk(arm, candidate * in.ee_from_cam.inverse(), in.q_rad, options.ik);
-        if (!ik.converged()) continue;
-        reached = true;
-        const double time = moveTime(arm, in.q_rad, ik.q);
-        if (!best_in_ring || time < best_in_ring->move_time_s) {
-          ViewPlanResult r2;
-          r2.status = ViewPlanStatus::moved;
-          r2.base_from_cam = candidate;
-          r2.q_rad = ik.q;
-          r2.view_change_rad = std::acos(std::clamp(dir.dot(current_dir), -1.0, 1.0));
-          r2.camera_travel_mm = (position - camera).norm();
-          r2.move_time_s = time;
-          best_in_ring = r2;
+  // The views on the sphere of radius `at_mm`; counts into result.
+  auto searchAt = [&](double at_mm) -> std::optional<ViewPlanResult> {
+    for (int ring = 0; ring <= rings; ++ring) {
+      const double polar = ring * options.angular_step_rad;
+      if (polar > std::numbers::pi) break;
+      const int count = ring == 0 ? 1 : std::max(6, static_cast<int>(std::round(2 * std::numbers::pi * std::sin(polar) / options.angular_step_rad)));
+      std::optional<ViewPlanResult> best_in_ring;
+      for (int k = 0; k < count; ++k) {
+        const double azimuth = 2 * std::numbers::pi * k / count;
+        const Eigen::Vector3d dir =
+            (std::cos(polar) * current_dir + std::sin(polar) * (std::cos(azimuth) * e1 + std::sin(azimuth) * e2)).normalized();
+        if (std::acos(std::clamp(dir.dot(cap_axis), -1.0, 1.0)) > options.max_cap_angle_rad + 1e-9) continue;
+        ++result.candidates;
+        const Eigen::Vector3d position = in.femur_centre_mm + at_mm * dir;
+        if (!coneIsFree(position, in.femur_centre_mm, in.femur_radius_mm, in.obstacles, options.clearance_mm)) continue;
+        ++result.free_candidates;
+        // The least rotation that points the camera's z axis at the femur's centre, then the rolls to try.
+        const Eigen::Vector3d z = -dir;
+        const Eigen::Matrix3d aligned = Eigen::Quaterniond::FromTwoVectors(current_z, z).toRotationMatrix() * current_rotation;
+        bool reached = false;
+        for (double roll : options.roll_offsets_rad) {
+          const Eigen::Matrix3d r = Eigen::AngleAxisd(roll, z).toRotationMatrix() * aligned;
+          const geometry::Rigid3 candidate(r, position);
+          const IkResult ik = solveIk(arm, candidate * in.ee_from_cam.inverse(), in.q_rad, options.ik);
+          if (!ik.converged()) continue;
+          reached = true;
+          const double time = moveTime(arm, in.q_rad, ik.q);
+          if (!best_in_ring || time < best_in_ring->move_time_s) {
+            ViewPlanResult r2;
+            r2.status = ViewPlanStatus::moved;
+            r2.base_from_cam = candidate;
+            r2.q_rad = ik.q;
+            r2.distance_mm = at_mm;
+            r2.view_change_rad = std::acos(std::clamp(dir.dot(current_dir), -1.0, 1.0));
+            r2.camera_travel_mm = (position - camera).norm();
+            r2.move_time_s = time;
+            best_in_ring = r2;
+          }
+          break;  // the first roll that works is the least rotation for this view
         }
-        break;  // the first roll that works is the least rotation for this view
+        if (!reached) ++result.unreachable_candidates;
       }
-      if (!reached) ++result.unreachable_candidates;
+      if (best_in_ring) return best_in_ring;
     }
-    if (best_in_ring) {
-      best_in_ring->candidates = result.candidates;
-      best_in_ring->free_candidates = result.free_candidates;
-      best_in_ring->unreachable_candidates = result.unreachable_candidates;
-      best_in_ring->message = "a free view " + fmt(best_in_ring->view_change_rad / kDeg) + " deg away (camera moves " +
-                              fmt(best_in_ring->camera_travel_mm) + " mm, about " + fmt(best_in_ring->move_time_s, 2) +
-                              " s at full joint speed)";
-      return *best_in_ring;
-    }
+    return std::nullopt;
+  };
+
+  std::optional<ViewPlanResult> best = searchAt(distance);
+  std::string nearer_note;
+  bool tried_nearer = false;
+  // Free views that the arm cannot reach at the working distance may be reachable nearer the femur (not when none
+  // is free: nearer, the camera would pass the obstacle).
+  for (double f : options.nearer_fractions) {
+    if (best || result.free_candidates == 0) break;
+    const double nearer = distance * f;
+    if (nearer < options.min_distance_mm || !(nearer > in.femur_radius_mm * 1.05)) break;
+    best = searchAt(nearer);
+    tried_nearer = true;
+    nearer_note = " at " + fmt(nearer, 0) + " mm (none reachable at " + fmt(distance, 0) + " mm)";
+  }
+  if (best) {
+    best->candidates = result.candidates;
+    best->free_candidates = result.free_candidates;
+    best->unreachable_candidates = result.unreachable_candidates;
+    best->message = "a free view " + fmt(best->view_change_rad / kDeg) + " deg away" + nearer_note + " (camera moves " +
+                    fmt(best->camera_travel_mm) + " mm, about " + fmt(best->move_time_s, 2) + " s at full joint speed)";
+    return *best;
   }
   result.status = ViewPlanStatus::no_reachable_view;
   if (result.free_candidates == 0)
@@ -161,7 +185,8 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
                      fmt(options.max_cap_angle_rad / kDeg) + " deg of the cap axis has an obstacle in its cone";
   else
     result.message = "no reachable view: " + std::to_string(result.free_candidates) + " of the " +
-                     std::to_string(result.candidates) + " views are free, but the arm reaches none of them within its joint limits";
+                     std::to_string(result.candidates) + " views are free, but the arm reaches none of them within its joint limits" +
+                     (tried_nearer ? ", nor nearer the femur" : "");
   return result;
 }
 

@@ -27,6 +27,10 @@ struct ViewPlanOptions {
   double clearance_mm = 15;                // obstacles stay this far outside the cone
   double report_obstacle_radius_mm = 50;   // the size given to an ObstacleReport's centre (a hand, an instrument)
   double min_obstacle_move_mm = 20;        // OcclusionAvoidance re-plans when the obstacle moved more than this
+  // When the free views at the working distance are all out of reach, the same search nearer the femur: at these
+  // fractions of the working distance, in order, none nearer than min_distance_mm (the depth camera's near range).
+  std::vector<double> nearer_fractions = {0.85, 0.7};
+  double min_distance_mm = 300;
   // Camera rolls about its axis tried, in order, when the least-rotation orientation of a view is out of reach.
   std::vector<double> roll_offsets_rad = {0, 0.5, -0.5, 1.0, -1.0, 1.6, -1.6};
   IkOptions ik = [] {
@@ -56,6 +60,7 @@ struct ViewPlanResult {
   ViewPlanStatus status = ViewPlanStatus::no_reachable_view;
   geometry::Rigid3 base_from_cam;         // the chosen view (the current one unless moved)
   JointVector q_rad = JointVector::Zero();  // its joints
+  double distance_mm = 0;                 // camera to femur centre at the chosen view (nearer: see nearer_fractions)
   double view_change_rad = 0;             // angle on the sphere between the current and the chosen view direction
   double camera_travel_mm = 0;
   double move_time_s = 0;                 // largest joint change over its velocity limit: the motion's cost
@@ -72,8 +77,9 @@ bool coneIsFree(const Eigen::Vector3d& camera_mm, const Eigen::Vector3d& femur_c
                 const std::vector<ObstacleSphere>& obstacles, double clearance_mm);
 
 // Candidate views in rings of growing angle around the current view direction, each ring's reachable free views
-// compared by move time; the first ring with one wins. Throws InvalidInput for bad options or input (e.g. a
-// working distance inside the femur's sphere); no reachable view is a result, never an exception.
+// compared by move time; the first ring with one wins. Free views all out of reach: the same nearer the femur
+// (ViewPlanOptions::nearer_fractions). Throws InvalidInput for bad options or input (e.g. a working distance
+// inside the femur's sphere); no reachable view is a result, never an exception.
 ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& input, const ViewPlanOptions& options = {});
 
 // The report's obstacle centre (camera frame at capture) as a sphere in the base frame.

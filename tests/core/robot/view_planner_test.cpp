@@ -124,11 +124,48 @@ TEST(ViewPlanner, NoReachableViewIsSaid) {
   options.angular_step_rad = 10 * kDeg;
   ViewPlanInput in = s.input({{s.alongView(0.5), 10}});
   in.working_distance_mm = 1600;  // free views exist, but 1.6 m out from the femur: beyond the arm's reach
+  options.min_distance_mm = 1300;  // and at 0.85 of it (1360 mm); 0.7 would be nearer than this
   const ViewPlanResult r = planView(s.arm, in, options);
   EXPECT_EQ(r.status, ViewPlanStatus::no_reachable_view);
   EXPECT_GT(r.free_candidates, 0);
   EXPECT_EQ(r.unreachable_candidates, r.free_candidates);
   EXPECT_THAT(r.message, ::testing::HasSubstr("no reachable view"));
+  EXPECT_THAT(r.message, ::testing::HasSubstr("nor nearer the femur"));
+}
+
+// Free views at 1.3 m from the femur are all beyond the arm's reach; 0.85 of that (1105 mm) has reachable ones.
+TEST(ViewPlanner, FreeViewsOutOfReachAreTriedNearerTheFemur) {
+  const Scene s;
+  const ObstacleSphere obstacle{s.alongView(0.5), 30};
+  ViewPlanInput in = s.input({obstacle});
+  in.working_distance_mm = 1300;
+  ViewPlanOptions only_there;
+  only_there.nearer_fractions = {};
+  const ViewPlanResult there = planView(s.arm, in, only_there);
+  ASSERT_EQ(there.status, ViewPlanStatus::no_reachable_view) << there.message;
+  ASSERT_GT(there.free_candidates, 0);
+
+  const ViewPlanResult r = planView(s.arm, in);
+  ASSERT_EQ(r.status, ViewPlanStatus::moved) << r.message;
+  EXPECT_NEAR(r.distance_mm, 0.85 * 1300, 1e-9);
+  EXPECT_TRUE(s.arm.withinLimits(r.q_rad));
+  EXPECT_THAT(s.arm.forward(r.q_rad) * s.ee_from_cam, testing::PoseNear(r.base_from_cam, 0.01 * kDeg, 0.05));
+  const Eigen::Vector3d femur_in_cam = r.base_from_cam.inverse() * s.femur;
+  EXPECT_NEAR(femur_in_cam.head<2>().norm(), 0, 1e-6);
+  EXPECT_NEAR(femur_in_cam.z(), 1105, 1e-6);
+  EXPECT_TRUE(coneIsFree(r.base_from_cam.translation(), s.femur, s.femur_radius_mm, {obstacle}, ViewPlanOptions{}.clearance_mm));
+  EXPECT_THAT(r.message, ::testing::HasSubstr("at 1105 mm (none reachable at 1300 mm)"));
+
+  // Never nearer than the depth camera's near range.
+  ViewPlanOptions near_range;
+  near_range.min_distance_mm = 1200;
+  const ViewPlanResult kept_out = planView(s.arm, in, near_range);
+  EXPECT_EQ(kept_out.status, ViewPlanStatus::no_reachable_view);
+  EXPECT_THAT(kept_out.message, ::testing::Not(::testing::HasSubstr("nearer")));
+  // Bad fractions are refused.
+  ViewPlanOptions bad;
+  bad.nearer_fractions = {1.2};
+  EXPECT_THROW(planView(s.arm, in, bad), InvalidInput);
 }
 
 TEST(ViewPlanner, BadInputThrows) {
