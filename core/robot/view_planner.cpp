@@ -1,6 +1,7 @@
 // Candidate views on a sphere cap around the femur, searched ring by ring outwards from the current view.
 #include "robot/view_planner.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <optional>
@@ -47,8 +48,8 @@ void ViewPlanOptions::validate() const {
     throw InvalidInput("view plan options: max_cap_angle_rad must be in (0, 90 deg]");
   if (!(angular_step_rad > 0.1 * kDeg && angular_step_rad <= max_cap_angle_rad))
     throw InvalidInput("view plan options: angular_step_rad must be in [0.1 deg, max_cap_angle_rad]");
-  if (!(clearance_mm >= 0) || !(report_obstacle_radius_mm >= 0) || !(min_obstacle_move_mm >= 0))
-    throw InvalidInput("view plan options: clearance, obstacle radius and re-plan distance must not be negative");
+  if (!(clearance_mm >= 0) || !(report_obstacle_radius_mm >= 0) || !(min_obstacle_move_mm >= 0) || !(arm_radius_mm >= 0))
+    throw InvalidInput("view plan options: clearance, obstacle and arm radius and re-plan distance must not be negative");
   if (roll_offsets_rad.empty()) throw InvalidInput("view plan options: roll_offsets_rad needs at least one roll (0)");
   for (double f : nearer_fractions)
     if (!(f > 0 && f < 1)) throw InvalidInput("view plan options: nearer_fractions must be in (0, 1), not " + fmt(f, 3));
@@ -72,6 +73,25 @@ bool coneIsFree(const Eigen::Vector3d& camera_mm, const Eigen::Vector3d& femur_c
     // Distance from the obstacle's centre to the cone's surface (negative inside).
     const double outside = perpendicular * std::cos(half_angle) - along * std::sin(half_angle);
     if (outside < margin) return false;
+  }
+  return true;
+}
+
+bool armIsClear(const ArmModel& arm, const JointVector& q, const geometry::Rigid3& ee_from_cam,
+                const std::vector<ObstacleSphere>& obstacles, double radius_mm, double clearance_mm) {
+  if (obstacles.empty()) return true;
+  std::vector<Eigen::Vector3d> chain;
+  for (const geometry::Rigid3& link : arm.linkPoses(q)) chain.push_back(link.translation());
+  const geometry::Rigid3 base_from_ee = arm.forward(q);
+  chain.push_back(base_from_ee.translation());
+  chain.push_back((base_from_ee * ee_from_cam).translation());
+  for (std::size_t i = 0; i + 1 < chain.size(); ++i) {
+    const Eigen::Vector3d a = chain[i], ab = chain[i + 1] - chain[i];
+    const double length2 = ab.squaredNorm();
+    for (const ObstacleSphere& o : obstacles) {
+      const double t = length2 > 0 ? std::clamp((o.centre_mm - a).dot(ab) / length2, 0.0, 1.0) : 0.0;
+      if ((o.centre_mm - (a + t * ab)).norm() < o.radius_mm + radius_mm + clearance_mm) return false;
+    }
   }
   return true;
 }
@@ -130,12 +150,16 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
         // The least rotation that points the camera's z axis at the femur's centre, then the rolls to try.
         const Eigen::Vector3d z = -dir;
         const Eigen::Matrix3d aligned = Eigen::Quaterniond::FromTwoVectors(current_z, z).toRotationMatrix() * current_rotation;
-        bool reached = false;
+        bool reached = false, arm_blocked = false;
         for (double roll : options.roll_offsets_rad) {
           const Eigen::Matrix3d r = Eigen::AngleAxisd(roll, z).toRotationMatrix() * aligned;
           const geometry::Rigid3 candidate(r, position);
           const IkResult ik = solveIk(arm, candidate * in.ee_from_cam.inverse(), in.q_rad, options.ik);
           if (!ik.converged()) continue;
+          if (!armIsClear(arm, ik.q, in.ee_from_cam, in.obstacles, options.arm_radius_mm, options.clearance_mm)) {
+            arm_blocked = true;  // another roll may fold the arm elsewhere
+            continue;
+          }
           reached = true;
           const double time = moveTime(arm, in.q_rad, ik.q);
           if (!best_in_ring || time < best_in_ring->move_time_s) {
@@ -152,6 +176,7 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
           break;  // the first roll that works is the least rotation for this view
         }
         if (!reached) ++result.unreachable_candidates;
+        if (!reached && arm_blocked) ++result.arm_blocked_candidates;
       }
       if (best_in_ring) return best_in_ring;
     }
@@ -175,6 +200,7 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
     best->candidates = result.candidates;
     best->free_candidates = result.free_candidates;
     best->unreachable_candidates = result.unreachable_candidates;
+    best->arm_blocked_candidates = result.arm_blocked_candidates;
     best->message = "a free view " + fmt(best->view_change_rad / kDeg) + " deg away" + nearer_note + " (camera moves " +
                     fmt(best->camera_travel_mm) + " mm, about " + fmt(best->move_time_s, 2) + " s at full joint speed)";
     return *best;
@@ -186,7 +212,10 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
   else
     result.message = "no reachable view: " + std::to_string(result.free_candidates) + " of the " +
                      std::to_string(result.candidates) + " views are free, but the arm reaches none of them within its joint limits" +
-                     (tried_nearer ? ", nor nearer the femur" : "");
+                     (tried_nearer ? ", nor nearer the femur" : "") +
+                     (result.arm_blocked_candidates > 0
+                          ? " (" + std::to_string(result.arm_blocked_candidates) + " only with the arm in an obstacle)"
+                          : "");
   return result;
 }
 

@@ -24,7 +24,10 @@ struct ObstacleSphere {
 struct ViewPlanOptions {
   double max_cap_angle_rad = 60.0 * 3.14159265358979323846 / 180;  // views within this of the cap axis
   double angular_step_rad = 5.0 * 3.14159265358979323846 / 180;    // spacing of the candidate views on the cap
-  double clearance_mm = 15;                // obstacles stay this far outside the cone
+  double clearance_mm = 15;                // obstacles stay this far outside the cone, and from the arm
+  // The arm's links and the camera as capsules of this radius along the chain base, joints, flange, camera centre:
+  // a view whose joints put the arm into an obstacle is not taken (the final pose only, not the way there).
+  double arm_radius_mm = 80;
   double report_obstacle_radius_mm = 50;   // the size given to an ObstacleReport's centre (a hand, an instrument)
   double min_obstacle_move_mm = 20;        // OcclusionAvoidance re-plans when the obstacle moved more than this
   // When the free views at the working distance are all out of reach, the same search nearer the femur: at these
@@ -66,7 +69,8 @@ struct ViewPlanResult {
   double move_time_s = 0;                 // largest joint change over its velocity limit: the motion's cost
   int candidates = 0;                     // views looked at
   int free_candidates = 0;                // of which the cone was free
-  int unreachable_candidates = 0;         // free but out of reach
+  int unreachable_candidates = 0;         // free but out of reach (or only with the arm in an obstacle)
+  int arm_blocked_candidates = 0;         // of which some joints reached it, but with the arm in an obstacle
   std::string message;
   bool needsMotion() const { return status == ViewPlanStatus::moved; }
 };
@@ -75,6 +79,10 @@ struct ViewPlanResult {
 // `clearance_mm`). Obstacles behind the camera or beyond the femur's centre do not block.
 bool coneIsFree(const Eigen::Vector3d& camera_mm, const Eigen::Vector3d& femur_centre_mm, double femur_radius_mm,
                 const std::vector<ObstacleSphere>& obstacles, double clearance_mm);
+
+// Whether the arm at q (links and camera as capsules of `radius_mm`) keeps `clearance_mm` from every obstacle.
+bool armIsClear(const ArmModel& arm, const JointVector& q, const geometry::Rigid3& ee_from_cam,
+                const std::vector<ObstacleSphere>& obstacles, double radius_mm, double clearance_mm);
 
 // Candidate views in rings of growing angle around the current view direction, each ring's reachable free views
 // compared by move time; the first ring with one wins. Free views all out of reach: the same nearer the femur

@@ -95,6 +95,37 @@ TEST(ViewPlanner, BlockedViewMovesToTheNearestFreeReachableView) {
   EXPECT_NE(r.message.find("free view"), std::string::npos);
 }
 
+// The arm's links as capsules: an obstacle at the elbow of the view planned around a first obstacle makes the
+// planner take another view, one whose joints keep the arm clear of both.
+TEST(ViewPlanner, AViewThatPutsTheArmIntoAnObstacleIsNotTaken) {
+  const Scene s;
+  const ObstacleSphere in_view{s.alongView(0.5), 30};
+  const ViewPlanOptions options;
+  const ViewPlanResult first = planView(s.arm, s.input({in_view}), options);
+  ASSERT_EQ(first.status, ViewPlanStatus::moved) << first.message;
+  EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {in_view}, options.arm_radius_mm, options.clearance_mm));
+  const Eigen::Vector3d elbow = s.arm.linkPoses(first.q_rad)[3].translation();
+  const ObstacleSphere at_elbow{elbow, 30};
+  EXPECT_FALSE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {at_elbow}, options.arm_radius_mm, options.clearance_mm));
+  // A point 90 mm beside the forearm's middle is within its capsule (80 mm + 15 mm clearance); 400 mm above the
+  // elbow, clear.
+  const Eigen::Vector3d wrist = s.arm.linkPoses(first.q_rad)[5].translation();
+  const Eigen::Vector3d beside = (wrist - elbow).cross(Eigen::Vector3d::UnitX()).normalized();
+  EXPECT_FALSE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{0.5 * (elbow + wrist) + 90 * beside, 0}}, 80, 15));
+  EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{0.5 * (elbow + wrist) + 90 * beside, 0}}, 70, 15));
+  EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{elbow + Eigen::Vector3d(0, 0, 400), 0}}, 80, 15));
+  // The camera's own capsule counts too (flange to camera centre).
+  const Eigen::Vector3d camera = (s.arm.forward(first.q_rad) * s.ee_from_cam).translation();
+  EXPECT_FALSE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{camera, 10}}, 80, 15));
+
+  const ViewPlanResult second = planView(s.arm, s.input({in_view, at_elbow}), options);
+  ASSERT_EQ(second.status, ViewPlanStatus::moved) << second.message;
+  EXPECT_GT(second.arm_blocked_candidates, 0);
+  EXPECT_TRUE(armIsClear(s.arm, second.q_rad, s.ee_from_cam, {in_view, at_elbow}, options.arm_radius_mm, options.clearance_mm));
+  EXPECT_TRUE(coneIsFree(second.base_from_cam.translation(), s.femur, s.femur_radius_mm, {in_view, at_elbow}, options.clearance_mm));
+  EXPECT_GT((second.q_rad - first.q_rad).norm(), 1e-3);
+}
+
 TEST(ViewPlanner, ObstaclePointsWorkAsWellAsSpheres) {
   const Scene s;
   std::vector<ObstacleSphere> points;
