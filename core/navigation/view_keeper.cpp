@@ -57,7 +57,7 @@ std::optional<std::string> ViewKeeper::update(const CameraFemurView& view) {
     last_obstacle_ = ObstacleTrack{view.device_time_ns, centroid, velocity};
     const std::size_t seen = obstacles.size();
     for (double ahead : {kSweepS / 5, 2 * kSweepS / 5, 3 * kSweepS / 5, 4 * kSweepS / 5, kSweepS})
-      for (std::size_t i = 0; i < seen && !velocity.isZero(); ++i) obstacles.push_back({obstacles[i].centre_mm + ahead * velocity, 0.0});
+      for (std::size_t i = 0; i < seen && !velocity.isZero(); ++i) obstacles.push_back({obstacles[i].centre_mm + ahead * velocity, 0.0, true});
   } else {
     last_obstacle_.reset();
   }

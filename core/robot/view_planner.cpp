@@ -51,8 +51,11 @@ void ViewPlanOptions::validate() const {
   if (!(clearance_mm >= 0) || !(report_obstacle_radius_mm >= 0) || !(min_obstacle_move_mm >= 0) || !(arm_radius_mm >= 0))
     throw InvalidInput("view plan options: clearance, obstacle and arm radius and re-plan distance must not be negative");
   if (roll_offsets_rad.empty()) throw InvalidInput("view plan options: roll_offsets_rad needs at least one roll (0)");
-  for (double f : nearer_fractions)
+  for (std::size_t i = 0; i < nearer_fractions.size(); ++i) {
+    const double f = nearer_fractions[i];
     if (!(f > 0 && f < 1)) throw InvalidInput("view plan options: nearer_fractions must be in (0, 1), not " + fmt(f, 3));
+    if (i > 0 && !(f < nearer_fractions[i - 1])) throw InvalidInput("view plan options: nearer_fractions must decrease");
+  }
   if (!(min_distance_mm >= 0)) throw InvalidInput("view plan options: min_distance_mm must not be negative");
   ik.validate();
 }
@@ -89,6 +92,7 @@ bool armIsClear(const ArmModel& arm, const JointVector& q, const geometry::Rigid
     const Eigen::Vector3d a = chain[i], ab = chain[i + 1] - chain[i];
     const double length2 = ab.squaredNorm();
     for (const ObstacleSphere& o : obstacles) {
+      if (o.predicted) continue;
       const double t = length2 > 0 ? std::clamp((o.centre_mm - a).dot(ab) / length2, 0.0, 1.0) : 0.0;
       if ((o.centre_mm - (a + t * ab)).norm() < o.radius_mm + radius_mm + clearance_mm) return false;
     }
@@ -119,7 +123,11 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
   result.q_rad = in.q_rad;
   result.distance_mm = offset.norm();
   const bool current_free = coneIsFree(camera, in.femur_centre_mm, in.femur_radius_mm, in.obstacles, options.clearance_mm);
-  if (current_free && std::abs(offset.norm() - distance) < 1.0) {
+  // At the working distance, or nearer where the search would go if need be (after such a move).
+  double nearest_mm = distance - 1.0;
+  if (!options.nearer_fractions.empty())
+    nearest_mm = std::min(nearest_mm, std::max(options.min_distance_mm, distance * options.nearer_fractions.back()) - 1.0);
+  if (current_free && offset.norm() < distance + 1.0 && offset.norm() > nearest_mm) {
     result.status = ViewPlanStatus::already_free;
     result.message = "the current view is free";
     return result;
@@ -211,8 +219,8 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
                      fmt(options.max_cap_angle_rad / kDeg) + " deg of the cap axis has an obstacle in its cone";
   else
     result.message = "no reachable view: " + std::to_string(result.free_candidates) + " of the " +
-                     std::to_string(result.candidates) + " views are free, but the arm reaches none of them within its joint limits" +
-                     (tried_nearer ? ", nor nearer the femur" : "") +
+                     std::to_string(result.candidates) + " views" + (tried_nearer ? " (at the working distance and nearer)" : "") +
+                     " are free, but the arm reaches none of them within its joint limits" +
                      (result.arm_blocked_candidates > 0
                           ? " (" + std::to_string(result.arm_blocked_candidates) + " only with the arm in an obstacle)"
                           : "");
@@ -243,6 +251,7 @@ OcclusionAvoidance::Decision OcclusionAvoidance::update(const std::vector<Obstac
     cap_axis_ = (base_from_cam.translation() - femur_centre_mm).normalized();
   }
   if (obstacles.empty()) {
+    no_view_.reset();
     if (!plan_) return decision;
     decision.plan = *plan_;
     if ((plan_->q_rad - q_rad).cwiseAbs().maxCoeff() < 1e-3) {  // arrived: the plan is done
@@ -256,6 +265,13 @@ OcclusionAvoidance::Decision OcclusionAvoidance::update(const std::vector<Obstac
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const ObstacleSphere& o : obstacles) centroid += o.centre_mm;
   centroid /= static_cast<double>(obstacles.size());
+  if (no_view_ && (centroid - no_view_for_).norm() <= options_.min_obstacle_move_mm &&
+      (q_rad - no_view_q_).cwiseAbs().maxCoeff() < 1e-3) {
+    decision.action = Action::no_reachable_view;
+    decision.plan = *no_view_;
+    return decision;
+  }
+  no_view_.reset();
   if (plan_ && planned_for_ && (centroid - *planned_for_).norm() <= options_.min_obstacle_move_mm &&
       coneIsFree(plan_->base_from_cam.translation(), femur_centre_mm, femur_radius_mm, obstacles, options_.clearance_mm)) {
     decision.action = Action::keep_plan;
@@ -288,6 +304,9 @@ OcclusionAvoidance::Decision OcclusionAvoidance::update(const std::vector<Obstac
     case ViewPlanStatus::no_reachable_view:
       plan_.reset();
       planned_for_.reset();
+      no_view_ = plan;
+      no_view_for_ = centroid;
+      no_view_q_ = q_rad;
       decision.action = Action::no_reachable_view;
       break;
   }

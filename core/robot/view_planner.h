@@ -19,6 +19,8 @@ namespace hipnav::robot {
 struct ObstacleSphere {
   Eigen::Vector3d centre_mm = Eigen::Vector3d::Zero();
   double radius_mm = 0;
+  // Where the obstacle is expected to go, not where it is: it keeps the view's cone free, not the arm's pose.
+  bool predicted = false;
 };
 
 struct ViewPlanOptions {
@@ -31,7 +33,8 @@ struct ViewPlanOptions {
   double report_obstacle_radius_mm = 50;   // the size given to an ObstacleReport's centre (a hand, an instrument)
   double min_obstacle_move_mm = 20;        // OcclusionAvoidance re-plans when the obstacle moved more than this
   // When the free views at the working distance are all out of reach, the same search nearer the femur: at these
-  // fractions of the working distance, in order, none nearer than min_distance_mm (the depth camera's near range).
+  // fractions of the working distance (decreasing), none nearer than min_distance_mm (the depth camera's near
+  // range). A free view at any of these distances counts as already free.
   std::vector<double> nearer_fractions = {0.85, 0.7};
   double min_distance_mm = 300;
   // Camera rolls about its axis tried, in order, when the least-rotation orientation of a view is out of reach.
@@ -67,7 +70,7 @@ struct ViewPlanResult {
   double view_change_rad = 0;             // angle on the sphere between the current and the chosen view direction
   double camera_travel_mm = 0;
   double move_time_s = 0;                 // largest joint change over its velocity limit: the motion's cost
-  int candidates = 0;                     // views looked at
+  int candidates = 0;                     // views looked at, over every distance searched
   int free_candidates = 0;                // of which the cone was free
   int unreachable_candidates = 0;         // free but out of reach (or only with the arm in an obstacle)
   int arm_blocked_candidates = 0;         // of which some joints reached it, but with the arm in an obstacle
@@ -80,7 +83,8 @@ struct ViewPlanResult {
 bool coneIsFree(const Eigen::Vector3d& camera_mm, const Eigen::Vector3d& femur_centre_mm, double femur_radius_mm,
                 const std::vector<ObstacleSphere>& obstacles, double clearance_mm);
 
-// Whether the arm at q (links and camera as capsules of `radius_mm`) keeps `clearance_mm` from every obstacle.
+// Whether the arm at q (links and camera as capsules of `radius_mm`) keeps `clearance_mm` from every obstacle that
+// is not `predicted`.
 bool armIsClear(const ArmModel& arm, const JointVector& q, const geometry::Rigid3& ee_from_cam,
                 const std::vector<ObstacleSphere>& obstacles, double radius_mm, double clearance_mm);
 
@@ -126,6 +130,7 @@ class OcclusionAvoidance {
     view_set_ = false;
     plan_.reset();  // planned from where the camera was
     planned_for_.reset();
+    no_view_.reset();
   }
   int plansMade() const { return plans_made_; }
 
@@ -135,6 +140,11 @@ class OcclusionAvoidance {
   ViewPlanOptions options_;
   std::optional<ViewPlanResult> plan_;
   std::optional<Eigen::Vector3d> planned_for_;  // the centroid of the obstacle the active plan avoids
+  // The last search that found no reachable view, for that obstacle centroid and those joints: not searched again
+  // (up to three distances of IK) until the obstacle moves or the arm does.
+  std::optional<ViewPlanResult> no_view_;
+  Eigen::Vector3d no_view_for_ = Eigen::Vector3d::Zero();
+  JointVector no_view_q_ = JointVector::Zero();
   // The working view, taken at the first update: every plan stays on its sphere and cap.
   bool view_set_ = false;
   double working_distance_mm_ = 0;

@@ -6,7 +6,7 @@ namespace hipnav::sim {
 
 constexpr double kStepS = 0.005;
 constexpr double kHistoryS = 2.0;
-constexpr std::size_t kMaxUnpublished = 2000;  // 10 s of steps: a first jointsAt far into the run does not hoard
+constexpr std::size_t kMaxUnpublished = 2000;  // 10 s of steps: one jointsAt far ahead keeps the last 10 s
 
 robot::Wrench pushWrench(const std::vector<ArmPush>& pushes, double t_s, const Eigen::Matrix3d& base_from_cam_rotation) {
   robot::Wrench w;
@@ -52,7 +52,8 @@ robot::JointVector LiveArm::jointsAt(double t_s) {
       time_s_ += kStepS;
       history_.emplace_back(time_s_, arm_.state().position_rad);
       while (history_.size() > 2 && history_.front().first < time_s_ - kHistoryS) history_.pop_front();
-      if (unpublished_.size() < kMaxUnpublished) unpublished_.push_back(arm_.state());
+      if (unpublished_.size() >= kMaxUnpublished) unpublished_.pop_front();  // the newest states matter most
+      unpublished_.push_back(arm_.state());
       stepped = true;
     }
     if (t_s >= history_.back().first) {

@@ -53,8 +53,9 @@ class LiveArm final : public robot::RobotArm {
   double hand_wrench_until_s_ = -1;  // simulated time the hand's wrench lapses
   bool was_pushing_ = false;         // a scenario push was compliant at the last step
   bool compliant_for_push_ = false;  // that push switched compliance on (and switches it off at its end)
-  // Listeners are called outside mutex_ (they may call state() or command the arm; not add or remove listeners),
-  // with every step's state (5 ms) once and in time order, whichever stream's thread stepped the arm.
+  // Listeners are called outside mutex_ (they may call state() or command the arm; not jointsAt, nor add or
+  // remove listeners), with every step's state (5 ms) once and in time order, whichever stream's thread stepped
+  // the arm; of one jointsAt that steps more than 10 s at once, the last 10 s.
   // Lock order: listeners_mutex_, then mutex_.
   std::mutex listeners_mutex_;
   std::map<int, std::function<void(const robot::JointState&)>> listeners_;

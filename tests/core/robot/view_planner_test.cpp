@@ -114,6 +114,8 @@ TEST(ViewPlanner, AViewThatPutsTheArmIntoAnObstacleIsNotTaken) {
   EXPECT_FALSE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{0.5 * (elbow + wrist) + 90 * beside, 0}}, 80, 15));
   EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{0.5 * (elbow + wrist) + 90 * beside, 0}}, 70, 15));
   EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{elbow + Eigen::Vector3d(0, 0, 400), 0}}, 80, 15));
+  // Where the obstacle is predicted to go keeps the cone free, not the arm's pose.
+  EXPECT_TRUE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{elbow, 30, true}}, options.arm_radius_mm, options.clearance_mm));
   // The camera's own capsule counts too (flange to camera centre).
   const Eigen::Vector3d camera = (s.arm.forward(first.q_rad) * s.ee_from_cam).translation();
   EXPECT_FALSE(armIsClear(s.arm, first.q_rad, s.ee_from_cam, {{camera, 10}}, 80, 15));
@@ -161,7 +163,7 @@ TEST(ViewPlanner, NoReachableViewIsSaid) {
   EXPECT_GT(r.free_candidates, 0);
   EXPECT_EQ(r.unreachable_candidates, r.free_candidates);
   EXPECT_THAT(r.message, ::testing::HasSubstr("no reachable view"));
-  EXPECT_THAT(r.message, ::testing::HasSubstr("nor nearer the femur"));
+  EXPECT_THAT(r.message, ::testing::HasSubstr("(at the working distance and nearer)"));
 }
 
 // Free views at 1.3 m from the femur are all beyond the arm's reach; 0.85 of that (1105 mm) has reachable ones.
@@ -186,6 +188,10 @@ TEST(ViewPlanner, FreeViewsOutOfReachAreTriedNearerTheFemur) {
   EXPECT_NEAR(femur_in_cam.z(), 1105, 1e-6);
   EXPECT_TRUE(coneIsFree(r.base_from_cam.translation(), s.femur, s.femur_radius_mm, {obstacle}, ViewPlanOptions{}.clearance_mm));
   EXPECT_THAT(r.message, ::testing::HasSubstr("at 1105 mm (none reachable at 1300 mm)"));
+  // Once there, the view is free as it is: not moved again (nor back out of reach).
+  ViewPlanInput arrived = in;
+  arrived.q_rad = r.q_rad;
+  EXPECT_EQ(planView(s.arm, arrived).status, ViewPlanStatus::already_free);
 
   // Never nearer than the depth camera's near range.
   ViewPlanOptions near_range;
@@ -196,6 +202,8 @@ TEST(ViewPlanner, FreeViewsOutOfReachAreTriedNearerTheFemur) {
   // Bad fractions are refused.
   ViewPlanOptions bad;
   bad.nearer_fractions = {1.2};
+  EXPECT_THROW(planView(s.arm, in, bad), InvalidInput);
+  bad.nearer_fractions = {0.7, 0.85};  // must decrease
   EXPECT_THROW(planView(s.arm, in, bad), InvalidInput);
 }
 
@@ -263,6 +271,13 @@ TEST(OcclusionAvoidance, SaysWhenNoViewIsReachable) {
   const auto d = avoidance.update(s.report(s.alongView(0.6), s.q), s.q, s.femur, s.femur_radius_mm);
   EXPECT_EQ(d.action, OcclusionAvoidance::Action::no_reachable_view);
   EXPECT_THAT(d.plan.message, ::testing::HasSubstr("no free view"));
+  // The same obstacle and joints on the next frames: said again without searching again; searched once it moved.
+  const int plans = avoidance.plansMade();
+  const auto again = avoidance.update(s.report(s.alongView(0.6, {5, 0, 0}), s.q), s.q, s.femur, s.femur_radius_mm);
+  EXPECT_EQ(again.action, OcclusionAvoidance::Action::no_reachable_view);
+  EXPECT_EQ(avoidance.plansMade(), plans);
+  avoidance.update(s.report(s.alongView(0.6, {40, 0, 0}), s.q), s.q, s.femur, s.femur_radius_mm);
+  EXPECT_EQ(avoidance.plansMade(), plans + 1);
 }
 
 // The 'Author + Obstacle' timing on the arm alone: an occluder enters the cone, the arm (at half its joint
