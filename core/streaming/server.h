@@ -37,8 +37,8 @@ struct ServerOptions {
   // publish() sends, on the client table's lock (priority inheritance).
   bool realtime_network_thread = false;
   // publish() encodes the update and writes what each socket takes at once, on the caller's thread (sends never
-  // block, the rest is left to the network thread): 0.4-0.6 ms p99 with 4 loopback clients, whose delivery runs
-  // inside each send, less to remote headsets. False: publish() only queues and wakes the network thread, which
+  // block, the rest is left to the network thread): 0.3-0.9 ms p99 with 4 loopback clients, whose delivery runs
+  // inside each send (streaming_bench), less to remote headsets. False: publish() only queues and wakes the network thread, which
   // puts a thread hand-over on the latency (up to milliseconds on a loaded or virtual machine).
   bool send_on_publish = true;
   // Sent as POLYDATA on connect (empty meshes are not sent).
