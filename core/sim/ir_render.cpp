@@ -23,6 +23,39 @@ double raySphere(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, cons
   return t > 0 ? t : -1;
 }
 
+// The scenario's sphere occluder in a sensor's frame: a disc facing the headset, in front of its sphere.
+struct Disc {
+  bool active = false;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::UnitZ();
+  double radius = 0;
+  // Distance along the unit ray `dir` from the sensor's origin to the disc, or < 0 when it misses.
+  double hit(const Eigen::Vector3d& dir) const {
+    const double dn = dir.dot(normal);
+    if (!active || std::abs(dn) < 1e-9) return -1;
+    const double t = centre.dot(normal) / dn;
+    return t > 0 && (t * dir - centre).norm() <= radius ? t : -1;
+  }
+};
+
+Disc sphereOccluder(const Scenario& scenario, const Truth& state, const Rigid3& sensor_from_world) {
+  const SphereOccluderSpec& spec = scenario.sphere_occluder;
+  Disc disc;
+  if (!spec.enabled || state.t_s < spec.start_s || state.t_s > spec.end_s) return disc;
+  for (const auto& placement : scenario.ir_targets) {
+    const auto& def = placement.definition;
+    if ((!spec.target.empty() && def.name != spec.target) || spec.sphere < 0 || spec.sphere >= static_cast<int>(def.spheres_mm.size()))
+      continue;
+    const Eigen::Vector3d sphere = state.world_from_ir_target.at(def.name) * def.spheres_mm[static_cast<size_t>(spec.sphere)];
+    const Eigen::Vector3d to_headset = (state.world_from_holo.translation() - sphere).normalized();
+    disc.active = true;
+    disc.centre = sensor_from_world * (sphere + spec.gap_mm * to_headset);
+    disc.normal = sensor_from_world.rotate(to_headset);
+    disc.radius = spec.radius_mm;
+    return disc;
+  }
+  return disc;
+}
+
 }  // namespace
 
 sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
@@ -65,6 +98,7 @@ sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
     }
   }
   const Eigen::Vector3d origin = world_from_tof.translation();
+  const Disc occluder = sphereOccluder(scenario_, state, tof_from_world);
   // Background (bone, table) along one ray: depth along the optical axis and reflectivity; depth 0 = no return.
   auto background = [&](const Eigen::Vector3d& dir_tof, double& z, double& reflectivity) {
     const Eigen::Vector3d dir_world = world_from_tof.rotate(dir_tof.normalized());
@@ -109,7 +143,10 @@ sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
       }
       double z = 0, reflectivity = 0;
       bool sphere_depth_invalid = false;
-      if (!near) {
+      if (const double t_disc = occluder.hit(dir.normalized()); t_disc > 0) {
+        z = t_disc * dir.normalized().z();  // a dark glove in front of everything behind it
+        reflectivity = std::min(200.0, 0.15 * 220.0 * std::pow(600.0 / t_disc, 2));
+      } else if (!near) {
         background(dir, z, reflectivity);
       } else {
         // Coverage of the pixel by the sphere, and the depths seen by the covered and uncovered parts.
@@ -181,6 +218,7 @@ sensors::StereoIrFrame OperatingRoom::renderStereo(std::uint64_t sequence) {
   auto render = [&](const Rigid3& cam_from_world) {
     sensors::ImageU8 image(k.width, k.height);
     for (auto& v : image.data) v = static_cast<std::uint8_t>(std::clamp(12 + spec.noise * rng.gauss(), 0.0, 255.0));
+    const Disc occluder = sphereOccluder(scenario_, state, cam_from_world);
     for (size_t i = 0; i < scenario_.ir_targets.size(); ++i) {
       const auto& def = scenario_.ir_targets[i].definition;
       const Rigid3 cam_from_target = cam_from_world * state.world_from_ir_target.at(def.name);
@@ -205,7 +243,9 @@ sensors::StereoIrFrame OperatingRoom::renderStereo(std::uint64_t sequence) {
                 const Eigen::Vector3d dir = Eigen::Vector3d((col + (b + 0.5) / kSub - 0.5 - k.cx) / k.fx,
                                                             (row + (a + 0.5) / kSub - 0.5 - k.cy) / k.fy, 1.0)
                                                 .normalized();
-                if (raySphere(Eigen::Vector3d::Zero(), dir, c, radius) > 0) ++covered;
+                const double hit = raySphere(Eigen::Vector3d::Zero(), dir, c, radius);
+                const double hidden = occluder.hit(dir);
+                if (hit > 0 && !(hidden > 0 && hidden < hit)) ++covered;
               }
             if (covered == 0) continue;
             const double coverage = covered / double(kSub * kSub);

@@ -197,6 +197,19 @@ struct RobotSpec {
   std::vector<ArmPush> pushes;  // hand guiding (needs the arm)
 };
 
+// A small dark object (a fingertip, an instrument's tip) hiding one sphere of an IR target from the headset: a disc
+// facing the headset, gap_mm in front of the sphere on the line to it, from start_s to end_s. Dark in the
+// reflectivity and the stereo images, and nearer in the ToF depth.
+struct SphereOccluderSpec {
+  bool enabled = false;
+  std::string target;  // an IR target's name (default: the first)
+  int sphere = 0;      // index in its definition
+  double radius_mm = 15;
+  double gap_mm = 40;
+  double start_s = 0;
+  double end_s = 1e9;
+};
+
 struct Scenario {
   std::string name;
   std::uint64_t seed = 1;
@@ -212,6 +225,7 @@ struct Scenario {
   ColorCameraSpec pv_camera;     // pv, on the headset
   DrillSpec drill;
   std::vector<OccluderSpec> occluders;
+  SphereOccluderSpec sphere_occluder;
   MarkerPlacement marker1;
   MarkerPlacement marker2;
   HeadsetSpec headset;
