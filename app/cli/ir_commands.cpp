@@ -86,6 +86,9 @@ int runTrackIr(const TrackOptions& o) {
         line[o.sensor + "_from_target"] = geometry::rowMajorJson(pose.sensor_from_target);
         line["rms_mm"] = pose.rms_mm;
         line["spheres"] = pose.spheres_used;
+        line["predicted_error_mm"] = pose.predicted_error_mm;
+        line["predicted_rotation_deg"] = pose.predicted_rotation_deg;
+        if (!pose.hidden_sphere.empty()) line["hidden_sphere"] = pose.hidden_sphere;
       }
       line["times_ms"] = {{"binarize", t.binarize_ms}, {"blobs", t.blobs_ms}, {"unproject", t.unproject_ms},
                           {"reconstruct", t.reconstruct_ms}, {"total", t.total_ms}};

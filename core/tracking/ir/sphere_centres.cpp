@@ -4,7 +4,17 @@
 #include <cmath>
 #include <vector>
 
+#include "base/error.h"
+#include "tracking/ir/pose_quality.h"
+
 namespace hipnav::tracking::ir {
+
+void CentreNoiseModel::validate() const {
+  if (!(prior_range_sd_per_mm >= 0 && prior_pixels >= 0 && along_floor_mm >= 0 && across_floor_mm >= 0 && across_px >= 0 &&
+        across_px_per_sqrt_area >= 0))
+    throw InvalidInput("sphere centre noise model: every term must be >= 0");
+  if (!(prior_pixels > 0 || along_floor_mm > 0)) throw InvalidInput("sphere centre noise model: a centre seen by one pixel needs a prior or a floor");
+}
 namespace {
 
 template <typename T>
@@ -52,16 +62,33 @@ Eigen::Vector3d unprojectRay(const sensors::UnprojectionMap& map, const Eigen::V
   return Eigen::Vector3d(lerp(map.u), lerp(map.v), 1.0).normalized();
 }
 
-SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& blob, const Eigen::Vector2d& centre_px,
-                                   double radius_mm, std::uint16_t bright) {
-  SphereCentre out;
+namespace {
+
+// One depth pixel's estimate of the centre's range along the ray, and its variance.
+struct RangeSample {
+  double range;
+  double variance;
+};
+
+double medianOf(std::vector<double> v) {
+  const auto mid = v.begin() + static_cast<long>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  double m = *mid;
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), mid));
+  return m;
+}
+
+// Each valid depth pixel of the blob is a point of the sphere's near surface, which puts the centre at
+// along + sqrt(R^2 - perp^2) on the ray. Near the silhouette that square root is steep, and a pixel's depth
+// averages its whole footprint (half a pixel, `half_pixel_mm`, either way), so such pixels weigh less: their
+// variance is the range noise plus the footprint times the slope.
+std::vector<RangeSample> rangeSamples(const sensors::TofFrame& frame, const Blob& blob, const Eigen::Vector3d& ray, double radius_mm,
+                                      std::uint16_t bright, double pixel_sd_mm, double half_pixel_mm) {
   const auto& map = *frame.unprojection;
-  const Eigen::Vector3d ray = unprojectRay(map, centre_px);
-  std::vector<double> ranges;
+  std::vector<RangeSample> samples;
   // The blob's own (saturated) pixels see only the sphere; its neighbours mix sphere and background (flying
   // pixels), so they are used only when the blob has no valid depth at all.
-  for (int pass = 0; pass < 2 && ranges.empty(); ++pass) {
-    ranges.clear();
+  for (int pass = 0; pass < 2 && samples.empty(); ++pass) {
     const int grow = pass;
     const int r0 = std::max(0, blob.row_min - grow), r1 = std::min(frame.depth_mm.height - 1, blob.row_max + grow);
     const int c0 = std::max(0, blob.col_min - grow), c1 = std::min(frame.depth_mm.width - 1, blob.col_max + grow);
@@ -70,39 +97,68 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
         const double z = frame.depth_mm.at(r, c);
         if (z <= 0 || !map.isValidPixel(r, c) || (pass == 0 && frame.reflectivity.at(r, c) < bright)) continue;
         const Eigen::Vector3d p = z * Eigen::Vector3d(map.u.at(r, c), map.v.at(r, c), 1.0);
-        // The centre C = s * ray with |p - C| = R, on the near side: s = along + sqrt(R^2 - perp^2).
         const double along = p.dot(ray);
         const double perp_sq = (p - along * ray).squaredNorm();
         if (!(perp_sq < radius_mm * radius_mm) || !p.allFinite()) continue;  // beside the silhouette (or NaN)
-        ranges.push_back(along + std::sqrt(radius_mm * radius_mm - perp_sq));
+        const double depth = std::sqrt(radius_mm * radius_mm - perp_sq);
+        const double slope_sq = perp_sq / std::max(depth * depth, 1e-6);
+        samples.push_back({along + depth, pixel_sd_mm * pixel_sd_mm + slope_sq * half_pixel_mm * half_pixel_mm});
       }
   }
-  if (ranges.empty()) {
+  return samples;
+}
+
+}  // namespace
+
+SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& blob, const Eigen::Vector2d& centre_px,
+                                   double radius_mm, std::uint16_t bright, const CentreNoiseModel& noise) {
+  SphereCentre out;
+  const auto& map = *frame.unprojection;
+  const Eigen::Vector3d ray = unprojectRay(map, centre_px);
+  // One pixel's width at the centre, from the map (not necessarily a pinhole), and the range there.
+  const double pixel_rad = (unprojectRay(map, centre_px + Eigen::Vector2d(0.5, 0)) - unprojectRay(map, centre_px - Eigen::Vector2d(0.5, 0))).norm();
+  const double rough_range = [&] {
+    const int r = std::clamp(static_cast<int>(std::lround(centre_px.y())), 0, frame.depth_mm.height - 1);
+    const int c = std::clamp(static_cast<int>(std::lround(centre_px.x())), 0, frame.depth_mm.width - 1);
+    return frame.depth_mm.at(r, c) > 0 ? frame.depth_mm.at(r, c) / std::max(ray.z(), 1e-3) : 600.0;
+  }();
+  const double prior_sd = std::max(noise.prior_range_sd_per_mm * rough_range, 0.05);
+  const std::vector<RangeSample> samples = rangeSamples(frame, blob, ray, radius_mm, bright, prior_sd, 0.5 * pixel_rad * rough_range);
+  if (samples.empty()) {
     out.reason = "no valid depth on the sphere";
     return out;
   }
-  auto median = [](std::vector<double> v) {
-    const auto mid = v.begin() + static_cast<long>(v.size() / 2);
-    std::nth_element(v.begin(), mid, v.end());
-    double m = *mid;
-    if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), mid));
-    return m;
-  };
-  // Robust: drop ranges more than 3 robust sigmas (at least 2 mm) from the median, then average the rest.
-  const double m = median(ranges);
-  std::vector<double> deviations;
-  for (double s : ranges) deviations.push_back(std::abs(s - m));
-  const double limit = std::max(2.0, 3 * 1.4826 * median(deviations));
-  double sum = 0;
+  // Robust: drop ranges more than 3 robust sigmas (at least 2 mm) from the median, then the inverse-variance mean.
+  std::vector<double> ranges, deviations;
+  for (const auto& sample : samples) ranges.push_back(sample.range);
+  const double m = medianOf(ranges);
+  for (double r : ranges) deviations.push_back(std::abs(r - m));
+  const double limit = std::max(2.0, 3 * 1.4826 * medianOf(deviations));
+  double weights = 0, weighted = 0, sum = 0, sum_sq = 0;
   int n = 0;
-  for (double s : ranges)
-    if (std::abs(s - m) <= limit) {
-      sum += s;
+  for (const auto& sample : samples)
+    if (std::abs(sample.range - m) <= limit) {
+      weights += 1 / sample.variance;
+      weighted += sample.range / sample.variance;
+      sum += sample.range;
+      sum_sq += sample.range * sample.range;
       ++n;
     }
+  const double range = weighted / weights;
+  double chi2 = 0;
+  for (const auto& sample : samples)
+    if (std::abs(sample.range - m) <= limit) chi2 += (sample.range - range) * (sample.range - range) / sample.variance;
   out.ok = true;
   out.depth_pixels = n;
-  out.centre_mm = (sum / n) * ray;
+  out.centre_mm = range * ray;
+  const double mean = sum / n;
+  out.range_sd_mm = n > 1 ? std::sqrt(std::max(0.0, (sum_sq - n * mean * mean) / (n - 1))) : 0;
+  // The pixels' own spread against the model's, pooled with the model (worth prior_pixels): few pixels say little.
+  const double scale_sq = (noise.prior_pixels + chi2) / std::max(1e-9, noise.prior_pixels + n - 1);
+  const double along = std::sqrt(scale_sq / weights + noise.along_floor_mm * noise.along_floor_mm);
+  const double across =
+      noise.across_floor_mm + (noise.across_px + noise.across_px_per_sqrt_area / std::sqrt(std::max(1, blob.area))) * pixel_rad * range;
+  out.covariance = rayCovariance(ray, along, across);
   return out;
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "tracking/ir/sphere_visibility.h"
 #include "tracking/ir/step_timer.h"
 #include "tracking/ir/sphere_centres.h"
 
@@ -14,6 +15,8 @@ void StereoTrackerOptions::validate() const {
   if (!(min_distance_mm > 0) || !(max_distance_mm >= min_distance_mm))
     throw InvalidInput("stereo tracker: need 0 < min_distance_mm <= max_distance_mm");
   if (!(epipolar_tolerance_px > 0)) throw InvalidInput("stereo tracker: epipolar_tolerance_px must be positive");
+  if (!(centre_noise.across_px >= 0 && centre_noise.across_px_per_sqrt_area >= 0 && centre_noise.across_px + centre_noise.across_px_per_sqrt_area > 0))
+    throw InvalidInput("stereo tracker: the centre noise model's across terms must be >= 0, not both 0");
   fit.validate();
 }
 
@@ -118,8 +121,18 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
       if (!(along >= -options_.epipolar_tolerance_px && along <= (e1 - e0).norm() + options_.epipolar_tolerance_px)) continue;
       if (!(std::abs(q.x() * dir.y() - q.y() * dir.x()) <= options_.epipolar_tolerance_px)) continue;
       Eigen::Vector3d point;
-      if (triangulateMidpoint(Eigen::Vector3d::Zero(), left_ray, right_origin, r_lr * pixelRay(kr, seen[1].centres[b]), point))
+      if (triangulateMidpoint(Eigen::Vector3d::Zero(), left_ray, right_origin, r_lr * pixelRay(kr, seen[1].centres[b]), point)) {
         result.points_mm.push_back(point);
+        // Across the ray: the centre's pixel error at this range; along it: the disparity's, range^2 / (f b).
+        auto sigma_px = [&](const Blob& blob) {
+          return options_.centre_noise.across_px + options_.centre_noise.across_px_per_sqrt_area / std::sqrt(std::max(1, blob.area));
+        };
+        const double px = std::hypot(sigma_px(seen[0].blobs[a]), sigma_px(seen[1].blobs[b])) / std::sqrt(2.0);
+        const double range = point.norm(), f = frame.left_intrinsics.fx, baseline = right_origin.norm();
+        const double along = std::sqrt(2.0) * px * range * range / (f * baseline), across = px * range / f;
+        result.point_covariances.push_back(rayCovariance(point, std::hypot(along, options_.centre_noise.along_floor_mm),
+                                                         across + options_.centre_noise.across_floor_mm));
+      }
     }
     if (static_cast<int>(result.points_mm.size()) > options_.fit.max_points) break;  // lost anyway: stop early
   }
@@ -132,7 +145,10 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
                                             (left_empty && right_empty ? "images" : left_empty ? "left image" : "right image")
                                       : "no blob pair agrees with the epipolar geometry");
   } else {
-    result.targets = reconstructTargets(result.points_mm, targets_, options_.fit, options_.method);
+    const StereoSphereVisibility visibility(frame, options_.threshold);
+    const SpherePoints measured{result.points_mm, options_.method == IrMethod::rigid ? result.point_covariances : std::vector<Eigen::Matrix3d>{},
+                                &visibility};
+    result.targets = reconstructTargets(measured, targets_, options_.fit, options_.method);
   }
   result.times.reconstruct_ms = msSince(t);
   result.times.total_ms = msSince(start);

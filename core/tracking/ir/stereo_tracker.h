@@ -8,6 +8,7 @@
 #include "model/ir_target.h"
 #include "sensors/frames.h"
 #include "tracking/ir/blobs.h"
+#include "tracking/ir/sphere_centres.h"
 #include "tracking/ir/target_fit.h"
 #include "tracking/ir/tof_tracker.h"
 
@@ -20,6 +21,10 @@ struct StereoTrackerOptions {
   double max_distance_mm = 1500;
   double min_roundness = 0.5;
   double epipolar_tolerance_px = 1.5;  // a right blob's distance from the left blob's epipolar line
+  // Each blob centre's sigma in pixels, across_px + across_px_per_sqrt_area / sqrt(area), gives the point's
+  // covariance through the triangulation, plus along_floor_mm and across_floor_mm (the prior terms are unused).
+  // Fitted to the simulated pair (whose centres are good to about 0.012 px); a real pair's residuals scale it up.
+  CentreNoiseModel centre_noise{0, 0, 0.1, 0.01, 0.012, 0};
   TargetFitOptions fit;
   void validate() const;  // throws InvalidInput
 };

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <Eigen/Geometry>
+#include <cstdio>
 #include <limits>
 
 #include "base/error.h"
@@ -15,6 +16,9 @@ void TargetFitOptions::validate() const {
   if (!(distance_tolerance_mm > 0) || !(max_rms_mm > 0)) throw InvalidInput("target fit: tolerances must be positive");
   if (max_search_steps < 1) throw InvalidInput("target fit: max_search_steps must be >= 1");
   if (max_points < 3) throw InvalidInput("target fit: max_points must be >= 3");
+  if (!(max_predicted_error_mm > 0) || !(max_predicted_rotation_deg > 0))
+    throw InvalidInput("target fit: max_predicted_error_mm and max_predicted_rotation_deg must be positive");
+  if (!(default_point_sigma_mm > 0)) throw InvalidInput("target fit: default_point_sigma_mm must be positive");
 }
 
 const char* targetStatusName(TargetStatus status) {
@@ -23,6 +27,8 @@ const char* targetStatusName(TargetStatus status) {
     case TargetStatus::lost: return "lost";
     case TargetStatus::ambiguous: return "ambiguous";
     case TargetStatus::bad_fit: return "bad_fit";
+    case TargetStatus::inconsistent: return "inconsistent";
+    case TargetStatus::uncertain: return "uncertain";
   }
   return "?";
 }
@@ -125,60 +131,144 @@ bool fit(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefini
   }
 }
 
-TargetPose poseFor(const model::IrTargetDefinition& target, const std::vector<Eigen::Vector3d>& points,
-                   const std::vector<bool>& used, const TargetFitOptions& options) {
-  TargetPose result;
-  result.target = target.name;
-  result.point_of_sphere.assign(target.spheres_mm.size(), -1);
-  // All spheres first; only when no complete set exists, sets with one sphere hidden.
+std::string mm(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2f", value);
+  return text;
+}
+
+// Two fits put the target in different places (more than 2 mm or 2 degrees apart).
+bool differentPlacements(const Candidate& a, const Candidate& b) {
+  const geometry::Rigid3 difference = a.pose.inverse() * b.pose;
+  return difference.translation().norm() > 2.0 || difference.rotationAngle() * 180 / 3.14159265358979323846 > 2.0;
+}
+
+// A fit that leaves a sphere out stands only if the image explains why that sphere gave no point. Where the fit
+// puts it on a point the fit itself uses, the geometry is impossible (two spheres in one place), whatever the image.
+HiddenSphereVerdict hiddenSphereVerdict(const model::IrTargetDefinition& target, const Candidate& c,
+                                        const std::vector<Eigen::Vector3d>& points, const SphereVisibility* visibility) {
+  for (size_t s = 0; s < c.points.size(); ++s)
+    if (c.points[s] < 0) {
+      const Eigen::Vector3d hidden = c.pose * target.spheres_mm[s];
+      for (int p : c.points)
+        if (p >= 0 && (points[static_cast<size_t>(p)] - hidden).norm() < target.sphere_diameter_mm)
+          return {false, "sphere " + std::to_string(s) + " would lie on a point the fit uses as another sphere"};
+      if (!visibility) return {false, "no image to check the hidden sphere " + std::to_string(s) + " against"};
+      HiddenSphereVerdict verdict = visibility->explainMissing(hidden, target.sphere_diameter_mm / 2);
+      verdict.why = "sphere " + std::to_string(s) + ": " + verdict.why;
+      return verdict;
+    }
+  return {true, ""};
+}
+
+// All assignments of the most spheres there are (all, else all but one), best distance agreement first.
+std::vector<Candidate> candidatesFor(const model::IrTargetDefinition& target, const std::vector<Eigen::Vector3d>& points,
+                                     const std::vector<bool>& used, const TargetFitOptions& options, std::string& failure) {
   std::vector<Candidate> candidates;
   for (bool hide : {false, true}) {
     if (hide && (!options.allow_one_hidden || !candidates.empty())) break;
     Matcher matcher(points, used, target, options, hide);
     candidates = matcher.run();
     if (matcher.exhausted()) {
-      result.reason = "too many candidate points (" + std::to_string(points.size()) + ") to search";
-      return result;
+      failure = "too many candidate points (" + std::to_string(points.size()) + ") to search";
+      return {};
     }
   }
-  // Cheapest first by the distance pre-score; only the best two are fitted (the second for ambiguity).
   std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
     return a.seen != b.seen ? a.seen > b.seen : a.distance_error < b.distance_error;
   });
-  // The best two distinct assignments are fitted: a permutation of the same points is another pose.
+  return candidates;
+}
+
+// The fit's covariance and its bounds at the target's origin.
+void setUncertainty(TargetPose& pose, const model::IrTargetDefinition& target, const Candidate& c, const SpherePoints& measured,
+                    const TargetFitOptions& options) {
+  std::vector<Eigen::Vector3d> design, points;
+  std::vector<Eigen::Matrix3d> covariances;
+  const Eigen::Matrix3d default_covariance = options.default_point_sigma_mm * options.default_point_sigma_mm * Eigen::Matrix3d::Identity();
+  for (size_t s = 0; s < c.points.size(); ++s)
+    if (c.points[s] >= 0) {
+      const auto p = static_cast<size_t>(c.points[s]);
+      design.push_back(target.spheres_mm[s]);
+      points.push_back(measured.points[p]);
+      covariances.push_back(p < measured.covariances.size() ? measured.covariances[p] : default_covariance);
+    }
+  const FitUncertainty u = fitUncertainty(c.pose, design, points, covariances);
+  pose.covariance = u.covariance;
+  pose.residual_scale = u.residual_scale;
+  pose.predicted_error_mm = predictedErrorMm(u.covariance, c.pose, Eigen::Vector3d::Zero());
+  pose.predicted_rotation_deg = predictedRotationDeg(u.covariance);
+}
+
+TargetPose poseFor(const model::IrTargetDefinition& target, const SpherePoints& measured, const std::vector<bool>& used,
+                   const TargetFitOptions& options) {
+  const std::vector<Eigen::Vector3d>& points = measured.points;
+  TargetPose result;
+  result.target = target.name;
+  result.point_of_sphere.assign(target.spheres_mm.size(), -1);
+  std::vector<Candidate> candidates = candidatesFor(target, points, used, options, result.reason);
+  if (!result.reason.empty()) return result;
+  // The best two distinct assignments are fitted (the second for ambiguity): a permutation of the same points is
+  // another pose. A fit that leaves a sphere out must have that sphere explained by the image; up to 64 such
+  // fits are tried, so a wrong triangle that agrees better with the distances cannot hide the right one.
   std::vector<Candidate> fitted;
+  std::string unexplained;
+  int tried = 0;
   for (auto& c : candidates) {
-    if (fitted.size() == 2) break;
+    if (fitted.size() == 2 || tried == 64) break;
     if (!fitted.empty() && fitted.front().points == c.points) continue;
-    if (fit(points, target, c)) fitted.push_back(c);
+    if (!fit(points, target, c)) continue;
+    if (c.seen < static_cast<int>(target.spheres_mm.size())) {
+      ++tried;
+      const HiddenSphereVerdict verdict = hiddenSphereVerdict(target, c, points, measured.visibility);
+      if (!verdict.explained) {
+        if (unexplained.empty()) unexplained = verdict.why;
+        continue;
+      }
+      result.hidden_sphere = fitted.empty() ? verdict.why : result.hidden_sphere;
+    }
+    fitted.push_back(c);
   }
   if (fitted.empty()) {
+    if (!unexplained.empty()) {
+      result.status = TargetStatus::inconsistent;
+      result.reason = "three spheres fit, but the fourth is unexplained (" + unexplained + "): likely a wrong triangle";
+      return result;
+    }
     result.reason = points.size() < 3 ? std::to_string(points.size()) + " sphere point(s), at least 3 needed"
                                       : "no 3 of " + std::to_string(points.size()) +
                                             " points have the target's inter-sphere distances";
     return result;
   }
+  const bool partial = fitted.front().seen < static_cast<int>(target.spheres_mm.size());
   if (fitted.size() == 2 && fitted[1].seen == fitted[0].seen && fitted[1].rms < fitted[0].rms) std::swap(fitted[0], fitted[1]);
   const Candidate& best = fitted.front();
   result.point_of_sphere = best.points;
   result.spheres_used = best.seen;
   result.sensor_from_target = best.pose;
   result.rms_mm = best.rms;
+  setUncertainty(result, target, best, measured, options);
   // Another assignment as complete and nearly as good that puts the target elsewhere (two targets alike in view,
-  // or a symmetric one): which one is right is a guess. One that agrees (a sphere seen twice) is no ambiguity.
-  if (fitted.size() == 2 && fitted[1].seen == best.seen && fitted[1].rms < 1.5 * best.rms + 0.3) {
-    const geometry::Rigid3 difference = best.pose.inverse() * fitted[1].pose;
-    const double angle_deg = Eigen::AngleAxisd(difference.rotation()).angle() * 180 / 3.14159265358979323846;
-    if (difference.translation().norm() > 2.0 || angle_deg > 2.0) {
+  // a symmetric one, or two triangles the image explains): which one is right is a guess. A 3-point fit has only
+  // 3 residual degrees of freedom, so its RMS separates less: the margin is wider there.
+  if (fitted.size() == 2 && fitted[1].seen == best.seen && differentPlacements(best, fitted[1])) {
+    const double margin = partial ? 2.5 * best.rms + 0.3 : 1.5 * best.rms + 0.3;
+    if (fitted[1].rms < margin) {
       result.status = TargetStatus::ambiguous;
-      result.reason = "two placements fit (RMS " + std::to_string(best.rms) + " and " + std::to_string(fitted[1].rms) +
-                      " mm, " + std::to_string(difference.translation().norm()) + " mm apart)";
+      result.reason = "two placements fit (RMS " + mm(best.rms) + " and " + mm(fitted[1].rms) + " mm, " +
+                      mm((best.pose.inverse() * fitted[1].pose).translation().norm()) + " mm apart)";
       return result;
     }
   }
   if (best.rms > options.max_rms_mm) {
     result.status = TargetStatus::bad_fit;
-    result.reason = "fit RMS " + std::to_string(best.rms) + " mm above " + std::to_string(options.max_rms_mm) + " mm";
+    result.reason = "fit RMS " + mm(best.rms) + " mm above " + mm(options.max_rms_mm) + " mm";
+    return result;
+  }
+  if (result.predicted_error_mm > options.max_predicted_error_mm || result.predicted_rotation_deg > options.max_predicted_rotation_deg) {
+    result.status = TargetStatus::uncertain;
+    result.reason = "predicted error " + mm(result.predicted_error_mm) + " mm, " + mm(result.predicted_rotation_deg) +
+                    " deg (budget " + mm(options.max_predicted_error_mm) + " mm, " + mm(options.max_predicted_rotation_deg) + " deg)";
     return result;
   }
   result.status = TargetStatus::ok;
@@ -195,9 +285,10 @@ TargetPose lostPose(const model::IrTargetDefinition& target, const std::string& 
   return pose;
 }
 
-std::vector<TargetPose> fitTargets(const std::vector<Eigen::Vector3d>& points,
-                                   const std::vector<model::IrTargetDefinition>& targets, const TargetFitOptions& options) {
+std::vector<TargetPose> fitTargets(const SpherePoints& measured, const std::vector<model::IrTargetDefinition>& targets,
+                                   const TargetFitOptions& options) {
   options.validate();
+  const std::vector<Eigen::Vector3d>& points = measured.points;
   std::vector<TargetPose> poses;
   if (static_cast<int>(points.size()) > options.max_points) {
     for (const auto& target : targets)
@@ -207,7 +298,7 @@ std::vector<TargetPose> fitTargets(const std::vector<Eigen::Vector3d>& points,
   }
   std::vector<bool> used(points.size(), false);
   for (const auto& target : targets) {
-    TargetPose pose = poseFor(target, points, used, options);
+    TargetPose pose = poseFor(target, measured, used, options);
     if (pose.status == TargetStatus::ok)
       for (int p : pose.point_of_sphere)
         if (p >= 0) used[static_cast<size_t>(p)] = true;

@@ -5,21 +5,21 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "tracking/ir/sphere_visibility.h"
 #include "tracking/ir/step_timer.h"
 
 namespace hipnav::tracking::ir {
 
 const char* irMethodName(IrMethod method) { return method == IrMethod::rigid ? "rigid" : "lines"; }
 
-std::vector<TargetPose> reconstructTargets(const std::vector<Eigen::Vector3d>& points,
-                                           const std::vector<model::IrTargetDefinition>& targets,
+std::vector<TargetPose> reconstructTargets(const SpherePoints& measured, const std::vector<model::IrTargetDefinition>& targets,
                                            const TargetFitOptions& fit_options, IrMethod method) {
   TargetFitOptions fit = fit_options;
-  if (method == IrMethod::lines) fit.max_rms_mm = 1e9;
-  std::vector<TargetPose> poses = fitTargets(points, targets, fit);
+  if (method == IrMethod::lines) fit.max_rms_mm = fit.max_predicted_error_mm = fit.max_predicted_rotation_deg = 1e9;
+  std::vector<TargetPose> poses = fitTargets(measured, targets, fit);
   if (method == IrMethod::lines)
     for (size_t i = 0; i < poses.size(); ++i)
-      if (poses[i].status == TargetStatus::ok) poses[i] = linesPose(points, targets[i], poses[i]);
+      if (poses[i].status == TargetStatus::ok) poses[i] = linesPose(measured.points, targets[i], poses[i]);
   return poses;
 }
 
@@ -49,6 +49,7 @@ void TofTrackerOptions::validate() const {
   if (!(min_roundness >= 0 && min_roundness <= 1)) throw InvalidInput("ToF tracker: min_roundness must be in [0, 1]");
   if (centre_margin_px < 1 || centre_margin_px > 10) throw InvalidInput("ToF tracker: centre_margin_px must be in [1, 10]");
   if (custom_threshold && threshold.low > threshold.high) throw InvalidInput("ToF tracker: threshold low > high");
+  centre_noise.validate();
   fit.validate();
 }
 
@@ -123,9 +124,12 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
   for (const Blob& blob : kept) {
     const SphereCentre c = options_.method == IrMethod::rigid
                                ? sphereCentreFromDepth(frame, blob, weightedCentre(frame.reflectivity, blob, options_.centre_margin_px), radius,
-                                                      range.low)
+                                                      range.low, options_.centre_noise)
                                : seedSphereCentre(frame, blob);
-    if (c.ok) result.points_mm.push_back(c.centre_mm);
+    if (c.ok) {
+      result.points_mm.push_back(c.centre_mm);
+      result.point_covariances.push_back(c.covariance);
+    }
     if (static_cast<int>(result.points_mm.size()) > options_.fit.max_points) break;  // lost anyway: stop early
   }
   result.times.unproject_ms = msSince(t);
@@ -134,7 +138,10 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
   if (kept.empty()) {
     lostAll(blobs_.empty() ? "no bright blobs" : std::to_string(blobs_.size()) + " bright blobs, none sphere-like");
   } else {
-    result.targets = reconstructTargets(result.points_mm, targets_, options_.fit, options_.method);
+    const TofSphereVisibility visibility(frame, range);
+    const SpherePoints measured{result.points_mm, options_.method == IrMethod::rigid ? result.point_covariances : std::vector<Eigen::Matrix3d>{},
+                                &visibility};
+    result.targets = reconstructTargets(measured, targets_, options_.fit, options_.method);
   }
   result.times.reconstruct_ms = msSince(t);
   result.times.total_ms = msSince(start);

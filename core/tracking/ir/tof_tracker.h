@@ -22,8 +22,7 @@ void validateTargets(const std::vector<model::IrTargetDefinition>& targets, cons
 
 // Step 4 of both trackers: identification and fit, then for `lines` the seed's reconstruction (which had no
 // fit-quality gate, so identified targets are kept whatever their RMS).
-std::vector<TargetPose> reconstructTargets(const std::vector<Eigen::Vector3d>& points,
-                                           const std::vector<model::IrTargetDefinition>& targets,
+std::vector<TargetPose> reconstructTargets(const SpherePoints& measured, const std::vector<model::IrTargetDefinition>& targets,
                                            const TargetFitOptions& fit, IrMethod method);
 std::vector<TargetPose> allLost(const std::vector<model::IrTargetDefinition>& targets, const std::string& reason);
 
@@ -35,6 +34,7 @@ struct TofTrackerOptions {
   double max_distance_mm = 1500;
   double min_roundness = 0.5;
   int centre_margin_px = 2;        // the box around a blob that its weighted centre looks at
+  CentreNoiseModel centre_noise;   // each centre's covariance, for the pose's predicted error
   TargetFitOptions fit;
   void validate() const;           // throws InvalidInput
 };
@@ -46,6 +46,7 @@ struct IrStepTimes {
 struct IrTrackingResult {
   std::vector<TargetPose> targets;           // one per tracker target, in order
   std::vector<Eigen::Vector3d> points_mm;    // measured sphere centres (sensor frame)
+  std::vector<Eigen::Matrix3d> point_covariances;  // of each, mm^2
   int blobs_found = 0;
   int blobs_kept = 0;
   IrStepTimes times;

@@ -232,19 +232,33 @@ TEST(FitTargets, IdentifiesAmongSpuriousPointsAndWithOneSphereHidden) {
   std::vector<Eigen::Vector3d> three;
   for (int s : {0, 1, 3}) three.push_back(sensor_from_target * target.spheres_mm[static_cast<size_t>(s)]);
   three.push_back({300, 0, 800});
+  // Without an image to explain the hidden sphere, three points may be a wrong triangle: not ok.
   poses = fitTargets(three, {target}, {});
-  EXPECT_EQ(poses[0].status, TargetStatus::ok);
+  EXPECT_EQ(poses[0].status, TargetStatus::inconsistent) << poses[0].reason;
+  // The image explains it (here: it says so for the hidden sphere where it should be).
+  struct Hidden : SphereVisibility {
+    Eigen::Vector3d expected;
+    Eigen::Vector3d asked = Eigen::Vector3d::Constant(NAN);
+    HiddenSphereVerdict explainMissing(const Eigen::Vector3d& centre_mm, double) const override {
+      const_cast<Hidden*>(this)->asked = centre_mm;
+      return {(centre_mm - expected).norm() < 1e-6, "test"};
+    }
+  } hidden;
+  hidden.expected = sensor_from_target * target.spheres_mm[2];
+  poses = fitTargets(SpherePoints{three, {}, &hidden}, {target}, {});
+  EXPECT_EQ(poses[0].status, TargetStatus::ok) << poses[0].reason;
+  EXPECT_LT((hidden.asked - hidden.expected).norm(), 1e-6);
   EXPECT_EQ(poses[0].spheres_used, 3);
   EXPECT_EQ(poses[0].point_of_sphere[2], -1);
   EXPECT_TRUE(poses[0].sensor_from_target.isApprox(sensor_from_target, 1e-9, 1e-6));
   TargetFitOptions strict;
   strict.allow_one_hidden = false;
-  EXPECT_EQ(fitTargets(three, {target}, strict)[0].status, TargetStatus::lost);
+  EXPECT_EQ(fitTargets(SpherePoints{three, {}, &hidden}, {target}, strict)[0].status, TargetStatus::lost);
 }
 
 TEST(FitTargets, StatusesSayWhy) {
   const model::IrTargetDefinition target = femurTarget();
-  EXPECT_EQ(fitTargets({}, {target}, {})[0].reason, "0 sphere point(s), at least 3 needed");
+  EXPECT_EQ(fitTargets(std::vector<Eigen::Vector3d>{}, {target}, {})[0].reason, "0 sphere point(s), at least 3 needed");
   const auto lost = fitTargets({{0, 0, 0}, {10, 0, 0}, {0, 10, 0}}, {target}, {})[0];
   EXPECT_EQ(lost.status, TargetStatus::lost);
   EXPECT_EQ(lost.reason, "no 3 of 3 points have the target's inter-sphere distances");

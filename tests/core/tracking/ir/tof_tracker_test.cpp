@@ -24,10 +24,13 @@ sim::Scenario baseScenario() {
 }
 
 // Tracks `frames` ToF frames (every `step`-th) and evaluates them against the truth.
+// `gated`: the tracker's default quality budget applies; otherwise every pose it can fit counts (the estimator's
+// own accuracy, as the seed measured it).
 IrEvaluation trackAndEvaluate(sim::OperatingRoom& room, IrMethod method, std::uint64_t frames, std::uint64_t step = 1,
-                              bool settled_only = false) {
+                              bool settled_only = false, bool gated = true) {
   TofTrackerOptions options;
   options.method = method;
+  if (!gated) options.fit.max_predicted_error_mm = options.fit.max_predicted_rotation_deg = 1e9;
   const auto& target = room.scenario().ir_targets.front().definition;
   TofTargetTracker tracker({target}, options);
   std::vector<MeasuredPose> measured;
@@ -67,7 +70,8 @@ TEST(TofTargetTracker, HexapodDisplacementsBeatTheSeed) {
   EXPECT_EQ(rigid.displacement_mm.n, 44);
   EXPECT_LE(rigid.displacement_mm.mean, 0.25);
   EXPECT_LE(rigid.displacement_mm.mean, 0.5 * lines.displacement_mm.mean);
-  EXPECT_GE(rigid.detectionRate(), 0.99);
+  // 1.8 % of the frames predict more than the default budget (5 mm or 5 degrees at the target's origin).
+  EXPECT_GE(rigid.detectionRate(), 0.97);
 }
 
 TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
@@ -115,9 +119,9 @@ TEST(TofTargetTracker, BadFramesAreLostWithTheReasonInBoundedTime) {
     for (auto& v : noise.depth_mm.data) v = static_cast<std::uint16_t>(depth(rng));
     const IrTrackingResult r = tracker.track(noise);
     ASSERT_EQ(r.targets.size(), 1u);
-    if (r.targets.front().status != TargetStatus::ok) {
-      EXPECT_FALSE(r.targets.front().reason.empty());
-    }
+    // There is no target in noise: any ok pose is a wrong one.
+    EXPECT_NE(r.targets.front().status, TargetStatus::ok) << "frame " << i << " (" << r.points_mm.size() << " points)";
+    EXPECT_FALSE(r.targets.front().reason.empty());
   }
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - random_start).count(), 10.0);
   // 200 spurious spots: the target is still found among them, or lost with a reason, quickly.
@@ -158,7 +162,7 @@ TEST(TofTargetTracker, ErrorGrowsWithDistanceAndDepthNoise) {
     s.motion.kind = sim::MotionSpec::Kind::gentle;
     s.tof.distance_mm = distance;
     sim::OperatingRoom room(s);
-    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60);
+    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60, 1, false, false);
     std::printf("distance %4.0f mm: position %.3f mm (SD %.3f), rotation %.3f deg, tracked %.0f %%\n", distance,
                 e.translation_mm.mean, e.translation_mm.sd, e.rotation_deg.mean, 100 * e.detectionRate());
     by_distance.push_back(e.translation_mm.mean);
@@ -169,7 +173,7 @@ TEST(TofTargetTracker, ErrorGrowsWithDistanceAndDepthNoise) {
     s.motion.kind = sim::MotionSpec::Kind::gentle;
     s.tof.depth_noise_mm = noise;
     sim::OperatingRoom room(s);
-    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60);
+    const IrEvaluation e = trackAndEvaluate(room, IrMethod::rigid, 60, 1, false, false);
     std::printf("depth noise %.1f mm: position %.3f mm (SD %.3f), rotation %.3f deg, tracked %.0f %%\n", noise,
                 e.translation_mm.mean, e.translation_mm.sd, e.rotation_deg.mean, 100 * e.detectionRate());
     EXPECT_LT(e.translation_mm.mean, 0.6 * noise + 0.6);
@@ -208,7 +212,8 @@ TEST(StereoTargetTracker, HexapodDisplacementsBeatTheSeed) {
   EXPECT_EQ(rigid.displacement_mm.n, 44);
   EXPECT_LE(rigid.displacement_mm.mean, 0.25);  // the seed's stereo: 0.69 mm
   EXPECT_LE(rigid.displacement_mm.mean, 0.5 * lines.displacement_mm.mean);
-  EXPECT_GE(rigid.detectionRate(), 0.99);
+  // 1.8 % of the frames predict more than the default budget (5 mm or 5 degrees at the target's origin).
+  EXPECT_GE(rigid.detectionRate(), 0.97);
   EXPECT_LT(rigid.translation_mm.mean, 0.3);
 }
 
