@@ -96,14 +96,14 @@ std::vector<LogLine> LiveSession::takeLog() {
 TimePoint LiveSession::judgedNowLocked() const {
   // The host clock as it reads now: the wall clock less the smallest offset any frame arrived with. A frame that
   // waited in the queue behind others is judged at its age, not at its own time; a source that stopped ages.
-  return std::max(navigator_->latestFrameTime(), Clock::now() - clock_offset_);
+  return std::max(navigator_->latestFrameTime(), wallNow() - clock_offset_);
 }
 
 SessionSnapshot LiveSession::snapshot() {
   bool old;
   {
     std::lock_guard lock(snapshot_mutex_);
-    old = Clock::now() - last_refresh_ > fromMilliseconds(2000.0 / options_.snapshot_rate_hz);
+    old = wallNow() - last_refresh_ > fromMilliseconds(2000.0 / options_.snapshot_rate_hz);
   }
   if (old) {
     // Never waits for a frame being processed: the caller is the GUI or the streaming loop.
@@ -112,8 +112,10 @@ SessionSnapshot LiveSession::snapshot() {
   }
   std::lock_guard lock(snapshot_mutex_);
   SessionSnapshot s = snapshot_;
-  const TimePoint wall = Clock::now();
+  const TimePoint wall = wallNow();
   s.newest_frame_age_ms = s.frames ? toMilliseconds(wall - newest_frame_wall_) : 0.0;
+  // Judged again at read time: a pose that was fresh at the last refresh may have aged past the plan's limit since.
+  if (s.frames > 0) dropStale(s, s.now + (wall - last_refresh_));
   // The navigator is busy and the state has not been judged for longer than a pose may be old: nothing shown as
   // tracked rests on it.
   if (toMilliseconds(wall - last_refresh_) > max_pose_age_ms_ && s.frames > 0) {
@@ -130,6 +132,27 @@ SessionSnapshot LiveSession::snapshot() {
   return s;
 }
 
+TimePoint LiveSession::wallNow() const { return options_.clock ? options_.clock() : Clock::now(); }
+
+void LiveSession::dropStale(SessionSnapshot& s, TimePoint read_now) const {
+  const TimePoint oldest_allowed = read_now - fromMilliseconds(max_pose_age_ms_);
+  for (auto it = s.anchor_from.begin(); it != s.anchor_from.end();) {
+    const auto stamp = s.pose_oldest.find(it->first);
+    if (stamp != s.pose_oldest.end() && stamp->second < oldest_allowed) it = s.anchor_from.erase(it);
+    else ++it;
+  }
+  if (!s.anchor_from.count("femur")) s.anchor_from_femur.reset();
+  if (!s.anchor_from.count("drill")) s.anchor_from_drill.reset();
+  const guidance::GuidanceState& g = s.update.guidance;
+  if (g.oldest_input && *g.oldest_input < oldest_allowed) {
+    const double age_ms = toMilliseconds(read_now - *g.oldest_input);
+    s.update.guidance = guidance::GuidanceState{};
+    s.update.guidance.reason = "a pose is " + std::to_string(static_cast<int>(age_ms)) + " ms old (limit " +
+                               std::to_string(static_cast<int>(max_pose_age_ms_)) + " ms)";
+  }
+  s.now = std::max(s.now, read_now);
+}
+
 void LiveSession::refreshLocked(TimePoint now) {
   SessionSnapshot s;
   s.now = now;
@@ -143,12 +166,14 @@ void LiveSession::refreshLocked(TimePoint now) {
     for (const std::string& name : graph.frames()) {
       if (name == "anchor") continue;
       const geometry::FrameLookup l = graph.resolve("anchor", name, now, max_age);
-      if (l.ok()) s.anchor_from.emplace(name, l.dst_from_src);
+      if (!l.ok()) continue;
+      s.anchor_from.emplace(name, l.dst_from_src);
+      if (l.oldest) s.pose_oldest.emplace(name, *l.oldest);
     }
   }
   if (auto it = s.anchor_from.find("femur"); it != s.anchor_from.end()) s.anchor_from_femur = it->second;
   if (auto it = s.anchor_from.find("drill"); it != s.anchor_from.end()) s.anchor_from_drill = it->second;
-  const TimePoint wall = Clock::now();
+  const TimePoint wall = wallNow();
   for (auto& [stream, times] : arrivals_) {
     while (!times.empty() && wall - times.front() > std::chrono::seconds(1)) times.pop_front();
     s.rates.push_back({stream, static_cast<double>(times.size()), frame_counts_[stream]});
@@ -171,12 +196,12 @@ void LiveSession::run(std::stop_token stop) {
       if (queue_->closed() || stop.stop_requested()) break;
       // No frame: the state still ages (a source that went quiet must turn the guidance grey).
       std::lock_guard lock(navigator_mutex_);
-      if (first_frame_ && Clock::now() - last_refresh_ >= refresh_period) refreshLocked(judgedNowLocked());
+      if (first_frame_ && wallNow() - last_refresh_ >= refresh_period) refreshLocked(judgedNowLocked());
       continue;
     }
     std::lock_guard lock(navigator_mutex_);
     const TimePoint host = hostTime(sensors::headerOf(*item->frame));
-    last_frame_wall_ = Clock::now();
+    last_frame_wall_ = wallNow();
     if (!first_frame_ || last_frame_wall_ - host < clock_offset_) clock_offset_ = last_frame_wall_ - host;
     if (!first_frame_) first_frame_ = host;
     // The headset's voice commands arrive as {"command": "..."} events among the frames.
@@ -212,7 +237,7 @@ void LiveSession::run(std::stop_token stop) {
         logLocked("auto " + *next + ": " + (reply.accepted ? "accepted" : "refused") + " (" + reply.message + ")");
       }
     }
-    if (Clock::now() - last_refresh_ >= refresh_period) refreshLocked(judgedNowLocked());
+    if (wallNow() - last_refresh_ >= refresh_period) refreshLocked(judgedNowLocked());
   }
   {
     std::lock_guard lock(navigator_mutex_);

@@ -6,6 +6,7 @@
 #include <array>
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -33,6 +34,8 @@ struct LiveSessionOptions {
   double snapshot_rate_hz = 60; // the snapshot is refreshed at most this often (and after every command)
   std::size_t queue_capacity = 64;  // frames waiting for the navigator; the oldest is dropped beyond it
   std::size_t log_capacity = 500;   // log lines kept for takeLog()
+  // The steady clock the session reads (empty: Clock::now); tests step it to judge ages exactly.
+  std::function<TimePoint()> clock;
   void validate() const;        // throws InvalidInput
 };
 
@@ -50,6 +53,7 @@ struct SessionSnapshot {
   std::array<bool, guidance::kStageCount> stage_needed{};  // by the femur source (the IR path skips 1, 2, 3, 5)
   std::optional<geometry::Rigid3> anchor_from_femur, anchor_from_drill;
   std::map<std::string, geometry::Rigid3> anchor_from;  // every fresh thing the graph reaches from the anchor
+  std::map<std::string, TimePoint> pose_oldest;         // the stamp of the oldest measured edge behind each
   std::vector<StreamRate> rates;
   sensors::SourceState source_state = sensors::SourceState::stopped;
   std::string source_failure;
@@ -85,6 +89,7 @@ class LiveSession {
   guidance::CommandReply command(const std::string& text, const std::string& from = "operator");
   // The latest state; when the worker has not refreshed it lately (no frames), judged again now, so a session
   // whose frames stopped turns not tracked instead of keeping its last green.
+  // Ages are judged again at the moment of reading: nothing in it is older than the plan's max pose age then.
   SessionSnapshot snapshot();
   std::vector<LogLine> takeLog();
   double maxPoseAgeMs() const { return max_pose_age_ms_; }
@@ -95,6 +100,9 @@ class LiveSession {
   void run(std::stop_token stop);
   void refreshLocked(TimePoint now);  // navigator_mutex_ held
   TimePoint judgedNowLocked() const;  // what the host clock reads now (see clock_offset_)
+  TimePoint wallNow() const;          // options_.clock or the steady clock
+  // Removes from `s` every pose, and the guidance, resting on a measurement older than the max age at `read_now`.
+  void dropStale(SessionSnapshot& s, TimePoint read_now) const;
   void logLocked(const std::string& text);
 
   std::unique_ptr<sensors::Source> source_;

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <thread>
 
 #include "base/error.h"
@@ -103,6 +104,29 @@ TEST(LiveSession, WhileNavigatingTheSnapshotCarriesTheDrillInTheFemurFrame) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   EXPECT_TRUE(seen);
+}
+
+// A snapshot is judged again when it is read, not only when the worker refreshed it: with a stepped clock and a
+// slow refresh rate, a pose fresh at the last refresh is gone once reading time puts it past the plan's age.
+TEST(LiveSession, ASnapshotReadLaterDropsPosesThatAgedSinceTheRefresh) {
+  SimSession s = makeSession(3);
+  std::atomic<std::int64_t> wall_ns{1'000'000'000'000};
+  const auto clock = [&wall_ns] { return TimePoint(std::chrono::nanoseconds(wall_ns.load())); };
+  LiveSession session(std::move(s.source), std::move(s.navigator), {.snapshot_rate_hz = 5, .queue_capacity = 1'000'000, .clock = clock});
+  session.start();
+  waitFinished(session);
+  const SessionSnapshot fresh = session.snapshot();
+  ASSERT_TRUE(fresh.anchor_from.count("ir_target_drill")) << "the drill's target is seen in the last frames";
+  ASSERT_TRUE(fresh.pose_oldest.count("ir_target_drill"));
+  const double age_ms = toMilliseconds(fresh.now - fresh.pose_oldest.at("ir_target_drill"));
+  EXPECT_LE(age_ms, session.maxPoseAgeMs());
+  // Still within the cached snapshot's life (400 ms at 5 Hz), but past the pose's: it must not be shown.
+  wall_ns += static_cast<std::int64_t>((session.maxPoseAgeMs() - age_ms + 1) * 1e6);
+  const SessionSnapshot aged = session.snapshot();
+  EXPECT_FALSE(aged.anchor_from.count("ir_target_drill"));
+  EXPECT_FALSE(aged.anchor_from_drill);
+  EXPECT_FALSE(aged.update.guidance.tracked());
+  EXPECT_GT(toMilliseconds(aged.now - fresh.pose_oldest.at("ir_target_drill")), session.maxPoseAgeMs());
 }
 
 TEST(LiveSession, CommandsFromAnotherThreadAreAnsweredAndLogged) {
