@@ -41,6 +41,7 @@ struct Candidate {
   double distance_error = 0;  // sum of squared differences from the design's distances (a cheap pre-score)
   double rms = 0;
   geometry::Rigid3 pose;
+  std::string hidden_why;  // why the image explains the sphere left out ("" when all are seen)
 };
 
 // All assignments whose pairwise distances agree with the design, by depth-first search over the spheres.
@@ -67,7 +68,7 @@ class Matcher {
     if (++steps_ >= options_.max_search_steps) return;
     if (sphere == n_) {
       if (static_cast<int>(n_) - hidden < 3) return;
-      Candidate c{assignment_, static_cast<int>(n_) - hidden, 0, 0, {}};
+      Candidate c{assignment_, static_cast<int>(n_) - hidden, 0, 0, {}, {}};
       const size_t m = points_.size();
       for (size_t a = 0; a < n_; ++a)
         for (size_t b = a + 1; b < n_; ++b)
@@ -225,14 +226,14 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const SpherePoints& 
         if (unexplained.empty()) unexplained = verdict.why;
         continue;
       }
-      result.hidden_sphere = fitted.empty() ? verdict.why : result.hidden_sphere;
+      c.hidden_why = verdict.why;
     }
     fitted.push_back(c);
   }
   if (fitted.empty()) {
     if (!unexplained.empty()) {
       result.status = TargetStatus::inconsistent;
-      result.reason = "three spheres fit, but the fourth is unexplained (" + unexplained + "): likely a wrong triangle";
+      result.reason = "a fit leaves a sphere out that the image does not explain (" + unexplained + "): likely a wrong triangle";
       return result;
     }
     result.reason = points.size() < 3 ? std::to_string(points.size()) + " sphere point(s), at least 3 needed"
@@ -247,6 +248,7 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const SpherePoints& 
   result.spheres_used = best.seen;
   result.sensor_from_target = best.pose;
   result.rms_mm = best.rms;
+  result.hidden_sphere = best.hidden_why;
   setUncertainty(result, target, best, measured, options);
   // Another assignment as complete and nearly as good that puts the target elsewhere (two targets alike in view,
   // a symmetric one, or two triangles the image explains): which one is right is a guess. A 3-point fit has only
