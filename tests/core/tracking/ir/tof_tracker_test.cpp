@@ -212,8 +212,7 @@ TEST(StereoTargetTracker, HexapodDisplacementsBeatTheSeed) {
   EXPECT_EQ(rigid.displacement_mm.n, 44);
   EXPECT_LE(rigid.displacement_mm.mean, 0.25);  // the seed's stereo: 0.69 mm
   EXPECT_LE(rigid.displacement_mm.mean, 0.5 * lines.displacement_mm.mean);
-  // 2.1 % of the frames predict more than the default budget (5 mm or 5 degrees at the target's origin).
-  EXPECT_GE(rigid.detectionRate(), 0.97);
+  EXPECT_GE(rigid.detectionRate(), 0.99);
   EXPECT_LT(rigid.translation_mm.mean, 0.3);
 }
 
