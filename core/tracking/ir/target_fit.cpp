@@ -14,6 +14,7 @@ namespace hipnav::tracking::ir {
 
 void TargetFitOptions::validate() const {
   if (!(distance_tolerance_mm > 0) || !(max_rms_mm > 0)) throw InvalidInput("target fit: tolerances must be positive");
+  if (!(max_residual_scale >= 1)) throw InvalidInput("target fit: max_residual_scale must be at least 1");
   if (max_search_steps < 1) throw InvalidInput("target fit: max_search_steps must be >= 1");
   if (max_points < 3) throw InvalidInput("target fit: max_points must be >= 3");
   if (!(max_predicted_error_mm > 0) || !(max_predicted_rotation_deg > 0))
@@ -262,9 +263,10 @@ TargetPose poseFor(const model::IrTargetDefinition& target, const SpherePoints& 
       return result;
     }
   }
-  if (best.rms > options.max_rms_mm) {
+  if (best.rms > options.max_rms_mm && result.residual_scale > options.max_residual_scale) {
     result.status = TargetStatus::bad_fit;
-    result.reason = "fit RMS " + mm(best.rms) + " mm above " + mm(options.max_rms_mm) + " mm";
+    result.reason = "fit RMS " + mm(best.rms) + " mm above " + mm(options.max_rms_mm) + " mm and " + mm(result.residual_scale) +
+                    " times what the centres' noise explains";
     return result;
   }
   if (result.predicted_error_mm > options.max_predicted_error_mm || result.predicted_rotation_deg > options.max_predicted_rotation_deg) {

@@ -13,7 +13,10 @@ namespace hipnav::tracking::ir {
 
 struct TargetFitOptions {
   double distance_tolerance_mm = 4.0;  // a measured inter-sphere distance may differ this much from the design
-  double max_rms_mm = 1.5;             // above: bad_fit
+  // bad_fit: an RMS above max_rms_mm that the centres' noise model does not explain either (the residuals more
+  // than max_residual_scale times what it predicts): far sensors are noisy, not wrong.
+  double max_rms_mm = 1.5;
+  double max_residual_scale = 2.0;
   bool allow_one_hidden = true;        // a 4-sphere target is still tracked from 3
   int max_search_steps = 1000000;      // points tried; bounds the time (a few ms) on frames full of spurious points
   int max_points = 256;                // more candidate points than this: lost (a frame full of glints)

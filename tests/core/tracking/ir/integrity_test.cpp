@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "navigation/pose_track.h"
 #include "sim/operating_room.h"
 #include "support/temp_dir.h"
 #include "tracking/ir/sphere_visibility.h"
@@ -39,7 +40,10 @@ struct CellResult {
   int covered_position = 0;  // ok frames whose true origin error is within the predicted one
   int covered_rotation = 0;
   double median_looseness = 0;  // predicted / true origin error, median over ok frames
+  int first_ok = -1;            // the frame the path first said ok (its acquisition)
   double tracked() const { return frames ? static_cast<double>(ok) / frames : 0; }
+  // Once acquired: of the frames from the first ok on.
+  double trackedSinceAcquired() const { return first_ok >= 0 ? static_cast<double>(ok) / (frames - first_ok) : 0; }
 };
 
 double percentile(std::vector<double> v, double q) {
@@ -80,52 +84,84 @@ sim::Scenario cellScenario(const Cell& cell) {
   return s;
 }
 
-CellResult runCell(const Cell& cell, int frames) {
+// Errors of the ok poses of one path (per frame, or filtered) against the truth.
+class Accumulator {
+ public:
+  void frame(bool ok, const Rigid3& pose, double predicted_mm, double predicted_deg, const Rigid3& expected) {
+    ++out_.frames;
+    if (!ok) return;
+    if (out_.first_ok < 0) out_.first_ok = out_.frames - 1;
+    ++out_.ok;
+    const double error_mm = (pose.translation() - expected.translation()).norm();
+    const double error_deg = (pose.inverse() * expected).rotationAngle() / kDeg;
+    errors_.push_back(error_mm);
+    out_.max_mm = std::max(out_.max_mm, error_mm);
+    out_.max_deg = std::max(out_.max_deg, error_deg);
+    out_.wrong_ok += error_mm > 3.0 || error_deg > 2.5;
+    out_.covered_position += error_mm <= predicted_mm;
+    out_.covered_rotation += error_deg <= predicted_deg;
+    looseness_.push_back(predicted_mm / std::max(error_mm, 1e-3));
+  }
+  CellResult result() const {
+    CellResult r = out_;
+    double sum = 0;
+    for (double e : errors_) sum += e;
+    r.mean_mm = errors_.empty() ? 0 : sum / static_cast<double>(errors_.size());
+    r.p99_mm = percentile(errors_, 0.99);
+    r.median_looseness = percentile(looseness_, 0.5);
+    return r;
+  }
+
+ private:
+  CellResult out_;
+  std::vector<double> errors_, looseness_;
+};
+
+// The sweep's budget: an ok pose must be within 3 mm and 2.5 degrees, as it predicts.
+constexpr double kBudgetMm = 3.0, kBudgetDeg = 2.5;
+
+struct CellResults {
+  CellResult per_frame, filtered;
+};
+
+// Every frame through the tracker, then two paths: each pose on its own within the sweep's budget, and the ok or
+// uncertain poses through the pose track (patient limits, filter on) whose filtered prediction is within it.
+CellResults runCell(const Cell& cell, int frames) {
   sim::OperatingRoom room(cellScenario(cell));
   const auto& target = room.scenario().ir_targets.front().definition;
-  // The budget at the sweep's own limits: an ok pose must be within 3 mm and 2.5 degrees.
-  TofTrackerOptions tof_options;
-  StereoTrackerOptions stereo_options;
-  for (TargetFitOptions* fit : {&tof_options.fit, &stereo_options.fit}) {
-    fit->max_predicted_error_mm = 3.0;
-    fit->max_predicted_rotation_deg = 2.5;
-  }
-  TofTargetTracker tof({target}, tof_options);
-  StereoTargetTracker stereo({target}, stereo_options);
-  CellResult out;
-  std::vector<double> errors, looseness;
+  TofTargetTracker tof({target});
+  StereoTargetTracker stereo({target});
+  navigation::PoseTrackOptions track_options = navigation::PoseTrackOptions::patient();
+  track_options.filter = true;
+  navigation::PoseTrack track(track_options);
+  Accumulator per_frame, filtered;
+  const double rate = cell.stereo ? room.stereoRateHz() : room.tofRateHz();
   for (int seq = 0; seq < frames; ++seq) {
-    const double rate = cell.stereo ? room.stereoRateHz() : room.tofRateHz();
     const sim::Truth truth = room.truth(seq / rate);
     const IrTrackingResult r = cell.stereo ? stereo.track(room.renderStereo(static_cast<std::uint64_t>(seq)))
                                            : tof.track(room.renderTof(static_cast<std::uint64_t>(seq)));
     const Rigid3 world_from_sensor = cell.stereo ? truth.world_from_stereo_left : truth.world_from_tof;
     const Rigid3 expected = world_from_sensor.inverse() * truth.world_from_ir_target.at(target.name);
     const TargetPose& pose = r.targets.front();
-    ++out.frames;
-    if (pose.status != TargetStatus::ok) continue;
-    ++out.ok;
-    const double error_mm = (pose.sensor_from_target.translation() - expected.translation()).norm();
-    const double error_deg = (pose.sensor_from_target.inverse() * expected).rotationAngle() / kDeg;
-    errors.push_back(error_mm);
-    out.max_mm = std::max(out.max_mm, error_mm);
-    out.max_deg = std::max(out.max_deg, error_deg);
-    out.wrong_ok += error_mm > 3.0 || error_deg > 2.5;
-    out.covered_position += error_mm <= pose.predicted_error_mm;
-    out.covered_rotation += error_deg <= pose.predicted_rotation_deg;
-    looseness.push_back(pose.predicted_error_mm / std::max(error_mm, 1e-3));
+    const bool ok = pose.status == TargetStatus::ok;
+    per_frame.frame(ok && pose.predicted_error_mm <= kBudgetMm && pose.predicted_rotation_deg <= kBudgetDeg, pose.sensor_from_target,
+                    pose.predicted_error_mm, pose.predicted_rotation_deg, expected);
+    // The track weighs each pose by its covariance, so an uncertain one (identified, fitted, only too noisy on its
+    // own) still adds what it knows.
+    if (!ok && pose.status != TargetStatus::uncertain) {
+      filtered.frame(false, {}, 0, 0, expected);
+      continue;
+    }
+    const navigation::TrackedPose t = track.update(pose.sensor_from_target, pose.covariance, seq / rate);
+    const double mm = predictedErrorMm(t.covariance, t.pose, Eigen::Vector3d::Zero()), deg = predictedRotationDeg(t.covariance);
+    filtered.frame(t.verdict == navigation::TrackVerdict::ok && mm <= kBudgetMm && deg <= kBudgetDeg, t.pose, mm, deg, expected);
   }
-  double sum = 0;
-  for (double e : errors) sum += e;
-  out.mean_mm = errors.empty() ? 0 : sum / static_cast<double>(errors.size());
-  out.p99_mm = percentile(errors, 0.99);
-  out.median_looseness = percentile(looseness, 0.5);
-  return out;
+  return {per_frame.result(), filtered.result()};
 }
 
-void print(const Cell& cell, const CellResult& r) {
-  std::printf("| %-22s | %5.1f %% | %.2f mm | %.2f mm | %.2f mm | %.2f deg | %d | %.1f %% | %.1f %% | %.1f |\n", cell.name.c_str(),
-              100 * r.tracked(), r.mean_mm, r.p99_mm, r.max_mm, r.max_deg, r.wrong_ok,
+void print(const Cell& cell, const char* path, const CellResult& r) {
+  std::printf("| %-22s | %-9s | %5.1f %% (%5.1f %% from %.2f s) | %.2f mm | %.2f mm | %.2f mm | %.2f deg | %d | %.1f %% | %.1f %% | %.1f |\n", cell.name.c_str(), path,
+              100 * r.tracked(), 100 * r.trackedSinceAcquired(), r.first_ok / 30.0, r.mean_mm, r.p99_mm, r.max_mm, r.max_deg, r.wrong_ok,
               r.ok ? 100.0 * r.covered_position / r.ok : 0.0, r.ok ? 100.0 * r.covered_rotation / r.ok : 0.0, r.median_looseness);
   std::fflush(stdout);
 }
@@ -150,17 +186,26 @@ std::vector<Cell> sweepCells(bool stereo) {
 }
 
 void runSweep(bool stereo, int frames) {
-  std::printf("| cell | tracked | mean | p99 | max | max rotation | ok > 3 mm or 2.5 deg | position within predicted | rotation within predicted | predicted / true |\n");
+  std::printf("| cell | path | tracked (since acquired, from) | mean | p99 | max | max rotation | ok > 3 mm or 2.5 deg | position within predicted | rotation within predicted | predicted / true |\n");
   int ok = 0, covered = 0;
   for (const Cell& cell : sweepCells(stereo)) {
-    const CellResult r = runCell(cell, frames);
-    print(cell, r);
-    EXPECT_EQ(r.wrong_ok, 0) << cell.name;
-    ok += r.ok;
-    covered += r.covered_position;
+    const CellResults r = runCell(cell, frames);
+    print(cell, "per frame", r.per_frame);
+    print(cell, "filtered", r.filtered);
+    for (const CellResult* path : {&r.per_frame, &r.filtered}) {
+      EXPECT_EQ(path->wrong_ok, 0) << cell.name;
+      ok += path->ok;
+      covered += path->covered_position;
+    }
     // Near the sensor the budget holds nearly every frame (the ToF's per-frame rotation is too uncertain for
     // 2.5 degrees beyond about 600 mm; the stereo pair's is not).
-    if (cell.name == "500 mm" || (stereo && cell.name == "800 mm (base)")) EXPECT_GE(r.tracked(), 0.95) << cell.name;
+    if (cell.name == "500 mm" || (stereo && cell.name == "800 mm (base)")) EXPECT_GE(r.per_frame.tracked(), 0.95) << cell.name;
+    // The target at 800 mm, on the filtered path once it has acquired the target.
+    if (cell.name == "800 mm (base)") {
+      EXPECT_LE(r.filtered.p99_mm, 1.5);
+      EXPECT_GE(r.filtered.trackedSinceAcquired(), 0.95);
+      EXPECT_LT(r.filtered.first_ok, 30) << "acquired within a second";
+    }
   }
   // Pooled over the sweep: the prediction covers the true error in 99 % of the ok frames.
   EXPECT_GE(covered, 0.99 * ok);

@@ -268,6 +268,7 @@ TEST(FitTargets, StatusesSayWhy) {
   for (size_t i = 0; i < 4; ++i) noisy.push_back(target.spheres_mm[i] + offsets[i] + Eigen::Vector3d(0, 0, 500));
   TargetFitOptions tight;
   tight.max_rms_mm = 0.2;
+  tight.max_residual_scale = 1.0;  // and beyond what 0.5 mm of noise per point explains
   const auto bad = fitTargets(noisy, {target}, tight)[0];
   EXPECT_EQ(bad.status, TargetStatus::bad_fit);
   EXPECT_NE(bad.reason.find("above 0.2"), std::string::npos);
