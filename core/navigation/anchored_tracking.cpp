@@ -8,6 +8,7 @@
 #include "base/error.h"
 #include "tracking/fiducial/tag_regions.h"
 #include "tracking/fiducial/marker_pose.h"
+#include "tracking/ir/pose_quality.h"
 #include "tracking/ir/stereo_tracker.h"
 #include "tracking/ir/tof_tracker.h"
 
@@ -50,6 +51,13 @@ void AnchoredTrackingOptions::validate() const {
   if (!(tag_decimate >= 1)) throw InvalidInput("tracking: tag_decimate must be at least 1, not " + std::to_string(tag_decimate));
   tag_regions.validate();
   if (!(continuity_ms >= 0)) throw InvalidInput("tracking: continuity_ms must be >= 0, not " + std::to_string(continuity_ms));
+  if (!(head_pose_sigma_mm >= 0) || !(head_pose_sigma_deg >= 0))
+    throw InvalidInput("tracking: head_pose_sigma_mm and head_pose_sigma_deg must be >= 0");
+  for (const auto& [name, track] : pose_tracks) {
+    if (std::none_of(ir_targets.begin(), ir_targets.end(), [&](const model::IrTargetDefinition& t) { return t.name == name; }))
+      throw InvalidInput("tracking: pose_tracks names '" + name + "', which is no IR target tracked here");
+    track.validate();
+  }
 }
 
 AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions options)
@@ -59,6 +67,10 @@ AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions o
   if (!options_.image_markers.empty()) detector.family = options_.image_markers.front().family;
   detector.quad_decimate = options_.tag_decimate;
   trackers_ = std::make_unique<Trackers>(detector, options_.tag_regions);
+  for (const auto& t : options_.ir_targets) {
+    const auto named = options_.pose_tracks.find(t.name);
+    ir_tracks_.emplace(t.name, PoseTrack(named != options_.pose_tracks.end() ? named->second : PoseTrackOptions::patient()));
+  }
   if (!options_.ir_targets.empty()) {
     if (options_.ir_sensor == IrSensor::tof)
       trackers_->tof = std::make_unique<ir::TofTargetTracker>(options_.ir_targets);
@@ -220,9 +232,43 @@ void AnchoredTracking::processIr(const sensors::Frame& frame) {
   }
   const ir::IrTrackingResult result = tof ? trackers_->tof->track(*tof) : trackers_->stereo->track(std::get<sensors::StereoIrFrame>(frame));
   const Rigid3 anchor_from_sensor = *head * (tof ? rig_.holo_from_tof : rig_.holo_from_stereo_left);
-  for (const ir::TargetPose& pose : result.targets)
-    setAnchored(pose.target, anchor_from_sensor * pose.sensor_from_target, ir::targetStatusName(pose.status), pose.reason,
-                pose.rms_mm, stamp);
+  for (const ir::TargetPose& pose : result.targets) {
+    const TrackedIr tracked = trackIr(pose.target, ir::targetStatusName(pose.status), pose.reason, anchor_from_sensor * pose.sensor_from_target,
+                                      pose.covariance, anchor_from_sensor, stamp);
+    setAnchored(pose.target, tracked.anchor_from_target, tracked.status, tracked.reason, pose.rms_mm, stamp);
+  }
+}
+
+AnchoredTracking::TrackedIr AnchoredTracking::trackIr(const std::string& name, const std::string& status, const std::string& reason,
+                                                      const Rigid3& anchor_from_target, const Eigen::Matrix<double, 6, 6>& sensor_covariance,
+                                                      const Rigid3& anchor_from_sensor, TimePoint stamp) {
+  PoseTrack& track = ir_tracks_.at(name);
+  const bool filtering = options_.pose_tracks.count(name) && options_.pose_tracks.at(name).filter;
+  // The track weighs each pose by its covariance, so a filtering track also takes the poses too noisy on their own.
+  if (!(status == "ok" || (filtering && status == "uncertain"))) return {std::nullopt, status, reason};
+  // The covariance's axes turned into the anchor frame, plus the head pose's error: a head rotation dw moves the
+  // target's origin by dw x (origin - head).
+  Eigen::Matrix<double, 6, 6> rotate = Eigen::Matrix<double, 6, 6>::Zero();
+  rotate.topLeftCorner<3, 3>() = rotate.bottomRightCorner<3, 3>() = anchor_from_sensor.rotationMatrix();
+  Eigen::Matrix<double, 6, 6> covariance = rotate * sensor_covariance * rotate.transpose();
+  const Eigen::Vector3d lever = anchor_from_target.translation() - anchor_from_sensor.translation();
+  Eigen::Matrix3d skew;
+  skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
+  Eigen::Matrix<double, 6, 6> head_jacobian = Eigen::Matrix<double, 6, 6>::Identity();
+  head_jacobian.bottomLeftCorner<3, 3>() = -skew;
+  Eigen::Matrix<double, 6, 1> head_variance;
+  const double deg = options_.head_pose_sigma_deg * 3.14159265358979323846 / 180, mm = options_.head_pose_sigma_mm;
+  head_variance << deg * deg, deg * deg, deg * deg, mm * mm, mm * mm, mm * mm;
+  covariance += head_jacobian * head_variance.asDiagonal() * head_jacobian.transpose();
+  const TrackedPose tracked = track.update(anchor_from_target, covariance, toSeconds(stamp.time_since_epoch()));
+  if (tracked.verdict == TrackVerdict::suspect) return {std::nullopt, "suspect", tracked.reason};
+  if (!filtering) return {anchor_from_target, status, reason};
+  const double predicted_mm = ir::predictedErrorMm(tracked.covariance, tracked.pose, Eigen::Vector3d::Zero());
+  const double predicted_deg = ir::predictedRotationDeg(tracked.covariance);
+  const ir::TargetFitOptions budget;
+  if (predicted_mm > budget.max_predicted_error_mm || predicted_deg > budget.max_predicted_rotation_deg)
+    return {std::nullopt, "uncertain", "filtered, still " + std::to_string(predicted_mm) + " mm, " + std::to_string(predicted_deg) + " deg"};
+  return {tracked.pose, "ok", ""};
 }
 
 }  // namespace hipnav::navigation

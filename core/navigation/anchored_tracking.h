@@ -20,6 +20,7 @@
 #include "navigation/calibration.h"
 #include "navigation/freeze_detector.h"
 #include "navigation/head_pose.h"
+#include "navigation/pose_track.h"
 #include "navigation/pose_wait.h"
 #include "sensors/frames.h"
 #include "tracking/fiducial/tag_regions.h"
@@ -37,6 +38,15 @@ struct AnchoredTrackingOptions {
   tracking::fiducial::TagRegionOptions tag_regions;            // search around the last frame's tags (interval 0: whole frames)
   // A single tag's two-fold ambiguity is resolved by the solution that continues a pose this recent.
   double continuity_ms = 150;
+  // Each IR target's poses go through a pose track in the anchor frame (a jump is `suspect` until confirmed; with
+  // filter on, the filtered pose and covariance): the limits per target name, PoseTrackOptions::patient() for any
+  // not named. Image markers are not tracked so yet (their poses carry no covariance).
+  std::map<std::string, PoseTrackOptions> pose_tracks;
+  // The head pose's own error (1 sigma), added to each IR pose's covariance in the anchor frame: its rotation moves a
+  // target by that angle times its distance. An estimate: the simulator's headset jitters 0.1 mm / 0.02 deg, a real
+  // inside-out tracker is worse.
+  double head_pose_sigma_mm = 0.3;
+  double head_pose_sigma_deg = 0.05;
   void validate() const;                               // throws InvalidInput
 };
 
@@ -81,6 +91,13 @@ class AnchoredTracking {
   void processPv(const sensors::ColorFrame& frame);
   void processIr(const sensors::Frame& frame);
   void processHeadset(const sensors::PoseRecord& pose);
+  // An IR target's pose through its pose track: the anchored pose to publish (or none) and the status.
+  struct TrackedIr {
+    std::optional<geometry::Rigid3> anchor_from_target;
+    std::string status, reason;
+  };
+  TrackedIr trackIr(const std::string& name, const std::string& status, const std::string& reason, const geometry::Rigid3& anchor_from_target,
+                    const Eigen::Matrix<double, 6, 6>& sensor_covariance, const geometry::Rigid3& anchor_from_sensor, TimePoint stamp);
   // Sets (ok) or removes (anything else) the edge anchor <- `name` and records the status.
   void setAnchored(const std::string& name, const std::optional<geometry::Rigid3>& anchor_from_thing,
                    const std::string& status, const std::string& reason, double quality, TimePoint stamp);
@@ -103,6 +120,7 @@ class AnchoredTracking {
     TimePoint stamp;
   };
   std::map<std::string, GoodPose> last_good_;  // per image marker
+  std::map<std::string, PoseTrack> ir_tracks_;  // per IR target
 };
 
 }  // namespace hipnav::navigation

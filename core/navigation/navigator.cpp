@@ -21,7 +21,10 @@ AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
   t.ir_sensor = o.ir_sensor;
   const bool depth = o.femur_source == guidance::FemurSource::depth_camera;
   if (!depth) t.ir_targets.push_back(o.femur_target);
-  if (o.drill_target) t.ir_targets.push_back(*o.drill_target);
+  if (o.drill_target) {
+    t.ir_targets.push_back(*o.drill_target);
+    t.pose_tracks[o.drill_target->name] = PoseTrackOptions::handHeld();  // the femur's target keeps patient()
+  }
   if (!o.drill_target) t.image_markers.push_back(o.cube);
   if (!o.marker2.tags.empty()) t.image_markers.push_back(o.marker2);
   if (depth) t.image_markers.push_back(o.marker1);  // the headset's half of the link (stage 5)
