@@ -18,15 +18,9 @@ constexpr double kDeg = 3.14159265358979323846 / 180;
 constexpr double kInitialSpeedSigmaMmS = 300;      // a new track's velocity is unknown: about this fast
 constexpr double kInitialTurnSigmaRadS = 90 * kDeg;
 
-Eigen::Matrix3d expRotation(const Eigen::Vector3d& w) {
-  const double angle = w.norm();
-  if (angle < 1e-12) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
-}
-
-Eigen::Vector3d logRotation(const Eigen::Matrix3d& r) {
-  const Eigen::AngleAxisd aa(r);
-  return aa.angle() * aa.axis();
+// The rotation Exp(w) applied on the left of a pose's rotation, its origin kept.
+Rigid3 turned(const Eigen::Vector3d& w, const Rigid3& pose, const Eigen::Vector3d& translation) {
+  return Rigid3(Rigid3::fromAxisAngle(w).rotation() * pose.rotation(), translation);
 }
 
 std::string number(double value) {
@@ -76,7 +70,7 @@ PoseTrack::Filter PoseTrack::start(const Rigid3& measured, const PoseCovariance6
 void PoseTrack::predict(Filter& f, double t_s) const {
   const double dt = t_s - f.t_s;
   if (!(dt > 0)) return;
-  f.pose = Rigid3(expRotation(f.angular_velocity * dt) * f.pose.rotationMatrix(), f.pose.translation() + f.velocity * dt);
+  f.pose = turned(f.angular_velocity * dt, f.pose, f.pose.translation() + f.velocity * dt);
   Matrix12 transition = Matrix12::Identity();
   transition.block<3, 3>(0, 6) = dt * Eigen::Matrix3d::Identity();
   transition.block<3, 3>(3, 9) = dt * Eigen::Matrix3d::Identity();
@@ -94,14 +88,15 @@ void PoseTrack::predict(Filter& f, double t_s) const {
 
 double PoseTrack::innovate(Filter& f, const Rigid3& measured, const PoseCovariance6& covariance, bool apply) const {
   Vector6 innovation;
-  innovation << logRotation(measured.rotationMatrix() * f.pose.rotationMatrix().transpose()), measured.translation() - f.pose.translation();
+  innovation << Rigid3(measured.rotation() * f.pose.rotation().inverse(), Eigen::Vector3d::Zero()).rotationVector(),
+      measured.translation() - f.pose.translation();
   const PoseCovariance6 s = f.covariance.topLeftCorner<6, 6>() + covariance + 1e-9 * PoseCovariance6::Identity();
   const Eigen::LDLT<PoseCovariance6> solver(s);
   const double chi2 = innovation.dot(solver.solve(innovation));
   if (!apply) return chi2;
   const Eigen::Matrix<double, 12, 6> gain = f.covariance.leftCols<6>() * solver.solve(PoseCovariance6::Identity());
   const Eigen::Matrix<double, 12, 1> correction = gain * innovation;
-  f.pose = Rigid3(expRotation(correction.segment<3>(0)) * f.pose.rotationMatrix(), f.pose.translation() + correction.segment<3>(3));
+  f.pose = turned(correction.segment<3>(0), f.pose, f.pose.translation() + correction.segment<3>(3));
   f.angular_velocity += correction.segment<3>(6);
   f.velocity += correction.segment<3>(9);
   Eigen::Matrix<double, 6, 12> observe = Eigen::Matrix<double, 6, 12>::Zero();
