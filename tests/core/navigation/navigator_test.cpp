@@ -5,6 +5,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <functional>
 
 #include "base/error.h"
@@ -205,6 +207,46 @@ TEST_F(NavigatorTest, AFrozenSensorIsNotTracked) {
        });
   EXPECT_GT(frozen_frames, 25);
   EXPECT_TRUE(nav->update(nav->latestFrameTime()).guidance.tracked());  // it recovers after the freeze
+}
+
+// One stereo frame from another moment (the drill 14 s earlier, far from the entry) under this moment's header: the
+// drill's target jumps further than a hand moves it in a frame, so it is suspect and the arrow not tracked for that
+// frame, never green on it; the next frame continues the track.
+TEST_F(NavigatorTest, APoseThatJumpsIsSuspectAndNotShown) {
+  auto nav = makeNavigator();
+  sensors::FramePtr earlier;
+  for (const Item& item : *session_)
+    if (item.stream == "stereo_ir" && item.t_s >= 10.0) {
+      earlier = item.frame;
+      break;
+    }
+  ASSERT_TRUE(earlier);
+  const double jump_t = 24.5, period = 1 / room_->stereoRateHz();
+  int jumped = 0, after = 0;
+  play(*nav,
+       [&](Item& item) {
+         if (item.stream == "stereo_ir" && item.t_s >= jump_t && item.t_s < jump_t + period) {
+           auto copy = std::make_shared<sensors::Frame>(*earlier);
+           sensors::headerOf(*copy) = sensors::headerOf(*item.frame);
+           item.frame = copy;
+         }
+         return true;
+       },
+       [&](const Item& item, const NavigationUpdate& u) {
+         if (item.stream != "stereo_ir") return;
+         if (item.t_s >= jump_t && item.t_s < jump_t + period) {
+           ++jumped;
+           EXPECT_FALSE(u.guidance.tracked()) << u.guidance.reason;
+           const auto drill = std::find_if(u.sources.begin(), u.sources.end(), [](const SourceStatus& s) { return s.name == "ir_target_drill"; });
+           ASSERT_NE(drill, u.sources.end());
+           EXPECT_EQ(drill->status, "suspect") << drill->reason;
+         } else if (item.t_s >= jump_t + period && item.t_s < jump_t + 2 * period) {
+           ++after;
+           EXPECT_TRUE(u.guidance.tracked()) << u.guidance.reason;
+         }
+       });
+  EXPECT_EQ(jumped, 1);
+  EXPECT_EQ(after, 1);
 }
 
 // Without the head pose of their instant, the IR frames cannot be anchored: grey, never the last state.
