@@ -116,15 +116,26 @@ class Matcher {
   bool may_hide_;
 };
 
-bool fit(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target, Candidate& c) {
+// The spheres an assignment uses: their design positions and the points measured for them, in sphere order.
+struct Matched {
   std::vector<Eigen::Vector3d> design, measured;
+  std::vector<size_t> point;  // index into the measured points
+};
+Matched matched(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target, const Candidate& c) {
+  Matched m;
   for (size_t s = 0; s < c.points.size(); ++s)
     if (c.points[s] >= 0) {
-      design.push_back(target.spheres_mm[s]);
-      measured.push_back(points[static_cast<size_t>(c.points[s])]);
+      m.design.push_back(target.spheres_mm[s]);
+      m.measured.push_back(points[static_cast<size_t>(c.points[s])]);
+      m.point.push_back(static_cast<size_t>(c.points[s]));
     }
+  return m;
+}
+
+bool fit(const std::vector<Eigen::Vector3d>& points, const model::IrTargetDefinition& target, Candidate& c) {
+  const Matched m = matched(points, target, c);
   try {
-    const auto r = geometry::registerPairedPoints(design, measured);
+    const auto r = geometry::registerPairedPoints(m.design, m.measured);
     c.pose = r.fixed_from_moving;
     c.rms = r.fre_mm;
     return true;
@@ -185,17 +196,11 @@ std::vector<Candidate> candidatesFor(const model::IrTargetDefinition& target, co
 // The fit's covariance and its bounds at the target's origin.
 void setUncertainty(TargetPose& pose, const model::IrTargetDefinition& target, const Candidate& c, const SpherePoints& measured,
                     const TargetFitOptions& options) {
-  std::vector<Eigen::Vector3d> design, points;
-  std::vector<Eigen::Matrix3d> covariances;
+  const Matched m = matched(measured.points, target, c);
   const Eigen::Matrix3d default_covariance = options.default_point_sigma_mm * options.default_point_sigma_mm * Eigen::Matrix3d::Identity();
-  for (size_t s = 0; s < c.points.size(); ++s)
-    if (c.points[s] >= 0) {
-      const auto p = static_cast<size_t>(c.points[s]);
-      design.push_back(target.spheres_mm[s]);
-      points.push_back(measured.points[p]);
-      covariances.push_back(p < measured.covariances.size() ? measured.covariances[p] : default_covariance);
-    }
-  const FitUncertainty u = fitUncertainty(c.pose, design, points, covariances);
+  std::vector<Eigen::Matrix3d> covariances;
+  for (size_t p : m.point) covariances.push_back(p < measured.covariances.size() ? measured.covariances[p] : default_covariance);
+  const FitUncertainty u = fitUncertainty(c.pose, m.design, m.measured, covariances);
   pose.covariance = u.covariance;
   pose.residual_scale = u.residual_scale;
   pose.predicted_error_mm = predictedErrorMm(u.covariance, c.pose, Eigen::Vector3d::Zero());
