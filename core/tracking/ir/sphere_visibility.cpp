@@ -6,19 +6,15 @@
 #include <cstdio>
 #include <string>
 
+#include "tracking/ir/sphere_centres.h"
+
 namespace hipnav::tracking::ir {
 namespace {
 
-// Bilinear (u, v) of the map at a sub-pixel position (clamped inside).
+// Bilinear (u, v) of the map at a sub-pixel position (clamped inside), through the trackers' own unprojection.
 Eigen::Vector2d mapAt(const sensors::UnprojectionMap& map, double col, double row) {
-  col = std::clamp(col, 0.0, map.u.width - 1.001);
-  row = std::clamp(row, 0.0, map.u.height - 1.001);
-  const int c0 = static_cast<int>(col), r0 = static_cast<int>(row);
-  const double fc = col - c0, fr = row - r0;
-  auto lerp = [&](const sensors::ImageF32& m) {
-    return (1 - fr) * ((1 - fc) * m.at(r0, c0) + fc * m.at(r0, c0 + 1)) + fr * ((1 - fc) * m.at(r0 + 1, c0) + fc * m.at(r0 + 1, c0 + 1));
-  };
-  return {lerp(map.u), lerp(map.v)};
+  const Eigen::Vector3d ray = unprojectRay(map, {col, row});
+  return ray.head<2>() / ray.z();
 }
 
 std::string pixelText(const Eigen::Vector2d& p) {
