@@ -19,6 +19,23 @@ using geometry::Rigid3;
 namespace fiducial = tracking::fiducial;
 namespace ir = tracking::ir;
 
+// A pose covariance from the sensor's axes turned into the anchor frame, plus the head pose's error: a head rotation
+// dw moves the target's origin by dw x (origin - head).
+Eigen::Matrix<double, 6, 6> anchorCovariance(const Eigen::Matrix<double, 6, 6>& sensor_covariance, const Rigid3& anchor_from_sensor,
+                                             const Rigid3& anchor_from_target, double head_sigma_mm, double head_sigma_deg) {
+  Eigen::Matrix<double, 6, 6> rotate = Eigen::Matrix<double, 6, 6>::Zero();
+  rotate.topLeftCorner<3, 3>() = rotate.bottomRightCorner<3, 3>() = anchor_from_sensor.rotationMatrix();
+  const Eigen::Vector3d lever = anchor_from_target.translation() - anchor_from_sensor.translation();
+  Eigen::Matrix3d skew;
+  skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
+  Eigen::Matrix<double, 6, 6> head_jacobian = Eigen::Matrix<double, 6, 6>::Identity();
+  head_jacobian.bottomLeftCorner<3, 3>() = -skew;
+  const double deg = head_sigma_deg * 3.14159265358979323846 / 180;
+  Eigen::Matrix<double, 6, 1> head_variance;
+  head_variance << deg * deg, deg * deg, deg * deg, head_sigma_mm * head_sigma_mm, head_sigma_mm * head_sigma_mm, head_sigma_mm * head_sigma_mm;
+  return rotate * sensor_covariance * rotate.transpose() + head_jacobian * head_variance.asDiagonal() * head_jacobian.transpose();
+}
+
 }  // namespace
 
 TimePoint hostTime(const sensors::FrameHeader& header) {
@@ -246,20 +263,8 @@ AnchoredTracking::TrackedIr AnchoredTracking::trackIr(const std::string& name, c
   const bool filtering = options_.pose_tracks.count(name) && options_.pose_tracks.at(name).filter;
   // The track weighs each pose by its covariance, so a filtering track also takes the poses too noisy on their own.
   if (!(status == "ok" || (filtering && status == "uncertain"))) return {std::nullopt, status, reason};
-  // The covariance's axes turned into the anchor frame, plus the head pose's error: a head rotation dw moves the
-  // target's origin by dw x (origin - head).
-  Eigen::Matrix<double, 6, 6> rotate = Eigen::Matrix<double, 6, 6>::Zero();
-  rotate.topLeftCorner<3, 3>() = rotate.bottomRightCorner<3, 3>() = anchor_from_sensor.rotationMatrix();
-  Eigen::Matrix<double, 6, 6> covariance = rotate * sensor_covariance * rotate.transpose();
-  const Eigen::Vector3d lever = anchor_from_target.translation() - anchor_from_sensor.translation();
-  Eigen::Matrix3d skew;
-  skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
-  Eigen::Matrix<double, 6, 6> head_jacobian = Eigen::Matrix<double, 6, 6>::Identity();
-  head_jacobian.bottomLeftCorner<3, 3>() = -skew;
-  Eigen::Matrix<double, 6, 1> head_variance;
-  const double deg = options_.head_pose_sigma_deg * 3.14159265358979323846 / 180, mm = options_.head_pose_sigma_mm;
-  head_variance << deg * deg, deg * deg, deg * deg, mm * mm, mm * mm, mm * mm;
-  covariance += head_jacobian * head_variance.asDiagonal() * head_jacobian.transpose();
+  const Eigen::Matrix<double, 6, 6> covariance = anchorCovariance(sensor_covariance, anchor_from_sensor, anchor_from_target,
+                                                                 options_.head_pose_sigma_mm, options_.head_pose_sigma_deg);
   const TrackedPose tracked = track.update(anchor_from_target, covariance, toSeconds(stamp.time_since_epoch()));
   if (tracked.verdict == TrackVerdict::suspect) return {std::nullopt, "suspect", tracked.reason};
   if (!filtering) return {anchor_from_target, status, reason};
