@@ -34,21 +34,24 @@ const char* frameStatusName(FrameStatus status) {
 }
 
 void FrameGraph::setTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src,
-                              TimePoint stamp) {
-  insert(dst, src, dst_from_src, stamp, false);
+                              TimePoint stamp, const std::optional<PoseCovariance>& covariance) {
+  insert(dst, src, dst_from_src, stamp, false, covariance);
 }
 
-void FrameGraph::setStaticTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src) {
-  insert(dst, src, dst_from_src, TimePoint{}, true);
+void FrameGraph::setStaticTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src,
+                                    const std::optional<PoseCovariance>& covariance) {
+  insert(dst, src, dst_from_src, TimePoint{}, true, covariance);
 }
 
 void FrameGraph::insert(std::string_view dst, std::string_view src, const Rigid3& dst_from_src, TimePoint stamp,
-                        bool is_static) {
+                        bool is_static, const std::optional<PoseCovariance>& covariance) {
   if (dst.empty() || src.empty()) throw InvalidInput("frame graph: frame names must not be empty");
   if (dst == src) throw InvalidInput("frame graph: a transform from '" + std::string(src) + "' to itself");
   std::string d(dst), s(src);
   const EdgeKey key = d < s ? EdgeKey{d, s} : EdgeKey{s, d};
-  edges_[key] = Edge{d, s, dst_from_src, stamp, is_static};
+  if (covariance && !covariance->allFinite())
+    throw InvalidInput("frame graph: the covariance of " + d + "_from_" + s + " is not finite");
+  edges_[key] = Edge{d, s, dst_from_src, stamp, is_static, covariance};
   neighbours_[d].insert(s);
   neighbours_[s].insert(d);
 }
@@ -110,10 +113,17 @@ FrameLookup FrameGraph::compose(const std::vector<std::string>& path) const {
   FrameLookup lookup;
   lookup.status = FrameStatus::ok;
   lookup.path = path;
+  lookup.covariance = PoseCovariance::Zero();
   // path = [dst, f1, ..., src]: dst_from_src = dst_from_f1 * f1_from_f2 * ... * fn_from_src.
   for (size_t i = 0; i + 1 < path.size(); ++i) {
     const Edge& e = edge(path[i], path[i + 1]);
-    const Rigid3 step = e.dst == path[i] ? e.dst_from_src : e.dst_from_src.inverse();
+    const bool forward = e.dst == path[i];
+    const Rigid3 step = forward ? e.dst_from_src : e.dst_from_src.inverse();
+    if (lookup.covariance && e.covariance)
+      lookup.covariance = composeCovariance(lookup.dst_from_src, *lookup.covariance, step,
+                                            forward ? *e.covariance : inverseCovariance(e.dst_from_src, *e.covariance));
+    else
+      lookup.covariance.reset();
     lookup.dst_from_src = lookup.dst_from_src * step;
     if (!e.is_static && (!lookup.oldest || e.stamp < *lookup.oldest)) lookup.oldest = e.stamp;
   }
@@ -150,6 +160,7 @@ FrameLookup FrameGraph::resolve(std::string_view dst_view, std::string_view src_
   if (dst == src) {
     lookup.status = FrameStatus::ok;
     lookup.path = {dst};
+    lookup.covariance = PoseCovariance::Zero();  // the identity, exactly
     return lookup;
   }
   const bool check_age = max_age != Duration::max();

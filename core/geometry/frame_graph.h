@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "base/time.h"
+#include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
 
 namespace hipnav::geometry {
@@ -26,6 +27,9 @@ struct FrameLookup {
   Rigid3 dst_from_src;              // meaningful only when ok()
   std::vector<std::string> path;    // frames from dst to src, both included (empty when no path)
   std::optional<TimePoint> oldest;  // stamp of the oldest non-static edge on the path
+  // Of dst_from_src, the edges' errors taken as independent; absent when an edge on the path carries none (its
+  // error is unknown, so nothing can be predicted from the chain).
+  std::optional<PoseCovariance> covariance;
   std::string message;              // for anything but ok: which frame or edge is missing or stale
 
   bool ok() const { return status == FrameStatus::ok; }
@@ -34,11 +38,13 @@ struct FrameLookup {
 // Not thread-safe: one thread (the processing loop) owns a graph; others receive lookups.
 class FrameGraph {
  public:
-  // Adds or replaces the transform between two frames (either direction replaces the edge).
-  // Throws InvalidInput when a name is empty or dst == src.
-  void setTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src, TimePoint stamp);
+  // Adds or replaces the transform between two frames (either direction replaces the edge), with its covariance
+  // when its error is known. Throws InvalidInput when a name is empty or dst == src.
+  void setTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src, TimePoint stamp,
+                    const std::optional<PoseCovariance>& covariance = std::nullopt);
   // A transform that never goes stale (calibrations, plan registrations).
-  void setStaticTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src);
+  void setStaticTransform(std::string_view dst, std::string_view src, const Rigid3& dst_from_src,
+                          const std::optional<PoseCovariance>& covariance = std::nullopt);
   // Returns false when there was no such edge.
   bool removeTransform(std::string_view a, std::string_view b);
   void clear();
@@ -60,11 +66,12 @@ class FrameGraph {
     Rigid3 dst_from_src;
     TimePoint stamp;
     bool is_static = false;
+    std::optional<PoseCovariance> covariance;  // of dst_from_src
   };
   using EdgeKey = std::pair<std::string, std::string>;  // ordered pair (smaller name first)
 
   void insert(std::string_view dst, std::string_view src, const Rigid3& dst_from_src, TimePoint stamp,
-              bool is_static);
+              bool is_static, const std::optional<PoseCovariance>& covariance);
   const Edge& edge(const std::string& a, const std::string& b) const;
   std::vector<std::string> shortestPath(const std::string& dst, const std::string& src,
                                         const std::optional<TimePoint>& now, Duration max_age) const;

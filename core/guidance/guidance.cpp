@@ -3,6 +3,8 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 
 #include "base/error.h"
 
@@ -27,7 +29,8 @@ GuidanceTarget targetFromPlan(const plan::Plan& plan) {
   if (!(norm > 1e-9) || !plan.entry_mm.allFinite())
     throw InvalidInput("guidance: the plan's guide hole needs a finite entry and a non-zero direction");
   for (const auto& [name, value] : {std::pair{"thresholds.position_mm", plan.position_threshold_mm},
-                                    {"thresholds.angle_deg", plan.angle_threshold_deg}, {"max_pose_age_ms", plan.max_pose_age_ms}})
+                                    {"thresholds.angle_deg", plan.angle_threshold_deg}, {"max_pose_age_ms", plan.max_pose_age_ms},
+                                    {"tracking_budget.position_mm", plan.budget_position_mm}, {"tracking_budget.angle_deg", plan.budget_angle_deg}})
     if (!(value > 0)) throw InvalidInput(std::string("guidance: the plan's ") + name + " must be positive, not " + std::to_string(value));
   GuidanceTarget target;
   target.entry_mm = plan.entry_mm;
@@ -39,6 +42,8 @@ GuidanceTarget targetFromPlan(const plan::Plan& plan) {
   target.position_threshold_mm = plan.position_threshold_mm;
   target.angle_threshold_deg = plan.angle_threshold_deg;
   target.max_pose_age_ms = plan.max_pose_age_ms;
+  target.budget_position_mm = plan.budget_position_mm;
+  target.budget_angle_deg = plan.budget_angle_deg;
   return target;
 }
 
@@ -59,6 +64,11 @@ DrillErrors drillErrors(const GuidanceTarget& target, const geometry::Rigid3& fe
   return e;
 }
 
+PredictedError predictedDrillError(const geometry::Rigid3& femur_from_drill, const geometry::PoseCovariance& covariance) {
+  return {geometry::predictedErrorMm(covariance, femur_from_drill, Eigen::Vector3d::Zero()),
+          geometry::predictedAxisDeg(covariance, femur_from_drill, Eigen::Vector3d::UnitZ())};
+}
+
 GuidanceState evaluateGuidance(const GuidanceTarget& target, const geometry::FrameLookup& femur_from_drill) {
   GuidanceState state;
   state.oldest_input = femur_from_drill.oldest;
@@ -70,6 +80,19 @@ GuidanceState evaluateGuidance(const GuidanceTarget& target, const geometry::Fra
   const DrillErrors e = drillErrors(target, femur_from_drill.dst_from_src);
   if (!std::isfinite(e.position_error_mm) || !std::isfinite(e.angle_error_deg)) {
     state.reason = "the drill's pose in the femur frame is not finite";
+    return state;
+  }
+  if (!femur_from_drill.covariance) {
+    state.reason = "the error of the drill in the femur frame is unknown (a pose or calibration on its path carries none)";
+    return state;
+  }
+  const PredictedError predicted = predictedDrillError(femur_from_drill.dst_from_src, *femur_from_drill.covariance);
+  state.predicted = predicted;
+  if (!(predicted.tip_mm <= target.budget_position_mm && predicted.axis_deg <= target.budget_angle_deg)) {
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(2) << "predicted error " << predicted.tip_mm << " mm, " << predicted.axis_deg
+       << " deg over the plan's budget of " << target.budget_position_mm << " mm, " << target.budget_angle_deg << " deg";
+    state.reason = os.str();
     return state;
   }
   state.head = e.position_error_mm < target.position_threshold_mm ? Indicator::green : Indicator::red;

@@ -8,7 +8,7 @@
 #include "base/error.h"
 #include "tracking/fiducial/tag_regions.h"
 #include "tracking/fiducial/marker_pose.h"
-#include "tracking/ir/pose_quality.h"
+#include "geometry/pose_covariance.h"
 #include "tracking/ir/stereo_tracker.h"
 #include "tracking/ir/tof_tracker.h"
 
@@ -19,21 +19,12 @@ using geometry::Rigid3;
 namespace fiducial = tracking::fiducial;
 namespace ir = tracking::ir;
 
-// A pose covariance from the sensor's axes turned into the anchor frame, plus the head pose's error: a head rotation
-// dw moves the target's origin by dw x (origin - head).
-Eigen::Matrix<double, 6, 6> anchorCovariance(const Eigen::Matrix<double, 6, 6>& sensor_covariance, const Rigid3& anchor_from_sensor,
-                                             const Rigid3& anchor_from_target, double head_sigma_mm, double head_sigma_deg) {
-  Eigen::Matrix<double, 6, 6> rotate = Eigen::Matrix<double, 6, 6>::Zero();
-  rotate.topLeftCorner<3, 3>() = rotate.bottomRightCorner<3, 3>() = anchor_from_sensor.rotationMatrix();
-  const Eigen::Vector3d lever = anchor_from_target.translation() - anchor_from_sensor.translation();
-  Eigen::Matrix3d skew;
-  skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
-  Eigen::Matrix<double, 6, 6> head_jacobian = Eigen::Matrix<double, 6, 6>::Identity();
-  head_jacobian.bottomLeftCorner<3, 3>() = -skew;
-  const double deg = head_sigma_deg * 3.14159265358979323846 / 180;
-  Eigen::Matrix<double, 6, 1> head_variance;
-  head_variance << deg * deg, deg * deg, deg * deg, head_sigma_mm * head_sigma_mm, head_sigma_mm * head_sigma_mm, head_sigma_mm * head_sigma_mm;
-  return rotate * sensor_covariance * rotate.transpose() + head_jacobian * head_variance.asDiagonal() * head_jacobian.transpose();
+// A pose covariance from the sensor's axes carried into the anchor frame with the head pose's own error (about the
+// sensor: the headset's sensors sit a few centimetres from its origin).
+geometry::PoseCovariance anchorCovariance(const geometry::PoseCovariance& sensor_covariance, const Rigid3& anchor_from_sensor,
+                                          const Rigid3& anchor_from_target, double head_sigma_mm, double head_sigma_deg) {
+  return geometry::composeCovariance(anchor_from_sensor, geometry::isotropicCovariance(head_sigma_deg, head_sigma_mm),
+                                     anchor_from_sensor.inverse() * anchor_from_target, sensor_covariance);
 }
 
 }  // namespace
@@ -142,10 +133,11 @@ void AnchoredTracking::track(const sensors::Frame& frame) {
 }
 
 void AnchoredTracking::setAnchored(const std::string& name, const std::optional<Rigid3>& anchor_from_thing,
-                                   const std::string& status, const std::string& reason, double quality, TimePoint stamp) {
+                                   const std::string& status, const std::string& reason, double quality, TimePoint stamp,
+                                   const std::optional<geometry::PoseCovariance>& covariance) {
   statuses_[name] = {name, status, reason, quality, stamp};
   if (anchor_from_thing && status == "ok")
-    graph_.setTransform("anchor", name, *anchor_from_thing, stamp);
+    graph_.setTransform("anchor", name, *anchor_from_thing, stamp, covariance);
   else
     graph_.removeTransform("anchor", name);
 }
@@ -197,13 +189,17 @@ void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
       continue;
     }
     Rigid3 anchor_from_marker = anchor_from_pv * pose.cam_from_marker;
+    geometry::PoseCovariance cam_covariance = pose.covariance;
     double reprojection_px = pose.reprojection_px;
     std::string status = fiducial::markerStatusName(pose.status);
     std::string reason = pose.reason;
     if (pose.status == fiducial::MarkerStatus::ambiguous && pose.alternative) {
       const Rigid3 other = anchor_from_pv * *pose.alternative;
       if (auto chosen = byContinuity(marker.name, anchor_from_marker, other, stamp)) {
-        if (chosen->isApprox(other, 0, 0)) reprojection_px = pose.alternative_reprojection_px;
+        if (chosen->isApprox(other, 0, 0)) {
+          reprojection_px = pose.alternative_reprojection_px;
+          cam_covariance = pose.alternative_covariance;
+        }
         anchor_from_marker = *chosen;
         status = "ok";
         reason.clear();
@@ -215,7 +211,8 @@ void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
                std::to_string(options_.max_marker_reprojection_px) + ")";
     }
     if (status == "ok") last_good_[marker.name] = {anchor_from_marker, stamp};
-    setAnchored(marker.name, anchor_from_marker, status, reason, reprojection_px, stamp);
+    setAnchored(marker.name, anchor_from_marker, status, reason, reprojection_px, stamp,
+                anchorCovariance(cam_covariance, anchor_from_pv, anchor_from_marker, options_.head_pose_sigma_mm, options_.head_pose_sigma_deg));
   }
 }
 
@@ -252,7 +249,7 @@ void AnchoredTracking::processIr(const sensors::Frame& frame) {
   for (const ir::TargetPose& pose : result.targets) {
     const TrackedIr tracked = trackIr(pose.target, ir::targetStatusName(pose.status), pose.reason, anchor_from_sensor * pose.sensor_from_target,
                                       pose.covariance, anchor_from_sensor, stamp);
-    setAnchored(pose.target, tracked.anchor_from_target, tracked.status, tracked.reason, pose.rms_mm, stamp);
+    setAnchored(pose.target, tracked.anchor_from_target, tracked.status, tracked.reason, pose.rms_mm, stamp, tracked.covariance);
   }
 }
 
@@ -267,13 +264,13 @@ AnchoredTracking::TrackedIr AnchoredTracking::trackIr(const std::string& name, c
                                                                  options_.head_pose_sigma_mm, options_.head_pose_sigma_deg);
   const TrackedPose tracked = track.update(anchor_from_target, covariance, toSeconds(stamp.time_since_epoch()));
   if (tracked.verdict == TrackVerdict::suspect) return {std::nullopt, "suspect", tracked.reason};
-  if (!filtering) return {anchor_from_target, status, reason};
-  const double predicted_mm = ir::predictedErrorMm(tracked.covariance, tracked.pose, Eigen::Vector3d::Zero());
-  const double predicted_deg = ir::predictedRotationDeg(tracked.covariance);
+  if (!filtering) return {anchor_from_target, status, reason, covariance};
+  const double predicted_mm = geometry::predictedErrorMm(tracked.covariance, tracked.pose, Eigen::Vector3d::Zero());
+  const double predicted_deg = geometry::predictedRotationDeg(tracked.covariance);
   const ir::TargetFitOptions budget;
   if (predicted_mm > budget.max_predicted_error_mm || predicted_deg > budget.max_predicted_rotation_deg)
     return {std::nullopt, "uncertain", "filtered, still " + std::to_string(predicted_mm) + " mm, " + std::to_string(predicted_deg) + " deg"};
-  return {tracked.pose, "ok", ""};
+  return {tracked.pose, "ok", "", tracked.covariance};
 }
 
 }  // namespace hipnav::navigation

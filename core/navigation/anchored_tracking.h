@@ -42,11 +42,13 @@ struct AnchoredTrackingOptions {
   // filter on, the filtered pose and covariance): the limits per target name, PoseTrackOptions::patient() for any
   // not named. Image markers are not tracked so yet (their poses carry no covariance).
   std::map<std::string, PoseTrackOptions> pose_tracks;
-  // The head pose's own error (1 sigma), added to each IR pose's covariance in the anchor frame: its rotation moves a
-  // target by that angle times its distance. An estimate: the simulator's headset jitters 0.1 mm / 0.02 deg, a real
-  // inside-out tracker is worse.
-  double head_pose_sigma_mm = 0.3;
-  double head_pose_sigma_deg = 0.05;
+  // The head pose's error at one instant (1 sigma), added to each IR and marker pose's covariance in the anchor
+  // frame (its rotation moves a target by that angle times its distance): the jitter from frame to frame, taken as
+  // independent between frames (conservative for two things seen in one frame, where it cancels). The head
+  // tracker's slow drift moves every pose in the anchor alike and cancels in femur_from_drill. An estimate: the
+  // simulator's headset jitters 0.1 mm / 0.02 deg.
+  double head_pose_sigma_mm = 0.1;
+  double head_pose_sigma_deg = 0.02;
   void validate() const;                               // throws InvalidInput
 };
 
@@ -95,12 +97,14 @@ class AnchoredTracking {
   struct TrackedIr {
     std::optional<geometry::Rigid3> anchor_from_target;
     std::string status, reason;
+    geometry::PoseCovariance covariance = geometry::PoseCovariance::Zero();  // of anchor_from_target
   };
   TrackedIr trackIr(const std::string& name, const std::string& status, const std::string& reason, const geometry::Rigid3& anchor_from_target,
                     const Eigen::Matrix<double, 6, 6>& sensor_covariance, const geometry::Rigid3& anchor_from_sensor, TimePoint stamp);
-  // Sets (ok) or removes (anything else) the edge anchor <- `name` and records the status.
+  // Sets (ok) or removes (anything else) the edge anchor <- `name`, with its covariance, and records the status.
   void setAnchored(const std::string& name, const std::optional<geometry::Rigid3>& anchor_from_thing,
-                   const std::string& status, const std::string& reason, double quality, TimePoint stamp);
+                   const std::string& status, const std::string& reason, double quality, TimePoint stamp,
+                   const std::optional<geometry::PoseCovariance>& covariance = std::nullopt);
   // Of a single tag's two solutions, the one that continues the marker's last good pose, if one clearly does.
   std::optional<geometry::Rigid3> byContinuity(const std::string& marker, const geometry::Rigid3& a,
                                                const geometry::Rigid3& b, TimePoint stamp) const;

@@ -3,6 +3,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 #include "base/error.h"
 #include "base/file_io.h"
 #include "base/json_reader.h"
@@ -66,6 +69,12 @@ DrillCalibration loadDrillCalibration(const std::filesystem::path& file) {
   c.spin_poses = r.has("spin_poses") ? r.integer("spin_poses") : 0;
   c.recording = r.string("recording", "");
   return c;
+}
+
+geometry::PoseCovariance DrillCalibration::covariance() const {
+  const double tip_mm = pivot_poses > 0 ? std::max(0.2, 2.5 * pivot_rms_mm / std::sqrt(double(pivot_poses))) : 0.5;
+  const double axis_deg = spin_poses > 0 ? std::max(0.2, 1.5 * axis_off_rms_deg / std::sqrt(double(spin_poses))) : 0.5;
+  return geometry::isotropicCovariance(axis_deg, tip_mm);
 }
 
 void saveDrillCalibration(const DrillCalibration& c, const std::filesystem::path& file) {

@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 
+#include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
 
 namespace hipnav::navigation {
@@ -39,6 +40,10 @@ struct DrillCalibration {
   int pivot_poses = 0;
   int spin_poses = 0;
   std::string recording;              // where it was measured
+  // Of marker_from_drill: the tip's error (the pivot fit's residual over the poses, times 2.5 for a pivot's usual
+  // +-25 degree swing, floor 0.2 mm) and the axis's (the spin's off-axis RMS over its poses, times 1.5, floor
+  // 0.2 degrees). A file without those figures gets 0.5 mm and 0.5 degrees. Estimates of the fits' standard errors.
+  geometry::PoseCovariance covariance() const;
 };
 // Throws FileError / FormatError naming the file and the field.
 DrillCalibration loadDrillCalibration(const std::filesystem::path& file);

@@ -153,7 +153,10 @@ void CameraTracking::processDepth(const sensors::DepthFrame& frame) {
   last_base_from_cam_ = base_from_cam;
   view->result = tracker_->update(frame);
   const registration::TrackingResult& r = view->result;
-  if (r.pose_valid) view->base_from_femur = base_from_cam * r.cam_from_femur;
+  if (r.pose_valid) {
+    view->base_from_femur = base_from_cam * r.cam_from_femur;
+    view->base_from_femur_covariance = geometry::composeCovariance(base_from_cam, baseFromCamCovariance(*base_from_ee), r.cam_from_femur, r.covariance);
+  }
   // The region's points for display (a coarse stride: the view needs the shape, not every pixel).
   view->roi = tracker_->roi();
   if (r.roi_points > 0) view->roi_points_mm = registration::cropToRoi(frame, view->roi, options_.display_stride);
@@ -196,8 +199,31 @@ void CameraTracking::processColor(const sensors::ColorFrame& frame) {
              std::to_string(options_.max_marker_reprojection_px) + ")";
   }
   setStatus(name, status, reason, pose.reprojection_px, stamp);
-  if (status == "ok")
-    marker1_ = CameraMarkerView{*base_from_ee * ee_from_cam_ * cam_from_cam_rgb_ * pose.cam_from_marker, pose.reprojection_px, stamp};
+  if (status == "ok") {
+    const Rigid3 base_from_cam = *base_from_ee * ee_from_cam_;
+    const Rigid3 cam_from_marker = cam_from_cam_rgb_ * pose.cam_from_marker;
+    const geometry::PoseCovariance cam_covariance = geometry::composeCovariance(
+        cam_from_cam_rgb_, geometry::isotropicCovariance(options_.cam_rgb_sigma_deg, options_.cam_rgb_sigma_mm), pose.cam_from_marker, pose.covariance);
+    marker1_ = CameraMarkerView{base_from_cam * cam_from_marker,
+                                geometry::composeCovariance(base_from_cam, geometry::PoseCovariance::Zero(), cam_from_marker, cam_covariance),
+                                base_from_cam, pose.reprojection_px, stamp};
+  }
+}
+
+geometry::PoseCovariance CameraTracking::motionCovariance(const Rigid3& base_from_cam0, const Rigid3& base_from_cam) const {
+  const Rigid3 base_from_ee0 = base_from_cam0 * ee_from_cam_.inverse(), base_from_ee = base_from_cam * ee_from_cam_.inverse();
+  const geometry::PoseCovariance arm = geometry::isotropicCovariance(options_.arm_sigma_deg, options_.arm_sigma_mm);
+  const geometry::PoseCovariance hand_eye = geometry::isotropicCovariance(options_.hand_eye_sigma_deg, options_.hand_eye_sigma_mm);
+  auto through_hand_eye = [&](const Rigid3& x) { return (base_from_ee0 * x).inverse() * base_from_ee * x; };
+  auto through_flange0 = [&](const Rigid3& b0) { return (b0 * ee_from_cam_).inverse() * base_from_ee * ee_from_cam_; };
+  auto through_flange = [&](const Rigid3& b) { return (base_from_ee0 * ee_from_cam_).inverse() * b * ee_from_cam_; };
+  return geometry::propagateCovariance(through_hand_eye, ee_from_cam_, hand_eye) +
+         geometry::propagateCovariance(through_flange0, base_from_ee0, arm) + geometry::propagateCovariance(through_flange, base_from_ee, arm);
+}
+
+geometry::PoseCovariance CameraTracking::baseFromCamCovariance(const Rigid3& base_from_ee) const {
+  return geometry::composeCovariance(base_from_ee, geometry::isotropicCovariance(options_.arm_sigma_deg, options_.arm_sigma_mm), ee_from_cam_,
+                                     geometry::isotropicCovariance(options_.hand_eye_sigma_deg, options_.hand_eye_sigma_mm));
 }
 
 std::optional<registration::RoiSphere> CameraTracking::roiAtImageCentre(double radius_mm) const {

@@ -35,6 +35,13 @@ struct CameraTrackingOptions {
   double tag_decimate = 1.0;                 // AprilTag quad decimation in the colour frames
   tracking::fiducial::TagRegionOptions tag_regions;            // search around the last frame's tags (interval 0: whole frames)
   int display_stride = 4;                    // pixels of the ROI kept for display
+  // The errors (1 sigma) of the transforms between the camera and the base, for the poses' covariances. Estimates:
+  // an arm's repeatability is about 0.03-0.1 mm (UR5e 0.03 mm, Panda 0.1 mm per their data sheets); a hand-eye
+  // calibration is good to about 0.5 mm and 0.2 degrees; a depth camera's factory depth-to-colour extrinsic to about
+  // 0.3 mm and 0.1 degrees.
+  double arm_sigma_mm = 0.1, arm_sigma_deg = 0.02;
+  double hand_eye_sigma_mm = 0.5, hand_eye_sigma_deg = 0.2;
+  double cam_rgb_sigma_mm = 0.3, cam_rgb_sigma_deg = 0.1;
   void validate() const;                     // throws InvalidInput
 };
 
@@ -42,6 +49,7 @@ struct CameraTrackingOptions {
 struct CameraFemurView {
   registration::TrackingResult result;
   std::optional<geometry::Rigid3> base_from_femur;  // with a valid pose and the flange pose of the frame's instant
+  std::optional<geometry::PoseCovariance> base_from_femur_covariance;  // with base_from_femur
   std::optional<geometry::Rigid3> base_from_cam;    // the flange pose of the frame's instant, when there was one
   TimePoint stamp{};                                 // the frame's host time
   std::int64_t device_time_ns = 0;                   // and its device time
@@ -52,6 +60,10 @@ struct CameraFemurView {
 // marker1 as the camera's colour sensor saw it.
 struct CameraMarkerView {
   geometry::Rigid3 base_from_marker;
+  // Of base_from_marker, the camera's own errors only (its corners, its depth-to-colour extrinsic): the arm's and the
+  // hand-eye calibration's are common to every pose the camera gives and are counted where they enter the femur's.
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Zero();
+  geometry::Rigid3 base_from_cam;  // the camera (depth frame) at this sighting
   double reprojection_px = 0;
   TimePoint stamp{};
 };
@@ -87,6 +99,15 @@ class CameraTracking {
   void processDepth(const sensors::DepthFrame& frame);
   void processColor(const sensors::ColorFrame& frame);
   void setStatus(const std::string& name, std::string status, std::string reason, double quality, std::optional<TimePoint> stamp);
+  // Of base_from_cam = base_from_ee * ee_from_cam: the arm's and the hand-eye calibration's errors.
+  geometry::PoseCovariance baseFromCamCovariance(const geometry::Rigid3& base_from_ee) const;
+
+ public:
+  // Of the camera's motion cam0_from_cam = inv(base_from_cam0) * base_from_cam between two of its poses: the hand-eye
+  // calibration's error enters both and cancels while the camera stays; the arm's two poses' errors do not.
+  geometry::PoseCovariance motionCovariance(const geometry::Rigid3& base_from_cam0, const geometry::Rigid3& base_from_cam) const;
+
+ private:
 
   geometry::Rigid3 ee_from_cam_, cam_from_cam_rgb_;
   CameraTrackingOptions options_;

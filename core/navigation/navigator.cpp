@@ -20,10 +20,17 @@ AnchoredTrackingOptions trackingOptions(const NavigatorOptions& o) {
   AnchoredTrackingOptions t;
   t.ir_sensor = o.ir_sensor;
   const bool depth = o.femur_source == guidance::FemurSource::depth_camera;
-  if (!depth) t.ir_targets.push_back(o.femur_target);
+  if (!depth) {
+    // The femur lies still on the table: its target's poses are filtered (their noise averages down over frames;
+    // the stamps stay the frames', so the staleness check sees no delay).
+    t.ir_targets.push_back(o.femur_target);
+    t.pose_tracks[o.femur_target.name] = PoseTrackOptions::patient();
+    t.pose_tracks[o.femur_target.name].filter = true;
+  }
   if (o.drill_target) {
+    // A hand-held drill changes its motion too fast for a filter to gain much: only gated.
     t.ir_targets.push_back(*o.drill_target);
-    t.pose_tracks[o.drill_target->name] = PoseTrackOptions::handHeld();  // the femur's target keeps patient()
+    t.pose_tracks[o.drill_target->name] = PoseTrackOptions::handHeld();
   }
   if (!o.drill_target) t.image_markers.push_back(o.cube);
   if (!o.marker2.tags.empty()) t.image_markers.push_back(o.marker2);
@@ -66,7 +73,8 @@ Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOption
     : plan_(plan), target_(guidance::targetFromPlan(plan)), options_(std::move(options)),
       tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source) {
   if (options_.drill_calibration)
-    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill);
+    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill,
+                                         options_.drill_calibration->covariance());
   if (options_.femur_source == guidance::FemurSource::depth_camera) {
     const RigCalibration& r = tracking_.rig();
     if (!r.ee_from_cam)
@@ -111,7 +119,8 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
         const auto it = tracking_.statuses().find(marker->name);
         if (it == tracking_.statuses().end() || it->second.status != "ok" || it->second.stamp != hostTime(p.header)) continue;
         const geometry::FrameLookup l = tracking_.graph().resolve("anchor", marker->name);
-        if (l.ok()) keep(marker == &options_.marker2 ? anchor_from_marker2_ : anchor_from_marker1_, l.dst_from_src, *it->second.stamp);
+        if (l.ok() && l.covariance)
+          keep(marker == &options_.marker2 ? anchor_from_marker2_ : anchor_from_marker1_, l.dst_from_src, *l.covariance, *it->second.stamp);
       }
     }
     // marker1 in the camera's colour frames matters only while linking: the tag search is skipped otherwise.
@@ -132,22 +141,26 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   return done;
 }
 
-void Navigator::keep(std::deque<Sighting>& sightings, const Rigid3& pose, TimePoint stamp) {
+void Navigator::keep(std::deque<Sighting>& sightings, const Rigid3& pose, const geometry::PoseCovariance& covariance, TimePoint stamp) {
   if (!sightings.empty() && sightings.back().stamp >= stamp) return;
-  sightings.push_back({pose, stamp});
+  sightings.push_back({pose, covariance, stamp});
   while (sightings.front().stamp < stamp - fromMilliseconds(options_.align_window_s * 1e3)) sightings.pop_front();
 }
 
-std::optional<Rigid3> Navigator::stillMean(const std::deque<Sighting>& sightings, std::string* why) const {
+std::optional<Navigator::Sighting> Navigator::stillMean(const std::deque<Sighting>& sightings, std::string* why) const {
   constexpr std::size_t kMinSightings = 5;
-  auto fail = [&](std::string text) -> std::optional<Rigid3> {
+  auto fail = [&](std::string text) -> std::optional<Sighting> {
     if (why) *why = std::move(text);
     return std::nullopt;
   };
   if (sightings.empty() || latest_ - sightings.back().stamp > fromMilliseconds(target_.max_pose_age_ms)) return fail("not seen now");
   std::vector<Rigid3> poses;
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Zero();
   for (const Sighting& s : sightings)
-    if (s.stamp >= latest_ - fromMilliseconds(options_.align_window_s * 1e3)) poses.push_back(s.pose);
+    if (s.stamp >= latest_ - fromMilliseconds(options_.align_window_s * 1e3)) {
+      poses.push_back(s.pose);
+      covariance += s.covariance;
+    }
   if (poses.size() < kMinSightings)
     return fail("seen in " + std::to_string(poses.size()) + " frames of the last " + std::to_string(options_.align_window_s) +
                 " s, " + std::to_string(kMinSightings) + " needed");
@@ -163,29 +176,52 @@ std::optional<Rigid3> Navigator::stillMean(const std::deque<Sighting>& sightings
     return fail("moved " + std::to_string(spread) + " mm and turned " + std::to_string(turn * 180 / M_PI) + " deg within " +
                 std::to_string(options_.align_window_s) + " s (limits " + std::to_string(options_.align_spread_mm) +
                 " mm, 1 deg); hold still");
-  return mean;
+  // The sightings' corner noise is independent from frame to frame and averages down, but not what is common to
+  // them (the camera's intrinsics, the tag's print, the head's drift): counted as at most kIndependentSightings.
+  constexpr double kIndependentSightings = 10;
+  const double n = static_cast<double>(poses.size());
+  return Sighting{mean, covariance / n / std::min(n, kIndependentSightings), sightings.back().stamp};
 }
 
 void Navigator::afterCameraFrame(const AnchoredTracking::Processed& frame) {
   const TimePoint stamp = hostTime(frame.header);
   if (frame.stream == "color") {
-    if (const auto& m = camera_->marker1(); m && m->stamp == stamp) keep(base_from_marker1_, m->base_from_marker, stamp);
+    if (const auto& m = camera_->marker1(); m && m->stamp == stamp) keep(base_from_marker1_, m->base_from_marker, m->covariance, stamp);
     return;
   }
   // The femur in the anchor: anchor_from_base * base_from_cam(t) * cam_from_femur(t), once the base is aligned.
   const auto& view = camera_->femur();
   if (anchor_from_base_ && view && view->stamp == stamp && view->base_from_femur)
-    tracking_.graph().setTransform("anchor", "femur", *anchor_from_base_ * *view->base_from_femur, stamp);
+    tracking_.graph().setTransform("anchor", "femur", *anchor_from_base_ * *view->base_from_femur, stamp, anchoredFemurCovariance(*view));
   else
     tracking_.graph().removeTransform("anchor", "femur");
+}
+
+geometry::PoseCovariance Navigator::anchoredFemurCovariance(const CameraFemurView& view) const {
+  if (!base_from_cam_at_link_ || !view.base_from_cam)  // aligned through marker2: the arm and the hand-eye in full
+    return geometry::composeCovariance(*anchor_from_base_, anchor_from_base_covariance_, *view.base_from_femur, *view.base_from_femur_covariance);
+  // Linked through marker1: anchor_from_cam(link) * cam(link)_from_cam * cam_from_femur, the hand-eye's error only
+  // through the camera's motion since the link.
+  const Rigid3& base_from_cam0 = *base_from_cam_at_link_;
+  const Rigid3 anchor_from_cam0 = *anchor_from_base_ * base_from_cam0;
+  const Rigid3 cam0_from_cam = base_from_cam0.inverse() * *view.base_from_cam;
+  const geometry::PoseCovariance to_cam = geometry::composeCovariance(
+      anchor_from_cam0, geometry::composeCovariance(*anchor_from_base_, anchor_from_base_covariance_, base_from_cam0, geometry::PoseCovariance::Zero()),
+      cam0_from_cam, camera_->motionCovariance(base_from_cam0, *view.base_from_cam));
+  return geometry::composeCovariance(anchor_from_cam0 * cam0_from_cam, to_cam, view.result.cam_from_femur, view.result.covariance);
 }
 
 guidance::CommandReply Navigator::align() {
   std::string why;
   const auto anchor_from_marker2 = stillMean(anchor_from_marker2_, &why);
   if (!anchor_from_marker2) return {false, "align refused: marker2 " + why, ""};
-  anchor_from_base_ = *anchor_from_marker2 * tracking_.rig().base_from_marker2.inverse();
+  const Rigid3& base_from_marker2 = tracking_.rig().base_from_marker2;
+  anchor_from_base_ = anchor_from_marker2->pose * base_from_marker2.inverse();
+  anchor_from_base_covariance_ = geometry::composeCovariance(
+      anchor_from_marker2->pose, anchor_from_marker2->covariance, base_from_marker2.inverse(),
+      geometry::inverseCovariance(base_from_marker2, geometry::isotropicCovariance(options_.marker2_mount_sigma_deg, options_.marker2_mount_sigma_mm)));
   anchored_by_ = "marker2";
+  base_from_cam_at_link_.reset();
   tracking_.graph().removeTransform("anchor", "femur");  // re-anchored by the next depth frame
   return {true, "headset aligned with the robot through marker2 (" + std::to_string(anchor_from_marker2_.size()) +
                     " sightings); now " + guidance::stageDescription(workflow_.stage()), "align"};
@@ -197,7 +233,7 @@ guidance::CommandReply Navigator::link() {
   if (!anchor_from_marker1) return {false, "link refused: marker1 (headset) " + why, ""};
   const auto base_from_marker1 = stillMean(base_from_marker1_, &why);
   if (!base_from_marker1) return {false, "link refused: marker1 (camera) " + why, ""};
-  const Rigid3 linked = *anchor_from_marker1 * base_from_marker1->inverse();
+  const Rigid3 linked = anchor_from_marker1->pose * base_from_marker1->pose.inverse();
   std::ostringstream message;
   message.precision(3);
   message << "linked through marker1";
@@ -206,7 +242,12 @@ guidance::CommandReply Navigator::link() {
             << geometry::rotationDistance(linked, *anchor_from_base_) * 180 / M_PI << " deg from the " << anchored_by_
             << " alignment)";
   anchor_from_base_ = linked;
+  anchor_from_base_covariance_ = geometry::composeCovariance(anchor_from_marker1->pose, anchor_from_marker1->covariance,
+                                                             base_from_marker1->pose.inverse(),
+                                                             geometry::inverseCovariance(base_from_marker1->pose, base_from_marker1->covariance));
   anchored_by_ = "marker1";
+  base_from_cam_at_link_.reset();
+  if (const auto& m = camera_->marker1()) base_from_cam_at_link_ = m->base_from_cam;
   tracking_.graph().removeTransform("anchor", "femur");
   message << "; now " << guidance::stageDescription(workflow_.stage());
   return {true, message.str(), "link"};
@@ -224,12 +265,15 @@ void Navigator::recordTip(TimePoint stamp) {
       tracking_.graph().resolve(options_.femur_target.name, "drill", stamp, fromMilliseconds(kSimultaneousMs));
   if (!tip.ok()) return;
   if (!recent_tips_.empty() && recent_tips_.back().stamp >= stamp) return;  // another sensor's frame of this instant
-  recent_tips_.push_back({tip.dst_from_src.translation(), stamp});
+  std::optional<Eigen::Matrix3d> covariance;
+  if (tip.covariance) covariance = geometry::pointCovariance(*tip.covariance, tip.dst_from_src, Eigen::Vector3d::Zero());
+  recent_tips_.push_back({tip.dst_from_src.translation(), covariance, stamp});
   while (recent_tips_.front().stamp < stamp - fromMilliseconds(options_.touch_window_s * 1e3)) recent_tips_.pop_front();
 }
 
 void Navigator::resetTouches() {
   touches_.clear();
+  touch_covariances_.clear();
   recent_tips_.clear();
   registration_.touched = 0;
 }
@@ -241,8 +285,18 @@ guidance::CommandReply Navigator::takeTouch() {
   const std::string& name = options_.touch_fiducials[k];
   // The tip over the last window up to now (host clock): enough samples, the newest fresh, held still.
   std::vector<Eigen::Vector3d> tips;
+  // The mean's error: the samples' predicted errors averaged over them (the trackers' noise is independent from
+  // frame to frame; the head's drift is common to the tip and the target and cancels), the drill calibration's tip
+  // error in full (the same at every sample), and the tip's seat on the fiducial. Unknown when a sample's is.
+  std::optional<Eigen::Matrix3d> covariance = Eigen::Matrix3d::Zero();
   for (const auto& s : recent_tips_)
-    if (s.stamp >= latest_ - fromMilliseconds(options_.touch_window_s * 1e3)) tips.push_back(s.tip_in_target);
+    if (s.stamp >= latest_ - fromMilliseconds(options_.touch_window_s * 1e3)) {
+      tips.push_back(s.tip_in_target);
+      if (covariance && s.covariance)
+        *covariance += *s.covariance;
+      else
+        covariance.reset();
+    }
   if (tips.size() < 5 || latest_ - recent_tips_.back().stamp > fromMilliseconds(target_.max_pose_age_ms))
     return refuse("touch refused: the tip and the femur's target are not both tracked (" + name + " not taken)");
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -261,6 +315,15 @@ guidance::CommandReply Navigator::takeTouch() {
                     options_.touch_fiducials[j] + "; is the tip on " + name + "?");
   }
   touches_.push_back(mean);
+  const double seat = options_.touch_seat_sigma_mm * options_.touch_seat_sigma_mm;
+  const double n = static_cast<double>(tips.size());
+  if (covariance && options_.drill_calibration) {
+    const Eigen::Matrix3d calibration = options_.drill_calibration->covariance().bottomRightCorner<3, 3>();
+    *covariance = *covariance / (n * n) + calibration + seat * Eigen::Matrix3d::Identity();
+  } else {
+    covariance.reset();
+  }
+  touch_covariances_.push_back(covariance);
   registration_.touched = touches_.size();
   registration_.message = "touched " + name;
   if (touches_.size() == fiducials_mm_.size()) finishRegistration();
@@ -281,11 +344,20 @@ void Navigator::finishRegistration() {
     registration_.registered = true;
     registration_.target_from_femur = r.fixed_from_moving;
     registration_.message = "femur registered to its IR target, FRE " + std::to_string(r.fre_mm) + " mm";
-    tracking_.graph().setStaticTransform(options_.femur_target.name, "femur", r.fixed_from_moving);
+    tracking_.graph().setStaticTransform(options_.femur_target.name, "femur", r.fixed_from_moving, registrationCovariance(r.fixed_from_moving));
   } catch (const InvalidInput& e) {
     registration_.message = std::string("registration failed: ") + e.what();
     resetTouches();
   }
+}
+
+std::optional<geometry::PoseCovariance> Navigator::registrationCovariance(const Rigid3& target_from_femur) const {
+  std::vector<Eigen::Matrix3d> covariances;
+  for (const auto& c : touch_covariances_) {
+    if (!c) return std::nullopt;
+    covariances.push_back(*c);
+  }
+  return geometry::fitUncertainty(target_from_femur, fiducials_mm_, touches_, covariances).covariance;
 }
 
 guidance::WorkflowFacts Navigator::facts(TimePoint now) const {

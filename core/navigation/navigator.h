@@ -49,6 +49,12 @@ struct NavigatorOptions {
   double touch_still_mm = 1.5;          // ... must have stayed within this RMS of its mean (tremor and tracking noise)
   double touch_consistency_mm = 3.0;    // its distances to the touches before must match the plan's within this
   double max_fre_mm = 2.0;              // the registration is refused above this fiducial registration error
+  // How well a resting tip sits on a fiducial (1 sigma per axis, beside the tracking's own error): an estimate for a
+  // conical divot or a marked point on bone.
+  double touch_seat_sigma_mm = 0.25;
+  // The error (1 sigma) of the rig's base_from_marker2, for the depth path's covariance: an estimate until it is
+  // calibrated (marker2 screwed to the base in a known place).
+  double marker2_mount_sigma_mm = 0.5, marker2_mount_sigma_deg = 0.2;
   double max_marker_reprojection_px = 1.0;  // an image marker whose corners fit worse is bad_fit
   double tag_decimate = 2.0;            // AprilTag quad decimation in the pv frames
   // AprilTags searched around the last frame's tags in the pv and the colour frames (interval 0: whole frames).
@@ -109,24 +115,32 @@ class Navigator {
  private:
   struct Touch {
     Eigen::Vector3d tip_in_target;
+    std::optional<Eigen::Matrix3d> covariance;  // of tip_in_target, when the chain's error is known
     TimePoint stamp;  // host time of the frame
   };
   void recordTip(TimePoint stamp);  // the tip in the femur target's frame, while registering
   void resetTouches();
   guidance::CommandReply takeTouch();
   void finishRegistration();
+  // Of the touched registration target_from_femur: the touches' errors through the paired-point fit, scaled up by
+  // its residuals when they are larger; unknown when a touch's error is.
+  std::optional<geometry::PoseCovariance> registrationCovariance(const geometry::Rigid3& target_from_femur) const;
   std::string drillMarkerName() const;
   std::string femurTrackerName() const;
   bool depthPath() const { return camera_ != nullptr; }
   // The depth path: markers seen by the headset and the camera, kept over the align window.
   struct Sighting {
     geometry::Rigid3 pose;
+    geometry::PoseCovariance covariance;  // of one sighting
     TimePoint stamp;
   };
-  void keep(std::deque<Sighting>& sightings, const geometry::Rigid3& pose, TimePoint stamp);
-  // Their mean when the newest is fresh at latest_, there are enough over the window and they held still.
-  std::optional<geometry::Rigid3> stillMean(const std::deque<Sighting>& sightings, std::string* why = nullptr) const;
+  void keep(std::deque<Sighting>& sightings, const geometry::Rigid3& pose, const geometry::PoseCovariance& covariance, TimePoint stamp);
+  // Their mean when the newest is fresh at latest_, there are enough over the window and they held still, with its
+  // covariance.
+  std::optional<Sighting> stillMean(const std::deque<Sighting>& sightings, std::string* why = nullptr) const;
   void afterCameraFrame(const AnchoredTracking::Processed& frame);
+  // anchor_from_femur's covariance for this depth frame's view.
+  geometry::PoseCovariance anchoredFemurCovariance(const CameraFemurView& view) const;
   guidance::CommandReply align();
   guidance::CommandReply link();
 
@@ -141,11 +155,15 @@ class Navigator {
   std::vector<Eigen::Vector3d> fiducials_mm_;  // the plan's, in touch order
   std::deque<Touch> recent_tips_;              // the tip in the target frame over the last touch window
   std::vector<Eigen::Vector3d> touches_;
+  std::vector<std::optional<Eigen::Matrix3d>> touch_covariances_;
   RegistrationStatus registration_;
   // The depth path.
   std::unique_ptr<CameraTracking> camera_;
   std::deque<Sighting> anchor_from_marker2_, anchor_from_marker1_, base_from_marker1_;
   std::optional<geometry::Rigid3> anchor_from_base_;
+  // Without the arm's and hand-eye's errors when linked (they are the camera's motion's since, see afterCameraFrame).
+  geometry::PoseCovariance anchor_from_base_covariance_ = geometry::PoseCovariance::Zero();
+  std::optional<geometry::Rigid3> base_from_cam_at_link_;  // the camera when linked through marker1
   std::string anchored_by_;  // "marker2" (align) or "marker1" (link)
 };
 

@@ -8,13 +8,14 @@
 #include <optional>
 #include <string>
 
+#include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
 
 namespace hipnav::navigation {
 
-// Covariance of a pose in the convention of tracking/ir/pose_quality.h: (dw, dv), the small rotation and the
-// origin's displacement, both in the frame the pose maps into.
-using PoseCovariance6 = Eigen::Matrix<double, 6, 6>;
+// Covariance of a pose (geometry/pose_covariance.h): (dw, dv), the small rotation and the origin's displacement,
+// both in the frame the pose maps into.
+using PoseCovariance6 = geometry::PoseCovariance;
 
 struct PoseTrackOptions {
   // What the thing can do: how much its velocity may change over one second (1 sigma of the constant-velocity

@@ -1,4 +1,5 @@
-// The pre-operative plan: femur model, guide hole, guidance thresholds and fiducials. JSON file, version 1.
+// The pre-operative plan: femur model, guide hole, guidance thresholds, the tracking budget and fiducials. JSON file,
+// version 2 (version 1, without the budget, is read with the default budget).
 #pragma once
 
 #include <Eigen/Core>
@@ -12,7 +13,8 @@
 
 namespace hipnav::plan {
 
-constexpr int kPlanFormatVersion = 1;
+constexpr int kPlanFormatVersion = 2;
+constexpr int kOldestPlanFormatVersion = 1;
 
 enum class LengthUnit { mm, cm, m };
 double toMillimetres(LengthUnit unit);  // scale factor from the unit to mm
@@ -39,6 +41,11 @@ struct Plan {
   double position_threshold_mm = 3.0;
   double angle_threshold_deg = 2.5;
   double max_pose_age_ms = 100.0;  // older poses show the guidance as not tracked
+  // The tracking budget: the 99 % predicted error of the tip (at the entry) and of the axis that the tracking may have
+  // for the arrow to be shown; a larger prediction shows as not tracked. By default the thresholds themselves: the
+  // tracking may not be more doubtful than the green zone is wide.
+  double budget_position_mm = 3.0;
+  double budget_angle_deg = 2.5;
   std::vector<Fiducial> fiducials;
   // Named definition files (IR targets, image markers), absolute after loading.
   std::map<std::string, std::filesystem::path> tools;
@@ -73,7 +80,7 @@ LoadedPlan parsePlan(const std::string& json_text, const std::filesystem::path& 
 // Throws FormatError (file = `source`) if the plan breaks a rule that loadPlan enforces without the model.
 void validatePlan(const Plan& plan, const std::string& source);
 
-// Writes the plan as JSON version 1; paths become relative to the file's folder. Throws FileError, FormatError.
+// Writes the plan as JSON version 2; paths become relative to the file's folder. Throws FileError, FormatError.
 void savePlan(const Plan& plan, const std::filesystem::path& file);
 
 }  // namespace hipnav::plan

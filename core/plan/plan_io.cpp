@@ -63,11 +63,11 @@ void addUnreadKeys(const JsonObjectReader& object, std::vector<std::string>& war
 Plan planFromJson(const json& root_value, const std::string& name, const std::filesystem::path& base,
                std::vector<std::string>& warnings) {
   const JsonObjectReader root(root_value, name);
-  if (!root.has("version")) root.fail("version", "missing (this hipnav reads plan version 1)");
+  const std::string versions = std::to_string(kOldestPlanFormatVersion) + " to " + std::to_string(kPlanFormatVersion);
+  if (!root.has("version")) root.fail("version", "missing (this hipnav reads plan versions " + versions + ")");
   const int version = root.integer("version");
-  if (version != kPlanFormatVersion)
-    root.fail("version", "unsupported plan version " + std::to_string(version) + " (this hipnav reads version " +
-                             std::to_string(kPlanFormatVersion) + ")");
+  if (version < kOldestPlanFormatVersion || version > kPlanFormatVersion)
+    root.fail("version", "unsupported plan version " + std::to_string(version) + " (this hipnav reads versions " + versions + ")");
 
   Plan plan;
   plan.name = root.string("name", "");
@@ -98,6 +98,12 @@ Plan planFromJson(const json& root_value, const std::string& name, const std::fi
     addUnreadKeys(*thresholds, warnings);
   }
   plan.max_pose_age_ms = root.number("max_pose_age_ms", plan.max_pose_age_ms);
+  // Version 1 has no budget: the defaults hold (a version 1 file that names one is told its field is unknown).
+  if (auto budget = version >= 2 ? root.optionalObject("tracking_budget") : std::optional<JsonObjectReader>{}) {
+    plan.budget_position_mm = budget->number("position_mm", plan.budget_position_mm);
+    plan.budget_angle_deg = budget->number("angle_deg", plan.budget_angle_deg);
+    addUnreadKeys(*budget, warnings);
+  }
 
   if (root.has("fiducials")) {
     const json& fiducials = root.array("fiducials");
@@ -159,6 +165,10 @@ void validatePlan(const Plan& plan, const std::string& source) {
     fail("thresholds.angle_deg", "must be in (0, 45] degrees, got " + formatNumber(plan.angle_threshold_deg));
   if (!(plan.max_pose_age_ms > 0) || plan.max_pose_age_ms > 10000)
     fail("max_pose_age_ms", "must be in (0, 10000] ms, got " + formatNumber(plan.max_pose_age_ms));
+  if (!(plan.budget_position_mm > 0) || plan.budget_position_mm > 50)
+    fail("tracking_budget.position_mm", "must be in (0, 50] mm, got " + formatNumber(plan.budget_position_mm));
+  if (!(plan.budget_angle_deg > 0) || plan.budget_angle_deg > 45)
+    fail("tracking_budget.angle_deg", "must be in (0, 45] degrees, got " + formatNumber(plan.budget_angle_deg));
   if (plan.fiducials.size() > kMaxFiducials)
     fail("fiducials", "too many fiducials (" + std::to_string(plan.fiducials.size()) + ", at most " +
                           std::to_string(kMaxFiducials) + ")");
@@ -223,6 +233,7 @@ void savePlan(const Plan& plan, const std::filesystem::path& file) {
   root["guide_hole"] = {{"entry_mm", vec(plan.entry_mm)}, {"direction", vec(plan.direction)}};
   root["thresholds"] = {{"position_mm", plan.position_threshold_mm}, {"angle_deg", plan.angle_threshold_deg}};
   root["max_pose_age_ms"] = plan.max_pose_age_ms;
+  root["tracking_budget"] = {{"position_mm", plan.budget_position_mm}, {"angle_deg", plan.budget_angle_deg}};
   json fiducials = json::array();
   for (const auto& f : plan.fiducials) fiducials.push_back({{"name", f.name}, {"position_mm", vec(f.position_mm)}});
   root["fiducials"] = fiducials;

@@ -92,6 +92,7 @@ TrackingResult FemurTracker::update(const sensors::DepthFrame& frame) {
       r.state = state_ = TrackingState::tracking;
       r.pose_valid = true;
       r.cam_from_femur = icp.cam_from_femur;
+      r.covariance = icp.covariance;
       last_ = icp.cam_from_femur;
     } else {
       r.state = state_ = TrackingState::lost;
@@ -114,6 +115,7 @@ TrackingResult FemurTracker::update(const sensors::DepthFrame& frame) {
       r.state = state_ = TrackingState::tracking;
       r.pose_valid = true;
       r.cam_from_femur = g.cam_from_femur;
+      r.covariance = g.refined.covariance;
       last_ = g.cam_from_femur;
       if (g.table) table_ = g.table;
       last_known_ = g.cam_from_femur;

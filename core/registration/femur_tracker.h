@@ -44,6 +44,7 @@ struct TrackingResult {
   TrackingState state = TrackingState::reinitialising;
   bool pose_valid = false;        // cam_from_femur is this frame's, fresh and of good fit
   geometry::Rigid3 cam_from_femur;
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Identity() * 1e6;  // of cam_from_femur
   double fitness = 0, rmse_mm = 0;
   int iterations = 0;
   std::string termination;        // ICP's

@@ -53,12 +53,49 @@ double constraintOf(const std::vector<Eigen::Vector3f>& scene, const SurfaceMode
   return ev(5) > 0 ? std::max(0.0, ev(0)) / ev(5) : 0.0;
 }
 
+// The covariance of cam_from_femur at the final femur_from_cam (R, t): the unweighted normal matrix of the inliers
+// within max_d, whose increments are q' = exp(w) q + v in the model frame.
+geometry::PoseCovariance icpCovariance(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const Eigen::Matrix3d& R,
+                                       const Eigen::Vector3d& t, float max_d, double independent_points) {
+  Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+  double sum_r2 = 0;
+  int n = 0;
+  const Eigen::Matrix3f Rf = R.cast<float>();
+  const Eigen::Vector3f tf = t.cast<float>();
+  for (const Eigen::Vector3f& p : scene) {
+    const Eigen::Vector3f q = Rf * p + tf;
+    const int i = model.grid.lookup(q);
+    if (i < 0) continue;
+    const Eigen::Vector3f& nrm = model.normals[static_cast<size_t>(i)];
+    const Eigen::Vector3f& m = model.points[static_cast<size_t>(i)];
+    const float r = nrm.dot(q - m);
+    if (nrm.dot(tf - m) <= 0 || std::abs(r) > max_d) continue;
+    Eigen::Matrix<double, 6, 1> J;
+    J << q.cast<double>().cross(nrm.cast<double>()), nrm.cast<double>();
+    A += J * J.transpose();
+    sum_r2 += double(r) * r;
+    ++n;
+  }
+  if (n < 6) return geometry::PoseCovariance::Identity() * 1e6;
+  const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(A);
+  if (solver.info() != Eigen::Success) return geometry::PoseCovariance::Identity() * 1e6;
+  const double variance = sum_r2 / std::max(1, n - 6);
+  const double correlation = std::max(1.0, double(n) / independent_points);
+  const Eigen::Matrix<double, 6, 6> increment = variance * correlation * solver.solve(Eigen::Matrix<double, 6, 6>::Identity());
+  // (w, v) of femur_from_cam in the convention's (dw, dv): t' = exp(w) t + v, so dv = v - [t]x w.
+  Eigen::Matrix<double, 6, 6> to_convention = Eigen::Matrix<double, 6, 6>::Identity();
+  to_convention.bottomLeftCorner<3, 3>() << 0, t.z(), -t.y(), -t.z(), 0, t.x(), t.y(), -t.x(), 0;
+  const geometry::PoseCovariance femur_from_cam = to_convention * increment * to_convention.transpose();
+  const geometry::PoseCovariance out = geometry::inverseCovariance(geometry::Rigid3(R, t), femur_from_cam);
+  return out.allFinite() ? out : geometry::PoseCovariance::Identity() * 1e6;
+}
+
 }  // namespace
 
 IcpResult alignSurface(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const geometry::Rigid3& guess,
                        const IcpOptions& o) {
   if (o.max_iterations < 1 || !(o.min_correspondence_mm > 0) || !(o.max_correspondence_mm >= o.min_correspondence_mm) ||
-      !(o.huber_mm > 0) || o.min_correspondences < 6)
+      !(o.huber_mm > 0) || o.min_correspondences < 6 || !(o.independent_points >= 6))
     throw InvalidInput("ICP: bad options");
   // Work in float on femur_from_cam (R, t): model-frame residuals need the scene points carried into the model.
   Eigen::Matrix3d R = guess.inverse().rotationMatrix();
@@ -136,6 +173,7 @@ IcpResult alignSurface(const std::vector<Eigen::Vector3f>& scene, const SurfaceM
   R = femur_from_cam.rotationMatrix();
   const Pass final_pass = pass(static_cast<float>(o.fitness_distance_mm), nullptr, nullptr);
   result.constraint = constraintOf(scene, model, R.cast<float>(), t.cast<float>(), static_cast<float>(o.fitness_distance_mm));
+  result.covariance = icpCovariance(scene, model, R, t, static_cast<float>(o.fitness_distance_mm), o.independent_points);
   result.fitness = scene.empty() ? 0.0 : double(final_pass.inliers) / double(scene.size());
   result.rmse_mm = final_pass.inliers > 0 ? std::sqrt(final_pass.sum_r2 / final_pass.inliers) : 0.0;
   return result;

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
 #include "registration/closest_point_grid.h"
 
@@ -34,6 +35,10 @@ struct IcpOptions {
   double fitness_distance_mm = 3.0;     // the fit's judgement uses a fixed distance, not the shrinking one
   double huber_mm = 1.0;
   double converged_rotation_rad = 1e-5;
+  // The inliers count as at most this many independent measurements in the covariance: a depth camera's errors
+  // are correlated over neighbouring pixels (its smoothing, its per-region bias), so thousands of points do not
+  // average down as if independent. An estimate: about one per 10 x 10 pixel patch of the femur's view.
+  double independent_points = 100;
   double converged_translation_mm = 1e-3;
   int min_correspondences = 50;
 };
@@ -51,6 +56,9 @@ struct IcpResult {
   // point-to-plane normal matrix (rotations about the inliers' centroid, scaled by their RMS radius). Near 0 the
   // view is ambiguous: a sphere-like patch (the femoral head alone) turns freely about its centre.
   double constraint = 0;
+  // Of cam_from_femur (geometry/pose_covariance.h): the point-to-plane normal matrix of the final inliers with their
+  // residual variance, scaled for neighbouring pixels' errors being correlated (see IcpOptions).
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Identity() * 1e6;
   IcpTermination termination = IcpTermination::max_iterations;
 };
 

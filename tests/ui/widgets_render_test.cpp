@@ -44,7 +44,7 @@ TEST(WidgetsRender, TheBullseyePutsTheTipWhereItsOffsetIsInItsStateColour) {
   const QColor axis = image.pixelColor((c + QPointF(0, -2 * ring)).toPoint());
   EXPECT_GT(axis.red(), 2 * axis.green()) << "the axis 5 degrees off is red";
   EXPECT_EQ(compareWithBaseline(fromQImage(image), "bullseye_green_tip_red_axis"), "");
-  w.setState(guidance::GuidanceState{guidance::Indicator::not_tracked, guidance::Indicator::not_tracked, std::nullopt, "femur: stale", std::nullopt});
+  w.setState(guidance::GuidanceState{guidance::Indicator::not_tracked, guidance::Indicator::not_tracked, std::nullopt, "femur: stale", std::nullopt, std::nullopt});
   EXPECT_EQ(compareWithBaseline(fromQImage(w.grab().toImage()), "bullseye_not_tracked"), "");
 }
 

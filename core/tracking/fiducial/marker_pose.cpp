@@ -4,6 +4,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <cmath>
 
@@ -61,6 +63,46 @@ double rmsReprojection(const std::vector<cv::Point3d>& object, const std::vector
   return std::sqrt(sum / static_cast<double>(image.size()));
 }
 
+// The covariance of cam_from_marker from the corners: (J^T J)^-1 sigma^2, J the projection's derivative with respect
+// to the pose's (dw, dv) by central differences, sigma the residuals' estimate (2N - 6 degrees of freedom) or the floor.
+geometry::PoseCovariance poseCovariance(const std::vector<cv::Point3d>& object, const std::vector<cv::Point2d>& image,
+                                        const geometry::Rigid3& cam_from_marker, const cv::Mat& k, const cv::Mat& dist,
+                                        double sigma_floor_px) {
+  auto project = [&](const geometry::Rigid3& pose) {
+    cv::Mat rvec, tvec;
+    toCv(pose, rvec, tvec);
+    std::vector<cv::Point2d> projected;
+    cv::projectPoints(object, rvec, tvec, k, dist, projected);
+    return projected;
+  };
+  const size_t n = object.size();
+  Eigen::MatrixXd jacobian(2 * n, 6);
+  for (int axis = 0; axis < 6; ++axis) {
+    const double h = axis < 3 ? 1e-6 : 1e-4;  // rad, mm
+    Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
+    step[axis] = h;
+    auto moved = [&](double sign) {
+      const Eigen::Matrix3d turn = geometry::Rigid3::fromAxisAngle(sign * step.head<3>()).rotationMatrix();
+      return project(geometry::Rigid3(turn * cam_from_marker.rotationMatrix(), cam_from_marker.translation() + sign * step.tail<3>()));
+    };
+    const auto plus = moved(1), minus = moved(-1);
+    for (size_t i = 0; i < n; ++i) {
+      jacobian(2 * i, axis) = (plus[i].x - minus[i].x) / (2 * h);
+      jacobian(2 * i + 1, axis) = (plus[i].y - minus[i].y) / (2 * h);
+    }
+  }
+  const auto at = project(cam_from_marker);
+  double ssr = 0;
+  for (size_t i = 0; i < n; ++i) ssr += (at[i] - image[i]).dot(at[i] - image[i]);
+  const double dof = std::max(1.0, 2.0 * double(n) - 6);
+  const double sigma2 = std::max(ssr / dof, sigma_floor_px * sigma_floor_px);
+  const Eigen::Matrix<double, 6, 6> normal = jacobian.transpose() * jacobian;
+  const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(normal);
+  geometry::PoseCovariance c = sigma2 * solver.solve(Eigen::Matrix<double, 6, 6>::Identity());
+  if (solver.info() != Eigen::Success || !c.allFinite()) return geometry::PoseCovariance::Identity() * 1e6;  // unconstrained
+  return 0.5 * (c + c.transpose());
+}
+
 }  // namespace
 
 TagPose estimateTagPose(const TagDetection& detection, double size_mm, const sensors::PinholeIntrinsics& intrinsics) {
@@ -104,6 +146,7 @@ const char* markerStatusName(MarkerStatus status) {
 
 void MarkerPoseOptions::validate() const {
   if (!(max_reprojection_px > 0)) throw InvalidInput("marker pose: max_reprojection_px must be positive");
+  if (!(corner_sigma_floor_px > 0)) throw InvalidInput("marker pose: corner_sigma_floor_px must be positive");
 }
 
 MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const model::MarkerDefinition& marker,
@@ -136,10 +179,13 @@ MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const
   const geometry::Rigid3 tag_from_marker = best_placement->marker_from_tag.inverse();
   result.cam_from_marker = best_tag.cam_from_tag * tag_from_marker;
   result.reprojection_px = best_tag.reprojection_px;
+  const cv::Mat k = cameraMatrix(intrinsics), dist = distortion(intrinsics);
   if (result.tags.size() == 1) {
+    result.covariance = poseCovariance(object, image, result.cam_from_marker, k, dist, options.corner_sigma_floor_px);
     if (best_tag.alternative_reprojection_px < INFINITY) {
       result.alternative = best_tag.alternative * tag_from_marker;
       result.alternative_reprojection_px = best_tag.alternative_reprojection_px;
+      result.alternative_covariance = poseCovariance(object, image, *result.alternative, k, dist, options.corner_sigma_floor_px);
     }
     if (best_tag.ambiguous()) {
       result.status = MarkerStatus::ambiguous;
@@ -149,7 +195,6 @@ MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const
     }
   } else {
     // All corners of all its tags at once; both IPPE solutions of the best tag are tried as the start.
-    const cv::Mat k = cameraMatrix(intrinsics), dist = distortion(intrinsics);
     double best_error = INFINITY;
     for (const geometry::Rigid3& start : {best_tag.cam_from_tag, best_tag.alternative}) {
       cv::Mat rvec, tvec;
@@ -162,6 +207,7 @@ MarkerPose estimateMarkerPose(const std::vector<TagDetection>& detections, const
       }
     }
     result.reprojection_px = best_error;
+    result.covariance = poseCovariance(object, image, result.cam_from_marker, k, dist, options.corner_sigma_floor_px);
   }
   if (result.reprojection_px > options.max_reprojection_px) {
     result.status = MarkerStatus::bad_fit;

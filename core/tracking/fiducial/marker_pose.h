@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
 #include "model/marker.h"
 #include "sensors/frames.h"
@@ -33,6 +34,10 @@ const char* markerStatusName(MarkerStatus status);
 
 struct MarkerPoseOptions {
   double max_reprojection_px = 2.0;  // RMS above: bad_fit
+  // The corners' noise (1 sigma per coordinate) for the pose's covariance: estimated from the residuals, never below
+  // this floor (4 corners leave 2 degrees of freedom: their residual alone says little). The top of what the
+  // simulator's rendered tags measure (0.1-0.2 px); a real camera's blur and rolling shutter show in the residuals.
+  double corner_sigma_floor_px = 0.2;
   void validate() const;
 };
 
@@ -42,11 +47,14 @@ struct MarkerPose {
   std::string reason;
   geometry::Rigid3 cam_from_marker;
   double reprojection_px = 0;  // RMS over every corner used
+  // Of cam_from_marker (geometry/pose_covariance.h): the corners' noise through the projection's Jacobian.
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Zero();
   std::vector<int> tags;       // the ids used
   // One tag: its other IPPE solution (cam_from_marker), for a tracker that can choose by continuity when the
   // status is ambiguous.
   std::optional<geometry::Rigid3> alternative;
   double alternative_reprojection_px = 0;
+  geometry::PoseCovariance alternative_covariance = geometry::PoseCovariance::Zero();
 };
 
 // The marker's tags among the detections (other ids ignored; a detection with a bit corrected still counts). One

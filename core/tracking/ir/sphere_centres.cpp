@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "base/error.h"
-#include "tracking/ir/pose_quality.h"
+#include "geometry/pose_covariance.h"
 
 namespace hipnav::tracking::ir {
 
@@ -158,7 +158,7 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
   const double along = std::sqrt(scale_sq / weights + noise.along_floor_mm * noise.along_floor_mm);
   const double across =
       noise.across_floor_mm + (noise.across_px + noise.across_px_per_sqrt_area / std::sqrt(std::max(1, blob.area))) * pixel_rad * range;
-  out.covariance = rayCovariance(ray, along, across);
+  out.covariance = geometry::rayCovariance(ray, along, across);
   return out;
 }
 

@@ -130,7 +130,7 @@ IrTrackingResult StereoTargetTracker::track(const sensors::StereoIrFrame& frame)
         const double px = std::hypot(sigma_px(seen[0].blobs[a]), sigma_px(seen[1].blobs[b])) / std::sqrt(2.0);
         const double range = point.norm(), f = frame.left_intrinsics.fx, baseline = right_origin.norm();
         const double along = std::sqrt(2.0) * px * range * range / (f * baseline), across = px * range / f;
-        result.point_covariances.push_back(rayCovariance(point, std::hypot(along, options_.centre_noise.along_floor_mm),
+        result.point_covariances.push_back(geometry::rayCovariance(point, std::hypot(along, options_.centre_noise.along_floor_mm),
                                                          across + options_.centre_noise.across_floor_mm));
       }
     }

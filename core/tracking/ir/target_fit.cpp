@@ -200,11 +200,11 @@ void setUncertainty(TargetPose& pose, const model::IrTargetDefinition& target, c
   const Eigen::Matrix3d default_covariance = options.default_point_sigma_mm * options.default_point_sigma_mm * Eigen::Matrix3d::Identity();
   std::vector<Eigen::Matrix3d> covariances;
   for (size_t p : m.point) covariances.push_back(p < measured.covariances.size() ? measured.covariances[p] : default_covariance);
-  const FitUncertainty u = fitUncertainty(c.pose, m.design, m.measured, covariances);
+  const geometry::FitUncertainty u = geometry::fitUncertainty(c.pose, m.design, m.measured, covariances);
   pose.covariance = u.covariance;
   pose.residual_scale = u.residual_scale;
-  pose.predicted_error_mm = predictedErrorMm(u.covariance, c.pose, Eigen::Vector3d::Zero());
-  pose.predicted_rotation_deg = predictedRotationDeg(u.covariance);
+  pose.predicted_error_mm = geometry::predictedErrorMm(u.covariance, c.pose, Eigen::Vector3d::Zero());
+  pose.predicted_rotation_deg = geometry::predictedRotationDeg(u.covariance);
 }
 
 TargetPose poseFor(const model::IrTargetDefinition& target, const SpherePoints& measured, const std::vector<bool>& used,

@@ -7,7 +7,7 @@
 
 #include "geometry/rigid3.h"
 #include "model/ir_target.h"
-#include "tracking/ir/pose_quality.h"
+#include "geometry/pose_covariance.h"
 
 namespace hipnav::tracking::ir {
 
@@ -43,7 +43,7 @@ struct TargetPose {
   std::vector<int> point_of_sphere;    // measured point index per sphere of the definition, -1 = not seen
   int spheres_used = 0;
   // The fit's uncertainty (pose_quality.h) and its 99 % bounds at the target's origin; zero until fitted.
-  PoseCovariance covariance = PoseCovariance::Zero();
+  geometry::PoseCovariance covariance = geometry::PoseCovariance::Zero();
   double predicted_error_mm = 0;
   double predicted_rotation_deg = 0;
   double residual_scale = 1;

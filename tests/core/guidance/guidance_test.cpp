@@ -52,10 +52,14 @@ TEST(Guidance, ErrorsAreMeasuredInThePlanFrame) {
   EXPECT_NEAR(drillErrors(t, rolled).angle_error_deg, 1.5, 1e-9);
 }
 
+// A tracker's error well inside the default budget: 0.1 mm and 0.05 degree (1 sigma per axis).
+const geometry::PoseCovariance kGoodCovariance = geometry::isotropicCovariance(0.05, 0.1);
+
 TEST(Guidance, HeadAndShaftTurnGreenInsideTheirThresholds) {
   const GuidanceTarget t = targetFromPlan(testPlan());
   geometry::FrameLookup lookup;
   lookup.status = geometry::FrameStatus::ok;
+  lookup.covariance = kGoodCovariance;
   struct Case {
     double mm, deg;
     Indicator head, shaft;
@@ -79,9 +83,9 @@ TEST(Guidance, LostStaleOrBrokenPosesAreNotTrackedNeverTheLastGreen) {
   geometry::FrameGraph graph;
   const TimePoint t0{};
   const Rigid3 aligned = drillAt(t, Eigen::Vector3d::Zero(), 0, t.u);
-  graph.setStaticTransform("drill", "cube", Rigid3::translation({0, 0, 150}));  // drill_from_cube
-  graph.setTransform("anchor", "femur", Rigid3(), t0);
-  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0);
+  graph.setStaticTransform("drill", "cube", Rigid3::translation({0, 0, 150}), kGoodCovariance);  // drill_from_cube
+  graph.setTransform("anchor", "femur", Rigid3(), t0, kGoodCovariance);
+  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0, kGoodCovariance);
   GuidanceState s = evaluateGuidance(t, graph, t0 + fromMilliseconds(50));
   ASSERT_TRUE(s.tracked()) << s.reason;
   EXPECT_EQ(s.head, Indicator::green);
@@ -97,11 +101,11 @@ TEST(Guidance, LostStaleOrBrokenPosesAreNotTrackedNeverTheLastGreen) {
   EXPECT_NE(s.reason.find("cube"), std::string::npos) << s.reason;
 
   // Only the femur is refreshed: still grey, the drill's pose is old.
-  graph.setTransform("anchor", "femur", Rigid3(), t0 + fromMilliseconds(101));
+  graph.setTransform("anchor", "femur", Rigid3(), t0 + fromMilliseconds(101), kGoodCovariance);
   EXPECT_FALSE(evaluateGuidance(t, graph, t0 + fromMilliseconds(102)).tracked());
 
   // The drill lost (its edge removed): grey.
-  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0 + fromMilliseconds(102));
+  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0 + fromMilliseconds(102), kGoodCovariance);
   EXPECT_TRUE(evaluateGuidance(t, graph, t0 + fromMilliseconds(103)).tracked());
   graph.removeTransform("anchor", "cube");
   s = evaluateGuidance(t, graph, t0 + fromMilliseconds(103));
@@ -117,6 +121,58 @@ TEST(Guidance, LostStaleOrBrokenPosesAreNotTrackedNeverTheLastGreen) {
   EXPECT_EQ(s.reason, unknown.message);
 }
 
+TEST(Guidance, APoseOfUnknownOrTooLargePredictedErrorIsNotTrackedHoweverCloseItIs) {
+  plan::Plan p = testPlan();
+  p.budget_position_mm = 1.5;
+  p.budget_angle_deg = 1.25;
+  const GuidanceTarget t = targetFromPlan(p);
+  geometry::FrameLookup lookup;
+  lookup.status = geometry::FrameStatus::ok;
+  lookup.dst_from_src = drillAt(t, Eigen::Vector3d::Zero(), 0, t.u);  // on the plan exactly
+
+  lookup.covariance.reset();  // an edge of unknown error on the path
+  GuidanceState s = evaluateGuidance(t, lookup);
+  EXPECT_FALSE(s.tracked());
+  EXPECT_EQ(s.head, Indicator::not_tracked);
+  EXPECT_NE(s.reason.find("unknown"), std::string::npos) << s.reason;
+
+  // 99 % bound of a round tip error: sqrt(chi2_3(99 %)) sigma = 3.37 sigma. 0.4 mm per axis gives 1.35 mm (in),
+  // 0.45 gives 1.52 mm (out).
+  lookup.covariance = geometry::isotropicCovariance(0.01, 0.4);
+  s = evaluateGuidance(t, lookup);
+  ASSERT_TRUE(s.tracked()) << s.reason;
+  EXPECT_EQ(s.head, Indicator::green);
+  ASSERT_TRUE(s.predicted);
+  EXPECT_NEAR(s.predicted->tip_mm, std::sqrt(11.345) * 0.4, 1e-3);
+  lookup.covariance = geometry::isotropicCovariance(0.01, 0.45);
+  s = evaluateGuidance(t, lookup);
+  EXPECT_FALSE(s.tracked());
+  EXPECT_EQ(s.head, Indicator::not_tracked);
+  ASSERT_TRUE(s.predicted);
+  EXPECT_NEAR(s.predicted->tip_mm, std::sqrt(11.345) * 0.45, 1e-3);
+  EXPECT_NE(s.reason.find("budget"), std::string::npos) << s.reason;
+
+  // The axis: only the tilt across it counts (2 of 3 components, sqrt(chi2_2(99 %)) = 3.03 sigma): 0.4 deg gives
+  // 1.21 deg (in), 0.42 deg 1.27 deg (out).
+  lookup.covariance = geometry::isotropicCovariance(0.4, 0.01);
+  EXPECT_TRUE(evaluateGuidance(t, lookup).tracked());
+  lookup.covariance = geometry::isotropicCovariance(0.42, 0.01);
+  s = evaluateGuidance(t, lookup);
+  EXPECT_FALSE(s.tracked());
+  EXPECT_NEAR(s.predicted->axis_deg, std::sqrt(9.2103) * 0.42, 1e-3);
+
+  // The femur's rotation error reaches the tip through the lever from the femur's origin: the same 0.2 degree is
+  // within budget at the origin and not 400 mm away.
+  lookup.covariance = geometry::isotropicCovariance(0.05, 0.05);
+  EXPECT_TRUE(evaluateGuidance(t, lookup).tracked());
+  geometry::FrameGraph graph;
+  graph.setTransform("femur", "target", Rigid3::translation({0, 0, -400}), TimePoint{}, geometry::isotropicCovariance(0.2, 0.05));
+  graph.setTransform("target", "drill", Rigid3::translation({0, 0, 400}) * lookup.dst_from_src, TimePoint{}, kGoodCovariance);
+  s = evaluateGuidance(t, graph, TimePoint{});
+  EXPECT_FALSE(s.tracked()) << "predicted " << s.predicted->tip_mm;
+  EXPECT_GT(s.predicted->tip_mm, 3.03 * 400 * 0.2 * kPi / 180);  // the lever across two axes at least
+}
+
 TEST(Guidance, RefusesAPlanWithoutDirectionOrThresholds) {
   plan::Plan p = testPlan();
   p.direction = Eigen::Vector3d::Zero();
@@ -126,6 +182,9 @@ TEST(Guidance, RefusesAPlanWithoutDirectionOrThresholds) {
   EXPECT_THROW(targetFromPlan(p), InvalidInput);
   p = testPlan();
   p.max_pose_age_ms = -1;
+  EXPECT_THROW(targetFromPlan(p), InvalidInput);
+  p = testPlan();
+  p.budget_position_mm = 0;
   EXPECT_THROW(targetFromPlan(p), InvalidInput);
   p = testPlan();
   p.direction = {1, 0, 0};  // along the femur's x: u falls back to y

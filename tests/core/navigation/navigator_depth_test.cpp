@@ -145,8 +145,8 @@ std::shared_ptr<const registration::FemurModel>* NavigatorDepthTest::model_ = nu
 TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
   Navigator nav(plan_, rig(), options());
   std::map<std::string, double> accepted;
-  std::vector<double> entry_error_mm, position_diff_mm, angle_diff_deg;
-  int green_head = 0;
+  std::vector<double> entry_error_mm, position_diff_mm, angle_diff_deg, predicted_tip_mm;
+  int green_head = 0, tip_covered = 0;
   play(nav, &accepted, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
     const sim::Truth truth = room_->truth(t_s);
     const Rigid3 anchor_from_femur_true = truth.world_from_anchor.inverse() * truth.world_from_femur;
@@ -157,6 +157,14 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
     if (!u.guidance.tracked()) return;
     const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
     position_diff_mm.push_back(std::abs(u.guidance.errors->position_error_mm - t.position_error_mm));
+    // The chain's predicted tip error covers the true one: the tip's offset from the entry, measured against true.
+    const guidance::GuidanceTarget target = guidance::targetFromPlan(plan_);
+    auto tip = [&](const guidance::DrillErrors& e) {
+      return Eigen::Vector3d(e.bullseye_mm.x() * target.u + e.bullseye_mm.y() * target.v + e.depth_mm * target.direction);
+    };
+    ASSERT_TRUE(u.guidance.predicted);
+    predicted_tip_mm.push_back(u.guidance.predicted->tip_mm);
+    tip_covered += (tip(*u.guidance.errors) - tip(t)).norm() <= u.guidance.predicted->tip_mm;
     angle_diff_deg.push_back(std::abs(u.guidance.errors->angle_error_deg - t.angle_error_deg));
     if (u.guidance.head == guidance::Indicator::green) ++green_head;
   });
@@ -178,6 +186,10 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
             << amax << " deg max; head green in " << green_head << " updates\n";
   EXPECT_LT(pmean, 1.0);
   EXPECT_LT(amax, 1.0);
+  std::sort(predicted_tip_mm.begin(), predicted_tip_mm.end());
+  std::cout << "predicted tip error (99 %): median " << predicted_tip_mm[predicted_tip_mm.size() / 2] << " mm, max "
+            << predicted_tip_mm.back() << " mm; covers the true one in " << tip_covered << " of " << position_diff_mm.size() << "\n";
+  EXPECT_GE(tip_covered, 0.99 * static_cast<double>(position_diff_mm.size()));
   EXPECT_GT(green_head, 10) << "the drill reaches the entry in the hold phase";
 }
 

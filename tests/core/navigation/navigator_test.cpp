@@ -8,6 +8,7 @@
 #include <algorithm>
 
 #include <functional>
+#include <iostream>
 
 #include "base/error.h"
 #include "guidance/guidance.h"
@@ -70,13 +71,15 @@ class NavigatorTest : public ::testing::Test {
     return t.world_from_ir_target.at("ir_target_drill").inverse() * t.world_from_drill;
   }
 
-  static std::unique_ptr<Navigator> makeNavigator() {
+  static std::unique_ptr<Navigator> makeNavigator(const std::function<void(plan::Plan&)>& edit_plan = {}) {
     plan_ = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+    if (edit_plan) edit_plan(plan_);
     NavigatorOptions o;
     o.ir_sensor = IrSensor::stereo;
     o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
     o.drill_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json");
-    o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill()};
+    // The truth, with the figures of a good pivot and spin calibration (its predicted error: 0.2 mm, 0.2 degrees).
+    o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill(), 0.3, 0.2, 360, 60, 60, ""};
     o.touch_fiducials = scenario_->drill.touch_fiducials;
     const sim::RigCalibration& c = room_->calibration();
     RigCalibration rig{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}};
@@ -102,6 +105,15 @@ class NavigatorTest : public ::testing::Test {
     }
   }
 
+  // The tip and the axis in the femur frame as the errors describe them.
+  static std::pair<Eigen::Vector3d, Eigen::Vector3d> tipAndAxis(const guidance::DrillErrors& e) {
+    const guidance::GuidanceTarget t = guidance::targetFromPlan(plan_);
+    const Eigen::Vector3d tip = t.entry_mm + e.bullseye_mm.x() * t.u + e.bullseye_mm.y() * t.v + e.depth_mm * t.direction;
+    constexpr double kRad = M_PI / 180;
+    const Eigen::Vector3d axis = (t.direction + std::tan(e.bullseye_deg.x() * kRad) * t.u + std::tan(e.bullseye_deg.y() * kRad) * t.v).normalized();
+    return {tip, axis};
+  }
+
   static guidance::DrillErrors trueErrors(double t) {
     const sim::Truth truth = room_->truth(t);
     return guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
@@ -121,8 +133,9 @@ plan::Plan NavigatorTest::plan_;
 // than 0.5 mm / 0.5 degrees from its threshold.
 TEST_F(NavigatorTest, GuidanceStatesMatchTheTruthAwayFromTheThresholds) {
   auto nav = makeNavigator();
-  int navigating = 0, tracked = 0, head_checked = 0, shaft_checked = 0, green = 0;
+  int navigating = 0, tracked = 0, head_checked = 0, shaft_checked = 0, green = 0, tip_covered = 0, axis_covered = 0;
   double max_position_diff = 0;
+  std::vector<double> predicted_tip, predicted_axis;
   play(*nav, nullptr, [&](const Item& item, const NavigationUpdate& u) {
     if (!u.navigating) return;
     ++navigating;
@@ -132,6 +145,14 @@ TEST_F(NavigatorTest, GuidanceStatesMatchTheTruthAwayFromTheThresholds) {
     if (!u.guidance.tracked()) return;
     ++tracked;
     max_position_diff = std::max(max_position_diff, std::abs(u.guidance.errors->position_error_mm - truth.position_error_mm));
+    // The chain's predicted error covers the true one (tip and axis, femur frame).
+    const auto [tip, axis] = tipAndAxis(*u.guidance.errors);
+    const auto [true_tip, true_axis] = tipAndAxis(truth);
+    ASSERT_TRUE(u.guidance.predicted);
+    predicted_tip.push_back(u.guidance.predicted->tip_mm);
+    predicted_axis.push_back(u.guidance.predicted->axis_deg);
+    tip_covered += (tip - true_tip).norm() <= u.guidance.predicted->tip_mm;
+    axis_covered += std::atan2(axis.cross(true_axis).norm(), axis.dot(true_axis)) * 180 / M_PI <= u.guidance.predicted->axis_deg;
     if (std::abs(truth.position_error_mm - plan_.position_threshold_mm) > 0.5) {
       ++head_checked;
       EXPECT_EQ(u.guidance.head == guidance::Indicator::green, true_head) << item.t_s << " s, true " << truth.position_error_mm;
@@ -151,6 +172,33 @@ TEST_F(NavigatorTest, GuidanceStatesMatchTheTruthAwayFromTheThresholds) {
   EXPECT_GT(shaft_checked, 0.9 * tracked);
   EXPECT_GT(green, 60);  // the hold at the entry: 3 s
   EXPECT_LT(max_position_diff, 1.5);
+  EXPECT_GE(tip_covered, 0.99 * tracked);
+  EXPECT_GE(axis_covered, 0.99 * tracked);
+  std::sort(predicted_tip.begin(), predicted_tip.end());
+  std::sort(predicted_axis.begin(), predicted_axis.end());
+  ASSERT_FALSE(predicted_tip.empty());
+  std::cout << "predicted tip error (99 %): median " << predicted_tip[predicted_tip.size() / 2] << " mm, max " << predicted_tip.back()
+            << " mm; axis median " << predicted_axis[predicted_axis.size() / 2] << " deg, max " << predicted_axis.back() << " deg; covered "
+            << tip_covered << " and " << axis_covered << " of " << tracked << "\n";
+}
+
+// A plan whose tracking budget is below what this rig can predict: the arrow is never shown, however close the drill.
+TEST_F(NavigatorTest, APredictionOverThePlansBudgetIsNeverShown) {
+  auto strict_nav = makeNavigator([](plan::Plan& p) {
+    p.budget_position_mm = 0.3;
+    p.budget_angle_deg = 0.3;
+  });
+  int navigating = 0;
+  bool reason_named = false;
+  play(*strict_nav, nullptr, [&](const Item&, const NavigationUpdate& u) {
+    if (!u.navigating) return;
+    ++navigating;
+    EXPECT_FALSE(u.guidance.tracked());
+    EXPECT_EQ(u.guidance.head, guidance::Indicator::not_tracked);
+    reason_named = reason_named || u.guidance.reason.find("over the plan's budget") != std::string::npos;
+  });
+  EXPECT_GT(navigating, 400);
+  EXPECT_TRUE(reason_named);
 }
 
 // A stream that stops: within max_pose_age_ms the arrow goes grey and says which pose is stale.

@@ -51,6 +51,8 @@ TEST(Plan, LoadsTheDemoPlan) {
   EXPECT_DOUBLE_EQ(p.position_threshold_mm, 3.0);
   EXPECT_DOUBLE_EQ(p.angle_threshold_deg, 2.5);
   EXPECT_DOUBLE_EQ(p.max_pose_age_ms, 100.0);
+  EXPECT_DOUBLE_EQ(p.budget_position_mm, 8.0);  // what the simulated rigs predict at the drill tip, with margin
+  EXPECT_DOUBLE_EQ(p.budget_angle_deg, 2.5);
   EXPECT_EQ(p.fiducials.size(), 10u);
   EXPECT_LT(loaded.entry_distance_to_surface_mm, 0.01);
   ASSERT_NE(loaded.model, nullptr);
@@ -72,6 +74,25 @@ TEST(Plan, DefaultsApplyWhenOptionalFieldsAreAbsent) {
   EXPECT_TRUE(p.fiducials.empty());
 }
 
+TEST(Plan, AVersion1PlanIsReadWithTheDefaultBudget) {
+  TempDir dir;
+  json j = demoJson();
+  j["version"] = 1;
+  j.erase("tracking_budget");
+  writeFile(dir / "v1.plan.json", j.dump());
+  const LoadedPlan v1 = loadPlan(dir / "v1.plan.json");
+  EXPECT_DOUBLE_EQ(v1.plan.budget_position_mm, 3.0);
+  EXPECT_DOUBLE_EQ(v1.plan.budget_angle_deg, 2.5);
+  EXPECT_TRUE(v1.warnings.empty());
+  // A version 1 file knows no budget: one written there is not read, and said so.
+  j["tracking_budget"] = {{"position_mm", 9.0}};
+  writeFile(dir / "v1.plan.json", j.dump());
+  const LoadedPlan named = loadPlan(dir / "v1.plan.json");
+  EXPECT_DOUBLE_EQ(named.plan.budget_position_mm, 3.0);
+  ASSERT_EQ(named.warnings.size(), 1u);
+  EXPECT_THAT(named.warnings[0], HasSubstr("tracking_budget: unknown field"));
+}
+
 TEST(Plan, RoundTripsThroughSave) {
   TempDir dir;
   std::filesystem::create_directories(dir / "tools");
@@ -80,13 +101,14 @@ TEST(Plan, RoundTripsThroughSave) {
   j["tools"] = {{"ir_target", "tools/ir_target.json"}};
   j["thresholds"] = {{"position_mm", 2.0}, {"angle_deg", 1.75}};
   j["max_pose_age_ms"] = 80;
+  j["tracking_budget"] = {{"position_mm", 1.0}, {"angle_deg", 0.75}};
   writeFile(dir / "in.plan.json", j.dump());
   const Plan original = loadPlan(dir / "in.plan.json").plan;
 
   std::filesystem::create_directories(dir / "elsewhere");
   savePlan(original, dir / "elsewhere/out.plan.json");
   const json saved = readJsonFile(dir / "elsewhere/out.plan.json");
-  EXPECT_EQ(saved["version"], 1);
+  EXPECT_EQ(saved["version"], 2);
   EXPECT_EQ(saved["tools"]["ir_target"], "../tools/ir_target.json");  // relative to the new file's folder
   EXPECT_FALSE(std::filesystem::path(saved["femur"]["model"].get<std::string>()).is_absolute());
 
@@ -100,6 +122,8 @@ TEST(Plan, RoundTripsThroughSave) {
   EXPECT_EQ(back.position_threshold_mm, original.position_threshold_mm);
   EXPECT_EQ(back.angle_threshold_deg, original.angle_threshold_deg);
   EXPECT_EQ(back.max_pose_age_ms, original.max_pose_age_ms);
+  EXPECT_EQ(back.budget_position_mm, 1.0);
+  EXPECT_EQ(back.budget_angle_deg, 0.75);
   ASSERT_EQ(back.fiducials.size(), original.fiducials.size());
   for (size_t i = 0; i < back.fiducials.size(); ++i) {
     EXPECT_EQ(back.fiducials[i].name, original.fiducials[i].name);
@@ -166,7 +190,11 @@ TEST_P(PlanRejects, WithAMessageNamingTheField) {
 
 const BadCase kBadCases[] = {
     {"MissingVersion", [](json& j) { j.erase("version"); }, "version", "missing"},
-    {"UnknownVersion", [](json& j) { j["version"] = 2; }, "version", "unsupported plan version 2"},
+    {"UnknownVersion", [](json& j) { j["version"] = 3; }, "version", "unsupported plan version 3 (this hipnav reads versions 1 to 2)"},
+    {"VersionZero", [](json& j) { j["version"] = 0; }, "version", "unsupported plan version 0"},
+    {"BudgetZero", [](json& j) { j["tracking_budget"]["position_mm"] = 0; }, "tracking_budget.position_mm", "must be in (0, 50]"},
+    {"BudgetAngleTooLarge", [](json& j) { j["tracking_budget"]["angle_deg"] = 90; }, "tracking_budget.angle_deg", "must be in (0, 45]"},
+    {"BudgetWrongType", [](json& j) { j["tracking_budget"] = 1.5; }, "tracking_budget", "expected an object"},
     {"VersionAsString", [](json& j) { j["version"] = "1"; }, "version", "expected an integer, got string"},
     {"MissingFemur", [](json& j) { j.erase("femur"); }, "femur", "missing"},
     {"MissingModel", [](json& j) { j["femur"].erase("model"); }, "femur.model", "missing"},

@@ -153,7 +153,7 @@ CellResults runCell(const Cell& cell, int frames) {
       continue;
     }
     const navigation::TrackedPose t = track.update(pose.sensor_from_target, pose.covariance, seq / rate);
-    const double mm = predictedErrorMm(t.covariance, t.pose, Eigen::Vector3d::Zero()), deg = predictedRotationDeg(t.covariance);
+    const double mm = geometry::predictedErrorMm(t.covariance, t.pose, Eigen::Vector3d::Zero()), deg = geometry::predictedRotationDeg(t.covariance);
     filtered.frame(t.verdict == navigation::TrackVerdict::ok && mm <= kBudgetMm && deg <= kBudgetDeg, t.pose, mm, deg, expected);
   }
   return {per_frame.result(), filtered.result()};
