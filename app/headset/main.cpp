@@ -55,6 +55,7 @@ int runUdp(int port, long count, double timeout_s) {
     std::cerr << "headset: cannot listen on UDP port " << port << '\n';
     return 1;
   }
+  std::cerr << "headset: listening on UDP port " << port << std::endl;  // a caller may start the sender now
   long n = 0;
   while (n < count) {
     pollfd p{fd, POLLIN, 0};

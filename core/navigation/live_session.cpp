@@ -132,7 +132,13 @@ SessionSnapshot LiveSession::snapshot() {
   return s;
 }
 
-TimePoint LiveSession::wallNow() const { return options_.clock ? options_.clock() : Clock::now(); }
+TimePoint LiveSession::wallNow() const {
+  if (options_.clock) return options_.clock();
+  if (!options_.frame_clock) return Clock::now();
+  const TimePoint frame_time{std::chrono::duration_cast<Duration>(std::chrono::nanoseconds(frame_clock_ns_.load()))};
+  if (!frame_clock_ended_) return frame_time;
+  return frame_time + (Clock::now() - TimePoint(std::chrono::duration_cast<Duration>(std::chrono::nanoseconds(frame_clock_end_ns_.load()))));
+}
 
 void LiveSession::dropStale(SessionSnapshot& s, TimePoint read_now) const {
   const TimePoint oldest_allowed = read_now - fromMilliseconds(max_pose_age_ms_);
@@ -201,6 +207,8 @@ void LiveSession::run(std::stop_token stop) {
     }
     std::lock_guard lock(navigator_mutex_);
     const TimePoint host = hostTime(sensors::headerOf(*item->frame));
+    if (options_.frame_clock)
+      frame_clock_ns_ = std::max<std::int64_t>(frame_clock_ns_, std::chrono::duration_cast<std::chrono::nanoseconds>(host.time_since_epoch()).count());
     last_frame_wall_ = wallNow();
     if (!first_frame_ || last_frame_wall_ - host < clock_offset_) clock_offset_ = last_frame_wall_ - host;
     if (!first_frame_) first_frame_ = host;
@@ -242,6 +250,8 @@ void LiveSession::run(std::stop_token stop) {
   {
     std::lock_guard lock(navigator_mutex_);
     if (first_frame_) refreshLocked(judgedNowLocked());
+    frame_clock_end_ns_ = std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count();
+    frame_clock_ended_ = true;  // from here the frame clock runs on: a session whose frames stopped ages
   }
   worker_done_ = true;
 }

@@ -36,6 +36,11 @@ struct LiveSessionOptions {
   std::size_t log_capacity = 500;   // log lines kept for takeLog()
   // The steady clock the session reads (empty: Clock::now); tests step it to judge ages exactly.
   std::function<TimePoint()> clock;
+  // The session's clock is the newest frame's host time, then (once the source has ended) the steady clock from
+  // there: for a source that renders every frame as fast as it can (a simulation, an unpaced replay), whose ages
+  // must be judged in the frames' time whatever the machine's load. Not for live sources: one that stalls while
+  // running does not age.
+  bool frame_clock = false;
   void validate() const;        // throws InvalidInput
 };
 
@@ -114,6 +119,10 @@ class LiveSession {
   std::shared_ptr<sensors::FrameQueue> queue_;
   std::jthread worker_;
   std::atomic<bool> worker_done_{false};
+  // The frame clock (LiveSessionOptions::frame_clock): the newest frame's host time, and the steady time it ended.
+  std::atomic<std::int64_t> frame_clock_ns_{0};
+  std::atomic<std::int64_t> frame_clock_end_ns_{0};
+  std::atomic<bool> frame_clock_ended_{false};
 
   mutable std::mutex navigator_mutex_;  // the navigator, the counters and the log
   std::optional<TimePoint> first_frame_;

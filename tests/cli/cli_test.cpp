@@ -74,7 +74,7 @@ TEST(Cli, PlanShowPrintsTextAndJson) {
   const CliRun json = cli("plan show --json " + demoPlan());
   ASSERT_EQ(json.exit_code, 0) << json.output;
   const auto j = nlohmann::json::parse(json.output);
-  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["version"], 2);
   EXPECT_EQ(j["fiducials"].size(), 10u);
   EXPECT_DOUBLE_EQ(j["thresholds"]["position_mm"].get<double>(), 3.0);
   EXPECT_EQ(j["femur"]["triangles"], 14694);

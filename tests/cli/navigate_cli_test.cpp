@@ -44,10 +44,11 @@ nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::string& scenar
   return nlohmann::json::parse(eval.output, nullptr, false);
 }
 
-void expectTheTarget(const nlohmann::json& e) {
+// `tracked_share`: of the navigating frames, the share tracked (the rest over the plan's tracking budget).
+void expectTheTarget(const nlohmann::json& e, double tracked_share = 0.95) {
   ASSERT_TRUE(e.is_object()) << e.dump();
   EXPECT_GT(e["navigating_frames"].get<int>(), 400);
-  EXPECT_GT(e["tracked_frames"].get<int>(), 0.95 * e["navigating_frames"].get<int>());
+  EXPECT_GT(e["tracked_frames"].get<int>(), tracked_share * e["navigating_frames"].get<int>());
   EXPECT_GT(e["head_checked"].get<int>(), 0.9 * e["tracked_frames"].get<int>());
   EXPECT_EQ(e["head_agree"], e["head_checked"]);
   EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]);
@@ -72,9 +73,23 @@ TEST(NavigateCli, IrTargetsOnTheDrillAndTheFemurMeetTheStateTarget) {
 }
 
 // The seed's drill: the AprilTag cube in the headset's photo-video frames; the femur's IR target in stereo IR.
+// While the drill approaches (15.7-21 s) the cube shows the headset one or two of its tags at a slant: the pose's
+// predicted error at the tip (6-24 mm) is over the demo plan's 8 mm budget and the arrow is grey; from the hold at
+// the entry on, it is tracked.
 TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
   TempDir dir;
-  expectTheTarget(navigateAndEvaluate(dir, "navigate-cube.json", "", "stereo"));
+  expectTheTarget(navigateAndEvaluate(dir, "navigate-cube.json", "", "stereo"), 0.65);
+  std::ifstream in(dir / "guidance.jsonl");
+  int late = 0, late_tracked = 0;
+  for (std::string line; std::getline(in, line);) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (!j["navigating"].get<bool>()) continue;
+    const std::string reason = j.value("reason", "");
+    EXPECT_TRUE(reason.empty() || reason.find("over the plan's budget") != std::string::npos) << reason;
+    if (j["t_s"].get<double>() > 22) ++late, late_tracked += reason.empty();
+  }
+  EXPECT_GT(late, 200);
+  EXPECT_GE(late_tracked, 0.99 * late);
 }
 
 TEST(NavigateCli, BadInputIsRefusedWithTheReason) {

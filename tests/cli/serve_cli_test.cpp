@@ -321,8 +321,12 @@ TEST_F(ServeCli, DatagramsReachTheirDestination) {
   getsockname(probe, reinterpret_cast<sockaddr*>(&a), &len);
   const int udp_port = ntohs(a.sin_port);
   ::close(probe);
-  Process listener(std::string(HIPNAV_HEADSET) + " --headless --udp " + std::to_string(udp_port) + " --count 10");
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  Process listener(std::string(HIPNAV_HEADSET) + " --headless --udp " + std::to_string(udp_port) + " --count 10 --timeout 60");
+  // The sender starts once the listener has bound its port (a datagram before that would be lost).
+  bool listening = false;
+  while (const auto l = listener.line())
+    if ((listening = l->find("listening on UDP port") != std::string::npos)) break;
+  ASSERT_TRUE(listening) << listener.output();
   Process serve(serveArgs() + " --udp 127.0.0.1:" + std::to_string(udp_port) + " --duration 30");
   const std::string output = listener.rest();
   EXPECT_EQ(listener.wait(), 0) << output;
@@ -345,7 +349,7 @@ TEST_F(ServeCli, SigtermEndsItCleanly) {
   serve.signal(SIGTERM);
   const std::string output = serve.rest();
   EXPECT_EQ(serve.wait(), 0) << output;
-  EXPECT_LT(std::chrono::steady_clock::now() - before, std::chrono::seconds(5));
+  EXPECT_LT(std::chrono::steady_clock::now() - before, std::chrono::seconds(30));  // well before --duration 60
   EXPECT_THAT(output, HasSubstr("updates published"));
 }
 

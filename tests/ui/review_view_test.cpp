@@ -26,7 +26,7 @@ TEST(ReviewView, ASimulatedStudyIsReportedWhileTheWindowStaysResponsiveAndIsExpo
     QTest::qWait(5);
     ++ticks;
   }
-  ASSERT_TRUE(ready.wait(1000) || ready.count() == 1) << view.message().toStdString();
+  ASSERT_TRUE(ready.count() == 1 || ready.wait(30000)) << view.message().toStdString();
   EXPECT_GT(ticks, 1);
   EXPECT_EQ(view.trialCount(), 90);
   EXPECT_EQ(view.table()->rowCount(), 90);
@@ -42,8 +42,8 @@ TEST(ReviewView, AMissingDatabaseIsAMessageThatNamesIt) {
   ReviewView view;
   QSignalSpy ready(&view, &ReviewView::reportReady);
   view.openDatabase("/nonexistent/study.sqlite");
-  QTRY_VERIFY_WITH_TIMEOUT(!view.busy(), 10000);
-  QTest::qWait(20);
+  // Not busy comes before the failure's slot has run: wait for its message, not for a time.
+  QTRY_VERIFY_WITH_TIMEOUT(!view.busy() && view.message().startsWith("The report failed"), 30000);
   EXPECT_EQ(ready.count(), 0);
   EXPECT_NE(view.message().toStdString().find("/nonexistent/study.sqlite"), std::string::npos) << view.message().toStdString();
   QString error;

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <utility>
 
 #include "base/error.h"
 
@@ -63,8 +65,23 @@ double rmsReprojection(const std::vector<cv::Point3d>& object, const std::vector
   return std::sqrt(sum / static_cast<double>(image.size()));
 }
 
+// A variance estimated from few residuals is itself uncertain: to keep a 99 % bound, it is scaled by the ratio of
+// the 99 % quantiles of 3 F(3, dof) and chi-square(3) (what a t-test does for one dimension). Tabulated for the
+// degrees of freedom of 1-5 tags (2, 10, 18, 26, 34) and beyond; interpolated in 1 / dof.
+double residualEstimateInflation(double dof) {
+  static const std::pair<double, double> kTable[] = {{2, 26.2}, {10, 1.73}, {18, 1.346}, {26, 1.227}, {34, 1.169}, {60, 1.092}, {1e9, 1.0}};
+  if (dof <= kTable[0].first) return kTable[0].second;
+  for (size_t i = 1; i < std::size(kTable); ++i)
+    if (dof <= kTable[i].first) {
+      const double a = 1 / kTable[i - 1].first, b = 1 / kTable[i].first, f = (1 / dof - a) / (b - a);
+      return kTable[i - 1].second + f * (kTable[i].second - kTable[i - 1].second);
+    }
+  return 1.0;
+}
+
 // The covariance of cam_from_marker from the corners: (J^T J)^-1 sigma^2, J the projection's derivative with respect
-// to the pose's (dw, dv) by central differences, sigma the residuals' estimate (2N - 6 degrees of freedom) or the floor.
+// to the pose's (dw, dv) by central differences, sigma the residuals' estimate (2N - 6 degrees of freedom, inflated
+// for its own uncertainty) or the floor.
 geometry::PoseCovariance poseCovariance(const std::vector<cv::Point3d>& object, const std::vector<cv::Point2d>& image,
                                         const geometry::Rigid3& cam_from_marker, const cv::Mat& k, const cv::Mat& dist,
                                         double sigma_floor_px) {
@@ -95,7 +112,7 @@ geometry::PoseCovariance poseCovariance(const std::vector<cv::Point3d>& object, 
   double ssr = 0;
   for (size_t i = 0; i < n; ++i) ssr += (at[i] - image[i]).dot(at[i] - image[i]);
   const double dof = std::max(1.0, 2.0 * double(n) - 6);
-  const double sigma2 = std::max(ssr / dof, sigma_floor_px * sigma_floor_px);
+  const double sigma2 = std::max(ssr / dof * residualEstimateInflation(dof), sigma_floor_px * sigma_floor_px);
   const Eigen::Matrix<double, 6, 6> normal = jacobian.transpose() * jacobian;
   const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(normal);
   geometry::PoseCovariance c = sigma2 * solver.solve(Eigen::Matrix<double, 6, 6>::Identity());

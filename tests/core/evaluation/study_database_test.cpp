@@ -6,6 +6,7 @@
 
 #include <signal.h>
 #include <sqlite3.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -120,7 +121,7 @@ TEST(StudyDatabase, OthersReadWhileTheWorkstationWrites) {
   sqlite3_close(reader);
 }
 
-// A workstation killed (SIGKILL) in the middle of an import: the database is as it was before the import.
+// A workstation killed in the middle of an import: the database is as it was before the import.
 TEST(StudyDatabase, AnImportKilledHalfWayLeavesTheDatabaseAsItWas) {
   TempDir dir;
   const auto file = dir / "study.sqlite";
@@ -137,23 +138,19 @@ TEST(StudyDatabase, AnImportKilledHalfWayLeavesTheDatabaseAsItWas) {
   const pid_t child = fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
+    // Killed by the kernel the moment its write-ahead log passes 256 KB (SIGXFSZ): half-way through the
+    // transaction, uncommitted, whatever the scheduler does (a parent watching the file could be too late).
+    const rlimit file_cap{256 * 1024, 256 * 1024}, no_core{0, 0};
+    setrlimit(RLIMIT_CORE, &no_core);
+    setrlimit(RLIMIT_FSIZE, &file_cap);
     StudyDatabase db(file);
     db.importTrials(records, errors, kPlans);
     _exit(0);
   }
-  // Kill it once the transaction is writing (its pages reach the write-ahead log), not before it began.
-  const auto wal = std::filesystem::path(file.string() + "-wal");
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (std::chrono::steady_clock::now() < deadline) {
-    std::error_code ec;
-    const auto size = std::filesystem::file_size(wal, ec);
-    if (!ec && size > 256 * 1024) break;  // the page cache spilled: half-way through, uncommitted
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  kill(child, SIGKILL);
   int status = 0;
   waitpid(child, &status, 0);
   ASSERT_TRUE(WIFSIGNALED(status)) << "the import finished before it could be killed";
+  EXPECT_EQ(WTERMSIG(status), SIGXFSZ);
   StudyDatabase db(file);
   EXPECT_EQ(db.trialCount(), 1u);  // only the trial from before
   db.importTrials({records[0]}, {errors[0]}, kPlans);  // and it is still writable

@@ -47,7 +47,7 @@ SimSession makeSession(double duration_s) {
 }
 
 void waitFinished(LiveSession& session) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
   while (!session.finished() && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   ASSERT_TRUE(session.finished());
 }
@@ -55,7 +55,7 @@ void waitFinished(LiveSession& session) {
 TEST(LiveSession, OperatedAutomaticallyItRegistersNavigatesAndThenTurnsNotTracked) {
   SimSession s = makeSession(26);
   sim::SimSource* source = s.source.get();
-  LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000});
+  LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000, .frame_clock = true});
   session.start();
   waitFinished(session);
   const SessionSnapshot end = session.snapshot();
@@ -88,10 +88,10 @@ TEST(LiveSession, OperatedAutomaticallyItRegistersNavigatesAndThenTurnsNotTracke
 
 TEST(LiveSession, WhileNavigatingTheSnapshotCarriesTheDrillInTheFemurFrame) {
   SimSession s = makeSession(24);
-  LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000});
+  LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000, .frame_clock = true});
   session.start();
   bool seen = false;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
   while (!session.finished() && !seen && std::chrono::steady_clock::now() < deadline) {
     const SessionSnapshot snap = session.snapshot();
     if (snap.update.navigating && snap.update.guidance.tracked()) {

@@ -2,6 +2,7 @@
 // the simulator's ground truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <common/image_u8.h>
 #include <common/pjpeg.h>
@@ -9,6 +10,7 @@
 #include <regex>
 
 #include "base/error.h"
+#include "geometry/pose_covariance.h"
 #include "sim/operating_room.h"
 #include "support/temp_dir.h"
 #include "tracking/fiducial/apriltag_detector.h"
@@ -201,6 +203,53 @@ TEST(MarkerPose, ACubesFacesAreFusedIntoOnePose) {
   EXPECT_LT(fused_deg, single_deg);
   RecordProperty("fused_deg", std::to_string(fused_deg));
   RecordProperty("single_deg", std::to_string(single_deg));
+}
+
+// The cube's corners projected from a known pose with Gaussian noise: the pose's predicted error (99 % bound at the
+// drill tip, 150 mm below the cube, and at its origin) covers the true error in 99 % of the trials, at the floor's
+// noise and at twice it (the residuals then raise the estimate), and is not uselessly loose.
+TEST(MarkerPose, ThePredictedErrorCoversTheTrueOne) {
+  const model::MarkerDefinition cube = model::loadMarker(sourceDir() / "resources/tools/drill_cube.json");
+  const sensors::PinholeIntrinsics k{640, 480, 525, 525, 319.5, 239.5, {}};
+  const Eigen::Vector3d tip(0, 0, -150);
+  std::mt19937_64 rng(4);
+  for (const double sigma_px : {0.2, 0.4}) {
+    std::normal_distribution<double> noise(0, sigma_px);
+    int trials = 0, covered_origin = 0, covered_tip = 0;
+    std::vector<double> looseness;
+    for (int trial = 0; trial < 600; ++trial) {
+      const geometry::Rigid3 cam_from_cube = geometry::Rigid3::translation({10.0 * (trial % 7) - 30, -5, 400 + (trial % 5) * 30}) *
+                                             geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(2.2, 0.6, 0.5 + 0.3 * (trial % 3)));
+      std::vector<TagDetection> detections;
+      for (const auto& tag : cube.tags) {
+        const geometry::Rigid3 cam_from_tag = cam_from_cube * tag.marker_from_tag;
+        if (cam_from_tag.rotate(Eigen::Vector3d::UnitZ()).dot(cam_from_tag.translation()) > -0.2 * cam_from_tag.translation().norm()) continue;
+        TagDetection d;
+        d.id = tag.id;
+        const double h = tag.size_mm / 2;
+        const Eigen::Vector3d corners[4] = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
+        for (size_t c = 0; c < 4; ++c) {
+          const Eigen::Vector3d p = cam_from_tag * corners[c];
+          d.corners_px[c] = {k.cx + k.fx * p.x() / p.z() + noise(rng), k.cy + k.fy * p.y() / p.z() + noise(rng)};
+        }
+        detections.push_back(d);
+      }
+      const MarkerPose pose = estimateMarkerPose(detections, cube, k);
+      if (pose.status != MarkerStatus::ok) continue;
+      ++trials;
+      const double origin_error = (pose.cam_from_marker.translation() - cam_from_cube.translation()).norm();
+      const double origin_bound = geometry::predictedErrorMm(pose.covariance, pose.cam_from_marker, Eigen::Vector3d::Zero());
+      covered_origin += origin_error <= origin_bound;
+      covered_tip += (pose.cam_from_marker * tip - cam_from_cube * tip).norm() <= geometry::predictedErrorMm(pose.covariance, pose.cam_from_marker, tip);
+      looseness.push_back(origin_bound / std::max(origin_error, 1e-3));
+    }
+    ASSERT_GT(trials, 300) << sigma_px;
+    EXPECT_GE(covered_origin, 0.99 * trials) << sigma_px << " px";
+    EXPECT_GE(covered_tip, 0.99 * trials) << sigma_px << " px";
+    std::sort(looseness.begin(), looseness.end());
+    EXPECT_LT(looseness[looseness.size() / 2], 6.0) << sigma_px << " px: the bound over the true error, median";
+    RecordProperty("looseness_" + std::to_string(sigma_px), std::to_string(looseness[looseness.size() / 2]));
+  }
 }
 
 TEST(MarkerPose, NotSeenAndBadInputSayWhy) {
