@@ -78,6 +78,10 @@ nlohmann::json guidanceLine(const navigation::NavigationUpdate& u, const navigat
     line["angle_error_deg"] = nullptr;
     line["reason"] = g.reason;
   }
+  if (g.predicted) {
+    line["predicted_tip_mm"] = g.predicted->tip_mm;
+    line["predicted_axis_deg"] = g.predicted->axis_deg;
+  }
   if (!u.registration.registered) line["touched"] = u.registration.touched;
   return line;
 }

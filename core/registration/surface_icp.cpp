@@ -22,30 +22,41 @@ const char* terminationName(IcpTermination t) {
 
 namespace {
 
-double constraintOf(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const Eigen::Matrix3f& R,
-                    const Eigen::Vector3f& t, float max_d) {
-  std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> inliers;  // model-frame point, normal
+// The scene points that fit the camera-facing model surface within max_d at femur_from_cam (R, t): each in the model
+// frame with its closest model point's normal and its point-to-plane residual.
+struct Inlier {
+  Eigen::Vector3d point, normal;
+  double residual;
+};
+std::vector<Inlier> inliersAt(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const Eigen::Matrix3f& R,
+                              const Eigen::Vector3f& t, float max_d) {
+  std::vector<Inlier> inliers;
   for (const Eigen::Vector3f& p : scene) {
     const Eigen::Vector3f q = R * p + t;
     const int i = model.grid.lookup(q);
     if (i < 0) continue;
     const Eigen::Vector3f& n = model.normals[static_cast<size_t>(i)];
     const Eigen::Vector3f& m = model.points[static_cast<size_t>(i)];
-    if (n.dot(t - m) <= 0 || std::abs(n.dot(q - m)) > max_d) continue;
-    inliers.emplace_back(q, n);
+    const float r = n.dot(q - m);
+    if (n.dot(t - m) <= 0 || std::abs(r) > max_d) continue;
+    inliers.push_back({q.cast<double>(), n.cast<double>(), double(r)});
   }
+  return inliers;
+}
+
+double constraintOf(const std::vector<Inlier>& inliers) {
   if (inliers.size() < 6) return 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& [q, n] : inliers) c += q.cast<double>();
+  for (const Inlier& in : inliers) c += in.point;
   c /= double(inliers.size());
   double r2 = 0;
-  for (const auto& [q, n] : inliers) r2 += (q.cast<double>() - c).squaredNorm();
+  for (const Inlier& in : inliers) r2 += (in.point - c).squaredNorm();
   const double radius = std::sqrt(r2 / double(inliers.size()));
   if (!(radius > 0)) return 0;
   Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
-  for (const auto& [q, n] : inliers) {
+  for (const Inlier& in : inliers) {
     Eigen::Matrix<double, 6, 1> J;
-    J << ((q.cast<double>() - c) / radius).cross(n.cast<double>()), n.cast<double>();
+    J << ((in.point - c) / radius).cross(in.normal), in.normal;
     A += J * J.transpose();
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(A);
@@ -53,32 +64,23 @@ double constraintOf(const std::vector<Eigen::Vector3f>& scene, const SurfaceMode
   return ev(5) > 0 ? std::max(0.0, ev(0)) / ev(5) : 0.0;
 }
 
-// The covariance of cam_from_femur at the final femur_from_cam (R, t): the unweighted normal matrix of the inliers
-// within max_d, whose increments are q' = exp(w) q + v in the model frame.
-geometry::PoseCovariance icpCovariance(const std::vector<Eigen::Vector3f>& scene, const SurfaceModel& model, const Eigen::Matrix3d& R,
-                                       const Eigen::Vector3d& t, float max_d, double independent_points) {
+// The covariance of cam_from_femur at the final femur_from_cam (R, t): the unweighted normal matrix of the inliers,
+// whose increments are q' = exp(w) q + v in the model frame, with their residual variance.
+geometry::PoseCovariance icpCovariance(const std::vector<Inlier>& inliers, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                       double independent_points) {
+  const geometry::PoseCovariance unconstrained = geometry::PoseCovariance::Identity() * 1e6;
+  const auto n = static_cast<int>(inliers.size());
+  if (n < 6) return unconstrained;
   Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
   double sum_r2 = 0;
-  int n = 0;
-  const Eigen::Matrix3f Rf = R.cast<float>();
-  const Eigen::Vector3f tf = t.cast<float>();
-  for (const Eigen::Vector3f& p : scene) {
-    const Eigen::Vector3f q = Rf * p + tf;
-    const int i = model.grid.lookup(q);
-    if (i < 0) continue;
-    const Eigen::Vector3f& nrm = model.normals[static_cast<size_t>(i)];
-    const Eigen::Vector3f& m = model.points[static_cast<size_t>(i)];
-    const float r = nrm.dot(q - m);
-    if (nrm.dot(tf - m) <= 0 || std::abs(r) > max_d) continue;
+  for (const Inlier& in : inliers) {
     Eigen::Matrix<double, 6, 1> J;
-    J << q.cast<double>().cross(nrm.cast<double>()), nrm.cast<double>();
+    J << in.point.cross(in.normal), in.normal;
     A += J * J.transpose();
-    sum_r2 += double(r) * r;
-    ++n;
+    sum_r2 += in.residual * in.residual;
   }
-  if (n < 6) return geometry::PoseCovariance::Identity() * 1e6;
   const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> solver(A);
-  if (solver.info() != Eigen::Success) return geometry::PoseCovariance::Identity() * 1e6;
+  if (solver.info() != Eigen::Success) return unconstrained;
   const double variance = sum_r2 / std::max(1, n - 6);
   const double correlation = std::max(1.0, double(n) / independent_points);
   const Eigen::Matrix<double, 6, 6> increment = variance * correlation * solver.solve(Eigen::Matrix<double, 6, 6>::Identity());
@@ -87,7 +89,7 @@ geometry::PoseCovariance icpCovariance(const std::vector<Eigen::Vector3f>& scene
   to_convention.bottomLeftCorner<3, 3>() << 0, t.z(), -t.y(), -t.z(), 0, t.x(), t.y(), -t.x(), 0;
   const geometry::PoseCovariance femur_from_cam = to_convention * increment * to_convention.transpose();
   const geometry::PoseCovariance out = geometry::inverseCovariance(geometry::Rigid3(R, t), femur_from_cam);
-  return out.allFinite() ? out : geometry::PoseCovariance::Identity() * 1e6;
+  return out.allFinite() ? out : unconstrained;
 }
 
 }  // namespace
@@ -172,8 +174,9 @@ IcpResult alignSurface(const std::vector<Eigen::Vector3f>& scene, const SurfaceM
   result.cam_from_femur = femur_from_cam.inverse();
   R = femur_from_cam.rotationMatrix();
   const Pass final_pass = pass(static_cast<float>(o.fitness_distance_mm), nullptr, nullptr);
-  result.constraint = constraintOf(scene, model, R.cast<float>(), t.cast<float>(), static_cast<float>(o.fitness_distance_mm));
-  result.covariance = icpCovariance(scene, model, R, t, static_cast<float>(o.fitness_distance_mm), o.independent_points);
+  const std::vector<Inlier> inliers = inliersAt(scene, model, R.cast<float>(), t.cast<float>(), static_cast<float>(o.fitness_distance_mm));
+  result.constraint = constraintOf(inliers);
+  result.covariance = icpCovariance(inliers, R, t, o.independent_points);
   result.fitness = scene.empty() ? 0.0 : double(final_pass.inliers) / double(scene.size());
   result.rmse_mm = final_pass.inliers > 0 ? std::sqrt(final_pass.sum_r2 / final_pass.inliers) : 0.0;
   return result;

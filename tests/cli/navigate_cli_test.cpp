@@ -67,7 +67,8 @@ TEST(NavigateCli, IrTargetsOnTheDrillAndTheFemurMeetTheStateTarget) {
   while (std::getline(in, line))
     if (line.find("\"navigating\":true") != std::string::npos) last_navigating = line;
   const nlohmann::json j = nlohmann::json::parse(last_navigating);
-  for (const char* key : {"t_s", "frame", "stage", "head", "shaft", "position_error_mm", "angle_error_deg", "latency_ms"})
+  for (const char* key : {"t_s", "frame", "stage", "head", "shaft", "position_error_mm", "angle_error_deg", "latency_ms", "predicted_tip_mm",
+                          "predicted_axis_deg"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j["stage"], 6);
 }

@@ -154,6 +154,28 @@ TEST(MarkerPose, MarkersInTheSimulatedRoomMatchTheTruth) {
   EXPECT_GE(most_faces, 1u);
 }
 
+// The marker's tags that face the camera by more than `min_facing` (the cosine of the view's angle to the face),
+// their corners projected through the pinhole k with Gaussian noise.
+std::vector<TagDetection> projectTags(const model::MarkerDefinition& marker, const geometry::Rigid3& cam_from_marker,
+                                      const sensors::PinholeIntrinsics& k, std::normal_distribution<double>& noise, std::mt19937_64& rng,
+                                      double min_facing) {
+  std::vector<TagDetection> detections;
+  for (const auto& tag : marker.tags) {
+    const geometry::Rigid3 cam_from_tag = cam_from_marker * tag.marker_from_tag;
+    if (cam_from_tag.rotate(Eigen::Vector3d::UnitZ()).dot(cam_from_tag.translation()) > -min_facing * cam_from_tag.translation().norm()) continue;
+    TagDetection d;
+    d.id = tag.id;
+    const double h = tag.size_mm / 2;
+    const Eigen::Vector3d corners[4] = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
+    for (size_t c = 0; c < 4; ++c) {
+      const Eigen::Vector3d p = cam_from_tag * corners[c];
+      d.corners_px[c] = {k.cx + k.fx * p.x() / p.z() + noise(rng), k.cy + k.fy * p.y() / p.z() + noise(rng)};
+    }
+    detections.push_back(d);
+  }
+  return detections;
+}
+
 // The cube seen corner-on (three faces) with 0.2 px of corner noise: over many trials the fused fit is more
 // accurate than the single tag the fit starts from.
 TEST(MarkerPose, ACubesFacesAreFusedIntoOnePose) {
@@ -166,20 +188,7 @@ TEST(MarkerPose, ACubesFacesAreFusedIntoOnePose) {
   double fused_deg = 0, single_deg = 0, fused_mm = 0;
   const int trials = 100;
   for (int trial = 0; trial < trials; ++trial) {
-    std::vector<TagDetection> detections;
-    for (const auto& tag : cube.tags) {
-      const geometry::Rigid3 cam_from_tag = cam_from_cube * tag.marker_from_tag;
-      if (cam_from_tag.rotate(Eigen::Vector3d::UnitZ()).dot(cam_from_tag.translation()) > 0) continue;  // faces away
-      TagDetection d;
-      d.id = tag.id;
-      const double h = tag.size_mm / 2;
-      const Eigen::Vector3d corners[4] = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
-      for (size_t c = 0; c < 4; ++c) {
-        const Eigen::Vector3d p = cam_from_tag * corners[c];
-        d.corners_px[c] = {k.cx + k.fx * p.x() / p.z() + noise(rng), k.cy + k.fy * p.y() / p.z() + noise(rng)};
-      }
-      detections.push_back(d);
-    }
+    const std::vector<TagDetection> detections = projectTags(cube, cam_from_cube, k, noise, rng, 0);
     ASSERT_EQ(detections.size(), 3u) << "three faces towards the camera";
     const MarkerPose fused = estimateMarkerPose(detections, cube, k);
     ASSERT_EQ(fused.status, MarkerStatus::ok) << fused.reason;
@@ -220,20 +229,7 @@ TEST(MarkerPose, ThePredictedErrorCoversTheTrueOne) {
     for (int trial = 0; trial < 600; ++trial) {
       const geometry::Rigid3 cam_from_cube = geometry::Rigid3::translation({10.0 * (trial % 7) - 30, -5, 400 + (trial % 5) * 30}) *
                                              geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(2.2, 0.6, 0.5 + 0.3 * (trial % 3)));
-      std::vector<TagDetection> detections;
-      for (const auto& tag : cube.tags) {
-        const geometry::Rigid3 cam_from_tag = cam_from_cube * tag.marker_from_tag;
-        if (cam_from_tag.rotate(Eigen::Vector3d::UnitZ()).dot(cam_from_tag.translation()) > -0.2 * cam_from_tag.translation().norm()) continue;
-        TagDetection d;
-        d.id = tag.id;
-        const double h = tag.size_mm / 2;
-        const Eigen::Vector3d corners[4] = {{-h, -h, 0}, {h, -h, 0}, {h, h, 0}, {-h, h, 0}};
-        for (size_t c = 0; c < 4; ++c) {
-          const Eigen::Vector3d p = cam_from_tag * corners[c];
-          d.corners_px[c] = {k.cx + k.fx * p.x() / p.z() + noise(rng), k.cy + k.fy * p.y() / p.z() + noise(rng)};
-        }
-        detections.push_back(d);
-      }
+      const std::vector<TagDetection> detections = projectTags(cube, cam_from_cube, k, noise, rng, 0.2);
       const MarkerPose pose = estimateMarkerPose(detections, cube, k);
       if (pose.status != MarkerStatus::ok) continue;
       ++trials;
