@@ -128,7 +128,7 @@ TEST(PlanFiles, ABadPlanIsAMessageThatNamesTheFileAndTheWindowStaysUp) {
   EXPECT_THROW(loadPlanData(bad), Error);
   MainWindow window(setup::SessionRequest{});
   window.openPlan(QString::fromStdString(bad.string()));
-  QTRY_VERIFY_WITH_TIMEOUT(!window.loading() && !window.lastError().isEmpty(), 30000);
+  ASSERT_EVENTUALLY(!window.loading() && !window.lastError().isEmpty(), 30000);
   EXPECT_NE(window.lastError().toStdString().find("bad.plan.json"), std::string::npos) << window.lastError().toStdString();
   EXPECT_FALSE(window.document().loaded());
 }
@@ -138,7 +138,7 @@ TEST(PlanFiles, OpeningAPlanCanBeCancelledAndTheWindowKeepsWhatItHad) {
   window.openPlan(QString::fromStdString(demoPlanFile().string()));
   ASSERT_TRUE(window.loading());
   window.cancelLoading();
-  QTRY_VERIFY_WITH_TIMEOUT(!window.loading(), 60000);
+  ASSERT_EVENTUALLY(!window.loading(), 60000);
   QTest::qWait(50);
   EXPECT_FALSE(window.document().loaded());
   EXPECT_TRUE(window.lastError().isEmpty()) << window.lastError().toStdString();

@@ -43,7 +43,7 @@ TEST(ReviewView, AMissingDatabaseIsAMessageThatNamesIt) {
   QSignalSpy ready(&view, &ReviewView::reportReady);
   view.openDatabase("/nonexistent/study.sqlite");
   // Not busy comes before the failure's slot has run: wait for its message, not for a time.
-  QTRY_VERIFY_WITH_TIMEOUT(!view.busy() && view.message().startsWith("The report failed"), 30000);
+  ASSERT_EVENTUALLY(!view.busy() && view.message().startsWith("The report failed"), 30000);
   EXPECT_EQ(ready.count(), 0);
   EXPECT_NE(view.message().toStdString().find("/nonexistent/study.sqlite"), std::string::npos) << view.message().toStdString();
   QString error;
@@ -55,7 +55,7 @@ TEST(ReviewView, ACancelledReportIsDropped) {
   QSignalSpy ready(&view, &ReviewView::reportReady);
   view.simulateStudy(demoPlanData().loaded.plan, demoPlanData().anatomy);
   view.cancel();
-  QTRY_VERIFY_WITH_TIMEOUT(!view.busy(), 30000);
+  ASSERT_EVENTUALLY(!view.busy(), 30000);
   QTest::qWait(20);
   EXPECT_EQ(ready.count(), 0);
   EXPECT_EQ(view.trialCount(), 0);
