@@ -428,8 +428,13 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
   caption << "stage " << static_cast<int>(s.update.stage) << " " << guidance::stageName(s.update.stage)
           << (s.update.navigating ? "  (navigating)" : "") << "\nhead " << guidance::indicatorName(g.head) << ", shaft "
           << guidance::indicatorName(g.shaft);
-  if (g.errors) caption << "   tip " << g.errors->position_error_mm << " mm, axis " << g.errors->angle_error_deg << " deg";
-  else if (!g.reason.empty()) caption << "\nnot tracked: " << g.reason.substr(0, 80);
+  if (g.errors) {
+    caption << "   tip " << g.errors->position_error_mm << " mm, axis " << g.errors->angle_error_deg << " deg";
+    // The tracking's own doubt, so that a green arrow is read with it (the plan's budget bounds it).
+    if (g.predicted) caption << "\ntracking +-" << g.predicted->tip_mm << " mm, " << g.predicted->axis_deg << " deg (99 %)";
+  } else if (!g.reason.empty()) {
+    caption << "\nnot tracked: " << g.reason.substr(0, 80);
+  }
   scene_->setCaption(caption.str());
   bullseye_->setState(g);
   if (!panels) return;
