@@ -96,13 +96,10 @@ geometry::PoseCovariance poseCovariance(const std::vector<cv::Point3d>& object, 
   Eigen::MatrixXd jacobian(2 * n, 6);
   for (int axis = 0; axis < 6; ++axis) {
     const double h = axis < 3 ? 1e-6 : 1e-4;  // rad, mm
-    Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
+    geometry::PoseError step = geometry::PoseError::Zero();
     step[axis] = h;
-    auto moved = [&](double sign) {
-      const Eigen::Matrix3d turn = geometry::Rigid3::fromAxisAngle(sign * step.head<3>()).rotationMatrix();
-      return project(geometry::Rigid3(turn * cam_from_marker.rotationMatrix(), cam_from_marker.translation() + sign * step.tail<3>()));
-    };
-    const auto plus = moved(1), minus = moved(-1);
+    const auto plus = project(geometry::perturbedPose(cam_from_marker, step));
+    const auto minus = project(geometry::perturbedPose(cam_from_marker, -step));
     for (size_t i = 0; i < n; ++i) {
       jacobian(2 * i, axis) = (plus[i].x - minus[i].x) / (2 * h);
       jacobian(2 * i + 1, axis) = (plus[i].y - minus[i].y) / (2 * h);
