@@ -119,20 +119,23 @@ int main(int argc, char** argv) {
     }
   }
   HeadsetClient client;
-  if (const auto error = client.connect(host, port)) {
-    std::cerr << "headset: " << *error << '\n';
-    return 1;
-  }
-  if (!pair.empty()) client.send("pair " + pair);
-  for (const std::string& c : commands) client.send(c);
-  if (!headless) {
+  if (!headless) {  // the window connects once it is up
     hipnav::headset::ViewerOptions v;
+    v.host = host;
+    v.port = port;
+    v.commands = commands;
     v.server = host + ":" + std::to_string(port);
     v.pair_code = pair;
     v.screenshot = screenshot;
     v.count = count;
     return hipnav::headset::runViewer(client, v);
   }
+  if (const auto error = client.connect(host, port)) {
+    std::cerr << "headset: " << *error << '\n';
+    return 1;
+  }
+  if (!pair.empty()) client.send("pair " + pair);
+  for (const std::string& c : commands) client.send(c);
   long received = 0;
   std::size_t replies_shown = 0;
   while (received < count) {

@@ -221,6 +221,12 @@ int runViewer(streaming::HeadsetClient& client, const ViewerOptions& options) {
   v.interactor->AddObserver(vtkCommand::TimerEvent, tick);
   v.interactor->CreateRepeatingTimer(16);
   v.window->Render();
+  if (const auto error = client.connect(options.host, options.port)) {
+    std::cerr << "headset: " << *error << '\n';
+    return 1;
+  }
+  if (!options.pair_code.empty()) client.send("pair " + options.pair_code);
+  for (const std::string& c : options.commands) client.send(c);
   v.interactor->Start();
   return v.exit_code;
 }
