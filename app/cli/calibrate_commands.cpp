@@ -18,6 +18,8 @@
 #include "geometry/pose_json.h"
 #include "model/ir_target.h"
 #include "navigation/anchored_tracking.h"
+#include "navigation/drill_calibrator.h"
+#include "navigation/hand_eye_views.h"
 #include "robot/hand_eye.h"
 #include "robot/hand_eye_io.h"
 #include "session/recording.h"
@@ -121,6 +123,8 @@ struct HandEyeCliOptions {
   std::uint64_t seed = 1;
   double noise_mm = 0.5, noise_deg = 0.2;                 // on the camera's marker poses
   double flange_noise_mm = 0.1, flange_noise_deg = 0.02;  // on the flange poses
+  bool views = false;        // FILE is a recording of the arm's still views of a tag board
+  std::string marker;        // with --views: the board (default resources/tools/marker1.json)
   bool json = false;
 };
 
@@ -153,28 +157,23 @@ int runHandEyeSimulation(const HandEyeCliOptions& o) {
   return kExitOk;
 }
 
-int runHandEye(const HandEyeCliOptions& o) {
-  if (o.simulate > 0) return runHandEyeSimulation(o);
-  if (!o.scenario.empty()) throw InvalidInput("calibrate hand-eye: --scenario is for --simulate N");
-  if (o.file.empty()) throw InvalidInput("calibrate hand-eye: FILE (a hipnav-hand-eye-pairs file) or --simulate N is required");
-  const robot::HandEyePairsFile data = robot::loadHandEyePairs(o.file);
+robot::HandEyeOptions handEyeOptions(const HandEyeCliOptions& o) {
   robot::HandEyeOptions options;
   options.method = robot::handEyeMethodFromName(o.method);
   options.refine = !o.no_refine;
-  robot::HandEyeResult r;
-  try {
-    r = robot::calibrateHandEye(data.pairs, options);
-  } catch (const InvalidInput& e) {
-    throw InvalidInput(o.file + ": " + e.what());
-  }
-  if (!o.out.empty()) robot::saveHandEyeCalibration(r, o.file, o.out);
+  return options;
+}
+
+// The calibration as text or JSON; `extra` (JSON) adds the procedure's own figures.
+int printHandEye(const HandEyeCliOptions& o, const robot::HandEyeResult& r, const std::optional<geometry::Rigid3>& truth,
+                 const nlohmann::json& extra = nlohmann::json::object(), const std::string& extra_text = "") {
   constexpr double kDeg = 180 / M_PI;
   const Eigen::Vector3d t = r.ee_from_cam.translation();
   const Eigen::Vector3d w = r.ee_from_cam.rotationVector() * kDeg;
   std::optional<double> error_mm, error_deg;
-  if (data.truth_ee_from_cam) {
-    error_mm = geometry::translationDistance(r.ee_from_cam, *data.truth_ee_from_cam);
-    error_deg = geometry::rotationDistance(r.ee_from_cam, *data.truth_ee_from_cam) * kDeg;
+  if (truth) {
+    error_mm = geometry::translationDistance(r.ee_from_cam, *truth);
+    error_deg = geometry::rotationDistance(r.ee_from_cam, *truth) * kDeg;
   }
   if (o.json) {
     nlohmann::json methods = nlohmann::json::array();
@@ -200,6 +199,7 @@ int runHandEye(const HandEyeCliOptions& o) {
       out["truth_error_deg"] = *error_deg;
     }
     if (!o.out.empty()) out["out"] = o.out;
+    out.update(extra);
     std::cout << out.dump(2) << '\n';
     return kExitOk;
   }
@@ -213,8 +213,141 @@ int runHandEye(const HandEyeCliOptions& o) {
             << " deg RMS (max " << r.max_rad * kDeg << " deg)\n";
   if (error_mm)
     std::cout << "  against the file's truth " << *error_mm << " mm, " << *error_deg << " deg\n";
+  std::cout << extra_text;
   if (!o.out.empty()) std::cout << "  written to " << o.out << '\n';
   return kExitOk;
+}
+
+
+int runHandEyeFromPairs(const HandEyeCliOptions& o) {
+  const robot::HandEyePairsFile data = robot::loadHandEyePairs(o.file);
+  robot::HandEyeResult r;
+  try {
+    r = robot::calibrateHandEye(data.pairs, handEyeOptions(o));
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.file + ": " + e.what());
+  }
+  if (!o.out.empty()) robot::saveHandEyeCalibration(r, o.file, o.out);
+  return printHandEye(o, r, data.truth_ee_from_cam);
+}
+
+// dst_from_src = world_from_dst^-1 * world_from_src from a simulator recording's truth.jsonl (its first line), for
+// the error reports; nothing for a recording without one.
+std::optional<geometry::Rigid3> firstTruth(const std::filesystem::path& recording, const char* world_from_dst, const char* world_from_src) {
+  std::ifstream in(recording / "truth.jsonl");
+  std::string line;
+  if (!in || !std::getline(in, line)) return std::nullopt;
+  const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+  if (!j.is_object() || !j.contains(world_from_dst) || !j.contains(world_from_src)) return std::nullopt;
+  const std::string name = (recording / "truth.jsonl").string();
+  return geometry::readRowMajorPose(j[world_from_dst], name, world_from_dst).inverse() *
+         geometry::readRowMajorPose(j[world_from_src], name, world_from_src);
+}
+
+// From a recording of the arm holding the camera still at views of the board (robot and color streams).
+int runHandEyeFromViews(const HandEyeCliOptions& o) {
+  session::RecordingReader reader = session::RecordingReader::open(o.file);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.file);
+  const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker1.json" : std::filesystem::path(o.marker));
+  navigation::HandEyeViewCollector collector(board);
+  bool robot_seen = false;
+  while (auto record = reader.next()) {
+    if (const auto* robot = std::get_if<sensors::RobotState>(record->frame.get())) {
+      collector.addRobot(*robot);
+      robot_seen = true;
+    } else if (const auto* color = std::get_if<sensors::ColorFrame>(record->frame.get()); color && record->stream == "color") {
+      collector.addColor(*color);
+    }
+  }
+  if (!robot_seen) throw InvalidInput(o.file + ": no robot stream (the flange poses of the views)");
+  navigation::HandEyeViewResult r;
+  try {
+    r = collector.calibrate(rig.cam_from_cam_rgb, rig.sigmaOf("cam_from_cam_rgb").value_or(geometry::CalibrationSigma{}), handEyeOptions(o));
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.file + ": " + e.what());
+  }
+  if (!o.out.empty()) robot::saveHandEyeCalibration(r.calibration, o.file, o.out, r.predicted, r.colour_chain);
+  const nlohmann::json extra = {{"views", r.views.size()}, {"color_frames", r.color_frames}, {"boards_seen", r.boards_seen},
+                                {"cam_from_cam_rgb", geometry::rowMajorJson(rig.cam_from_cam_rgb)},
+                                {"view_frames", r.still_frames}, {"predicted_mm", r.predicted.mm}, {"predicted_deg", r.predicted.deg}};
+  std::ostringstream text;
+  text << std::fixed << std::setprecision(2) << "  views                   " << r.views.size() << " still views of '" << board.name
+       << "' (" << r.still_frames << " of " << r.boards_seen << " frames that saw it, " << r.color_frames << " colour frames)\n"
+       << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma, with the rig's cam_from_cam_rgb)\n";
+  return printHandEye(o, r.calibration, firstTruth(o.file, "world_from_ee", "world_from_cam"), extra, text.str());
+}
+
+struct Marker2CliOptions {
+  std::string recording;
+  std::string hand_eye;  // hipnav-hand-eye-calibration of this camera mount
+  std::string marker;    // default resources/tools/marker2.json
+  std::string out;       // hipnav-rig-calibration, merged into when it exists
+  bool json = false;
+};
+
+// marker2 on the robot's base, located by the robot-held camera's still views of it.
+int runMarker2Calibration(const Marker2CliOptions& o) {
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker2.json" : std::filesystem::path(o.marker));
+  const geometry::Rigid3 ee_from_cam = robot::loadHandEyeCalibration(o.hand_eye);
+  // The colour camera's mount as the views calibrated it; for a hand-eye from elsewhere, its error and the factory
+  // cam_from_cam_rgb's (0.5 mm / 0.2 deg where the file states none: an estimate).
+  const geometry::CalibrationSigma cam_rgb_sigma = rig.sigmaOf("cam_from_cam_rgb").value_or(geometry::CalibrationSigma{});
+  const geometry::CalibrationSigma hand_eye_sigma = robot::loadHandEyePredictedError(o.hand_eye).value_or(geometry::CalibrationSigma{0.5, 0.2});
+  const geometry::CalibrationSigma chain = robot::loadHandEyePredictedError(o.hand_eye, "colour_chain_error")
+                                               .value_or(geometry::CalibrationSigma{std::hypot(hand_eye_sigma.mm, cam_rgb_sigma.mm),
+                                                                                    std::hypot(hand_eye_sigma.deg, cam_rgb_sigma.deg)});
+  navigation::HandEyeViewCollector collector(board);
+  while (auto record = reader.next()) {
+    if (const auto* robot = std::get_if<sensors::RobotState>(record->frame.get())) collector.addRobot(*robot);
+    else if (const auto* color = std::get_if<sensors::ColorFrame>(record->frame.get()); color && record->stream == "color") collector.addColor(*color);
+  }
+  navigation::BoardOnTheBase b;
+  try {
+    b = navigation::locateBoardOnTheBase(collector.views(), ee_from_cam, rig.cam_from_cam_rgb, chain);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.recording + ": " + board.name + " (" + std::to_string(collector.boardsSeen()) + " of " +
+                       std::to_string(collector.colorFrames()) + " colour frames saw it): " + e.what());
+  }
+  navigation::RigCalibrationUpdate update;
+  if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
+  update.poses["base_from_marker2"] = b.base_from_marker;
+  update.sigma["base_from_marker2"] = b.predicted;
+  update.source["base_from_marker2"] = "calibrate marker2 " + o.recording + " --hand-eye " + o.hand_eye;
+  navigation::saveRigCalibrationUpdate(update, o.out);
+  constexpr double kDeg = 180 / M_PI;
+  std::optional<double> error_mm, error_deg;
+  if (const auto truth = firstTruth(o.recording, "world_from_base", "world_from_marker2")) {
+    error_mm = geometry::translationDistance(b.base_from_marker, *truth);
+    error_deg = geometry::rotationDistance(b.base_from_marker, *truth) * kDeg;
+  }
+  if (o.json) {
+    nlohmann::json j = {{"out", o.out}, {"views", b.views}, {"base_from_marker2", geometry::rowMajorJson(b.base_from_marker)},
+                        {"spread_mm", b.spread_mm}, {"spread_deg", b.spread_deg}, {"distance_mm", b.distance_mm},
+                        {"predicted_mm", b.predicted.mm}, {"predicted_deg", b.predicted.deg}};
+    if (error_mm) j.update({{"truth_error_mm", *error_mm}, {"truth_error_deg", *error_deg}});
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  const Eigen::Vector3d t = b.base_from_marker.translation();
+  std::cout << std::fixed << std::setprecision(2) << "marker2 on the robot's base from " << o.recording << " (" << b.views
+            << " still views, " << b.distance_mm << " mm away on average)\n"
+            << "  base_from_marker2 translation [" << t.x() << ", " << t.y() << ", " << t.z() << "] mm\n"
+            << "  views' spread           " << b.spread_mm << " mm, " << b.spread_deg << " deg RMS\n"
+            << "  predicted error         " << b.predicted.mm << " mm, " << b.predicted.deg << " deg (1 sigma, the colour camera's mount included)\n";
+  if (error_mm) std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg\n";
+  std::cout << "  written to " << o.out << '\n';
+  return kExitOk;
+}
+
+int runHandEye(const HandEyeCliOptions& o) {
+  if (o.simulate > 0) return runHandEyeSimulation(o);
+  if (!o.scenario.empty()) throw InvalidInput("calibrate hand-eye: --scenario is for --simulate N");
+  if (o.file.empty()) throw InvalidInput("calibrate hand-eye: FILE (a hipnav-hand-eye-pairs file, or a recording with --views) or --simulate N is required");
+  if (o.views) return runHandEyeFromViews(o);
+  if (!o.marker.empty()) throw InvalidInput("calibrate hand-eye: --marker is for --views");
+  return runHandEyeFromPairs(o);
 }
 
 }  // namespace
@@ -256,27 +389,26 @@ int runDrillCalibration(const DrillCalibrationOptions& o) {
   while (auto record = reader.next())
     for (const auto& processed : tracking.process(record->stream, record->frame)) take(processed);
   if (seen == 0) throw InvalidInput(o.recording + ": no frames of the drill's sensor in the pivot and spin windows");
-  geometry::PivotCalibrationOptions pivot_options;
-  pivot_options.outlier_factor = 3;  // a wrong marker pose now and then must not pull the tip
-  const geometry::PivotCalibrationResult pivot = geometry::calibratePivot(pivot_poses, pivot_options);
-  const geometry::AxisCalibrationResult axis = geometry::calibrateAxis(spin_poses, pivot.tip_in_marker_mm);
-  navigation::DrillCalibration c;
-  c.marker = marker_name;
-  c.marker_from_drill = axis.marker_from_tool;
-  c.pivot_rms_mm = pivot.rms_mm;
-  c.axis_off_rms_deg = axis.off_axis_rms_deg;
-  c.spin_deg = axis.spin_deg;
-  c.pivot_poses = pivot.poses;
-  c.spin_poses = static_cast<int>(spin_poses.size());
-  c.recording = o.recording;
-  navigation::saveDrillCalibration(c, o.out);
+  const navigation::MarkerGeometry geometry = options.ir_targets.empty() ? navigation::markerGeometry(options.image_markers.back())
+                                                                         : navigation::markerGeometry(options.ir_targets.back());
+  navigation::DrillCalibrationFit fit;
+  try {
+    fit = navigation::fitDrillCalibration(marker_name, geometry, pivot_poses, spin_poses);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.recording + ": " + e.what());
+  }
+  fit.calibration.recording = o.recording;
+  navigation::saveDrillCalibration(fit.calibration, o.out);
+  const geometry::PivotCalibrationResult& pivot = fit.pivot;
+  const geometry::AxisCalibrationResult& axis = fit.axis;
   const Eigen::Vector3d& tip = pivot.tip_in_marker_mm;
   if (o.json) {
     std::cout << nlohmann::json{{"out", o.out}, {"marker", marker_name}, {"frames", seen}, {"tracked", tracked},
                                 {"tip_in_marker_mm", {tip.x(), tip.y(), tip.z()}},
                                 {"axis_in_marker", {axis.axis_in_marker.x(), axis.axis_in_marker.y(), axis.axis_in_marker.z()}},
                                 {"pivot_rms_mm", pivot.rms_mm}, {"pivot_outliers", pivot.rejected}, {"rotation_spread_deg", pivot.rotation_spread_deg},
-                                {"spin_deg", axis.spin_deg}, {"axis_off_rms_deg", axis.off_axis_rms_deg}}
+                                {"spin_deg", axis.spin_deg}, {"axis_off_rms_deg", axis.off_axis_rms_deg},
+                                {"predicted_tip_mm", fit.calibration.tipSigmaMm()}, {"predicted_axis_deg", fit.calibration.axisSigmaDeg()}}
                      .dump(2)
               << '\n';
     return kExitOk;
@@ -290,6 +422,8 @@ int runDrillCalibration(const DrillCalibrationOptions& o) {
             << " deg, RMS " << std::setprecision(3) << pivot.rms_mm << " mm (" << pivot.rejected << " outliers dropped)\n"
             << "  spin: " << spin_poses.size() << " poses, " << std::setprecision(1) << axis.spin_deg << " deg, off-axis RMS "
             << std::setprecision(3) << axis.off_axis_rms_deg << " deg\n"
+            << "  predicted error (1 sigma) " << std::setprecision(2) << fit.calibration.tipSigmaMm() << " mm at the tip, "
+            << fit.calibration.axisSigmaDeg() << " deg on the axis\n"
             << "  written to " << o.out << '\n';
   return kExitOk;
 }
@@ -317,10 +451,18 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   d->add_flag("--json", drill.json, "Print JSON");
   d->callback([&action] { action = [] { return runDrillCalibration(drill); }; });
 
+  static Marker2CliOptions marker2;
+  CLI::App* m2 = calibrate->add_subcommand("marker2", "marker2 on the robot's base (base_from_marker2) from the robot-held camera's views of it");
+  m2->add_option("REC_DIR", marker2.recording, "Recording (robot and color streams) of the arm holding the camera still at views of marker2")->required();
+  m2->add_option("--hand-eye", marker2.hand_eye, "Hand-eye calibration of this camera mount (calibrate hand-eye --views)")->required();
+  m2->add_option("--marker", marker2.marker, "marker2's definition (default resources/tools/marker2.json)");
+  m2->add_option("--out", marker2.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
+  m2->add_flag("--json", marker2.json, "Print JSON");
+  m2->callback([&action] { action = [] { return runMarker2Calibration(marker2); }; });
   static HandEyeCliOptions hand_eye;
   CLI::App* he = calibrate->add_subcommand(
       "hand-eye", "The robot-held camera on the flange (ee_from_cam) from flange and marker pose pairs (docs/robot.md)");
-  he->add_option("FILE", hand_eye.file, "Pairs file: JSON, format hipnav-hand-eye-pairs, version 1");
+  he->add_option("FILE", hand_eye.file, "Pairs file (JSON, format hipnav-hand-eye-pairs, version 1), or with --views a recording");
   he->add_option("--out", hand_eye.out,
                  "Calibration file to write (JSON, hipnav-hand-eye-calibration version 1); with --simulate the pairs file");
   he->add_option("--method", hand_eye.method, "best (default: the smallest residual), tsai, park, horaud, andreff, daniilidis")
@@ -337,6 +479,9 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
       ->check(CLI::NonNegativeNumber);
   he->add_option("--flange-noise-deg", hand_eye.flange_noise_deg, "Simulated flange noise per axis, deg (default 0.02)")
       ->check(CLI::NonNegativeNumber);
+  he->add_flag("--views", hand_eye.views,
+               "FILE is a recording (robot and color streams) of the arm holding the camera still at views of a tag board");
+  he->add_option("--marker", hand_eye.marker, "With --views: the board's marker definition (default resources/tools/marker1.json)");
   he->add_flag("--json", hand_eye.json, "Print JSON");
   he->callback([&action] { action = [] { return runHandEye(hand_eye); }; });
 }

@@ -52,6 +52,7 @@ struct NavigateOptions {
   std::string plan;
   std::string out;
   std::string drill_calibration;
+  std::string rig_calibration;  // hipnav-rig-calibration file applied over the recording's metadata
   std::string drill = "cube";  // or an IR target definition file
   std::string sensor = "tof";
   std::string femur_target;

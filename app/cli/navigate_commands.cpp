@@ -105,8 +105,9 @@ std::unique_ptr<navigation::Navigator> makeNavigator(const NavigateOptions& o, c
   if (!o.drill_calibration.empty()) options.drill_calibration = navigation::loadDrillCalibration(o.drill_calibration);
   options.touch_fiducials = splitNames(o.touch);
   options.tag_decimate = o.decimate;
-  return std::make_unique<navigation::Navigator>(
-      plan, navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording), options);
+  navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  if (!o.rig_calibration.empty()) navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(o.rig_calibration));
+  return std::make_unique<navigation::Navigator>(plan, rig, options);
 }
 
 int runNavigate(const NavigateOptions& o) {
@@ -275,7 +276,8 @@ void addNavigateCommands(CLI::App& app, Action& action) {
   n->add_option("DIR", nav.recording, "Recording folder (or its session.hnrec), with the rig calibration in its metadata")->required();
   n->add_option("--plan", nav.plan, "Plan (default: plans/demo.plan.json)");
   n->add_option("--out", nav.out, "Guidance states, one JSON line per tracked frame")->required();
-  n->add_option("--drill-calibration", nav.drill_calibration, "Drill calibration file (hipnav-cli calibrate drill)")->required();
+  n->add_option("--rig-calibration", nav.rig_calibration, "Rig calibration file (hipnav-cli calibrate marker2 ...) over the recording's own");
+  n->add_option("--drill-calibration", nav.drill_calibration, "Drill calibration file (hipnav-cli calibrate drill; default: the pivot, spin and calibrated said in the recording)");
   n->add_option("--drill", nav.drill, "The drill's marker: cube (default, in the pv frames) or an IR target definition file");
   n->add_option("--sensor", nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   n->add_option("--femur-target", nav.femur_target, "The femur's IR target definition (default: resources/tools/ir_target_femur.json)");

@@ -95,6 +95,7 @@ int runRegister(const RegisterOptions& o) {
             << std::setprecision(0) << std::chrono::duration<double, std::milli>(Clock::now() - prepared_at).count() << " ms\n";
   registration::TrackerOptions options;
   options.stride = o.stride;
+  options.global.budget_on_thread_cpu = true;  // offline: the same poses however loaded the machine is
   registration::FemurTracker tracker(model, roi, options);
   // With the hand-eye calibration, the camera's own motion (the arm's flange poses) is taken out before tracking.
   std::optional<geometry::Rigid3> ee_from_cam;

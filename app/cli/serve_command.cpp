@@ -230,6 +230,7 @@ int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
   setup::SessionRequest request;
   request.source = o.sim_scenario;
   request.drill_calibration = o.nav.drill_calibration;
+  request.rig_calibration = o.nav.rig_calibration;
   request.auto_operate = o.auto_operate;
   request.lockstep = o.lockstep;
   setup::OpenedSession opened = setup::openSession(request, loaded.plan);
@@ -308,7 +309,9 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("DIR", s.nav.recording, "Recording folder (or its session.hnrec)");
   c->add_option("--sim", s.sim_scenario, "Run this simulator scenario live (its sensors and drill calibration as the window takes them)");
   c->add_option("--plan", s.nav.plan, "Plan (default: plans/demo.plan.json)");
-  c->add_option("--drill-calibration", s.nav.drill_calibration, "Drill calibration file (without it the drill is not tracked)");
+  c->add_option("--drill-calibration", s.nav.drill_calibration,
+                "Drill calibration file (default: calibrated in the session by pivot, spin, calibrated)");
+  c->add_option("--rig-calibration", s.nav.rig_calibration, "Rig calibration file (hipnav-cli calibrate marker2 ...) over the source's own");
   c->add_option("--drill", s.nav.drill, "The drill's marker: cube (default) or an IR target definition file");
   c->add_option("--sensor", s.nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   c->add_option("--femur-target", s.nav.femur_target, "The femur's IR target definition");

@@ -48,7 +48,10 @@ int main(int argc, char** argv) {
   const QCommandLineOption plan({"p", "plan"}, "Plan to open (default: plans/demo.plan.json).", "FILE");
   const QCommandLineOption source({"s", "source"}, "Simulator scenario (.json) or recording (folder or .hnrec) to monitor "
                                                    "(default: the built-in navigate-ir scenario, live).", "SOURCE");
-  const QCommandLineOption drill(QStringLiteral("drill-calibration"), "Drill calibration file (default: the demo drill's).", "FILE");
+  const QCommandLineOption drill(QStringLiteral("drill-calibration"), "Drill calibration file (default: calibrated in the "
+                                 "session by the operator's pivot, spin, calibrated).", "FILE");
+  const QCommandLineOption rig(QStringLiteral("rig-calibration"), "Rig calibration file (hipnav-cli calibrate marker2 ...) "
+                               "applied over the source's own.", "FILE");
   const QCommandLineOption manual(QStringLiteral("manual"), "Do not give the workflow commands automatically (the demo gives them).");
   const QCommandLineOption quit_after(QStringLiteral("quit-after"), "End cleanly (exit code 0) after this many seconds "
                                       "(with --lockstep: of the session's simulated time).", "SECONDS");
@@ -58,12 +61,13 @@ int main(int argc, char** argv) {
   const QCommandLineOption tab(QStringLiteral("tab"), "Show this tab first: monitoring, planning or review.", "NAME");
   const QCommandLineOption simulate_study(QStringLiteral("simulate-study"), "Fill the review with a study simulated on the plan (3 groups x 30 trials).");
   const QCommandLineOption serve(QStringLiteral("serve"), "Stream the session to headsets on this OpenIGTLink port (0: any free one), on 127.0.0.1.", "PORT");
-  parser.addOptions({plan, source, drill, manual, quit_after, lockstep, screenshot, tab, simulate_study, serve});
+  parser.addOptions({plan, source, drill, rig, manual, quit_after, lockstep, screenshot, tab, simulate_study, serve});
   parser.process(app);
 
   hipnav::setup::SessionRequest request;
   request.source = parser.value(source).toStdString();
   request.drill_calibration = parser.value(drill).toStdString();
+  request.rig_calibration = parser.value(rig).toStdString();
   request.auto_operate = !parser.isSet(manual);
   request.lockstep = parser.isSet(lockstep);
   bool ok = true;

@@ -12,6 +12,7 @@ namespace hipnav::geometry {
 void PivotCalibrationOptions::validate() const {
   if (min_poses < 3) throw InvalidInput("pivot calibration: min_poses must be >= 3");
   if (!(min_rotation_deg > 0 && min_rotation_deg < 90)) throw InvalidInput("pivot calibration: min_rotation_deg must be in (0, 90)");
+  if (!(min_second_axis_deg >= 0)) throw InvalidInput("pivot calibration: min_second_axis_deg must be >= 0");
   if (!(outlier_factor == 0 || outlier_factor >= 1)) throw InvalidInput("pivot calibration: outlier_factor must be 0 or >= 1");
 }
 
@@ -36,6 +37,18 @@ PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& poses, const Pi
   if (spread < options.min_rotation_deg)
     throw InvalidInput("pivot calibration: the marker turned only " + std::to_string(spread) + " degrees, at least " +
                        std::to_string(options.min_rotation_deg) + " needed (swing the tool about its tip)");
+  // The orientations as rotation vectors about the mean: a spread along one direction only is a turn about one line.
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const auto& p : poses) {
+    const Eigen::AngleAxisd turn(mean.inverse() * p.rotation());
+    const Eigen::Vector3d v = turn.angle() * 180 / 3.14159265358979323846 * turn.axis();
+    scatter += v * v.transpose() / n;
+  }
+  const double second_axis = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvalues()(1)));
+  if (second_axis < options.min_second_axis_deg)
+    throw InvalidInput("pivot calibration: the marker turned about one line only (" + std::to_string(second_axis) +
+                       " degrees RMS about a second axis, at least " + std::to_string(options.min_second_axis_deg) +
+                       " needed): swing the tool in a cone about its tip");
   // [R_i  -I] [tip; pivot] = -t_i, stacked.
   Eigen::MatrixXd a(3 * n, 6);
   Eigen::VectorXd b(3 * n);
@@ -50,6 +63,7 @@ PivotCalibrationResult calibratePivot(const std::vector<Rigid3>& poses, const Pi
   result.pivot_in_tracker_mm = x.tail<3>();
   result.poses = n;
   result.rotation_spread_deg = spread;
+  result.second_axis_spread_deg = second_axis;
   double sq = 0;
   for (const auto& p : poses) {
     const double r = (p * result.tip_in_marker_mm - result.pivot_in_tracker_mm).norm();

@@ -105,6 +105,12 @@ CommandReply Workflow::dispatch(const std::vector<std::string>& words, const Wor
       return refuse("'touch' takes a fiducial while registering the femur: first 'register' in " + describe(Stage::register_femur));
     return {true, "touch", "touch"};
   }
+  if (verb == "pivot" || verb == "spin" || verb == "calibrated") {  // the drill's calibration, in any stage
+    if (words.size() != 1) return refuse("'" + verb + "' takes no arguments");
+    if (navigating_) return refuse("'" + verb + "' calibrates the drill: first 'back' to stop the guidance");
+    if (registering_) return refuse("'" + verb + "' calibrates the drill: not while its tip registers the femur");
+    return {true, verb, verb == "calibrated" ? "calibrate_drill" : verb};
+  }
   if (verb == "next") {
     if (words.size() != 1) return refuse("'next' takes no arguments");
     return complete(stage_, facts, {}, true);
@@ -139,7 +145,7 @@ CommandReply Workflow::dispatch(const std::vector<std::string>& words, const Wor
     return reply;
   }
   return refuse("unknown command '" + verb +
-                "' (use placed, align, select_roi X Y Z R, register, touch, link, navigate, next, back, status)");
+                "' (use placed, align, select_roi X Y Z R, register, touch, link, navigate, pivot, spin, calibrated, next, back, status)");
 }
 
 std::optional<std::string> Workflow::missing(Stage stage, const WorkflowFacts& facts) const {

@@ -45,7 +45,8 @@ struct RegionOfInterest {
 struct CommandReply {
   bool accepted = false;
   std::string message;  // what happened, or why it was refused and what is needed first
-  std::string action;   // for the caller to carry out when accepted: align, register, touch, link, navigate or ""
+  std::string action;   // for the caller to carry out when accepted: align, register, touch, link, navigate, pivot,
+                        // spin, calibrate_drill or ""
 };
 
 class Workflow {
@@ -61,7 +62,9 @@ class Workflow {
 
   // Commands: placed, align, select_roi X Y Z R (mm), register, touch (take the fiducial the tip rests on, while
   // registering the IR target), link, navigate, next (complete the current stage), back (to the previous stage),
-  // status. Unknown or malformed commands are refused with the reason.
+  // status; and in any stage, but not while registering or navigating, the drill's calibration: pivot (the tip in a
+  // divot, swung about it), spin (turned about the bit in the same divot), calibrated (fit; action calibrate_drill).
+  // Unknown or malformed commands are refused with the reason.
   CommandReply handle(std::string_view command, const WorkflowFacts& facts);
 
   // Every command with its reply, in order (for the session log).

@@ -7,9 +7,12 @@
 #include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "geometry/pose_covariance.h"
 #include "geometry/rigid3.h"
+#include "model/ir_target.h"
+#include "model/marker.h"
 
 namespace hipnav::navigation {
 
@@ -33,7 +36,35 @@ nlohmann::json rigCalibrationJson(const RigCalibration& rig);
 // From a recording's metadata ("calibration"); throws FormatError when it has none.
 RigCalibration rigCalibrationFromMetadata(const std::string& metadata_json, const std::string& source);
 
-constexpr int kDrillCalibrationFormatVersion = 1;
+// A lab's own calibrations of some rig transforms (hipnav-cli calibrate marker2, ...): JSON of format
+// "hipnav-rig-calibration", version 1, each field a row-major pose named as RigCalibration's, with its "sigma" and
+// the "source" that made it. Applied over the source's calibration (a recording's metadata, the simulator's
+// published one), field by field; docs/navigation.md.
+constexpr int kRigCalibrationFileVersion = 1;
+struct RigCalibrationUpdate {
+  std::map<std::string, geometry::Rigid3> poses;
+  std::map<std::string, geometry::CalibrationSigma> sigma;
+  std::map<std::string, std::string> source;
+};
+// Throws FileError / FormatError naming the file and the field (an unknown field name is an error: a typo would
+// leave the factory's transform in use unnoticed).
+RigCalibrationUpdate loadRigCalibrationUpdate(const std::filesystem::path& file);
+void saveRigCalibrationUpdate(const RigCalibrationUpdate& update, const std::filesystem::path& file);
+void applyRigCalibrationUpdate(RigCalibration& rig, const RigCalibrationUpdate& update);
+
+constexpr int kDrillCalibrationFormatVersion = 2;
+
+// The geometry of the marker a drill calibration was made with: a calibration holds only for that marker (the same
+// spheres, or the same tags in the same places), so a file made with another is refused, not silently applied.
+struct MarkerGeometry {
+  std::string kind;                     // "ir_target" (sphere centres) or "tags" (each tag's four corners)
+  std::vector<int> tag_ids;             // tags: in the order of their corners
+  std::vector<Eigen::Vector3d> points_mm;  // marker frame
+};
+MarkerGeometry markerGeometry(const model::IrTargetDefinition& target);
+MarkerGeometry markerGeometry(const model::MarkerDefinition& marker);
+// Why `made` is not `used` (a count, a tag or a point more than tolerance_mm away), or nothing when they match.
+std::optional<std::string> geometryMismatch(const MarkerGeometry& made, const MarkerGeometry& used, double tolerance_mm = 0.1);
 
 // Where the drill (tip at the origin, +z its axis) sits in the frame of the marker that tracks it.
 struct DrillCalibration {
@@ -44,13 +75,16 @@ struct DrillCalibration {
   double spin_deg = 0;                // the spin seen for the axis calibration
   int pivot_poses = 0;
   int spin_poses = 0;
-  std::string recording;              // where it was measured
+  std::string recording;              // where it was measured ("session" when calibrated in a live session)
+  std::optional<MarkerGeometry> marker_geometry;  // version 2 on; a version 1 file has none and is refused in use
   // Of marker_from_drill: the tip's error (the pivot fit's residual over the poses, times 2.5 for a pivot's usual
   // +-25 degree swing, floor 0.2 mm) and the axis's (the spin's off-axis RMS over its poses, times 1.5, floor
   // 0.2 degrees). A file without those figures gets 0.5 mm and 0.5 degrees. Estimates of the fits' standard errors.
   geometry::PoseCovariance covariance() const;
+  double tipSigmaMm() const;
+  double axisSigmaDeg() const;
 };
-// Throws FileError / FormatError naming the file and the field.
+// Throws FileError / FormatError naming the file and the field. Reads versions 1 and 2.
 DrillCalibration loadDrillCalibration(const std::filesystem::path& file);
 void saveDrillCalibration(const DrillCalibration& calibration, const std::filesystem::path& file);
 

@@ -265,10 +265,14 @@ void LiveSession::processLocked(const sensors::StreamFrame& item) {
   ++frame_counts_[item.stream];
   arrivals_[item.stream].push_back(last_frame_wall_);
   if (std::holds_alternative<sensors::DepthFrame>(*item.frame)) latest_depth_ = item.frame;
-  const std::string& message = navigator_->update(navigator_->latestFrameTime()).registration.message;
-  if (message != last_registration_message_) {
-    last_registration_message_ = message;
-    if (!message.empty()) logLocked("registration: " + message);
+  const NavigationUpdate update = navigator_->update(navigator_->latestFrameTime());
+  if (update.registration.message != last_registration_message_) {
+    last_registration_message_ = update.registration.message;
+    if (!last_registration_message_.empty()) logLocked("registration: " + last_registration_message_);
+  }
+  if (update.drill_calibration != last_drill_calibration_message_) {
+    last_drill_calibration_message_ = update.drill_calibration;
+    logLocked(last_drill_calibration_message_);
   }
   if (options_.auto_operate) {
     if (std::optional<std::string> next = automaticCommand(*navigator_)) {

@@ -150,7 +150,7 @@ class LiveSession {
   std::map<std::string, std::deque<TimePoint>> arrivals_;  // per stream, the last second (steady clock)
   std::map<std::string, std::uint64_t> frame_counts_;
   std::uint64_t frames_ = 0;
-  std::string last_registration_message_;
+  std::string last_registration_message_, last_drill_calibration_message_;
   std::deque<LogLine> log_;
 
   mutable std::mutex snapshot_mutex_;

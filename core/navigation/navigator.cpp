@@ -5,6 +5,7 @@
 #include <tuple>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <sstream>
 
 #include "base/error.h"
@@ -59,10 +60,20 @@ void NavigatorOptions::validate() const {
   if (drill_target && drill_target->name == femur_target.name)
     throw InvalidInput("navigation: the drill's and the femur's IR targets have the same name '" + femur_target.name + "'");
   const std::string drill_marker = drill_target ? drill_target->name : cube.name;
-  if (drill_calibration && drill_calibration->marker != drill_marker)
-    throw InvalidInput("navigation: the drill calibration is for marker '" + drill_calibration->marker +
-                       "', but the drill is tracked by '" + drill_marker + "'");
   if (!drill_target && cube.tags.empty()) throw InvalidInput("navigation: the drill's cube has no tags");
+  if (drill_calibration) {
+    const DrillCalibration& c = *drill_calibration;
+    const std::string made = c.recording.empty() ? "" : " (made from " + c.recording + ")";
+    if (c.marker != drill_marker)
+      throw InvalidInput("navigation: the drill calibration" + made + " is for marker '" + c.marker +
+                         "', but the drill is tracked by '" + drill_marker + "'");
+    if (!c.marker_geometry)
+      throw InvalidInput("navigation: the drill calibration" + made + " is a version 1 file that does not say which marker "
+                         "geometry it was made with: calibrate the drill again (hipnav-cli calibrate drill, or in the session)");
+    const MarkerGeometry used = drill_target ? markerGeometry(*drill_target) : markerGeometry(cube);
+    if (const auto why = geometryMismatch(*c.marker_geometry, used))
+      throw InvalidInput("navigation: the drill calibration" + made + " was made with another '" + c.marker + "' marker: " + *why);
+  }
   for (const auto& [name, value] : {std::pair{"touch_window_s", touch_window_s}, {"touch_still_mm", touch_still_mm},
                                     {"touch_consistency_mm", touch_consistency_mm}, {"max_fre_mm", max_fre_mm},
                                     {"max_marker_reprojection_px", max_marker_reprojection_px}})
@@ -72,10 +83,13 @@ void NavigatorOptions::validate() const {
 
 Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
     : plan_(plan), target_(guidance::targetFromPlan(plan)), options_(std::move(options)),
-      tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source) {
+      tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source),
+      drill_calibrator_(drillMarkerName(), options_.drill_target ? markerGeometry(*options_.drill_target) : markerGeometry(options_.cube),
+                        options_.drill_fit) {
   if (options_.drill_calibration)
-    tracking_.graph().setStaticTransform(drillMarkerName(), "drill", options_.drill_calibration->marker_from_drill,
-                                         options_.drill_calibration->covariance());
+    useDrillCalibration(*options_.drill_calibration);
+  else
+    drill_calibration_message_ = "drill not calibrated: rest its tip in the divot and say 'pivot', then 'spin', then 'calibrated'";
   if (options_.femur_source == guidance::FemurSource::depth_camera) {
     const RigCalibration& r = tracking_.rig();
     if (!r.ee_from_cam)
@@ -115,6 +129,7 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   const auto started = Clock::now();
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
   if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
+  collectDrillPoses(done);
   if (depthPath()) {
     // The headset's sightings of the markers that align (marker2) and link (marker1) the robot with the anchor.
     for (const auto& p : done) {
@@ -143,6 +158,46 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   }
   if (!done.empty()) processing_ms_ = toMilliseconds(Clock::now() - started);
   return done;
+}
+
+void Navigator::collectDrillPoses(const std::vector<AnchoredTracking::Processed>& done) {
+  if (drill_calibrator_.phase() == DrillCalibrator::Phase::idle) return;
+  const auto status = tracking_.statuses().find(drillMarkerName());
+  if (status == tracking_.statuses().end() || status->second.status != "ok") return;
+  // The marker in the anchor, fixed in the room like the divot, from the frame that tracked it now.
+  for (const auto& p : done)
+    if (status->second.stamp == hostTime(p.header)) {
+      if (const geometry::FrameLookup l = tracking_.graph().resolve("anchor", drillMarkerName()); l.ok()) drill_calibrator_.add(l.dst_from_src);
+      return;
+    }
+}
+
+void Navigator::useDrillCalibration(const DrillCalibration& calibration) {
+  options_.drill_calibration = calibration;
+  tracking_.graph().setStaticTransform(drillMarkerName(), "drill", calibration.marker_from_drill, calibration.covariance());
+  std::ostringstream message;
+  message << std::fixed << std::setprecision(2) << "drill calibrated"
+          << (calibration.recording == "session" ? " in the session" : calibration.recording.empty() ? "" : " from " + calibration.recording)
+          << ": predicted error " << calibration.tipSigmaMm() << " mm at the tip, " << calibration.axisSigmaDeg() << " deg on the axis";
+  drill_calibration_message_ = message.str();
+}
+
+guidance::CommandReply Navigator::calibrateDrill(const std::string& action) {
+  if (action == "pivot") return {true, drill_calibration_message_ = drill_calibrator_.pivot(), action};
+  if (action == "spin") {
+    bool accepted = false;
+    std::string message = drill_calibrator_.spin(accepted);
+    if (accepted) drill_calibration_message_ = message;
+    return {accepted, message, accepted ? action : ""};
+  }
+  std::string message;
+  const std::optional<DrillCalibrationFit> fit = drill_calibrator_.calibrated(message);
+  if (!fit) {
+    if (!options_.drill_calibration) drill_calibration_message_ = message;
+    return {false, message, ""};
+  }
+  useDrillCalibration(fit->calibration);
+  return {true, fit->summary, action};
 }
 
 void Navigator::keep(std::deque<Sighting>& sightings, const Rigid3& pose, const geometry::PoseCovariance& covariance, TimePoint stamp) {
@@ -387,6 +442,11 @@ guidance::WorkflowFacts Navigator::facts(TimePoint now) const {
 
 guidance::CommandReply Navigator::command(std::string_view text) {
   guidance::CommandReply reply = workflow_.handle(text, facts(latest_));
+  if (reply.accepted && (reply.action == "pivot" || reply.action == "spin" || reply.action == "calibrate_drill")) {
+    reply = calibrateDrill(reply.action);
+    workflow_.amendLastReply(reply);
+    return reply;
+  }
   if (depthPath() && reply.accepted) {
     if (reply.action == "align" || reply.action == "link") {
       // The workflow saw the markers usable; the poses are taken now (the same test, so this cannot fail).
@@ -427,6 +487,8 @@ NavigationUpdate Navigator::update(TimePoint now) const {
   u.stage = workflow_.stage();
   u.navigating = workflow_.navigating();
   u.registration = registration_;
+  u.drill_calibrated = options_.drill_calibration.has_value();
+  u.drill_calibration = drill_calibration_message_;
   if (depthPath()) {
     const auto status = camera_->statuses().find("femur");
     u.registration.registered = facts(now).femur_registered;

@@ -19,6 +19,7 @@
 #include "navigation/anchored_tracking.h"
 #include "navigation/calibration.h"
 #include "navigation/camera_tracking.h"
+#include "navigation/drill_calibrator.h"
 #include "plan/plan.h"
 #include "sensors/frames.h"
 #include "tracking/fiducial/tag_regions.h"
@@ -40,7 +41,11 @@ struct NavigatorOptions {
   // The drill's marker: the cube (seen by the headset's pv camera), or an IR target when drill_target is set.
   model::MarkerDefinition cube;
   std::optional<model::IrTargetDefinition> drill_target;
-  std::optional<DrillCalibration> drill_calibration;  // its marker must be the cube's or the drill target's name
+  // From a file; its marker (name and geometry) must be the cube's or the drill target's. Without it the drill is
+  // calibrated in the session (the commands pivot, spin, calibrated) before it is tracked; a session calibration
+  // replaces the file's.
+  std::optional<DrillCalibration> drill_calibration;
+  DrillFitLimits drill_fit;
   model::MarkerDefinition marker2;              // on the robot base (stage 2 of the depth path)
   // Fiducials touched to register the femur's IR target, in the order the operator is prompted (default: the
   // plan's, all of them), at least 3. Each is taken by the command 'touch' while the tip rests on it.
@@ -79,6 +84,8 @@ struct NavigationUpdate {
   guidance::Stage stage = guidance::Stage::register_femur;
   bool navigating = false;
   RegistrationStatus registration;
+  bool drill_calibrated = false;
+  std::string drill_calibration;  // where the drill's calibration came from, its progress or why it was refused
   std::vector<SourceStatus> sources;
   double processing_ms = 0;  // of the last frame, from its arrival to this state
 };
@@ -126,6 +133,9 @@ class Navigator {
   // its residuals when they are larger; unknown when a touch's error is.
   std::optional<geometry::PoseCovariance> registrationCovariance(const geometry::Rigid3& target_from_femur) const;
   std::string drillMarkerName() const;
+  void collectDrillPoses(const std::vector<AnchoredTracking::Processed>& done);
+  guidance::CommandReply calibrateDrill(const std::string& action);
+  void useDrillCalibration(const DrillCalibration& calibration);
   std::string femurTrackerName() const;
   bool depthPath() const { return camera_ != nullptr; }
   // The depth path: markers seen by the headset and the camera, kept over the align window.
@@ -157,6 +167,8 @@ class Navigator {
   std::vector<Eigen::Vector3d> touches_;
   std::vector<std::optional<Eigen::Matrix3d>> touch_covariances_;
   RegistrationStatus registration_;
+  DrillCalibrator drill_calibrator_;
+  std::string drill_calibration_message_;
   // The depth path.
   std::unique_ptr<CameraTracking> camera_;
   std::deque<Sighting> anchor_from_marker2_, anchor_from_marker1_, base_from_marker1_;

@@ -40,6 +40,9 @@ struct GlobalOptions {
 #else
   double time_budget_ms = 20000;
 #endif
+  // The budget on this thread's CPU time instead of the wall clock: the same result however loaded the machine is
+  // (lockstep sessions, offline tools, tests); a live session keeps the wall clock (the answer must come in time).
+  bool budget_on_thread_cpu = false;
   int correspondence_randomness = 3;   // most similar model descriptors a sample picks from (1..16)
   double similarity = 0.9;             // edge-length similarity of the prerejection (0..1)
   double inlier_fraction = 0.5;        // of the scene points: a hypothesis explaining fewer is not one

@@ -11,6 +11,7 @@
 
 #include <Eigen/Geometry>
 #include <array>
+#include <ctime>
 #include <chrono>
 #include <random>
 #include <cmath>
@@ -39,6 +40,26 @@ struct FemurModel::Features {
 };
 
 namespace {
+
+// The clock the time budget runs on: the wall clock (a live session needs the answer in time), or this thread's
+// CPU time (a result that does not depend on how loaded the machine is: lockstep sessions, offline tools, tests).
+class BudgetClock {
+ public:
+  explicit BudgetClock(bool thread_cpu) : thread_cpu_(thread_cpu), start_ms_(nowMs()) {}
+  double elapsedMs() const { return nowMs() - start_ms_; }
+
+ private:
+  double nowMs() const {
+    if (thread_cpu_) {
+      timespec t{};
+      clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+      return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+    }
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
+  bool thread_cpu_;
+  double start_ms_;
+};
 
 constexpr int kCacheFormat = 1;  // bump when what is cached changes
 
@@ -348,7 +369,7 @@ struct Neighbourhood {
 constexpr int kNeighbourhoodRestarts = 18;
 Neighbourhood searchNeighbourhood(const std::vector<Eigen::Vector3f>& scene, const std::vector<Eigen::Vector3f>& scene_with_table,
                                   const FemurModel& model, const IcpResult& found, const std::optional<Plane>& table, const GlobalOptions& o,
-                                  std::chrono::steady_clock::time_point deadline) {
+                                  const BudgetClock& clock, double budget_ms) {
   Neighbourhood n;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const auto& p : scene) centroid += p.cast<double>();
@@ -357,7 +378,7 @@ Neighbourhood searchNeighbourhood(const std::vector<Eigen::Vector3f>& scene, con
   constexpr double kDeg = 3.14159265358979323846 / 180;
   for (int axis = 0; axis < 3; ++axis)
     for (double deg : {-60.0, -30.0, -15.0, 15.0, 30.0, 60.0}) {
-      if (std::chrono::steady_clock::now() > deadline) {
+      if (clock.elapsedMs() > budget_ms) {
         n.out_of_time = true;
         return n;
       }
@@ -467,6 +488,7 @@ std::vector<Eigen::Vector3f> withoutPlane(const std::vector<Eigen::Vector3f>& po
 GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, const FemurModel& model, const GlobalOptions& o) {
   o.validate();
   const auto start = std::chrono::steady_clock::now();
+  const BudgetClock clock(o.budget_on_thread_cpu);  // the budget's: from the start, features included
   GlobalResult result;
   auto finish = [&](const std::string& reason) {
     result.reason = reason;
@@ -562,7 +584,7 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
     }
     return false;
   };
-  auto elapsedMs = [&] { return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count(); };
+  auto elapsedMs = [&] { return clock.elapsedMs(); };
   std::string why = "no pose explains enough of the scene (no sample consensus hypothesis)";
   double slowest_check_ms = 10;  // a round's refinement and test
   double slowest_icp_ms = 1;
@@ -606,7 +628,7 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
       best_t = t;
     }
     if (best < 0) continue;
-    const auto check_start = std::chrono::steady_clock::now();
+    const double check_start = clock.elapsedMs();
     result.coarse_fitness = double(best_inliers) / double(valid->size());
     Eigen::Matrix4d femur_from_cam = Eigen::Matrix4d::Identity();
     femur_from_cam.topLeftCorner<3, 3>() = best_R.cast<double>();
@@ -614,7 +636,7 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
     const geometry::Rigid3 coarse = geometry::Rigid3::fromMatrix(femur_from_cam, 1e-3).inverse();
     tried.push_back({best_R.transpose(), best_R.transpose() * (bounds_centre - best_t)});
     result.refined = alignSurface(scene, surface, coarse, o.refine);
-    slowest_icp_ms = std::max(slowest_icp_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - check_start).count());
+    slowest_icp_ms = std::max(slowest_icp_ms, clock.elapsedMs() - check_start);
     result.cam_from_femur = result.refined.cam_from_femur;
     tried.push_back({result.cam_from_femur.rotation().toRotationMatrix().cast<float>(),  // nor the refined pose
                      (result.cam_from_femur * model.bounds().centre_mm).cast<float>()});
@@ -630,7 +652,7 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
       why = v.why;
     }
     passed = best_pass && result.attempts >= o.min_rounds;
-    slowest_check_ms = std::max(slowest_check_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - check_start).count());
+    slowest_check_ms = std::max(slowest_check_ms, clock.elapsedMs() - check_start);
   }
   if (!best_pass) {
     result.see_through = judge(result.refined, scene_in, model, result.table, o).see_through;
@@ -641,7 +663,7 @@ GlobalResult registerGlobally(const std::vector<Eigen::Vector3f>& scene_in, cons
   IcpResult chosen = *best_pass;
   for (int step = 0; step < 2; ++step) {
     const Neighbourhood n = searchNeighbourhood(scene, scene_in, model, chosen, result.table, o,
-                                                start + std::chrono::microseconds(static_cast<long long>(1000 * o.time_budget_ms)));
+                                                clock, o.time_budget_ms);
     result.rival_searched = true;
     if (n.out_of_time) {
       result.refined = chosen;

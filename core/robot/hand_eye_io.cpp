@@ -65,8 +65,10 @@ void saveHandEyePairs(const HandEyePairsFile& data, const std::filesystem::path&
   writeJsonFile(file, root);
 }
 
-void saveHandEyeCalibration(const HandEyeResult& r, const std::string& source, const std::filesystem::path& file) {
-  writeJsonFile(file, {{"format", kCalibrationFormat},
+void saveHandEyeCalibration(const HandEyeResult& r, const std::string& source, const std::filesystem::path& file,
+                            const std::optional<geometry::CalibrationSigma>& predicted,
+                            const std::optional<geometry::CalibrationSigma>& colour_chain) {
+  nlohmann::json j = {{"format", kCalibrationFormat},
                        {"version", kHandEyeCalibrationVersion},
                        {"ee_from_cam", geometry::rowMajorJson(r.ee_from_cam)},
                        {"base_from_marker", geometry::rowMajorJson(r.base_from_marker)},
@@ -79,7 +81,10 @@ void saveHandEyeCalibration(const HandEyeResult& r, const std::string& source, c
                        {"max_deg", r.max_rad / kDeg},
                        {"rotation_spread_deg", r.rotation_spread_rad / kDeg},
                        {"axis_spread_deg", r.axis_spread_rad / kDeg},
-                       {"source", source}});
+                       {"source", source}};
+  if (predicted) j["predicted_error"] = {{"mm", predicted->mm}, {"deg", predicted->deg}};
+  if (colour_chain) j["colour_chain_error"] = {{"mm", colour_chain->mm}, {"deg", colour_chain->deg}};
+  writeJsonFile(file, j);
 }
 
 geometry::Rigid3 loadHandEyeCalibration(const std::filesystem::path& file) {
@@ -88,6 +93,19 @@ geometry::Rigid3 loadHandEyeCalibration(const std::filesystem::path& file) {
   const JsonObjectReader r(root, name);
   checkHeader(r, kCalibrationFormat, kHandEyeCalibrationVersion);
   return geometry::readRowMajorPose(r.array("ee_from_cam"), name, "ee_from_cam");
+}
+
+std::optional<geometry::CalibrationSigma> loadHandEyePredictedError(const std::filesystem::path& file, const char* field) {
+  const std::string name = file.string();
+  const nlohmann::json root = readJsonFile(file);
+  const JsonObjectReader r(root, name);
+  checkHeader(r, kCalibrationFormat, kHandEyeCalibrationVersion);
+  const auto e = r.optionalObject(field);
+  if (!e) return std::nullopt;
+  const geometry::CalibrationSigma sigma{e->number("mm"), e->number("deg")};
+  if (!(sigma.mm >= 0 && sigma.mm <= 100)) e->fail("mm", "must be in [0, 100]");
+  if (!(sigma.deg >= 0 && sigma.deg <= 20)) e->fail("deg", "must be in [0, 20]");
+  return sigma;
 }
 
 }  // namespace hipnav::robot

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/pose_covariance.h"
 #include "robot/hand_eye.h"
 
 namespace hipnav::robot {
@@ -27,9 +28,17 @@ struct HandEyePairsFile {
 HandEyePairsFile loadHandEyePairs(const std::filesystem::path& file);
 // Throws FileError.
 void saveHandEyePairs(const HandEyePairsFile& data, const std::filesystem::path& file);
-// The result with its residuals; `source` names the pairs file. Throws FileError.
-void saveHandEyeCalibration(const HandEyeResult& result, const std::string& source, const std::filesystem::path& file);
-// The ee_from_cam of a calibration file. Throws FileError or FormatError.
+// The result with its residuals and, when known, its predicted error (1 sigma, "predicted_error"); `source` names
+// the pairs file or the recording. Throws FileError.
+// From a colour camera's views, `colour_chain` is the error of ee_from_cam * cam_from_cam_rgb alone
+// ("colour_chain_error", see navigation/hand_eye_views.h).
+void saveHandEyeCalibration(const HandEyeResult& result, const std::string& source, const std::filesystem::path& file,
+                            const std::optional<geometry::CalibrationSigma>& predicted = std::nullopt,
+                            const std::optional<geometry::CalibrationSigma>& colour_chain = std::nullopt);
+// The ee_from_cam of a calibration file, and its predicted error when the file states one. Throw FileError or
+// FormatError.
 geometry::Rigid3 loadHandEyeCalibration(const std::filesystem::path& file);
+std::optional<geometry::CalibrationSigma> loadHandEyePredictedError(const std::filesystem::path& file,
+                                                                    const char* field = "predicted_error");
 
 }  // namespace hipnav::robot

@@ -59,6 +59,8 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   navigation::RigCalibration rig;
   const bool simulated = source.extension() == ".json";
   bool depth_possible = false, ir_sensor = false;  // for FemurTracking::automatic
+  bool drill_pivots = false;                        // the simulated operator calibrates the drill in the session
+  std::filesystem::path scenario_hand_eye;          // the scenario's hand-eye calibration of its camera mount
   std::shared_ptr<robot::RobotArm> live_arm;       // an arm the workstation commands
   if (simulated) {
     const sim::LoadedScenario loaded = sim::loadScenario(source, resourceDir());
@@ -69,6 +71,8 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     for (const sim::IrTargetPlacement& t : scenario.ir_targets)
       if (t.on_drill) options.drill_target = t.definition;
     options.touch_fiducials = scenario.drill.touch_fiducials;
+    drill_pivots = scenario.drill.enabled && scenario.drill.pivot_s > 0 && scenario.drill.spin_s > 0;
+    scenario_hand_eye = scenario.robot.hand_eye_calibration;
     auto sim_source = std::make_unique<sim::SimSource>(
         scenario, sim::SimSourceOptions{.realtime = !request.lockstep, .duration_s = 0, .paced = request.lockstep});
     live_arm = sim_source->liveArm();
@@ -93,30 +97,40 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     src = std::make_unique<session::ReplaySource>(source, session::ReplayOptions{session::ReplayPacing::recorded, request.speed});
     opened.description = "recording: " + source.string();
   }
-  // The demo drill's calibration is the simulator's drill; a recording's drill is whatever was recorded, so without
-  // a calibration given it is not tracked (a wrong tip offset would give confidently wrong guidance).
-  std::filesystem::path calibration = request.drill_calibration;
-  if (calibration.empty() && simulated)
-    calibration = resourceDir() / (options.drill_target ? "tools/drill_calibration_demo.json" : "tools/drill_calibration_cube_demo.json");
-  if (!calibration.empty()) {
-    options.drill_calibration = navigation::loadDrillCalibration(calibration);
+  // The drill is calibrated in the session (the operator's pivot, spin and calibrated) unless a file is given; the
+  // navigator refuses a file made with another marker. No demo file: a scenario may mount its drill otherwise.
+  if (!request.drill_calibration.empty()) {
+    options.drill_calibration = navigation::loadDrillCalibration(request.drill_calibration);
+    // A cube's calibration where the drill also carries an IR target: the cube tracks it.
     if (options.drill_target && options.drill_calibration->marker != options.drill_target->name) options.drill_target.reset();
-    if (options.drill_calibration->marker != "cube" && !options.drill_target) options.drill_calibration.reset();
+  } else {
+    opened.description += drill_pivots ? " (drill: calibrated in the session)"
+                                       : " (drill not calibrated: say pivot, spin, calibrated, or give a calibration file)";
   }
-  if (!options.drill_calibration) opened.description += " (drill not calibrated: not tracked)";
   const bool depth = request.femur == FemurTracking::depth_camera || (request.femur == FemurTracking::automatic && depth_possible && !ir_sensor);
   if (depth) {
     if (!depth_possible) throw InvalidInput(source.string() + ": the depth camera's femur tracking needs depth and robot streams");
     options.femur_source = guidance::FemurSource::depth_camera;
-    std::filesystem::path hand_eye = request.hand_eye;
-    if (hand_eye.empty() && simulated) hand_eye = resourceDir() / "tools/hand_eye_demo.json";
-    if (!hand_eye.empty()) rig.ee_from_cam = robot::loadHandEyeCalibration(hand_eye);
+    // Given, or the scenario's own (made for its camera mount); a recording may carry one in its metadata.
+    const std::filesystem::path hand_eye = !request.hand_eye.empty() ? request.hand_eye : scenario_hand_eye;
+    if (!hand_eye.empty()) {
+      rig.ee_from_cam = robot::loadHandEyeCalibration(hand_eye);
+      if (const auto sigma = robot::loadHandEyePredictedError(hand_eye)) rig.sigma["ee_from_cam"] = *sigma;
+    }
     if (!rig.ee_from_cam)
-      throw InvalidInput(source.string() + ": the depth path needs a hand-eye calibration (the recording's metadata has no ee_from_cam)");
+      throw InvalidInput(source.string() + ": the depth path needs a hand-eye calibration of this camera mount (--hand-eye FILE, "
+                         "from hipnav-cli calibrate hand-eye --views; the source names none)");
     const model::TriangleMesh mesh = model::loadMesh(plan.model_path, plan::toMillimetres(plan.model_units));
     options.femur_model = prepareFemurForDepth(mesh, plan.side, kDefaultRoiRadiusMm, registration::defaultRegistrationCache());
+    // In lockstep the session is the same however loaded the machine is, the registration's search included.
+    options.femur_tracker.global.budget_on_thread_cpu = request.lockstep;
     options.marker1 = model::loadMarker(resourceDir() / "tools/marker1.json");
     opened.description += " (femur: depth camera)";
+  }
+  // The lab's own calibrations (calibrate marker2, ...) over the source's.
+  if (!request.rig_calibration.empty()) {
+    navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(request.rig_calibration));
+    opened.description += " (rig: " + request.rig_calibration.filename().string() + ")";
   }
   opened.femur_source = options.femur_source;
   opened.arm = live_arm;

@@ -45,12 +45,16 @@ struct SessionRequest {
   // navigate-ir scenario (stereo IR targets on the femur and the drill; fiducials touched, then drilling).
   std::string source;
   FemurTracking femur = FemurTracking::automatic;
-  // The depth path's hand-eye calibration (calibrate hand-eye --out). Empty: for a scenario the simulator's demo
-  // calibration (resources/tools/hand_eye_demo.json); for a recording its metadata's ee_from_cam.
+  // The depth path's hand-eye calibration (calibrate hand-eye --out). Empty: for a scenario the one it names for its
+  // camera mount (robot.hand_eye_calibration; none: the depth path is refused); for a recording its metadata's
+  // ee_from_cam.
   std::filesystem::path hand_eye;
-  // Empty: for a scenario the demo calibration of the simulator's drill (resources/tools/drill_calibration_demo.json
-  // for its IR target, drill_calibration_cube_demo.json for its cube); for a recording none (the drill is not tracked).
+  // A drill calibration file (calibrate drill --out), made with the drill's marker (else refused). Empty: the drill
+  // is calibrated in the session (pivot, spin, calibrated: a scenario's operator says them when its drill pivots and
+  // spins) and not tracked until then.
   std::filesystem::path drill_calibration;
+  // A rig calibration file (format hipnav-rig-calibration: calibrate marker2, ...) applied over the source's.
+  std::filesystem::path rig_calibration;
   bool auto_operate = true;  // give each stage's command as soon as it can succeed
   double speed = 1.0;        // replay speed
   // A scenario in lockstep: the simulator renders every frame in simulated-time order, never ahead of the wall

@@ -5,11 +5,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <optional>
 
 #include "base/error.h"
 #include "model/primitives.h"
 #include "model/ray_triangle.h"
+#include "robot/hand_eye.h"
 #include "robot/simulated_arm.h"
 #include "robot/view_planner.h"
 #include "sim/room_math.h"
@@ -262,6 +264,57 @@ struct OperatingRoom::ArmTrack {
   }
 };
 
+namespace {
+
+// The hand-eye views (robot.hand_eye_views): each next goal once the arm has held the last for the dwell, the first
+// at start_s, after the last the start view again.
+class HandEyeViewSchedule {
+ public:
+  HandEyeViewSchedule(const RobotSpec::HandEyeViews& spec, std::vector<robot::JointVector> goals, const robot::JointVector& home)
+      : spec_(spec), goals_(std::move(goals)) {
+    if (!goals_.empty()) goals_.push_back(home);
+  }
+  void update(double t_s, robot::SimulatedArm& arm) {
+    if (next_ >= goals_.size() || t_s < spec_.start_s) return;
+    const robot::JointState state = arm.state();
+    const bool holding = state.mode == robot::ArmMode::holding && state.goal_reached;
+    if (!holding) held_since_s_.reset();
+    else if (!held_since_s_) held_since_s_ = t_s;
+    if (next_ == 0 || (held_since_s_ && t_s - *held_since_s_ >= spec_.dwell_s)) {
+      arm.moveToJoints(goals_[next_++]);
+      held_since_s_.reset();
+    }
+  }
+
+ private:
+  RobotSpec::HandEyeViews spec_;
+  std::vector<robot::JointVector> goals_;
+  std::size_t next_ = 0;
+  std::optional<double> held_since_s_;
+};
+
+}  // namespace
+
+std::vector<robot::JointVector> OperatingRoom::handEyeViewJoints(const robot::ArmModel& model) const {
+  const RobotSpec::HandEyeViews& v = scenario_.robot.hand_eye_views;
+  if (v.count == 0) return {};
+  robot::HandEyeSimulationOptions o;
+  o.pairs = v.count;
+  o.seed = v.seed;
+  o.ee_from_cam = scenario_.robot.ee_from_cam;
+  o.base_from_marker = world_from_base_.inverse() * (v.board == "marker2" ? world_from_marker2_ : world_from_marker1_);
+  o.distance_mm = v.distance_mm;
+  o.distance_jitter_mm = v.distance_jitter_mm;
+  o.view_cone_rad = v.cone_deg * kPi / 180;
+  o.roll_rad = v.roll_deg * kPi / 180;
+  o.marker_noise_mm = o.marker_noise_rad = o.flange_noise_mm = o.flange_noise_rad = 0;  // only the arm's goals
+  try {
+    return robot::simulateHandEyePairs(model, o).joints_rad;
+  } catch (const InvalidInput& e) {
+    throw InvalidInput("scenario '" + scenario_.name + "': robot.hand_eye_views: " + e.what());
+  }
+}
+
 // The arm is simulated once over the run. With avoid_occlusion its controller gets, at every depth frame, the
 // vertices of the occluders in the cone to the avoided sphere (the simulator's stand-in for the registration's
 // obstacle report, which the workstation computes from the frames), and moves to the view planned.
@@ -284,6 +337,7 @@ void OperatingRoom::buildArmTrack() {
     return;
   }
   robot::SimulatedArm arm(track->model, start.q, arm_options);
+  HandEyeViewSchedule views(s.robot.hand_eye_views, handEyeViewJoints(track->model), start.q);
   robot::OcclusionAvoidance avoidance(track->model, s.robot.ee_from_cam);
   arm_track_ = track;
   const double femur_radius_mm = s.robot.avoid_femur_radius_mm;
@@ -334,6 +388,7 @@ void OperatingRoom::buildArmTrack() {
       if (decision.action == robot::OcclusionAvoidance::Action::new_plan) arm.moveToJoints(decision.plan.q_rad);
       if (decision.action == robot::OcclusionAvoidance::Action::no_reachable_view) arm.stop();
     }
+    views.update(t, arm);
     arm.step(track->dt_s);
   }
 }
@@ -642,12 +697,27 @@ double OperatingRoom::touchTime(std::size_t touch) const {
          d.touch_move_s + 0.5 * d.touch_dwell_s;
 }
 
+std::vector<OperatingRoom::VoiceCommand> OperatingRoom::voiceCommands() const {
+  const DrillSpec& d = scenario_.drill;
+  std::vector<VoiceCommand> commands;
+  if (d.enabled && d.pivot_s > 0 && d.spin_s > 0) {
+    const double spin_at = d.prepare_s + d.pivot_s;
+    commands.push_back({d.prepare_s, "pivot"});
+    commands.push_back({spin_at, "spin"});
+    commands.push_back({spin_at + d.spin_s - std::min(0.1, 0.05 * d.spin_s), "calibrated"});  // still in the divot
+  }
+  for (std::size_t i = 0; i < scenario_.touch_points_mm.size(); ++i) commands.push_back({touchTime(i), "touch"});
+  return commands;
+}
+
 sensors::EventRecord OperatingRoom::renderVoice(std::uint64_t sequence) {
-  const double t = touchTime(sequence);
+  const std::vector<VoiceCommand> commands = voiceCommands();
+  if (sequence >= commands.size()) throw InvalidInput("the simulator's operator says " + std::to_string(commands.size()) + " commands");
+  const VoiceCommand& command = commands[sequence];
   sensors::EventRecord event;
-  event.header = {sequence, static_cast<std::int64_t>(t * 1e9), static_cast<std::int64_t>(t * 1e9)};
+  event.header = {sequence, static_cast<std::int64_t>(command.time_s * 1e9), static_cast<std::int64_t>(command.time_s * 1e9)};
   event.type = "command";
-  event.json = R"({"command": "touch", "source": "voice"})";
+  event.json = nlohmann::json{{"command", command.command}, {"source", "voice"}}.dump();
   return event;
 }
 

@@ -100,9 +100,16 @@ class OperatingRoom {
   sensors::RobotState renderRobot(std::uint64_t sequence);
   // The headset's own pose (anchor_from_holo) as its inside-out tracking reports it, with jitter.
   sensors::PoseRecord renderHeadset(std::uint64_t sequence);
-  // The operator's voice command "touch" (an event of type "command") while the tip rests on touch point
-  // `sequence`, at touchTime(sequence): the middle of its dwell.
-  sensors::EventRecord renderVoice(std::uint64_t sequence);
+  // The operator's voice commands (events of type "command") in time order: with a pivot and a spin in the drill's
+  // preparation, "pivot" as the pivot starts, "spin" as the spin starts and "calibrated" just before it ends (the
+  // drill calibrated in the session); then "touch" while the tip rests on each touch point, at touchTime(i), the
+  // middle of its dwell.
+  struct VoiceCommand {
+    double time_s;
+    std::string command;
+  };
+  std::vector<VoiceCommand> voiceCommands() const;
+  sensors::EventRecord renderVoice(std::uint64_t sequence);  // voiceCommands()[sequence]
   double touchTime(std::size_t touch) const;
   // Any renderer as a Frame (for the live source's stream table).
   template <auto Render>
@@ -201,6 +208,8 @@ class OperatingRoom {
   Raycaster raycaster_;
   // One per pinhole camera: the rasteriser and image buffers, kept between frames (tens of MB, camera_render.cpp).
   std::unique_ptr<CameraState, CameraStateDeleter> depth_state_, color_state_, pv_state_;
+  // The arm's goals for robot.hand_eye_views (none without); throws InvalidInput when the arm cannot reach them.
+  std::vector<robot::JointVector> handEyeViewJoints(const robot::ArmModel& model) const;
   struct ArmTrack;  // the simulated arm's joints over the run (robot.arm), operating_room.cpp
   std::shared_ptr<const ArmTrack> arm_track_;
   std::shared_ptr<LiveArm> live_arm_;

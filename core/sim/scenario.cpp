@@ -380,7 +380,25 @@ void readHeadset(const JsonObjectReader& root, Scenario& s, std::vector<std::str
   }
 }
 
-void readRobot(const JsonObjectReader& root, Scenario& s, std::vector<std::string>& warnings) {
+void readHandEyeViews(const JsonObjectReader& v, Scenario& s, std::vector<std::string>& warnings) {
+  RobotSpec::HandEyeViews& h = s.robot.hand_eye_views;
+  h.count = v.integer("count");
+  if (h.count < 3 || h.count > 100) v.fail("count", "3 to 100 views");
+  if (!s.robot.arm || s.robot.workstation_control) v.fail("count", "the views need the arm under the scenario's control (arm: true)");
+  h.start_s = inRange(v, "start_s", h.start_s, 0, 3600);
+  h.dwell_s = inRange(v, "dwell_s", h.dwell_s, 0.2, 60);
+  h.distance_mm = inRange(v, "distance_mm", h.distance_mm, 150, 1500);
+  h.distance_jitter_mm = inRange(v, "distance_jitter_mm", h.distance_jitter_mm, 0, 0.5 * h.distance_mm);
+  h.cone_deg = inRange(v, "cone_deg", h.cone_deg, 0, 70);
+  h.roll_deg = inRange(v, "roll_deg", h.roll_deg, 0, 180);
+  if (v.has("seed")) h.seed = static_cast<std::uint64_t>(v.integer("seed"));
+  h.board = v.string("board", h.board);
+  if (h.board != "marker1" && h.board != "marker2") v.fail("board", "marker1 or marker2, not '" + h.board + "'");
+  if (!(h.board == "marker1" ? s.marker1 : s.marker2).enabled) v.fail("board", "the views look at " + h.board + ", which the scenario disables");
+  collect(v, warnings);
+}
+
+void readRobot(const JsonObjectReader& root, const std::filesystem::path& base, Scenario& s, std::vector<std::string>& warnings) {
   const std::string& name = root.file();  // the file that the nested readers' errors name
   if (auto r = root.optionalObject("robot")) {
     s.robot.enabled = r->boolean("enabled", s.robot.enabled);
@@ -417,6 +435,8 @@ void readRobot(const JsonObjectReader& root, Scenario& s, std::vector<std::strin
         s.robot.pushes.push_back(push);
       }
     }
+    if (auto v = r->optionalObject("hand_eye_views")) readHandEyeViews(*v, s, warnings);
+    if (r->has("hand_eye_calibration")) s.robot.hand_eye_calibration = resolve(r->string("hand_eye_calibration"), base);
     collect(*r, warnings);
   }
 }
@@ -527,7 +547,7 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
   readOccluders(root, s, loaded.warnings);
   readMarkers(root, base, s, loaded.warnings);
   readHeadset(root, s, loaded.warnings);
-  readRobot(root, s, loaded.warnings);
+  readRobot(root, base, s, loaded.warnings);
   readCalibrationErrors(root, s, loaded.warnings);
   checkIrTargets(root, s);
   collect(root, loaded.warnings);

@@ -196,6 +196,24 @@ struct RobotSpec {
   // femur's bounds (its ROI radius + 30 mm, so 100 mm with the usual 70 mm ROI).
   double avoid_femur_radius_mm = 100;
   std::vector<ArmPush> pushes;  // hand guiding (needs the arm)
+  // Calibration views (count > 0; the arm under the scenario's control): from start_s the arm takes the camera to
+  // `count` views of the board (marker1 on the table, or marker2 on the base), their directions within cone_deg of its normal, distance_mm
+  // +-distance_jitter_mm away, rolled within +-roll_deg (drawn with seed), holding each for dwell_s once there, and
+  // finally back to its start view. What `hipnav-cli calibrate hand-eye --views` calibrates from.
+  struct HandEyeViews {
+    int count = 0;
+    double start_s = 0.5;
+    double dwell_s = 1.0;
+    double distance_mm = 350;
+    double distance_jitter_mm = 60;
+    double cone_deg = 35;
+    double roll_deg = 60;
+    std::uint64_t seed = 1;
+    std::string board = "marker1";  // or "marker2" on the robot's base (what calibrate marker2 locates)
+  } hand_eye_views;
+  // The lab's hand-eye calibration file for this rig's camera mount (relative to the scenario), what the workstation
+  // uses for the depth path when none is given; empty: none (the depth path then needs one given).
+  std::filesystem::path hand_eye_calibration;
 };
 
 // A small dark object (a fingertip, an instrument's tip) hiding one sphere of an IR target from the headset: a disc

@@ -34,11 +34,13 @@ std::vector<SimSource::SimStream> SimSource::simStreams() const {
   add(s.robot.enabled, "robot", K::robot, room_.robotRateHz(), &OperatingRoom::renderFrame<&OperatingRoom::renderRobot>);
   add(s.digitizer.enabled, "digitizer", K::digitizer, room_.digitizerRateHz(),
       &OperatingRoom::renderFrame<&OperatingRoom::renderDigitizer>);
-  // The operator's voice commands: "touch" while the drill's tip rests on each fiducial.
-  if (!s.touch_points_mm.empty()) {
-    const DrillSpec& d = s.drill;
-    list.push_back({"voice", K::event, 1.0 / (d.touch_dwell_s + d.touch_move_s),
-                    &OperatingRoom::renderFrame<&OperatingRoom::renderVoice>, room_.touchTime(0), s.touch_points_mm.size()});
+  // The operator's voice commands: the drill's calibration, then "touch" while the tip rests on each fiducial.
+  if (const auto commands = room_.voiceCommands(); !commands.empty()) {
+    SimStream voice{"voice", K::event, 1.0 / (s.drill.touch_dwell_s + s.drill.touch_move_s),
+                    &OperatingRoom::renderFrame<&OperatingRoom::renderVoice>};
+    for (const auto& c : commands) voice.times.push_back(c.time_s);
+    voice.count = voice.times.size();
+    list.push_back(std::move(voice));
   }
   return list;
 }
@@ -110,7 +112,7 @@ void SimSource::run(std::stop_token stop) {
         const double due = stream.time(sequence);
         if (due >= duration) return;
         const double late = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - due;
-        if (late > 1.0 / stream.rate_hz) {  // a whole frame period behind: lost, like a real sensor's
+        if (stream.kind != sensors::StreamKind::event && late > 1.0 / stream.rate_hz) {  // a frame period behind: lost, like a real sensor's (a spoken command is not)
           ++skipped_;
           continue;
         }

@@ -56,9 +56,12 @@ class SimSource : public sensors::Source {
     sensors::StreamKind kind;
     double rate_hz;
     sensors::Frame (OperatingRoom::*render)(std::uint64_t sequence);
-    double offset_s = 0;                  // frame i is at offset_s + i / rate_hz
+    double offset_s = 0;                  // frame i is at offset_s + i / rate_hz ...
     std::uint64_t count = UINT64_MAX;     // frames in all
-    double time(std::uint64_t sequence) const { return offset_s + static_cast<double>(sequence) / rate_hz; }
+    std::vector<double> times;            // ... or at times[i] when given (events); count is then its size
+    double time(std::uint64_t sequence) const {
+      return times.empty() ? offset_s + static_cast<double>(sequence) / rate_hz : times[sequence];
+    }
   };
   std::vector<SimStream> simStreams() const;
 

@@ -104,8 +104,15 @@ TEST(NavigateCli, BadInputIsRefusedWithTheReason) {
   r = cli("navigate " + rec + " --drill-calibration " + (dir / "drill.json").string() + " --out " + (dir / "g.jsonl").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr("the drill calibration is for marker 'ir_target_drill'"));
+  // For the drill's IR target, but of version 1: it does not say which sphere layout it was made with.
+  const std::string ir_drill = (sourceDir() / "resources/tools/ir_target_drill.json").string();
+  r = cli("navigate " + rec + " --drill " + ir_drill + " --drill-calibration " + (dir / "drill.json").string() + " --out " + (dir / "g.jsonl").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("version 1 file"));
+  writeFile(dir / "drill.json", R"({"version": 2, "marker": "ir_target_drill", "marker_from_drill": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1],
+                                    "marker_geometry": {"kind": "ir_target", "points_mm": [[0, 0, 0], [34, 0, 0], [-8, 47, 0], [57, 96, 0]]}})");
   writeFile(dir / "commands.txt", "0.5 register\nsoon next\n");
-  r = cli("navigate " + rec + " --drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string() + " --drill-calibration " +
+  r = cli("navigate " + rec + " --drill " + ir_drill + " --drill-calibration " +
           (dir / "drill.json").string() + " --commands " + (dir / "commands.txt").string() + " --out " + (dir / "g.jsonl").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr("commands.txt: line 2"));
@@ -118,7 +125,7 @@ TEST(NavigateCli, BadInputIsRefusedWithTheReason) {
   r = cli("calibrate drill " + rec + " --drill " + (sourceDir() / "resources/tools/ir_target_drill.json").string() +
           " --sensor stereo --pivot-s 0.5:0.9 --spin-s 0.5:0.9 --out " + (dir / "d.json").string());
   EXPECT_EQ(r.exit_code, 2);  // 0.4 s of pivoting: too little motion
-  EXPECT_THAT(r.output, HasSubstr("pivot calibration"));
+  EXPECT_THAT(r.output, HasSubstr("the drill calibration is refused"));
 }
 
 }  // namespace

@@ -3,9 +3,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cmath>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "geometry/rigid3.h"
 #include "support/cli_run.h"
 #include "support/temp_dir.h"
 
@@ -75,6 +79,88 @@ TEST(CalibrateHandEye, DegenerateMotionAndBadInputAreRefused) {
   const auto no_out = cli("calibrate hand-eye --simulate 5");
   EXPECT_EQ(no_out.exit_code, 2);
   EXPECT_THAT(no_out.output, ::testing::HasSubstr("--out"));
+}
+
+// The hand-eye calibration as a lab does it: the arm holds the camera still at views of marker1 on the table
+// (hand-eye-views.json), the colour camera's detections of the board give the pairs. Against the simulator's true
+// camera mount (truth.jsonl, never read by the calibration), with the rig's calibration errors on.
+TEST(CalibrateHandEye, FromTheColourCamerasViewsOfTheBoard) {
+  testing::TempDir dir;
+  nlohmann::json scenario = readJson(testing::sourceDir() / "resources/scenarios/hand-eye-views.json");
+  scenario["calibration_errors"] = {{"scale", 1.0}, {"seed", 77}};
+  testing::writeFile(dir / "views.json", scenario.dump());
+  const std::string rec = (dir / "rec").string();
+  ASSERT_EQ(cli("sim " + (dir / "views.json").string() + " --out " + rec).exit_code, 0);
+  const std::string out = (dir / "hand_eye.json").string();
+  const auto run = cli("calibrate hand-eye " + rec + " --views --out " + out + " --json");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json j = nlohmann::json::parse(run.output);
+  EXPECT_GE(j["views"].get<int>(), 10) << "every view (and the start view, before and after)";
+  const double error_mm = j["truth_error_mm"].get<double>(), error_deg = j["truth_error_deg"].get<double>();
+  const double predicted_mm = j["predicted_mm"].get<double>(), predicted_deg = j["predicted_deg"].get<double>();
+  EXPECT_LT(error_mm, 3 * predicted_mm) << "the predicted error (1 sigma) covers the true one";
+  EXPECT_LT(error_deg, 3 * predicted_deg);
+  // Its error is the factory's cam_from_cam_rgb error and little more: the board's poses reach the depth camera's
+  // frame through the published transform, so the fit finds ee_from_cam * cam_from_cam_rgb * published^-1. That from
+  // the truth (true mount and colour camera from truth.jsonl) against the fit; what is left is the procedure's own.
+  nlohmann::json truth_line;
+  {
+    std::ifstream in(rec + "/truth.jsonl");
+    std::string line;
+    ASSERT_TRUE(std::getline(in, line));
+    truth_line = nlohmann::json::parse(line);
+  }
+  auto pose = [](const nlohmann::json& m) {
+    std::array<double, 16> a{};
+    for (int i = 0; i < 16; ++i) a[static_cast<size_t>(i)] = m[static_cast<size_t>(i)].get<double>();
+    return geometry::Rigid3::fromRowMajor(a, 1e-4);
+  };
+  const geometry::Rigid3 world_from_cam = pose(truth_line["world_from_cam"]);
+  const geometry::Rigid3 expected = pose(truth_line["world_from_ee"]).inverse() * world_from_cam *
+                                    (world_from_cam.inverse() * pose(truth_line["world_from_cam_rgb"])) * pose(j["cam_from_cam_rgb"]).inverse();
+  const geometry::Rigid3 fitted = pose(j["ee_from_cam"]);
+  const double own_mm = geometry::translationDistance(fitted, expected), own_deg = geometry::rotationDistance(fitted, expected) * 180 / M_PI;
+  EXPECT_LT(own_mm, 0.6);
+  EXPECT_LT(own_deg, 0.1);
+  RecordProperty("procedure_error_mm", std::to_string(own_mm));
+  std::cout << "the procedure's own error (beyond the factory's cam_from_cam_rgb): " << own_mm << " mm, " << own_deg << " deg\n";
+  EXPECT_LT(j["rms_mm"].get<double>(), 1.0);
+  const nlohmann::json file = readJson(out);
+  EXPECT_DOUBLE_EQ(file["predicted_error"]["mm"].get<double>(), predicted_mm);
+  std::cout << "hand-eye from " << j["views"] << " views: " << error_mm << " mm, " << error_deg << " deg from the truth (predicted "
+            << predicted_mm << " mm, " << predicted_deg << " deg)\n";
+
+  // Then marker2 on the robot's base, from the same camera's views of it through that hand-eye calibration (the
+  // same rig: the same factory errors).
+  nlohmann::json views2 = readJson(testing::sourceDir() / "resources/scenarios/marker2-views.json");
+  views2["calibration_errors"] = scenario["calibration_errors"];
+  testing::writeFile(dir / "views2.json", views2.dump());
+  const std::string rec2 = (dir / "rec2").string(), rig = (dir / "rig.json").string();
+  ASSERT_EQ(cli("sim " + (dir / "views2.json").string() + " --out " + rec2).exit_code, 0);
+  const auto m2 = cli("calibrate marker2 " + rec2 + " --hand-eye " + out + " --out " + rig + " --json");
+  ASSERT_EQ(m2.exit_code, 0) << m2.output;
+  const nlohmann::json k = nlohmann::json::parse(m2.output);
+  const double m2_mm = k["truth_error_mm"].get<double>(), m2_deg = k["truth_error_deg"].get<double>();
+  EXPECT_LT(m2_mm, 3 * k["predicted_mm"].get<double>());
+  EXPECT_LT(m2_deg, 3 * k["predicted_deg"].get<double>());
+  EXPECT_LT(m2_mm, 2.0);
+  EXPECT_LT(m2_deg, 0.5);
+  EXPECT_EQ(readJson(rig)["format"], "hipnav-rig-calibration");
+  std::cout << "marker2 from " << k["views"] << " views: " << m2_mm << " mm, " << m2_deg << " deg from the truth (predicted "
+            << k["predicted_mm"] << " mm, " << k["predicted_deg"] << " deg)\n";
+  const auto no_hand_eye = cli("calibrate marker2 " + rec2 + " --out " + rig);
+  EXPECT_EQ(no_hand_eye.exit_code, 2);
+  EXPECT_THAT(no_hand_eye.output, ::testing::HasSubstr("--hand-eye"));
+  // A recording without the arm's views cannot calibrate, and says why.
+  const std::string still = (dir / "still").string();
+  scenario["robot"]["hand_eye_views"]["count"] = 3;
+  scenario["robot"]["hand_eye_views"]["start_s"] = 100;  // after the end: the arm never moves
+  scenario["duration_s"] = 2;
+  testing::writeFile(dir / "still.json", scenario.dump());
+  ASSERT_EQ(cli("sim " + (dir / "still.json").string() + " --out " + still).exit_code, 0);
+  const auto refused = cli("calibrate hand-eye " + still + " --views");
+  EXPECT_EQ(refused.exit_code, 2) << refused.output;
+  EXPECT_THAT(refused.output, ::testing::HasSubstr("cannot calibrate"));
 }
 
 // 'Author + Obstacle' end to end: the simulated arm moves the camera around the hand; `register --hand-eye`

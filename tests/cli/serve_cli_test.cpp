@@ -385,9 +385,10 @@ TEST(ServeCliOptions, BadOptionsAreRefusedWithTheReason) {
 // --exit-at-end.
 TEST(ServeCliLive, TheSimulatorRunsLiveAndTheStreamTurnsNotTrackedWhenItEnds) {
   hipnav::testing::TempDir dir;
-  // The navigate-ir scenario cut to 3 s: the femur target and the drill tracked, nothing registered yet.
+  // The navigate-ir scenario cut to 10 s: the femur target tracked, the drill calibrated in the session at 7.4 s
+  // (pivot, spin, calibrated) and tracked from then on, nothing registered yet.
   nlohmann::json scenario = nlohmann::json::parse(std::ifstream(std::string(HIPNAV_SOURCE_DIR) + "/resources/scenarios/navigate-ir.json"));
-  scenario["duration_s"] = 3;
+  scenario["duration_s"] = 10;
   for (auto& t : scenario["ir_targets"]) t["definition"] = std::string(HIPNAV_SOURCE_DIR) + "/resources/tools/" +
                                                             std::filesystem::path(t["definition"].get<std::string>()).filename().string();
   const std::string file = (dir / "short.json").string();
@@ -395,25 +396,28 @@ TEST(ServeCliLive, TheSimulatorRunsLiveAndTheStreamTurnsNotTrackedWhenItEnds) {
   const std::string out = (dir / "updates.jsonl").string();
   const CliRun r = cli("serve --sim " + file + " --lockstep --port 0 --exit-at-end --duration 300 --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_THAT(r.output, ::testing::HasSubstr("simulator: navigate-ir in lockstep"));
+  EXPECT_THAT(r.output, ::testing::HasSubstr("simulator: navigate-ir (drill: calibrated in the session) in lockstep"));
+  EXPECT_THAT(r.output, ::testing::HasSubstr("voice calibrated: accepted (drill calibrated on 'ir_target_drill'"));
   std::ifstream in(out);
   std::vector<nlohmann::json> lines;
   for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
-  // Every refreshed state at 60 Hz of simulated time for 3 s, then a few on the wall clock until the poses are stale.
-  ASSERT_GT(lines.size(), 170u) << r.output;
-  EXPECT_LT(lines.size(), 400u) << r.output;
+  // Every refreshed state at 60 Hz of simulated time for 10 s, then a few on the wall clock until the poses are stale.
+  ASSERT_GT(lines.size(), 590u) << r.output;
+  EXPECT_LT(lines.size(), 900u) << r.output;
   double t_before = -1;
   for (const auto& l : lines) {
     EXPECT_GE(l["t_s"].get<double>(), t_before) << "published in the session's time order";
     t_before = l["t_s"].get<double>();
   }
-  int with_drill = 0;
+  int with_drill = 0, drill_before_calibrated = 0;
   for (const auto& l : lines) {
     EXPECT_EQ(l["stage"], 4);
     EXPECT_NE(l["head"], "green");  // not registered: never green
     with_drill += !l["DrillToAnchor"].is_null();
+    drill_before_calibrated += !l["DrillToAnchor"].is_null() && l["t_s"].get<double>() < 7.3;
   }
-  EXPECT_GT(with_drill, 100) << "the drill's target is tracked live";
+  EXPECT_GT(with_drill, 100) << "the drill's target is tracked live once calibrated";
+  EXPECT_EQ(drill_before_calibrated, 0) << "an uncalibrated drill is not shown";
   EXPECT_TRUE(lines.back()["DrillToAnchor"].is_null()) << "after the end the poses are stale";
 }
 

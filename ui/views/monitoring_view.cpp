@@ -477,9 +477,12 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
   }
   latency_chart_->append(latency_series_, t, s.update.processing_ms);
   double fit = NAN;
-  sources_->setRowCount(static_cast<int>(s.update.sources.size()));
+  // The trackers, then the drill's calibration (the operator's pivot, spin and calibrated, or the file's).
+  std::vector<navigation::SourceStatus> rows = s.update.sources;
+  rows.push_back({"drill calibration", s.update.drill_calibrated ? "ok" : "not calibrated", s.update.drill_calibration});
+  sources_->setRowCount(static_cast<int>(rows.size()));
   int row = 0;
-  for (const navigation::SourceStatus& src : s.update.sources) {
+  for (const navigation::SourceStatus& src : rows) {
     auto set = [&](int col, const QString& text) {
       QTableWidgetItem* item = sources_->item(row, col);
       if (!item) sources_->setItem(row, col, item = new QTableWidgetItem);

@@ -57,6 +57,31 @@ TEST(PivotCalibration, RefusesDegenerateMotion) {
   }
 }
 
+// A spin about the tool's own axis turns the marker far, but about one line: the tip could slide along it unseen.
+TEST(PivotCalibration, RefusesATurnAboutOneLineOnly) {
+  const Eigen::Vector3d tip(0, 0, 150), pivot(10, 20, -1500);
+  std::vector<Rigid3> spin;
+  for (int i = 0; i < 60; ++i) {
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(0.02 * i, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    spin.emplace_back(r, pivot - r * tip);
+  }
+  try {
+    calibratePivot(spin);
+    FAIL() << "a spin about one axis calibrated a pivot";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("one line only"), std::string::npos) << e.what();
+  }
+  // The same spin with a cone of 10 degrees about the tip is a pivot.
+  for (int i = 0; i < 60; ++i) {
+    const Eigen::Matrix3d r = (Eigen::AngleAxisd(0.17, Eigen::Vector3d(std::cos(0.1 * i), std::sin(0.1 * i), 0)) *
+                               Eigen::AngleAxisd(0.02 * i, Eigen::Vector3d::UnitZ())).toRotationMatrix();
+    spin.emplace_back(r, pivot - r * tip);
+  }
+  const PivotCalibrationResult r = calibratePivot(spin);
+  EXPECT_LT((r.tip_in_marker_mm - tip).norm(), 1e-6);
+  EXPECT_GT(r.second_axis_spread_deg, 4);
+}
+
 // The real recording (scikit-surgerycore's pivot data: an NDI-type tracker about 2 m away, 1,151 poses). No
 // reference is shipped with it: check that the fit explains the data to the tracker's noise at that range and is
 // stable across halves of it. (Measured: tip [-14.476, 395.143, -7.558] mm, RMS 3.18 mm as a 3-D distance.)

@@ -12,6 +12,33 @@ WorkflowFacts allFacts() {
   return f;
 }
 
+// The drill's calibration commands are taken in any stage and leave it where it is, but never while the tip
+// registers the femur or the guidance is shown (a recalibration then would move the arrow under the surgeon).
+TEST(Workflow, TheDrillIsCalibratedInAnyStageButNotWhileRegisteringOrNavigating) {
+  Workflow w(FemurSource::ir_target);
+  WorkflowFacts facts;
+  for (const char* command : {"pivot", "spin", "calibrated"}) {
+    const CommandReply r = w.handle(command, facts);
+    EXPECT_TRUE(r.accepted) << command;
+    EXPECT_EQ(r.action, std::string(command) == "calibrated" ? "calibrate_drill" : command);
+    EXPECT_EQ(w.stage(), Stage::register_femur);
+  }
+  EXPECT_FALSE(w.handle("pivot now", facts).accepted);
+  facts = allFacts();
+  ASSERT_TRUE(w.handle("register", facts).accepted);
+  CommandReply r = w.handle("pivot", facts);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.message.find("registers the femur"), std::string::npos) << r.message;
+  ASSERT_TRUE(w.handle("next", facts).accepted);
+  ASSERT_TRUE(w.handle("navigate", facts).accepted);
+  r = w.handle("spin", facts);
+  EXPECT_FALSE(r.accepted);
+  EXPECT_NE(r.message.find("'back'"), std::string::npos) << r.message;
+  EXPECT_TRUE(w.navigating());
+  ASSERT_TRUE(w.handle("back", facts).accepted);
+  EXPECT_TRUE(w.handle("pivot", facts).accepted);
+}
+
 TEST(Workflow, TheSeedsSixStagesInOrder) {
   Workflow w;
   WorkflowFacts facts;

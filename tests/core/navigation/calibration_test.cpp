@@ -27,18 +27,27 @@ TEST(DrillCalibration, RoundTripsAndNamesBadFields) {
   c.pivot_rms_mm = 0.4;
   c.pivot_poses = 120;
   c.recording = "rec";
+  EXPECT_THROW(saveDrillCalibration(c, dir / "drill.json"), InvalidInput);  // without the marker's geometry
+  const model::MarkerDefinition cube = model::loadMarker(hipnav::testing::sourceDir() / "resources/tools/drill_cube.json");
+  c.marker_geometry = markerGeometry(cube);
   saveDrillCalibration(c, dir / "drill.json");
   const DrillCalibration back = loadDrillCalibration(dir / "drill.json");
   EXPECT_EQ(back.marker, "cube");
   EXPECT_THAT(back.marker_from_drill, PoseNear(c.marker_from_drill, 1e-12, 1e-12));
   EXPECT_EQ(back.pivot_poses, 120);
   EXPECT_DOUBLE_EQ(back.pivot_rms_mm, 0.4);
+  ASSERT_TRUE(back.marker_geometry);
+  EXPECT_FALSE(geometryMismatch(*back.marker_geometry, markerGeometry(cube))) << "the cube's tags, read back";
+  EXPECT_EQ(back.marker_geometry->points_mm.size(), 4 * cube.tags.size());
 
   struct Bad {
     const char* json;
     const char* field;
   };
-  for (const Bad& bad : {Bad{R"({"version": 2, "marker": "cube", "marker_from_drill": []})", "version"},
+  for (const Bad& bad : {Bad{R"({"version": 3, "marker": "cube", "marker_from_drill": []})", "version"},
+                         Bad{R"({"version": 2, "marker": "cube", "marker_from_drill": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]})", "marker_geometry"},
+                         Bad{R"({"version": 2, "marker": "cube", "marker_geometry": {"kind": "tags", "tag_ids": [1], "points_mm": [[0, 0, 0]]}})", "points_mm"},
+                         Bad{R"({"version": 2, "marker": "cube", "marker_geometry": {"kind": "blob", "points_mm": [[0, 0, 0]]}})", "kind"},
                          Bad{R"({"version": 1, "marker": "", "marker_from_drill": []})", "marker"},
                          Bad{R"({"version": 1, "marker": "cube", "marker_from_drill": [1, 2, 3]})", "marker_from_drill"},
                          Bad{R"({"version": 1, "marker_from_drill": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]})", "marker"}}) {

@@ -39,6 +39,7 @@ SimSession makeSession(double duration_s) {
   DrillCalibration calibration;
   calibration.marker = "ir_target_drill";
   calibration.marker_from_drill = t.world_from_ir_target.at("ir_target_drill").inverse() * t.world_from_drill;
+  calibration.marker_geometry = markerGeometry(*o.drill_target);
   o.drill_calibration = calibration;
   o.touch_fiducials = s.scenario.drill.touch_fiducials;
   const RigCalibration rig = setup::navigationRig(s.source->calibration());

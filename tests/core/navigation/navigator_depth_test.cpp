@@ -90,12 +90,14 @@ class NavigatorDepthTest : public ::testing::Test {
     NavigatorOptions o;
     o.femur_source = guidance::FemurSource::depth_camera;
     o.femur_model = *model_;
+    o.femur_tracker.global.budget_on_thread_cpu = true;  // the same search however loaded the machine is
     o.marker1 = model::loadMarker(sourceDir() / "resources/tools/marker1.json");
     o.marker2 = model::loadMarker(sourceDir() / "resources/tools/marker2.json");
     o.cube = model::loadMarker(sourceDir() / "resources/tools/drill_cube.json");
     // The drill calibrated from the truth (the calibration itself is tested elsewhere).
     const sim::Truth t = room_->truth(15);
     o.drill_calibration = DrillCalibration{"cube", t.world_from_cube.inverse() * t.world_from_drill};
+    o.drill_calibration->marker_geometry = markerGeometry(o.cube);
     return o;
   }
 

@@ -3,6 +3,7 @@
 #include "navigation/navigator.h"
 
 #include <gmock/gmock.h>
+#include <nlohmann/json.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -31,15 +32,15 @@ struct Item {
 };
 
 // The session's frames in time order, as a recording would hold them: head poses (60 Hz), stereo IR (30 Hz) and
-// the operator's voice commands.
+// the operator's voice commands (the drill's calibration, then the touches).
 std::vector<Item> renderSession(sim::OperatingRoom& room, double until_s) {
   std::vector<Item> items;
   std::uint64_t head = 0, stereo = 0, voice = 0;
-  const size_t touches = room.scenario().touch_points_mm.size();
+  const std::vector<sim::OperatingRoom::VoiceCommand> commands = room.voiceCommands();
   for (;;) {
     const double th = static_cast<double>(head) / room.headsetRateHz();
     const double ts = static_cast<double>(stereo) / room.stereoRateHz();
-    const double tv = voice < touches ? room.touchTime(voice) : INFINITY;
+    const double tv = voice < commands.size() ? commands[voice].time_s : INFINITY;
     const double t = std::min({th, ts, tv});
     if (t >= until_s) break;
     if (t == th)
@@ -51,6 +52,8 @@ std::vector<Item> renderSession(sim::OperatingRoom& room, double until_s) {
   }
   return items;
 }
+
+std::string spokenCommand(const sensors::EventRecord& event) { return nlohmann::json::parse(event.json).at("command").get<std::string>(); }
 
 class NavigatorTest : public ::testing::Test {
  protected:
@@ -72,15 +75,20 @@ class NavigatorTest : public ::testing::Test {
     return t.world_from_ir_target.at("ir_target_drill").inverse() * t.world_from_drill;
   }
 
-  static std::unique_ptr<Navigator> makeNavigator(const std::function<void(plan::Plan&)>& edit_plan = {}) {
+  // The drill calibrated from the truth when asked (the figures of a good pivot and spin: a predicted error of
+  // 0.2 mm, 0.2 degrees); otherwise in the session, by the operator's commands.
+  static std::unique_ptr<Navigator> makeNavigator(const std::function<void(plan::Plan&)>& edit_plan = {},
+                                                  bool truth_drill_calibration = false) {
     plan_ = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
     if (edit_plan) edit_plan(plan_);
     NavigatorOptions o;
     o.ir_sensor = IrSensor::stereo;
     o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
     o.drill_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json");
-    // The truth, with the figures of a good pivot and spin calibration (its predicted error: 0.2 mm, 0.2 degrees).
-    o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill(), 0.3, 0.2, 360, 60, 60, ""};
+    if (truth_drill_calibration) {
+      o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill(), 0.3, 0.2, 360, 60, 60, "truth"};
+      o.drill_calibration->marker_geometry = markerGeometry(*o.drill_target);
+    }
     o.touch_fiducials = scenario_->drill.touch_fiducials;
     return std::make_unique<Navigator>(plan_, setup::navigationRig(room_->publishedCalibration()), o);
   }
@@ -92,11 +100,11 @@ class NavigatorTest : public ::testing::Test {
     for (Item item : *session_) {
       if (filter && !filter(item)) continue;
       if (const auto* e = std::get_if<sensors::EventRecord>(item.frame.get())) {
-        nav.command("touch");
-        (void)e;
+        nav.command(spokenCommand(*e));
         continue;
       }
-      for (const auto& done : nav.process(item.stream, item.frame)) check(item, nav.update(hostTime(done.header)));
+      for (const auto& done : nav.process(item.stream, item.frame))
+        if (check) check(item, nav.update(hostTime(done.header)));
       const guidance::Workflow& w = nav.workflow();
       if (w.stage() == guidance::Stage::register_femur && !w.registering()) nav.command("register");
       else if (w.stage() == guidance::Stage::register_femur && nav.facts(nav.latestFrameTime()).femur_registered) nav.command("next");
@@ -310,7 +318,7 @@ TEST_F(NavigatorTest, WithoutTheHeadPoseTheArrowIsGrey) {
 }
 
 TEST_F(NavigatorTest, TouchesOutOfPlaceAreRefusedWithTheReason) {
-  auto nav = makeNavigator();
+  auto nav = makeNavigator({}, true);
   // 'touch' before 'register' is refused by the workflow.
   guidance::CommandReply r = nav->command("touch");
   EXPECT_FALSE(r.accepted);
@@ -326,6 +334,94 @@ TEST_F(NavigatorTest, TouchesOutOfPlaceAreRefusedWithTheReason) {
   EXPECT_NE(r.message.find("moved"), std::string::npos) << r.message;
   EXPECT_FALSE(nav->update(nav->latestFrameTime()).guidance.tracked());
   EXPECT_EQ(nav->update(nav->latestFrameTime()).registration.touched, 0u);
+}
+
+// The seed's stage 6 in the session: the operator pivots the tip in a divot and spins the drill about its bit,
+// saying pivot, spin and calibrated; the fit's tip and axis against the simulator's truth of where the drill's
+// target holds the drill (the tip's position and the bit's direction; the drill frame's turn about its bit is
+// not defined by a calibration).
+TEST_F(NavigatorTest, TheOperatorCalibratesTheDrillInTheSession) {
+  auto nav = makeNavigator();
+  const double calibrated_at = scenario_->drill.prepare_s + scenario_->drill.pivot_s + scenario_->drill.spin_s;
+  EXPECT_FALSE(nav->update({}).drill_calibrated);
+  const guidance::CommandReply early = nav->command("register");
+  EXPECT_FALSE(early.accepted);
+  EXPECT_THAT(early.message, ::testing::HasSubstr("drill is not calibrated"));
+  play(*nav, [&](Item& item) { return item.t_s < calibrated_at + 0.05; }, nullptr);
+  const NavigationUpdate u = nav->update(nav->latestFrameTime());
+  ASSERT_TRUE(u.drill_calibrated) << u.drill_calibration;
+  EXPECT_THAT(u.drill_calibration, ::testing::HasSubstr("in the session"));
+  const Rigid3 fitted = nav->frames().resolve("ir_target_drill", "drill").dst_from_src, truth = targetFromDrill();
+  const double tip_mm = (fitted.translation() - truth.translation()).norm();
+  const Eigen::Vector3d axis = fitted.rotation() * Eigen::Vector3d::UnitZ(), true_axis = truth.rotation() * Eigen::Vector3d::UnitZ();
+  const double axis_deg = std::atan2(axis.cross(true_axis).norm(), axis.dot(true_axis)) * 180 / M_PI;
+  EXPECT_LT(tip_mm, 0.5);
+  EXPECT_LT(axis_deg, 0.5);
+  std::cout << "drill calibrated in the session: tip " << tip_mm << " mm, axis " << axis_deg << " deg from the truth; "
+            << u.drill_calibration << "\n";
+  RecordProperty("tip_error_mm", std::to_string(tip_mm));
+  RecordProperty("axis_error_deg", std::to_string(axis_deg));
+}
+
+// What cannot calibrate is refused with the reason, and the drill stays untracked: commands out of order, a spin
+// that was not seen, a pivot without its cone (the tip would slide unseen along the bit).
+TEST_F(NavigatorTest, ADrillCalibrationThatCannotWorkIsRefusedWithTheReason) {
+  const sim::DrillSpec& d = scenario_->drill;
+  const double spin_at = d.prepare_s + d.pivot_s, calibrated_at = spin_at + d.spin_s;
+  auto nav = makeNavigator();
+  guidance::CommandReply r = nav->command("spin");
+  EXPECT_FALSE(r.accepted);
+  EXPECT_THAT(r.message, ::testing::HasSubstr("say 'pivot' first"));
+  r = nav->command("calibrated");
+  EXPECT_FALSE(r.accepted);
+  EXPECT_THAT(r.message, ::testing::HasSubstr("no drill calibration under way"));
+  // The stereo camera misses the spin.
+  play(*nav, [&](Item& item) { return item.t_s < calibrated_at + 0.05 && !(item.stream == "stereo_ir" && item.t_s > spin_at); }, nullptr);
+  NavigationUpdate u = nav->update(nav->latestFrameTime());
+  EXPECT_FALSE(u.drill_calibrated);
+  EXPECT_THAT(u.drill_calibration, ::testing::HasSubstr("poses while spinning"));
+  const auto said = std::find_if(nav->workflow().log().rbegin(), nav->workflow().log().rend(), [](const auto& e) { return e.command == "calibrated"; });
+  ASSERT_NE(said, nav->workflow().log().rend());
+  EXPECT_FALSE(said->reply.accepted);
+  EXPECT_THAT(said->reply.message, ::testing::HasSubstr("calibrated refused"));
+  // It misses the pivot's cone: only the spin about the bit is seen.
+  auto spun_only = makeNavigator();
+  play(*spun_only, [&](Item& item) { return item.t_s < calibrated_at + 0.05 && !(item.stream == "stereo_ir" && item.t_s > d.prepare_s + 0.1 && item.t_s < spin_at); }, nullptr);
+  u = spun_only->update(spun_only->latestFrameTime());
+  EXPECT_FALSE(u.drill_calibrated);
+  EXPECT_THAT(u.drill_calibration, ::testing::HasSubstr("one line only"));
+  EXPECT_FALSE(spun_only->frames().resolve("ir_target_drill", "drill").ok());
+}
+
+// A calibration file made with another marker (a sphere moved by a millimetre, or a file of version 1 that does
+// not say) is refused when the navigation starts, naming why.
+TEST_F(NavigatorTest, ADrillCalibrationMadeWithAnotherMarkerIsRefused) {
+  const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+  NavigatorOptions o;
+  o.femur_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_femur.json");
+  o.drill_target = model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json");
+  o.touch_fiducials = scenario_->drill.touch_fiducials;
+  model::IrTargetDefinition other = *o.drill_target;
+  other.spheres_mm[2].x() += 1.0;
+  o.drill_calibration = DrillCalibration{"ir_target_drill", targetFromDrill()};
+  o.drill_calibration->marker_geometry = markerGeometry(other);
+  const navigation::RigCalibration rig = setup::navigationRig(room_->publishedCalibration());
+  try {
+    Navigator refused(plan, rig, o);
+    ADD_FAILURE() << "a calibration made with another sphere layout was accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("made with another 'ir_target_drill' marker"));
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("point 2 is 1.0"));
+  }
+  o.drill_calibration->marker_geometry.reset();  // version 1
+  try {
+    Navigator refused(plan, rig, o);
+    ADD_FAILURE() << "a calibration that does not say its marker's geometry was accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("version 1 file"));
+  }
+  o.drill_calibration->marker_geometry = markerGeometry(*o.drill_target);
+  EXPECT_NO_THROW(Navigator(plan, rig, o));
 }
 
 // Malformed frames of every kind set a status; none throws out of process().
@@ -403,7 +499,8 @@ TEST(Navigator, RefusesOptionsThatCannotWork) {
   EXPECT_THROW(Navigator(plan, {}, depth), InvalidInput);
   NavigatorOptions wrong = o;
   wrong.drill_calibration = DrillCalibration{"ir_target_drill", {}};
-  EXPECT_THROW(Navigator(plan, {}, wrong), InvalidInput);
+  wrong.drill_calibration->marker_geometry = markerGeometry(o.cube);
+  EXPECT_THROW(Navigator(plan, {}, wrong), InvalidInput);  // the drill is tracked by the cube
   NavigatorOptions missing = o;
   missing.touch_fiducials = {"F01", "F99", "F03"};
   EXPECT_THROW(Navigator(plan, {}, missing), InvalidInput);

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <future>
 
+#include "navigation/calibration.h"
 #include "plan/plan.h"
 #include "setup/live_setup.h"
 #include "sim/operating_room.h"
@@ -72,6 +73,17 @@ TEST(OcclusionAvoidance, TheArmMovesTheCameraToAFreeViewAndTrackingResumes) {
   // Lockstep: the simulated world waits for the workstation, so the arm's response is measured in simulated time
   // whatever the machine's load (a live run under load once took 4.4 s of simulated time for the free view).
   request.lockstep = true;
+  // The drill calibrated from the truth (its calibration is tested elsewhere; this scenario's drill is not pivoted).
+  hipnav::testing::TempDir drill_dir_;
+  {
+    const sim::Scenario scenario = sim::loadScenario(request.source, sourceDir() / "resources").scenario;
+    const sim::Truth t = sim::OperatingRoom(scenario).truth(10);
+    navigation::DrillCalibration c{"cube", t.world_from_cube.inverse() * t.world_from_drill};
+    c.marker_geometry = navigation::markerGeometry(scenario.drill.cube);
+    c.recording = "the simulator's truth";
+    request.drill_calibration = drill_dir_ / "drill.json";
+    navigation::saveDrillCalibration(c, request.drill_calibration);
+  }
   setup::OpenedSession opened = setup::openSession(request, loaded.plan);
   ASSERT_EQ(opened.femur_source, guidance::FemurSource::depth_camera);
   LiveSession& session = *opened.session;
@@ -90,7 +102,7 @@ TEST(OcclusionAvoidance, TheArmMovesTheCameraToAFreeViewAndTrackingResumes) {
   const bool in_time = seen_enough.get_future().wait_for(std::chrono::minutes(10)) == std::future_status::ready;
   session.stop();
   for (const LogLine& line : session.takeLog())
-    if (line.text.rfind("robot:", 0) == 0) std::cout << line.session_s << " s " << line.text << '\n';
+    if (line.text.rfind("robot:", 0) != 0 || line.text.find("free view") == std::string::npos) std::cout << line.session_s << " s " << line.text << '\n';
   ASSERT_TRUE(in_time) << "the session did not reach 15.5 s of simulated time in 10 minutes";
   ASSERT_EQ(session.source().failureMessage(), "");
   const std::optional<double>&blocked_at = run.blocked_at, &free_at = run.free_at, &resumed_at = run.resumed_at;

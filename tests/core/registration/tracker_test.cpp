@@ -47,6 +47,19 @@ struct GlobalCase {
   double max_turn_deg;
   int min_found;
 };
+// The search's time budget on this thread's CPU time: what these tests find must not depend on how loaded the
+// machine is (the wall-clock budget is OutOfTimeRefusesInsteadOfGuessing's, and the benchmarks').
+GlobalOptions loadIndependent() {
+  GlobalOptions o;
+  o.budget_on_thread_cpu = true;
+  return o;
+}
+TrackerOptions loadIndependentTracker() {
+  TrackerOptions o;
+  o.global = loadIndependent();
+  return o;
+}
+
 class GlobalRegistrationFrom : public ::testing::TestWithParam<GlobalCase> {};
 
 TEST_P(GlobalRegistrationFrom, RandomPosesFindsTheFemurAndNeverAcceptsAWrongPose) {
@@ -56,7 +69,7 @@ TEST_P(GlobalRegistrationFrom, RandomPosesFindsTheFemurAndNeverAcceptsAWrongPose
   double time_sum = 0, time_max = 0;
   for (std::uint64_t k = 1; k <= 100; ++k) {
     const geometry::Rigid3 truth = camFromFemur(room.truth(double(k)));
-    const GlobalResult g = registerGlobally(cropToRoi(room.renderDepth(k), kRoi, 2), *demoFemur().model);
+    const GlobalResult g = registerGlobally(cropToRoi(room.renderDepth(k), kRoi, 2), *demoFemur().model, loadIndependent());
     const double tre = treAtEntry(g.cam_from_femur, truth);
     if (g.success && tre < 2.0) ++found;
     if (g.success && tre >= 2.0) ++wrong_accepted;
@@ -98,7 +111,7 @@ TEST_P(FemurTrackerAt, TracksAMovingFemurWithinHalfAMillimetreAndHalfADegree) {
   s.duration_s = 6;
   s.depth_camera.distance_mm = GetParam();
   sim::OperatingRoom room(s);
-  FemurTracker tracker(demoFemur().model, RoiSphere{{0, 0, GetParam()}, testing::kRoiRadiusMm});
+  FemurTracker tracker(demoFemur().model, RoiSphere{{0, 0, GetParam()}, testing::kRoiRadiusMm}, loadIndependentTracker());
   double tre_sum = 0, rot_sum = 0, tre_max = 0;
   int valid = 0;
   const int frames = 180;
@@ -131,7 +144,7 @@ INSTANTIATE_TEST_SUITE_P(Distances, FemurTrackerAt, ::testing::Values(500.0, 700
 TEST(FemurTracker, DetectsLossAndRecoversByItself) {
   sim::Scenario s = depthScenario();
   sim::OperatingRoom room(s);
-  FemurTracker tracker(demoFemur().model, kRoi);
+  FemurTracker tracker(demoFemur().model, kRoi, loadIndependentTracker());
   ASSERT_TRUE(tracker.update(room.renderDepth(0)).pose_valid);
   ASSERT_TRUE(tracker.update(room.renderDepth(1)).pose_valid);
   // A frame from another pose: the femur turned 40 deg about its head. The warm start cannot explain it.
@@ -166,7 +179,7 @@ TEST(FemurTracker, ReportsAHandInTheConeAndNeverAWrongPose) {
   hand.duration_s = 4.0;
   s.occluders = {hand};
   sim::OperatingRoom room(s);
-  FemurTracker tracker(demoFemur().model, kRoi);
+  FemurTracker tracker(demoFemur().model, kRoi, loadIndependentTracker());
   int blocked_frames = 0, reported = 0, false_alarms = 0, wrong = 0;
   double max_occluded = 0;
   for (std::uint64_t k = 0; k < 180; ++k) {

@@ -102,5 +102,39 @@ TEST(SimSource, StreamsFollowTheScenario) {
   EXPECT_THROW(source.frameTime("depth", 0), InvalidInput);
 }
 
+// The operator's voice: the drill's calibration as the pivot and the spin start and the spin ends, then a touch in
+// the middle of each rest on a fiducial; every command once, in time order, at the stream's frame times.
+TEST(SimSource, TheOperatorSaysTheDrillCalibrationThenTheTouches) {
+  const LoadedScenario loaded = loadScenario(hipnav::testing::sourceDir() / "resources/scenarios/navigate-ir.json",
+                                             hipnav::testing::sourceDir() / "resources");
+  const Scenario& s = loaded.scenario;
+  SimSource source(s, {.realtime = false, .duration_s = 0});
+  OperatingRoom room(s);
+  const std::vector<OperatingRoom::VoiceCommand> voice = room.voiceCommands();
+  std::vector<std::string> said;
+  for (const auto& v : voice) said.push_back(v.command);
+  EXPECT_EQ(said, (std::vector<std::string>{"pivot", "spin", "calibrated", "touch", "touch", "touch", "touch"}));
+  const double spin_at = s.drill.prepare_s + s.drill.pivot_s, end = spin_at + s.drill.spin_s;
+  EXPECT_DOUBLE_EQ(voice[0].time_s, s.drill.prepare_s);
+  EXPECT_DOUBLE_EQ(voice[1].time_s, spin_at);
+  EXPECT_GT(voice[2].time_s, end - 0.2);
+  EXPECT_LT(voice[2].time_s, end);
+  EXPECT_EQ(room.truth(voice[2].time_s).drill_phase, "spin");  // still in the divot
+  for (std::size_t i = 0; i < voice.size(); ++i) {
+    EXPECT_DOUBLE_EQ(source.frameTime("voice", i), voice[i].time_s);
+    const sensors::EventRecord e = room.renderVoice(i);
+    EXPECT_EQ(e.header.device_time_ns, static_cast<std::int64_t>(voice[i].time_s * 1e9));
+    EXPECT_NE(e.json.find("\"" + voice[i].command + "\""), std::string::npos) << e.json;
+  }
+  for (std::size_t i = 3; i < voice.size(); ++i) EXPECT_EQ(room.truth(voice[i].time_s).drill_phase, "touch");
+  EXPECT_THROW(room.renderVoice(voice.size()), InvalidInput);
+  // Without a pivot and a spin the drill is not calibrated in the session: touches only, or no voice at all.
+  Scenario plain = s;
+  plain.drill.spin_s = 0;
+  said.clear();
+  for (const auto& v : OperatingRoom(plain).voiceCommands()) said.push_back(v.command);
+  EXPECT_EQ(said, (std::vector<std::string>(4, "touch")));
+}
+
 }  // namespace
 }  // namespace hipnav::sim
