@@ -20,6 +20,8 @@ packages=(
   openigtlink-examples
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev xvfb xauth
+  # the registration benchmark's Open3D baseline
+  libopen3d-dev
 )
 
 missing=()

@@ -23,8 +23,13 @@ target_compile_definitions(fiducial_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SO
 hipnav_add_benchmark(guidance hipnav::guidance)
 hipnav_add_benchmark(evaluation hipnav::evaluation)
 target_compile_definitions(evaluation_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
-# pcl::IterativeClosestPoint as the baseline of our tracking step (benchmark only).
+# PCL's and Open3D's ICPs as the baselines of our tracking step (benchmark only; Open3D's headers only in
+# open3d_icp.cpp).
+find_package(Open3D REQUIRED)  # Debian 12: 0.16.1 (its config accepts only its exact version)
+find_package(OpenMP REQUIRED)
 hipnav_add_benchmark(registration hipnav::registration hipnav::sim hipnav::plan ${PCL_REGISTRATION_LIBRARIES} ${PCL_COMMON_LIBRARIES})
+target_sources(registration_bench PRIVATE open3d_icp.cpp)
+target_link_libraries(registration_bench PRIVATE Open3D::Open3D OpenMP::OpenMP_CXX)
 target_include_directories(registration_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(registration_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}" ${PCL_DEFINITIONS})
 target_compile_options(registration_bench PRIVATE -Wno-array-bounds)

@@ -1,17 +1,23 @@
 // The markerless tracking step on 640x480 simulated depth of the real femur (ROI crop + downsample + table removal
-// + point-to-plane ICP, warm-started from the previous frame's pose), against pcl::IterativeClosestPoint set up for
-// the same job (same points, same model surface, same guess, its k-d tree built once). Counters: the target
-// registration error at the plan's entry (mm) against the simulator's truth. And the global registration (no
-// initial pose) on 100 femur poses within 45 deg and in uniformly random orientations: time per pose (mean, median,
-// slowest), success and wrong poses accepted.
+// + point-to-plane ICP, warm-started from the previous frame's pose), against the libraries' ICPs set up for the
+// same job: the same scene points, the same model points and normals, the same guess, the same correspondence
+// distance and stopping rule, each library's k-d tree of the model built once (and Open3D's one-call API as shipped,
+// its tree built per call), all on one thread: pcl::IterativeClosestPointWithNormals (point-to-plane),
+// pcl::IterativeClosestPoint (point-to-point), Open3D's point-to-plane estimation. Counters: the target
+// registration error at the plan's entry (mm) against the simulator's truth and the mean iterations per step. And
+// the global registration (no initial pose) on 100 femur poses within 45 deg and in uniformly random orientations:
+// time per pose (mean, median, slowest), success and wrong poses accepted.
 #include <benchmark/benchmark.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <random>
+#include <type_traits>
 
+#include "open3d_icp.h"
 #include "plan/femur_anatomy.h"
 #include "plan/plan.h"
 #include "core/registration/random_poses.h"
@@ -63,56 +69,132 @@ const Fixture& fixture() {
   return f;
 }
 
-void BM_TrackingStep(benchmark::State& state) {
+// One tracking step per iteration over the 30 frames, each warm-started from our tracker's pose of the frame before
+// (the same guess for every method). Counters: the mean TRE at the entry (mm) and the mean iterations per step.
+struct StepResult {
+  geometry::Rigid3 cam_from_femur;
+  int iterations = 0;
+};
+template <class Align>
+void runTrackingSteps(benchmark::State& state, Align&& align) {
   const Fixture& f = fixture();
   std::size_t k = 1;
-  double tre_sum = 0;
+  double tre_sum = 0, iteration_sum = 0;
   int n = 0;
   for (auto _ : state) {
     const auto points = withoutPlane(cropToRoi(f.frames[k], kRoi, 2), f.table, 4.0);
-    const IcpResult r = alignSurface(points, f.model->surface(), f.tracked[k - 1], warmStartIcp());
+    const StepResult r = align(points, f.tracked[k - 1]);
     benchmark::DoNotOptimize(r);
     state.PauseTiming();
     tre_sum += f.tre(r.cam_from_femur, k);
+    iteration_sum += r.iterations;
     ++n;
     k = k % (f.frames.size() - 1) + 1;
     state.ResumeTiming();
   }
   state.counters["tre_mm"] = tre_sum / n;
+  state.counters["iterations"] = iteration_sum / n;
+}
+
+// The stopping rule every method below shares: at most 30 iterations, converged when the pose increment is under
+// 1e-3 mm and 1e-5 rad; correspondences within 5 mm (ours in production then shrinks it to 3 x RMS, >= 3 mm).
+const bench::BaselineStoppingRule kRule;
+
+void BM_TrackingStep(benchmark::State& state) {
+  runTrackingSteps(state, [](const std::vector<Eigen::Vector3f>& points, const geometry::Rigid3& guess) {
+    const IcpResult r = alignSurface(points, fixture().model->surface(), guess, warmStartIcp());
+    return StepResult{r.cam_from_femur, r.iterations};
+  });
 }
 BENCHMARK(BM_TrackingStep)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
-void BM_PclIcpStep(benchmark::State& state) {
-  const Fixture& f = fixture();
-  pcl::PointCloud<pcl::PointXYZ>::Ptr target(new pcl::PointCloud<pcl::PointXYZ>);
-  for (const auto& p : f.model->surface().points) target->push_back({p.x(), p.y(), p.z()});
-  pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
-  icp.setInputTarget(target);  // its k-d tree, built once
-  icp.setMaxCorrespondenceDistance(5.0);
-  icp.setMaximumIterations(30);
-  icp.setTransformationEpsilon(1e-8);
-  icp.setEuclideanFitnessEpsilon(1e-6);
-  std::size_t k = 1;
-  double tre_sum = 0;
-  int n = 0;
-  for (auto _ : state) {
-    const auto points = withoutPlane(cropToRoi(f.frames[k], kRoi, 2), f.table, 4.0);
-    pcl::PointCloud<pcl::PointXYZ>::Ptr source(new pcl::PointCloud<pcl::PointXYZ>);
-    for (const auto& p : points) source->push_back({p.x(), p.y(), p.z()});
-    icp.setInputSource(source);
-    pcl::PointCloud<pcl::PointXYZ> aligned;
-    icp.align(aligned, f.tracked[k - 1].inverse().matrix().cast<float>());  // femur_from_cam: the scene onto the model
-    benchmark::DoNotOptimize(aligned);
-    state.PauseTiming();
-    const geometry::Rigid3 femur_from_cam = geometry::Rigid3::fromMatrix(icp.getFinalTransformation().cast<double>(), 1e-3);
-    tre_sum += f.tre(femur_from_cam.inverse(), k);
-    ++n;
-    k = k % (f.frames.size() - 1) + 1;
-    state.ResumeTiming();
-  }
-  state.counters["tre_mm"] = tre_sum / n;
+// Ours with the baselines' fixed 5 mm correspondence distance.
+void BM_TrackingStepFixedDistance(benchmark::State& state) {
+  IcpOptions o = warmStartIcp();
+  o.max_correspondence_mm = o.min_correspondence_mm = kRule.max_correspondence_mm;
+  runTrackingSteps(state, [&o](const std::vector<Eigen::Vector3f>& points, const geometry::Rigid3& guess) {
+    const IcpResult r = alignSurface(points, fixture().model->surface(), guess, o);
+    return StepResult{r.cam_from_femur, r.iterations};
+  });
 }
-BENCHMARK(BM_PclIcpStep)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_TrackingStepFixedDistance)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+// PCL's ICP exposes its iteration count only to subclasses.
+template <class Icp>
+struct CountingIcp : Icp {
+  int iterations() const { return this->nr_iterations_; }
+};
+
+// pcl::IterativeClosestPoint* set to the shared rule: its k-d tree of the model built once; the increment's squared
+// translation and rotation cosine as its transformation epsilons; its MSE rules (ours has none) off.
+template <class Point, class Icp>
+void runPclTrackingSteps(benchmark::State& state, Icp& icp) {
+  const SurfaceModel& surface = fixture().model->surface();
+  typename pcl::PointCloud<Point>::Ptr target(new pcl::PointCloud<Point>);
+  for (std::size_t i = 0; i < surface.points.size(); ++i) {
+    Point p;
+    p.getVector3fMap() = surface.points[i];
+    if constexpr (std::is_same_v<Point, pcl::PointNormal>) p.getNormalVector3fMap() = surface.normals[i];
+    target->push_back(p);
+  }
+  icp.setInputTarget(target);
+  icp.setMaxCorrespondenceDistance(kRule.max_correspondence_mm);
+  icp.setMaximumIterations(kRule.max_iterations);
+  icp.setTransformationEpsilon(kRule.converged_translation_mm * kRule.converged_translation_mm);
+  icp.setTransformationRotationEpsilon(std::cos(kRule.converged_rotation_rad));
+  icp.setEuclideanFitnessEpsilon(-1);
+  icp.getConvergeCriteria()->setAbsoluteMSE(-1);
+  runTrackingSteps(state, [&icp](const std::vector<Eigen::Vector3f>& points, const geometry::Rigid3& guess) {
+    typename pcl::PointCloud<Point>::Ptr source(new pcl::PointCloud<Point>);
+    for (const Eigen::Vector3f& q : points) {
+      Point p;
+      p.getVector3fMap() = q;
+      source->push_back(p);
+    }
+    icp.setInputSource(source);
+    pcl::PointCloud<Point> aligned;
+    icp.align(aligned, guess.inverse().matrix().cast<float>());  // femur_from_cam: the scene onto the model
+    const auto femur_from_cam = geometry::Rigid3::fromMatrix(icp.getFinalTransformation().template cast<double>(), 1e-3);
+    return StepResult{femur_from_cam.inverse(), icp.iterations()};
+  });
+}
+
+void BM_PclIcpPointToPlane(benchmark::State& state) {
+  CountingIcp<pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal>> icp;
+  runPclTrackingSteps<pcl::PointNormal>(state, icp);
+}
+BENCHMARK(BM_PclIcpPointToPlane)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+void BM_PclIcpPointToPoint(benchmark::State& state) {
+  CountingIcp<pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ>> icp;
+  runPclTrackingSteps<pcl::PointXYZ>(state, icp);
+}
+BENCHMARK(BM_PclIcpPointToPoint)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+const bench::Open3dIcp& open3dIcp() {
+  static const bench::Open3dIcp icp(fixture().model->surface().points, fixture().model->surface().normals);
+  return icp;
+}
+
+// Open3D's point-to-plane estimation with the Huber kernel we use, on its k-d tree built once, the shared rule.
+void BM_Open3dIcpPointToPlane(benchmark::State& state) {
+  bench::useOneOpenMpThread();
+  runTrackingSteps(state, [](const std::vector<Eigen::Vector3f>& points, const geometry::Rigid3& guess) {
+    const bench::BaselineIcpResult r = open3dIcp().alignSameRule(points, guess.inverse().matrix(), kRule);
+    return StepResult{geometry::Rigid3::fromMatrix(r.femur_from_cam, 1e-3).inverse(), r.iterations};
+  });
+}
+BENCHMARK(BM_Open3dIcpPointToPlane)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+// Open3D's RegistrationICP as a user calls it: its k-d tree built in every call, its own stopping rule.
+void BM_Open3dRegistrationIcp(benchmark::State& state) {
+  bench::useOneOpenMpThread();
+  runTrackingSteps(state, [](const std::vector<Eigen::Vector3f>& points, const geometry::Rigid3& guess) {
+    const bench::BaselineIcpResult r = open3dIcp().alignOneCall(points, guess.inverse().matrix(), kRule);
+    return StepResult{geometry::Rigid3::fromMatrix(r.femur_from_cam, 1e-3).inverse(), r.iterations};
+  });
+}
+BENCHMARK(BM_Open3dRegistrationIcp)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
 // Global registration (no initial pose) on the 100 femur poses of tracker_test.cpp (core/registration/random_poses.h:
 // turned about the head, on or above the table), within 45 deg of the working view (argument 45) and in uniformly

@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "geometry/frame_graph.h"
+#include "plan/plan.h"
 #include "sim/operating_room.h"
 #include "support/pose_matchers.h"
 #include "support/temp_dir.h"
@@ -26,32 +29,57 @@ sim::Scenario scenario() {
 
 Rigid3 between(const Rigid3& world_from_a, const Rigid3& world_from_b) { return world_from_a.inverse() * world_from_b; }
 
-TEST(FrameChain, EachEquationReproducesTheTruth) {
+// A point in the headset's pv camera image (ideal pinhole, pixels) from the camera's pose in the frame of the point.
+Eigen::Vector2d pixelOf(const sensors::PinholeIntrinsics& k, const Rigid3& pv_from_frame, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d c = pv_from_frame * p;
+  return {k.fx * c.x() / c.z() + k.cx, k.fy * c.y() / c.z() + k.cy};
+}
+
+// The arrow where the headset's camera sees the truth: the planned entry (on the femur) and the drill tip, chained
+// from marker poses detected in the rendered pv and cam_rgb frames with the rig calibration on file, projected into
+// the pv image through the calibration on file; against the true entry and tip projected with the simulator's true
+// pv pose and intrinsics (which no equation under test computes). In pixels, as the wearer sees the overlay, and as
+// mm across the line of sight at the point's distance: a chain with an inverted, missing or swapped link (cam_rgb
+// for cam, the cube's offset, holo_from_pv) is off by tens of mm.
+TEST(FrameChain, TheArrowLandsWhereTheHeadsetCameraSeesTheTruth) {
   const sim::Scenario s = scenario();
   sim::OperatingRoom room(s);
-  const sim::RigCalibration& calibration = room.trueCalibration();
-  for (double t : {0.5, 3.0, 9.0}) {
+  const sim::RigCalibration& on_file = room.publishedCalibration();
+  const sim::RigCalibration& truth_rig = room.trueCalibration();
+  tracking::fiducial::AprilTagDetectorOptions options;
+  options.quad_decimate = 1;
+  tracking::fiducial::AprilTagDetector detector(options);
+  auto detect = [&](const sensors::ColorFrame& frame, const model::MarkerDefinition& marker) {
+    const auto pose = tracking::fiducial::estimateMarkerPose(detector.detect(frame.rgb), marker, frame.intrinsics);
+    EXPECT_EQ(pose.status, tracking::fiducial::MarkerStatus::ok) << marker.name << ": " << pose.reason;
+    return pose.cam_from_marker;
+  };
+  const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
+  for (const std::uint64_t sequence : {240u, 270u, 300u}) {  // the headset looks at the site, the drill near the entry
+    const double t = static_cast<double>(sequence) / room.pvRateHz();
     const sim::Truth truth = room.truth(t);
-    const Rigid3 holo_from_femur = between(truth.world_from_holo, truth.world_from_femur);
-    // (1)
-    EXPECT_THAT(holoFromTargetViaMarker1(between(truth.world_from_holo, truth.world_from_marker1),
-                                         between(truth.world_from_cam, truth.world_from_marker1),
-                                         between(truth.world_from_cam, truth.world_from_femur)),
-                PoseNear(holo_from_femur, 1e-9, 1e-9));
-    // (4) with the robot's reported flange pose and the hand-eye calibration.
-    const auto robot = room.renderRobot(static_cast<std::uint64_t>(t * room.robotRateHz()));
-    const Rigid3 cam_from_base = (robot.base_from_ee * s.robot.ee_from_cam).inverse();
-    EXPECT_THAT(camFromHoloViaMarker2(cam_from_base, calibration.base_from_marker2,
-                                      between(truth.world_from_holo, truth.world_from_marker2)),
-                PoseNear(between(truth.world_from_cam, truth.world_from_holo), 1e-9, 1e-6));
-    // (5)
-    EXPECT_THAT(holoFromDrill(between(truth.world_from_holo, truth.world_from_cube), s.drill.drill_from_cube.inverse()),
-                PoseNear(between(truth.world_from_holo, truth.world_from_drill), 1e-9, 1e-9));
-    // The IR target path.
-    const Rigid3 world_from_target = truth.world_from_ir_target.at("ir_target_femur");
-    EXPECT_THAT(holoFromFemurViaIrTarget(calibration.holo_from_tof, between(truth.world_from_tof, world_from_target),
-                                         between(world_from_target, truth.world_from_femur)),
-                PoseNear(holo_from_femur, 1e-9, 1e-9));
+    const sensors::ColorFrame pv = room.renderPv(sequence);
+    const sensors::PinholeIntrinsics& k = pv.intrinsics;
+    const Rigid3 true_pv_from_world = (truth.world_from_holo * truth_rig.holo_from_pv).inverse();
+    const Rigid3 cam_from_marker1 =
+        on_file.cam_from_cam_rgb * detect(room.renderColor(static_cast<std::uint64_t>(t * room.colorRateHz())), s.marker1.definition);
+    const Rigid3 holo_from_femur = holoFromTargetViaMarker1(on_file.holo_from_pv * detect(pv, s.marker1.definition), cam_from_marker1,
+                                                            between(truth.world_from_cam, truth.world_from_femur));
+    const Rigid3 holo_from_drill = holoFromDrill(on_file.holo_from_pv * detect(pv, s.drill.cube), s.drill.drill_from_cube.inverse());
+    struct Point {
+      const char* name;
+      Eigen::Vector3d world, holo;
+    };
+    for (const Point& p : {Point{"entry", truth.world_from_femur * plan.entry_mm, holo_from_femur * plan.entry_mm},
+                           Point{"drill tip", truth.world_from_drill.translation(), holo_from_drill.translation()}}) {
+      const Eigen::Vector2d seen = pixelOf(k, true_pv_from_world, p.world);
+      const Eigen::Vector2d drawn = pixelOf(k, on_file.holo_from_pv.inverse(), p.holo);
+      const double distance_mm = (true_pv_from_world * p.world).z();
+      const double across_mm = (drawn - seen).norm() * distance_mm / k.fx;
+      std::printf("t %.1f s, %s: %.2f px (%.3f mm across the line of sight at %.0f mm)\n", t, p.name, (drawn - seen).norm(),
+                  across_mm, distance_mm);
+      EXPECT_LT(across_mm, 1.0) << p.name << " at " << t << " s";
+    }
   }
 }
 

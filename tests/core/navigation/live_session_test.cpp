@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
+#include <cstdio>
 #include <thread>
 
 #include "base/error.h"
@@ -87,24 +89,53 @@ TEST(LiveSession, OperatedAutomaticallyItRegistersNavigatesAndThenTurnsNotTracke
   EXPECT_FALSE(after_command.femurFromDrill());
 }
 
-TEST(LiveSession, WhileNavigatingTheSnapshotCarriesTheDrillInTheFemurFrame) {
+double simulatedSeconds(TimePoint t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
+
+// What the snapshot carries against the simulator's truth at the instants of the frames behind each pose (offline,
+// host time = simulated time): the drill in the femur frame (both targets seen by the same stereo pair: the
+// trackers' and the drill calibration's error) and the planned entry in the anchor frame the hologram is drawn in
+// (the whole IR chain: target, stereo pair, holo_from_stereo on file, the headset's pose). A chain with a wrong or
+// inverted link is off by tens of mm.
+TEST(LiveSession, WhileNavigatingTheSnapshotCarriesThePosesTheTruthHas) {
   SimSession s = makeSession(24);
+  const sim::SimSource& source = *s.source;
+  const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
   LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000, .frame_clock = true});
+  int compared = 0;
+  double worst_mm = 0, worst_deg = 0, sum_mm = 0, entry_sum_mm = 0, entry_worst_mm = 0;
+  bool carried = true;
+  // Every refreshed state, on the worker thread, in the frames' clock: what the test sees does not depend on load.
+  session.setRefreshHook([&](const SessionSnapshot& snap) {
+    if (!snap.update.navigating || !snap.update.guidance.tracked()) return;
+    carried = carried && snap.femurFromDrill() && snap.anchor_from_femur && snap.pose_oldest.count("drill") &&
+              snap.pose_oldest.count("femur") && snap.rates.size() >= 2;
+    if (!carried) return;
+    const sim::Truth at_femur = source.truth(simulatedSeconds(snap.pose_oldest.at("femur")));
+    const sim::Truth at_drill = source.truth(simulatedSeconds(snap.pose_oldest.at("drill")));
+    const geometry::Rigid3 truth = at_femur.world_from_femur.inverse() * at_drill.world_from_drill;
+    const double drill_mm = geometry::translationDistance(*snap.femurFromDrill(), truth);
+    sum_mm += drill_mm;
+    worst_mm = std::max(worst_mm, drill_mm);
+    worst_deg = std::max(worst_deg, geometry::rotationDistance(*snap.femurFromDrill(), truth) * 180 / M_PI);
+    const Eigen::Vector3d true_entry = at_femur.world_from_anchor.inverse() * at_femur.world_from_femur * plan.entry_mm;
+    const double entry_mm = (*snap.anchor_from_femur * plan.entry_mm - true_entry).norm();
+    entry_sum_mm += entry_mm;
+    entry_worst_mm = std::max(entry_worst_mm, entry_mm);
+    ++compared;
+  });
   session.start();
-  bool seen = false;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
-  while (!session.finished() && !seen && std::chrono::steady_clock::now() < deadline) {
-    const SessionSnapshot snap = session.snapshot();
-    if (snap.update.navigating && snap.update.guidance.tracked()) {
-      ASSERT_TRUE(snap.femurFromDrill());
-      // The errors the guidance reports are those of the pose the snapshot carries.
-      const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
-      EXPECT_GE(snap.rates.size(), 2u);
-      seen = (snap.femurFromDrill()->translation() - plan.entry_mm).norm() < 500;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  EXPECT_TRUE(seen);
+  waitFinished(session);
+  EXPECT_TRUE(carried) << "a tracked state without the drill in the femur frame, the femur in the anchor or their stamps";
+  ASSERT_GT(compared, 10);
+  std::printf("over %d snapshots: the drill tip in the femur frame %.3f mm mean, %.3f mm and %.3f deg worst; the entry in "
+              "the anchor %.3f mm mean, %.3f mm worst\n", compared, sum_mm / compared, worst_mm, worst_deg, entry_sum_mm / compared,
+              entry_worst_mm);
+  // The drill target's rotation error (0.2-0.3 deg) reaches the tip 234 mm away: within the guidance's 3 mm.
+  EXPECT_LT(sum_mm / compared, 1.0);
+  EXPECT_LT(worst_mm, 3.0);
+  EXPECT_LT(worst_deg, 1.0);
+  EXPECT_LT(entry_sum_mm / compared, 1.0) << "the IR path's target at the entry";
+  EXPECT_LT(entry_worst_mm, 2.0);
 }
 
 // A snapshot is judged again when it is read, not only when the worker refreshed it: with a stepped clock and a

@@ -125,8 +125,14 @@ TEST(OcclusionAvoidance, TheArmMovesTheCameraToAFreeViewAndTrackingResumes) {
   std::sort(entry_error_after_mm.begin(), entry_error_after_mm.end());
   std::cout << "after recovery, from the moved camera: registration error at the entry " << mean << " mm mean over "
             << registration_error_after_mm.size() << " frames; the anchored femur "
-            << (entry_error_after_mm.empty() ? 0.0 : entry_error_after_mm[entry_error_after_mm.size() / 2]) << " mm median\n";
+            << (entry_error_after_mm.empty() ? 0.0 : entry_error_after_mm[entry_error_after_mm.size() / 2]) << " mm median, "
+            << (entry_error_after_mm.empty() ? 0.0 : entry_error_after_mm.back()) << " mm worst\n";
   EXPECT_LT(mean, 0.5) << "the registration issue's bound";
+  // The femur in the anchor from the moved camera: the registration, the arm's reported pose, the hand-eye
+  // calibration on file and the marker1 link, against the truth; a wrong link in that chain is off by far more.
+  ASSERT_GT(entry_error_after_mm.size(), 20u);
+  EXPECT_LT(entry_error_after_mm[entry_error_after_mm.size() / 2], 1.5) << "the depth path's target at the entry";
+  EXPECT_LT(entry_error_after_mm.back(), 3.0);
 }
 
 // The control experiment: the same hand in front of a still camera blocks the view for longer than the 2 s the
