@@ -29,6 +29,20 @@ sim::Scenario scenario() {
 
 Rigid3 between(const Rigid3& world_from_a, const Rigid3& world_from_b) { return world_from_a.inverse() * world_from_b; }
 
+// A marker's pose in a rendered frame, detected at full resolution; a frame where it is not ok fails the test.
+struct MarkerDetector {
+  tracking::fiducial::AprilTagDetector detector{[] {
+    tracking::fiducial::AprilTagDetectorOptions options;
+    options.quad_decimate = 1;
+    return options;
+  }()};
+  Rigid3 operator()(const sensors::ColorFrame& frame, const model::MarkerDefinition& marker) {
+    const auto pose = tracking::fiducial::estimateMarkerPose(detector.detect(frame.rgb), marker, frame.intrinsics);
+    EXPECT_EQ(pose.status, tracking::fiducial::MarkerStatus::ok) << marker.name << ": " << pose.reason;
+    return pose.cam_from_marker;
+  }
+};
+
 // A point in the headset's pv camera image (ideal pinhole, pixels) from the camera's pose in the frame of the point.
 Eigen::Vector2d pixelOf(const sensors::PinholeIntrinsics& k, const Rigid3& pv_from_frame, const Eigen::Vector3d& p) {
   const Eigen::Vector3d c = pv_from_frame * p;
@@ -46,14 +60,7 @@ TEST(FrameChain, TheArrowLandsWhereTheHeadsetCameraSeesTheTruth) {
   sim::OperatingRoom room(s);
   const sim::RigCalibration& on_file = room.publishedCalibration();
   const sim::RigCalibration& truth_rig = room.trueCalibration();
-  tracking::fiducial::AprilTagDetectorOptions options;
-  options.quad_decimate = 1;
-  tracking::fiducial::AprilTagDetector detector(options);
-  auto detect = [&](const sensors::ColorFrame& frame, const model::MarkerDefinition& marker) {
-    const auto pose = tracking::fiducial::estimateMarkerPose(detector.detect(frame.rgb), marker, frame.intrinsics);
-    EXPECT_EQ(pose.status, tracking::fiducial::MarkerStatus::ok) << marker.name << ": " << pose.reason;
-    return pose.cam_from_marker;
-  };
+  MarkerDetector detect;
   const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;
   for (const std::uint64_t sequence : {240u, 270u, 300u}) {  // the headset looks at the site, the drill near the entry
     const double t = static_cast<double>(sequence) / room.pvRateHz();
@@ -130,14 +137,7 @@ TEST(FrameChain, EquationsWithDetectedMarkersStayWithinTheTrackersAccuracy) {
   const sim::Scenario s = scenario();
   sim::OperatingRoom room(s);
   const sim::RigCalibration& calibration = room.trueCalibration();
-  tracking::fiducial::AprilTagDetectorOptions options;
-  options.quad_decimate = 1;
-  tracking::fiducial::AprilTagDetector detector(options);
-  auto detect = [&](const sensors::ColorFrame& frame, const model::MarkerDefinition& marker) {
-    const auto pose = tracking::fiducial::estimateMarkerPose(detector.detect(frame.rgb), marker, frame.intrinsics);
-    EXPECT_EQ(pose.status, tracking::fiducial::MarkerStatus::ok) << marker.name << ": " << pose.reason;
-    return pose.cam_from_marker;
-  };
+  MarkerDetector detect;
   // (4) during the glance at marker2 (t = 0.5 s).
   {
     const std::uint64_t sequence = 15;
