@@ -20,6 +20,7 @@
 #include "navigation/anchored_tracking.h"
 #include "navigation/drill_calibrator.h"
 #include "navigation/hand_eye_views.h"
+#include "navigation/pv_calibration.h"
 #include "robot/hand_eye.h"
 #include "robot/hand_eye_io.h"
 #include "session/recording.h"
@@ -341,6 +342,92 @@ int runMarker2Calibration(const Marker2CliOptions& o) {
   return kExitOk;
 }
 
+struct PvCliOptions {
+  std::string recording;
+  std::string marker = "cube";  // the tool's tag marker: cube (resources/tools/drill_cube.json) or a definition file
+  std::string target;           // the tool's IR target (default resources/tools/ir_target_drill.json)
+  std::string out;              // hipnav-rig-calibration, merged into when it exists
+  double decimate = 1;
+  bool json = false;
+};
+
+int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationResult& r, const std::string& tool,
+                       const geometry::Rigid3& factory_tof_from_pv, const std::optional<geometry::Rigid3>& truth) {
+  constexpr double kDeg = 180 / M_PI;
+  std::optional<double> factory_mm, factory_deg, error_mm, error_deg;
+  if (truth) {
+    factory_mm = geometry::translationDistance(factory_tof_from_pv, *truth);
+    factory_deg = geometry::rotationDistance(factory_tof_from_pv, *truth) * kDeg;
+    error_mm = geometry::translationDistance(r.tof_from_pv, *truth);
+    error_deg = geometry::rotationDistance(r.tof_from_pv, *truth) * kDeg;
+  }
+  if (o.json) {
+    nlohmann::json j = {{"out", o.out}, {"pairs", r.pairs.size()}, {"pv_frames", r.pv_frames}, {"markers_seen", r.markers_seen},
+                        {"tof_frames", r.tof_frames}, {"targets_seen", r.targets_seen},
+                        {"holo_from_pv", geometry::rowMajorJson(r.holo_from_pv)}, {"tof_from_pv", geometry::rowMajorJson(r.tof_from_pv)},
+                        {"rms_mm", r.fit.rms_mm}, {"rms_deg", r.fit.rms_rad * kDeg}, {"predicted_mm", r.predicted.mm},
+                        {"predicted_deg", r.predicted.deg}};
+    if (error_mm)
+      j.update({{"factory_error_mm", *factory_mm}, {"factory_error_deg", *factory_deg}, {"truth_error_mm", *error_mm}, {"truth_error_deg", *error_deg}});
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  std::cout << std::fixed << std::setprecision(2) << "pv camera against the ToF from " << o.recording << " ('" << tool << "' on one tool)\n"
+            << "  pairs                   " << r.pairs.size() << " (the marker in " << r.markers_seen << " of " << r.pv_frames
+            << " pv frames, the target in " << r.targets_seen << " of " << r.tof_frames << " ToF frames)\n"
+            << "  residual                " << r.fit.rms_mm << " mm, " << r.fit.rms_rad * kDeg << " deg RMS (max " << r.fit.max_mm << " mm)\n"
+            << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma, against the ToF)\n";
+  if (error_mm)
+    std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg (the factory's: " << *factory_mm
+              << " mm, " << *factory_deg << " deg)\n";
+  std::cout << "  written to " << o.out << " (holo_from_pv)\n";
+  return kExitOk;
+}
+
+// The pv camera refined against the ToF from a tool carrying tags and IR spheres (navigation/pv_calibration.h).
+int runPvCalibration(const PvCliOptions& o) {
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  const model::MarkerDefinition marker =
+      model::loadMarker(o.marker == "cube" ? resourceDir() / "tools/drill_cube.json" : std::filesystem::path(o.marker));
+  const model::IrTargetDefinition target =
+      model::loadIrTarget(o.target.empty() ? resourceDir() / "tools/ir_target_drill.json" : std::filesystem::path(o.target));
+  navigation::PvCalibrationOptions options;
+  options.tag_decimate = o.decimate;
+  navigation::PvCalibrationCollector collector(marker, target, options);
+  bool tof_seen = false, pv_seen = false;
+  while (auto record = reader.next()) {
+    if (const auto* tof = std::get_if<sensors::TofFrame>(record->frame.get())) {
+      collector.addTof(*tof);
+      tof_seen = true;
+    } else if (const auto* pv = std::get_if<sensors::ColorFrame>(record->frame.get()); pv && record->stream == "pv") {
+      collector.addPv(*pv);
+      pv_seen = true;
+    }
+  }
+  if (!tof_seen) throw InvalidInput(o.recording + ": no ToF stream (the IR target's poses)");
+  if (!pv_seen) throw InvalidInput(o.recording + ": no pv stream (the marker's poses)");
+  navigation::PvCalibrationResult r;
+  try {
+    r = collector.calibrate(rig.holo_from_tof);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.recording + ": " + e.what());
+  }
+  // In the headset frame the pv now carries the ToF's own error (common to both, so not between them) and the fit's.
+  const geometry::CalibrationSigma tof_sigma = rig.sigmaOf("holo_from_tof").value_or(geometry::CalibrationSigma{0, 0});
+  const geometry::CalibrationSigma sigma{std::hypot(r.predicted.mm, tof_sigma.mm), std::hypot(r.predicted.deg, tof_sigma.deg)};
+  navigation::RigCalibrationUpdate update;
+  if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
+  update.poses["holo_from_pv"] = r.holo_from_pv;
+  update.sigma["holo_from_pv"] = sigma;
+  update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --marker " + o.marker + " --ir-target " +
+                                  (o.target.empty() ? std::string("ir_target_drill") : o.target);
+  navigation::saveRigCalibrationUpdate(update, o.out);
+  // Against the truth, relative to the ToF (what the pair of sensors needs): the factory's and the refined.
+  return printPvCalibration(o, r, marker.name + "' and '" + target.name, rig.holo_from_tof.inverse() * rig.holo_from_pv,
+                            firstTruth(o.recording, "world_from_tof", "world_from_pv"));
+}
+
 int runHandEye(const HandEyeCliOptions& o) {
   if (o.simulate > 0) return runHandEyeSimulation(o);
   if (!o.scenario.empty()) throw InvalidInput("calibrate hand-eye: --scenario is for --simulate N");
@@ -459,6 +546,15 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   m2->add_option("--out", marker2.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
   m2->add_flag("--json", marker2.json, "Print JSON");
   m2->callback([&action] { action = [] { return runMarker2Calibration(marker2); }; });
+  static PvCliOptions pv;
+  CLI::App* pvc = calibrate->add_subcommand("pv", "The headset's pv camera against its ToF (holo_from_pv) from a tool with tags and IR spheres");
+  pvc->add_option("REC_DIR", pv.recording, "Recording (tof and pv streams) of the tool turned slowly in view of both")->required();
+  pvc->add_option("--marker", pv.marker, "The tool's tag marker: cube (default, resources/tools/drill_cube.json) or a definition file");
+  pvc->add_option("--ir-target", pv.target, "The tool's IR target definition (default resources/tools/ir_target_drill.json)");
+  pvc->add_option("--out", pv.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
+  pvc->add_option("--decimate", pv.decimate, "AprilTag quad decimation (default 1: full resolution)")->check(CLI::Range(1.0, 8.0));
+  pvc->add_flag("--json", pv.json, "Print JSON");
+  pvc->callback([&action] { action = [] { return runPvCalibration(pv); }; });
   static HandEyeCliOptions hand_eye;
   CLI::App* he = calibrate->add_subcommand(
       "hand-eye", "The robot-held camera on the flange (ee_from_cam) from flange and marker pose pairs (docs/robot.md)");

@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -91,6 +92,33 @@ TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
   }
   EXPECT_GT(late, 200);
   EXPECT_GE(late_tracked, 0.99 * late);
+}
+
+// The pv camera refined against the ToF from the drill's cube and IR target (pv-calibration.json: the factory's pv
+// extrinsics published with their error), written into a rig calibration file the navigation reads.
+TEST(CalibratePvCli, TheDrillsCubeAndTargetRefineThePvAgainstTheTof) {
+  TempDir dir;
+  const std::string rec = (dir / "rec").string(), rig = (dir / "rig.json").string();
+  const CliRun sim = cli("sim " + (sourceDir() / "resources/scenarios/pv-calibration.json").string() + " --out " + rec);
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const CliRun r = cli("calibrate pv " + rec + " --out " + rig + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  std::printf("calibrate pv: %d pairs, %.3f mm / %.3f deg from the truth (predicted %.2f mm, %.3f deg); the factory's %.3f mm, %.3f deg\n",
+              j["pairs"].get<int>(), j["truth_error_mm"].get<double>(), j["truth_error_deg"].get<double>(), j["predicted_mm"].get<double>(),
+              j["predicted_deg"].get<double>(), j["factory_error_mm"].get<double>(), j["factory_error_deg"].get<double>());
+  EXPECT_LT(j["truth_error_mm"].get<double>(), j["factory_error_mm"].get<double>() / 3);
+  EXPECT_LT(j["truth_error_mm"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_mm"].get<double>());
+  EXPECT_LT(j["truth_error_deg"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_deg"].get<double>());
+  nlohmann::json file;
+  std::ifstream(rig) >> file;
+  EXPECT_EQ(file["format"], "hipnav-rig-calibration");
+  // A recording without the tool's pv frames says so.
+  const std::string ir = (dir / "ir").string();
+  ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1 --out " + ir).exit_code, 0);
+  const CliRun refused = cli("calibrate pv " + ir + " --out " + (dir / "rig2.json").string());
+  EXPECT_EQ(refused.exit_code, 2);
+  EXPECT_THAT(refused.output, HasSubstr(ir));
 }
 
 TEST(NavigateCli, BadInputIsRefusedWithTheReason) {

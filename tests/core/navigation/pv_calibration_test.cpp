@@ -1,0 +1,111 @@
+// The headset's pv camera refined against its ToF from the drill carrying its cube and an IR target, turned in a
+// divot (pivot, then spin) in view of both: the simulator publishes the pv's factory extrinsics with their error
+// (pv-calibration.json sets calibration_errors.scale 1); the refined tof_from_pv is measured against the truth.
+#include "navigation/pv_calibration.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "base/error.h"
+#include "sim/operating_room.h"
+#include "sim/scenario.h"
+#include "support/temp_dir.h"
+
+namespace hipnav::navigation {
+namespace {
+
+using geometry::Rigid3;
+using hipnav::testing::sourceDir;
+constexpr double kDeg = 180 / M_PI;
+
+sim::Scenario pvScenario() {
+  return sim::loadScenario(sourceDir() / "resources/scenarios/pv-calibration.json", sourceDir() / "resources").scenario;
+}
+
+// Feeds the collector every `pv_step`-th pv frame within [from_s, to_s) and the two ToF frames around each.
+void collect(sim::OperatingRoom& room, PvCalibrationCollector& collector, double from_s, double to_s, int pv_step = 3) {
+  const double pv_hz = room.pvRateHz(), tof_hz = room.tofRateHz();
+  std::uint64_t last_tof = UINT64_MAX;
+  for (auto k = static_cast<std::uint64_t>(from_s * pv_hz); static_cast<double>(k) / pv_hz < to_s; k += static_cast<std::uint64_t>(pv_step)) {
+    const auto before = static_cast<std::uint64_t>(static_cast<double>(k) / pv_hz * tof_hz);
+    for (std::uint64_t j = before; j <= before + 1; ++j)
+      if (last_tof == UINT64_MAX || j > last_tof) {
+        collector.addTof(room.renderTof(j));
+        last_tof = j;
+      }
+    collector.addPv(room.renderPv(k));
+  }
+}
+
+model::MarkerDefinition cube() { return model::loadMarker(sourceDir() / "resources/tools/drill_cube.json"); }
+model::IrTargetDefinition drillTarget() { return model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json"); }
+
+TEST(PvCalibration, ThePivotAndSpinRefineThePvAgainstTheTof) {
+  const sim::Scenario s = pvScenario();
+  sim::OperatingRoom room(s);
+  PvCalibrationCollector collector(cube(), drillTarget());
+  collect(room, collector, s.drill.prepare_s, s.drill.prepare_s + s.drill.pivot_s + s.drill.spin_s);
+  const sim::RigCalibration& on_file = room.publishedCalibration();
+  const sim::RigCalibration& truth = room.trueCalibration();
+  const PvCalibrationResult r = collector.calibrate(on_file.holo_from_tof);
+  const Rigid3 true_tof_from_pv = truth.holo_from_tof.inverse() * truth.holo_from_pv;
+  const Rigid3 factory = on_file.holo_from_tof.inverse() * on_file.holo_from_pv;
+  const double error_mm = geometry::translationDistance(r.tof_from_pv, true_tof_from_pv);
+  const double error_deg = geometry::rotationDistance(r.tof_from_pv, true_tof_from_pv) * kDeg;
+  const double factory_mm = geometry::translationDistance(factory, true_tof_from_pv);
+  const double factory_deg = geometry::rotationDistance(factory, true_tof_from_pv) * kDeg;
+  std::printf("%zu pairs (marker in %d of %d pv frames, target in %d of %d ToF frames), residual %.3f mm / %.3f deg RMS: "
+              "tof_from_pv %.3f mm, %.3f deg from the truth (predicted %.2f mm, %.3f deg 1 sigma); the factory's %.3f mm, %.3f deg\n",
+              r.pairs.size(), r.markers_seen, r.pv_frames, r.targets_seen, r.tof_frames, r.fit.rms_mm, r.fit.rms_rad * kDeg,
+              error_mm, error_deg, r.predicted.mm, r.predicted.deg, factory_mm, factory_deg);
+  EXPECT_GE(r.pairs.size(), 30u);
+  EXPECT_GT(factory_mm, 1.0) << "the scenario publishes a factory error worth refining";
+  EXPECT_LT(error_mm, factory_mm / 3);
+  EXPECT_LT(error_mm, 3 * std::sqrt(3.0) * r.predicted.mm) << "within the prediction (3 sigma of a 3-D error)";
+  EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * r.predicted.deg);
+  EXPECT_TRUE(r.holo_from_pv.isApprox(on_file.holo_from_tof * r.tof_from_pv));
+}
+
+// The spin alone turns the tool about one line: the offset along it is unknown, and the calibration says so.
+TEST(PvCalibration, RefusesMotionAboutOneAxisWithTheReason) {
+  const sim::Scenario s = pvScenario();
+  sim::OperatingRoom room(s);
+  PvCalibrationCollector collector(cube(), drillTarget());
+  const double spin_from = s.drill.prepare_s + s.drill.pivot_s;
+  collect(room, collector, spin_from + 0.2, spin_from + s.drill.spin_s - 0.2);
+  try {
+    collector.calibrate(room.publishedCalibration().holo_from_tof);
+    FAIL() << "a spin about one axis calibrated";
+  } catch (const InvalidInput& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("cannot calibrate"));
+    std::printf("%s\n", e.what());
+  }
+}
+
+TEST(PvCalibration, NamesWhatWasNeverSeen) {
+  const sim::Scenario s = pvScenario();
+  sim::OperatingRoom room(s);
+  PvCalibrationCollector no_pv(cube(), drillTarget());
+  no_pv.addTof(room.renderTof(30));
+  EXPECT_THROW(
+      {
+        try {
+          no_pv.calibrate(Rigid3());
+        } catch (const InvalidInput& e) {
+          EXPECT_THAT(e.what(), ::testing::HasSubstr("was not seen"));
+          throw;
+        }
+      },
+      InvalidInput);
+  model::MarkerDefinition empty = cube();
+  empty.tags.clear();
+  EXPECT_THROW(PvCalibrationCollector(empty, drillTarget()), InvalidInput);
+  PvCalibrationOptions bad;
+  bad.max_gap_s = 0;
+  EXPECT_THROW(PvCalibrationCollector(cube(), drillTarget(), bad), InvalidInput);
+}
+
+}  // namespace
+}  // namespace hipnav::navigation
