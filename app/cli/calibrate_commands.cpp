@@ -344,8 +344,8 @@ int runMarker2Calibration(const Marker2CliOptions& o) {
 
 struct PvCliOptions {
   std::string recording;
-  std::string marker = "cube";  // the tool's tag marker: cube (resources/tools/drill_cube.json) or a definition file
-  std::string target;           // the tool's IR target (default resources/tools/ir_target_drill.json)
+  std::string marker;  // the tool's tag marker: a definition file (default resources/tools/pv_calibration_plate.json)
+  std::string target;  // the tool's IR target (default resources/tools/ir_target_pv_plate.json)
   std::string out;              // hipnav-rig-calibration, merged into when it exists
   double decimate = 1;
   bool json = false;
@@ -354,8 +354,12 @@ struct PvCliOptions {
 int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationResult& r, const std::string& tool,
                        const geometry::Rigid3& factory_tof_from_pv, const std::optional<geometry::Rigid3>& truth) {
   constexpr double kDeg = 180 / M_PI;
-  std::optional<double> factory_mm, factory_deg, error_mm, error_deg;
+  std::optional<double> factory_mm, factory_deg, error_mm, error_deg, at_tool_mm;
+  // A rotation error and the translation error it induces cancel where the tool was shown: what the pv and the ToF
+  // disagree by there, on the pv's axis at the tool's mean distance.
+  const Eigen::Vector3d tool_in_pv(0, 0, r.mean_distance_mm);
   if (truth) {
+    at_tool_mm = (r.tof_from_pv * tool_in_pv - *truth * tool_in_pv).norm();
     factory_mm = geometry::translationDistance(factory_tof_from_pv, *truth);
     factory_deg = geometry::rotationDistance(factory_tof_from_pv, *truth) * kDeg;
     error_mm = geometry::translationDistance(r.tof_from_pv, *truth);
@@ -366,20 +370,22 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
                         {"tof_frames", r.tof_frames}, {"targets_seen", r.targets_seen},
                         {"holo_from_pv", geometry::rowMajorJson(r.holo_from_pv)}, {"tof_from_pv", geometry::rowMajorJson(r.tof_from_pv)},
                         {"rms_mm", r.fit.rms_mm}, {"rms_deg", r.fit.rms_rad * kDeg}, {"predicted_mm", r.predicted.mm},
-                        {"predicted_deg", r.predicted.deg}};
+                        {"predicted_deg", r.predicted.deg}, {"mean_distance_mm", r.mean_distance_mm}};
     if (error_mm)
-      j.update({{"factory_error_mm", *factory_mm}, {"factory_error_deg", *factory_deg}, {"truth_error_mm", *error_mm}, {"truth_error_deg", *error_deg}});
+      j.update({{"factory_error_mm", *factory_mm}, {"factory_error_deg", *factory_deg}, {"truth_error_mm", *error_mm},
+                {"truth_error_deg", *error_deg}, {"truth_error_at_tool_mm", *at_tool_mm}});
     std::cout << j.dump(2) << '\n';
     return kExitOk;
   }
   std::cout << std::fixed << std::setprecision(2) << "pv camera against the ToF from " << o.recording << " ('" << tool << "' on one tool)\n"
             << "  pairs                   " << r.pairs.size() << " (the marker in " << r.markers_seen << " of " << r.pv_frames
-            << " pv frames, the target in " << r.targets_seen << " of " << r.tof_frames << " ToF frames)\n"
+            << " pv frames, the target in " << r.targets_seen << " of " << r.tof_frames << " ToF frames, at "
+            << std::setprecision(0) << r.mean_distance_mm << std::setprecision(2) << " mm on average)\n"
             << "  residual                " << r.fit.rms_mm << " mm, " << r.fit.rms_rad * kDeg << " deg RMS (max " << r.fit.max_mm << " mm)\n"
             << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma, against the ToF)\n";
   if (error_mm)
     std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg (the factory's: " << *factory_mm
-              << " mm, " << *factory_deg << " deg)\n";
+              << " mm, " << *factory_deg << " deg); " << *at_tool_mm << " mm at the tool's distance\n";
   std::cout << "  written to " << o.out << " (holo_from_pv)\n";
   return kExitOk;
 }
@@ -388,10 +394,10 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
 int runPvCalibration(const PvCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
   const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
-  const model::MarkerDefinition marker =
-      model::loadMarker(o.marker == "cube" ? resourceDir() / "tools/drill_cube.json" : std::filesystem::path(o.marker));
-  const model::IrTargetDefinition target =
-      model::loadIrTarget(o.target.empty() ? resourceDir() / "tools/ir_target_drill.json" : std::filesystem::path(o.target));
+  const std::filesystem::path marker_file = o.marker.empty() ? resourceDir() / "tools/pv_calibration_plate.json" : std::filesystem::path(o.marker);
+  const std::filesystem::path target_file = o.target.empty() ? resourceDir() / "tools/ir_target_pv_plate.json" : std::filesystem::path(o.target);
+  const model::MarkerDefinition marker = model::loadMarker(marker_file);
+  const model::IrTargetDefinition target = model::loadIrTarget(target_file);
   navigation::PvCalibrationOptions options;
   options.tag_decimate = o.decimate;
   navigation::PvCalibrationCollector collector(marker, target, options);
@@ -420,8 +426,7 @@ int runPvCalibration(const PvCliOptions& o) {
   if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
   update.poses["holo_from_pv"] = r.holo_from_pv;
   update.sigma["holo_from_pv"] = sigma;
-  update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --marker " + o.marker + " --ir-target " +
-                                  (o.target.empty() ? std::string("ir_target_drill") : o.target);
+  update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --marker " + marker_file.string() + " --ir-target " + target_file.string();
   navigation::saveRigCalibrationUpdate(update, o.out);
   // Against the truth, relative to the ToF (what the pair of sensors needs): the factory's and the refined.
   return printPvCalibration(o, r, marker.name + "' and '" + target.name, rig.holo_from_tof.inverse() * rig.holo_from_pv,
@@ -549,8 +554,8 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   static PvCliOptions pv;
   CLI::App* pvc = calibrate->add_subcommand("pv", "The headset's pv camera against its ToF (holo_from_pv) from a tool with tags and IR spheres");
   pvc->add_option("REC_DIR", pv.recording, "Recording (tof and pv streams) of the tool turned slowly in view of both")->required();
-  pvc->add_option("--marker", pv.marker, "The tool's tag marker: cube (default, resources/tools/drill_cube.json) or a definition file");
-  pvc->add_option("--ir-target", pv.target, "The tool's IR target definition (default resources/tools/ir_target_drill.json)");
+  pvc->add_option("--marker", pv.marker, "The tool's tag marker definition (default: the pv calibration tool's plate, resources/tools/pv_calibration_plate.json)");
+  pvc->add_option("--ir-target", pv.target, "The tool's IR target definition (default: its spheres, resources/tools/ir_target_pv_plate.json)");
   pvc->add_option("--out", pv.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
   pvc->add_option("--decimate", pv.decimate, "AprilTag quad decimation (default 1: full resolution)")->check(CLI::Range(1.0, 8.0));
   pvc->add_flag("--json", pv.json, "Print JSON");

@@ -24,6 +24,7 @@ void PvCalibrationOptions::validate() const {
   if (!(min_pair_spacing_s >= 0)) throw InvalidInput("pv calibration: min_pair_spacing_s must not be negative");
   if (!(max_reprojection_px > 0 && max_target_error_mm > 0)) throw InvalidInput("pv calibration: the quality limits must be positive");
   if (!(tag_decimate >= 1)) throw InvalidInput("pv calibration: tag_decimate must be >= 1");
+  if (!(axis_min_rotation_deg > 0)) throw InvalidInput("pv calibration: axis_min_rotation_deg must be positive");
 }
 
 struct PvCalibrationCollector::Trackers {
@@ -104,8 +105,10 @@ PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_to
   // The hand-eye form: base_from_ee = target_from_tof, cam_from_marker = pv_from_marker, ee_from_cam = tof_from_pv.
   std::vector<robot::HandEyePair> hand_eye;
   for (const PvCalibrationPair& p : r.pairs) hand_eye.push_back({p.tof_from_target.inverse(), p.pv_from_marker});
+  robot::HandEyeOptions hand_eye_options = options;
+  hand_eye_options.axis_min_rotation_rad = std::max(options.axis_min_rotation_rad, options_.axis_min_rotation_deg / kDeg);
   try {
-    r.fit = robot::calibrateHandEye(hand_eye, options);
+    r.fit = robot::calibrateHandEye(hand_eye, hand_eye_options);
   } catch (const InvalidInput& e) {
     throw InvalidInput("pv calibration: " + std::to_string(r.pairs.size()) + " pairs (the marker in " + std::to_string(r.markers_seen) +
                        " pv frames, the target in " + std::to_string(r.targets_seen) + " ToF frames) cannot calibrate: " + e.what());
@@ -114,7 +117,9 @@ PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_to
   r.holo_from_pv = holo_from_tof * r.tof_from_pv;
   r.target_from_marker = r.fit.base_from_marker;
   const double n = static_cast<double>(r.pairs.size());
-  r.predicted = {std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), std::max(0.05, 2 * r.fit.rms_rad * kDeg / std::sqrt(n))};
+  for (const PvCalibrationPair& p : r.pairs) r.mean_distance_mm += p.pv_from_marker.translation().norm() / n;
+  const double rotation_rad = std::max(0.05 / kDeg, 2 * r.fit.rms_rad / std::sqrt(n));
+  r.predicted = {std::hypot(std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), rotation_rad * r.mean_distance_mm), rotation_rad * kDeg};
   return r;
 }
 

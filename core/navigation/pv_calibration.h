@@ -1,15 +1,17 @@
 // The headset's photo-video camera refined against its IR depth sensor (ToF) from a tool carrying both an AprilTag
-// marker (seen by the pv) and an IR sphere target (seen by the ToF), moved slowly in view of both: the drill with
-// its cube and a drill target, or any such tool. The factory's pv extrinsics are a few mm and tenths of a degree
-// off the ToF's (hl2ss users fix their PV calibration by hand: `pv_fix_calibration`, docs/notes/hl2ss-protocol.md),
-// enough to push a cube drill's pose against an IR-tracked femur out of the plan's budget.
+// marker (seen by the pv) and an IR sphere target (seen by the ToF), turned slowly in view of both: the pv
+// calibration tool (resources/tools/pv_calibration_plate.json and ir_target_pv_plate.json: four tags on a plate, four
+// spheres around it), or any such tool. The factory's pv extrinsics are a few mm and tenths of a degree off the
+// ToF's, enough to push a cube drill's pose against an IR-tracked femur out of the plan's budget.
 //
 // Each pv frame that sees the marker pairs with the target's pose interpolated to the frame's instant from the two
-// ToF frames around it. For every pair ir_from_tof_i * tof_from_pv * pv_from_marker_i = ir_from_marker, the hand-eye
-// equation (robot/hand_eye.h, base_from_ee = ir_from_tof_i, cam_from_marker = pv_from_marker_i): its solver gives
-// tof_from_pv and the tool's marker-to-target offset together, so no drawing of the tool is needed, only rotation
-// of the tool about two different axes (a pivot and a spin do). The result is holo_from_pv = holo_from_tof *
-// tof_from_pv: the pv and the ToF then agree, whatever the ToF's own error in the headset frame.
+// ToF frames around it. For every pair tof_from_target_i^-1 * tof_from_pv * pv_from_marker_i = target_from_marker,
+// the hand-eye equation (robot/hand_eye.h, base_from_ee = target_from_tof_i, cam_from_marker = pv_from_marker_i):
+// its solver gives tof_from_pv and the tool's marker-to-target offset together, so no drawing of the tool is
+// needed, only rotation of the tool about two different axes (a pivot and a spin do). A rotation error of the
+// result and the translation error it induces cancel at the distance the tool was shown at: show it where the
+// drill will work (about 600 mm from the headset). The result is holo_from_pv = holo_from_tof * tof_from_pv: the pv
+// and the ToF then agree, whatever the ToF's own error in the headset frame.
 #pragma once
 
 #include <cstdint>
@@ -33,6 +35,9 @@ struct PvCalibrationOptions {
   double max_reprojection_px = 1.0;  // a marker pose whose corners fit worse is not used
   double max_target_error_mm = 3.0;  // a ToF pose whose predicted error (99 %, at the target) is larger is not used
   double tag_decimate = 1.0;         // AprilTag quad decimation (1: full resolution, the best corners)
+  // Relative rotations of the tool smaller than this do not count for the axis spread: a ToF pose's rotation is
+  // good to about 0.5 deg, so a 2 deg turn's axis is known to 15 deg (a pure spin would pass as two axes).
+  double axis_min_rotation_deg = 15.0;
   void validate() const;             // throws InvalidInput
 };
 
@@ -48,9 +53,12 @@ struct PvCalibrationResult {
   geometry::Rigid3 target_from_marker;  // the tool's offset, as the fit places it
   robot::HandEyeResult fit;          // residuals per pair in the target's frame
   std::vector<PvCalibrationPair> pairs;
-  // tof_from_pv's error (1 sigma per axis) as predicted from the fit's residuals: 2 x RMS / sqrt(pairs), at least
-  // 0.2 mm and 0.05 deg. Relative to the ToF: what a pv-tracked tool against a ToF-tracked femur carries.
+  // tof_from_pv's error (1 sigma per axis) as predicted from the fit's residuals: rotation 2 x RMS / sqrt(pairs),
+  // at least 0.05 deg; translation 2 x RMS / sqrt(pairs), at least 0.2 mm, with the rotation's error times the
+  // tool's mean distance added (the fit trades one for the other there: taken as independent, a bound). Relative
+  // to the ToF: what a pv-tracked tool against a ToF-tracked femur carries.
   geometry::CalibrationSigma predicted;
+  double mean_distance_mm = 0;  // of the marker from the pv over the pairs: where the calibration holds best
   int pv_frames = 0, markers_seen = 0, tof_frames = 0, targets_seen = 0;
 };
 

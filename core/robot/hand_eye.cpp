@@ -205,9 +205,10 @@ void HandEyeOptions::validate() const {
   if (!(min_rotation_spread_rad >= 0) || !(min_axis_spread_rad >= 0))
     throw InvalidInput("hand-eye options: the minimum rotation spreads must not be negative");
   if (!(rotation_scale_mm > 0)) throw InvalidInput("hand-eye options: rotation_scale_mm must be positive");
+  if (!(axis_min_rotation_rad > 0)) throw InvalidInput("hand-eye options: axis_min_rotation_rad must be positive");
 }
 
-MotionSpread motionSpread(const std::vector<HandEyePair>& pairs) {
+MotionSpread motionSpread(const std::vector<HandEyePair>& pairs, double axis_min_rotation_rad) {
   MotionSpread spread;
   std::vector<Eigen::Vector3d> axes;
   for (size_t i = 0; i < pairs.size(); ++i)
@@ -215,7 +216,7 @@ MotionSpread motionSpread(const std::vector<HandEyePair>& pairs) {
       const geometry::Rigid3 relative = pairs[i].base_from_ee.inverse() * pairs[j].base_from_ee;
       const double angle = relative.rotationAngle();
       spread.rotation_rad = std::max(spread.rotation_rad, angle);
-      if (angle > 2 * kDeg) axes.push_back(relative.rotationVector().normalized());
+      if (angle > axis_min_rotation_rad) axes.push_back(relative.rotationVector().normalized());
     }
   for (size_t i = 0; i < axes.size(); ++i)
     for (size_t j = i + 1; j < axes.size(); ++j) {
@@ -230,7 +231,7 @@ HandEyeResult calibrateHandEye(const std::vector<HandEyePair>& pairs, const Hand
   if (static_cast<int>(pairs.size()) < options.min_pairs)
     throw InvalidInput("hand-eye calibration: " + std::to_string(pairs.size()) + " pairs, at least " +
                        std::to_string(options.min_pairs) + " are needed");
-  const MotionSpread spread = motionSpread(pairs);
+  const MotionSpread spread = motionSpread(pairs, options.axis_min_rotation_rad);
   if (spread.rotation_rad < options.min_rotation_spread_rad)
     throw InvalidInput("hand-eye calibration: degenerate motion: the flange turned by at most " +
                        degrees(spread.rotation_rad) + " between two poses, at least " +

@@ -31,6 +31,9 @@ struct HandEyeOptions {
   // relative rotations must differ by at least min_axis_spread_rad (one axis leaves the offset along it unknown).
   double min_rotation_spread_rad = 10.0 * 3.14159265358979323846 / 180;
   double min_axis_spread_rad = 10.0 * 3.14159265358979323846 / 180;
+  // Only relative rotations at least this large count for the axis spread: a small rotation's axis is as noisy as
+  // the poses' rotations divided by its angle (a robot's encoders: 2 deg is plenty; a tracked tool's poses need more).
+  double axis_min_rotation_rad = 2.0 * 3.14159265358979323846 / 180;
   double rotation_scale_mm = 150;              // in the refinement 1 rad weighs this many mm (0.5 mm ~ 0.2 deg)
   void validate() const;                       // throws InvalidInput
 };
@@ -60,12 +63,12 @@ struct HandEyeResult {
 };
 
 // The motion in the flange poses: the largest rotation between two of them, and the largest angle (folded into
-// [0, pi/2]) between the axes of relative rotations larger than 2 deg.
+// [0, pi/2]) between the axes of relative rotations larger than axis_min_rotation_rad.
 struct MotionSpread {
   double rotation_rad = 0;
   double axis_rad = 0;
 };
-MotionSpread motionSpread(const std::vector<HandEyePair>& pairs);
+MotionSpread motionSpread(const std::vector<HandEyePair>& pairs, double axis_min_rotation_rad = 2.0 * 3.14159265358979323846 / 180);
 
 // Throws InvalidInput for bad options, too few pairs, or degenerate motion (the message says how much rotation
 // there was and how much is needed).

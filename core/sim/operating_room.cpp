@@ -109,7 +109,8 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   Eigen::Vector3d target_centre_world = Eigen::Vector3d::Zero();
   int femur_targets = 0;
   for (const auto& placement : s.ir_targets) {
-    parent_from_target_.emplace_back(placement.on_drill ? drill_target_axes : femur_target_axes, placement.position_mm);
+    parent_from_target_.push_back(placement.parent_from_target.value_or(
+        Rigid3(placement.on_drill ? drill_target_axes : femur_target_axes, placement.position_mm)));
     if (placement.on_drill) continue;
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     for (const auto& p : placement.definition.spheres_mm) centroid += p / static_cast<double>(placement.definition.spheres_mm.size());
@@ -151,7 +152,7 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   // The surgeon looks between the IR target and the planned entry, where the drill will work.
   const Eigen::Vector3d gaze =
       s.drill.enabled ? Eigen::Vector3d(0.5 * (target_centre_world + world_from_femur0_ * s.entry_mm)) : target_centre_world;
-  world_from_tof0_ = lookAt(eye, gaze, Eigen::Vector3d::UnitY());
+  const Rigid3 world_from_tof_site = lookAt(eye, gaze, Eigen::Vector3d::UnitY());
   calibration_.holo_from_tof = Rigid3::fromAxisAngle(Eigen::Vector3d(0.05, 0, 0), Eigen::Vector3d(0, -12, 6));
   calibration_.holo_from_pv = Rigid3::fromAxisAngle(Eigen::Vector3d(0.03, 0.01, 0), Eigen::Vector3d(16, -20, 10));
   // The stereo pair: its left camera half a baseline left of the ToF sensor.
@@ -177,7 +178,14 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   published_calibration_ = publishCalibration(calibration_, s.calibration_errors, s.seed);
   world_from_marker1_ = Rigid3(Eigen::Matrix3d::Identity(),
                                Eigen::Vector3d(head_world.x() - 100, head_world.y() + 100, table_height_mm_ + 3));
-  world_from_tof_glance_ = lookAt(eye, marker2_position, Eigen::Vector3d::UnitY());
+  if (s.headset.glance_marker2_s > 0)
+    gazes_.push_back({s.headset.glance_marker2_s, lookAt(eye, marker2_position, Eigen::Vector3d::UnitY())});
+  if (s.headset.watch_drill_preparation) {
+    Truth resting;  // the drill as the preparation begins: the headset watches its marker
+    drillPose(s.drill.prepare_s, world_from_femur0_, resting);
+    gazes_.push_back({s.drill.preparationEnd_s(), lookAt(eye, resting.world_from_cube.translation(), Eigen::Vector3d::UnitY())});
+  }
+  gazes_.push_back({INFINITY, world_from_tof_site});
 
   // The digitizer's base stands on the table beside the femur, turned to face it.
   world_from_digitizer_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ())),
@@ -456,10 +464,15 @@ Rigid3 OperatingRoom::worldFromFemur(double t, int* move, bool* settled) const {
 }
 
 Rigid3 OperatingRoom::worldFromTof(double t) const {
-  const HeadsetSpec& h = scenario_.headset;
-  if (h.glance_marker2_s <= 0 || t >= h.glance_marker2_s + h.turn_s) return world_from_tof0_;
-  if (t <= h.glance_marker2_s) return world_from_tof_glance_;
-  return geometry::interpolate(world_from_tof_glance_, world_from_tof0_, easeInOut((t - h.glance_marker2_s) / h.turn_s));
+  const double turn_s = scenario_.headset.turn_s;
+  for (size_t i = 0; i < gazes_.size(); ++i) {
+    if (t <= gazes_[i].until_s) {
+      const double since = i == 0 ? INFINITY : t - gazes_[i - 1].until_s;  // into the turn from the previous gaze
+      if (since >= turn_s) return gazes_[i].world_from_tof;
+      return geometry::interpolate(gazes_[i - 1].world_from_tof, gazes_[i].world_from_tof, easeInOut(since / turn_s));
+    }
+  }
+  return gazes_.back().world_from_tof;
 }
 
 // The drill script in the femur frame, around the planned axis (entry, direction) with u, v perpendicular to it.

@@ -187,8 +187,13 @@ class OperatingRoom {
   std::vector<std::string> occluder_names_;
   std::vector<Tag> cube_tags_, marker1_tags_, marker2_tags_;
   geometry::Rigid3 world_from_femur0_;
-  geometry::Rigid3 world_from_tof0_;      // looking at the IR targets
-  geometry::Rigid3 world_from_tof_glance_;  // looking at marker2
+  // Where the headset looks, in turn: each gaze held until its end, then turning to the next in headset.turn_s;
+  // the last (the site: the IR targets and the entry) held for good.
+  struct Gaze {
+    double until_s;
+    geometry::Rigid3 world_from_tof;
+  };
+  std::vector<Gaze> gazes_;
   geometry::Rigid3 world_from_cam_;
   geometry::Rigid3 world_from_base_;
   geometry::Rigid3 world_from_marker1_;

@@ -151,8 +151,14 @@ void readIrTargets(const JsonObjectReader& root, const std::filesystem::path& ba
       if (parent != "femur" && parent != "drill") t.fail("attached_to", "use femur or drill");
       placement.on_drill = parent == "drill";
       // position_in_femur_mm: the name of version 1's first release, still read for femur targets.
-      placement.position_mm = !placement.on_drill && t.has("position_in_femur_mm") ? t.vector3("position_in_femur_mm")
-                                                                                   : t.vector3("position_mm");
+      if (t.has("parent_from_target")) {
+        if (t.has("position_mm")) t.fail("parent_from_target", "give either position_mm or parent_from_target");
+        placement.parent_from_target = geometry::readRowMajorPose(t.array("parent_from_target"), name, t.fieldPath("parent_from_target"));
+        placement.position_mm = placement.parent_from_target->translation();
+      } else {
+        placement.position_mm = !placement.on_drill && t.has("position_in_femur_mm") ? t.vector3("position_in_femur_mm")
+                                                                                     : t.vector3("position_mm");
+      }
       collect(t, warnings);
       s.ir_targets.push_back(placement);
     }
@@ -372,7 +378,17 @@ void readMarkers(const JsonObjectReader& root, const std::filesystem::path& base
 void readHeadset(const JsonObjectReader& root, Scenario& s, std::vector<std::string>& warnings) {
   if (auto h = root.optionalObject("headset")) {
     s.headset.glance_marker2_s = inRange(*h, "glance_marker2_s", s.headset.glance_marker2_s, 0, 3600);
+    s.headset.watch_drill_preparation = h->boolean("watch_drill_preparation", s.headset.watch_drill_preparation);
     s.headset.turn_s = positive(*h, "turn_s", s.headset.turn_s, 60);
+    const DrillSpec& d = s.drill;
+    if (s.headset.watch_drill_preparation && !(d.enabled && d.preparationEnd_s() > 0))
+      h->fail("watch_drill_preparation", "the drill has no preparation to watch (drill.pivot_s, spin_s or touch_fiducials)");
+    // The glance at marker2 and the turn from it end before the preparation begins.
+    if (s.headset.watch_drill_preparation && s.headset.glance_marker2_s > 0 &&
+        d.prepare_s < s.headset.glance_marker2_s + s.headset.turn_s)
+      h->fail("watch_drill_preparation", "the drill's preparation (prepare_s " + std::to_string(d.prepare_s) +
+                                             ") starts before the glance at marker2 and the turn from it end (" +
+                                             std::to_string(s.headset.glance_marker2_s + s.headset.turn_s) + " s)");
     s.headset.pose_rate_hz = inRange(*h, "pose_rate_hz", s.headset.pose_rate_hz, 0, 1000);
     s.headset.pose_noise_mm = inRange(*h, "pose_noise_mm", s.headset.pose_noise_mm, 0, 50);
     s.headset.pose_noise_deg = inRange(*h, "pose_noise_deg", s.headset.pose_noise_deg, 0, 10);

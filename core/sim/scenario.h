@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,9 @@ struct IrTargetPlacement {
   std::filesystem::path definition_file;
   bool on_drill = false;
   Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();  // its origin in the femur's (or the drill's) frame
+  // Its whole pose in that frame, instead of position_mm with the default axes (a femur target facing anteriorly, a
+  // drill target facing the drill's -y).
+  std::optional<geometry::Rigid3> parent_from_target;
 };
 
 struct TofSpec {
@@ -158,6 +162,9 @@ struct MarkerPlacement {
 // then looks at the femur's IR targets.
 struct HeadsetSpec {
   double glance_marker2_s = 0;
+  // The surgeon watches the drill while preparing it (pivot, spin, touches: where the tool rests at the start of
+  // the preparation), then turns to the site; after the marker2 glance when there is one.
+  bool watch_drill_preparation = false;
   double turn_s = 1.0;
   // The headset's own pose (stream "headset": anchor_from_holo, as its inside-out tracking reports it against the
   // spatial anchor it placed at start-up), with its jitter (0 rate: no stream).

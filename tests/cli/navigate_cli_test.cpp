@@ -96,7 +96,7 @@ TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
 
 // The pv camera refined against the ToF from the drill's cube and IR target (pv-calibration.json: the factory's pv
 // extrinsics published with their error), written into a rig calibration file the navigation reads.
-TEST(CalibratePvCli, TheDrillsCubeAndTargetRefineThePvAgainstTheTof) {
+TEST(CalibratePvCli, TheCalibrationToolRefinesThePvAgainstTheTof) {
   TempDir dir;
   const std::string rec = (dir / "rec").string(), rig = (dir / "rig.json").string();
   const CliRun sim = cli("sim " + (sourceDir() / "resources/scenarios/pv-calibration.json").string() + " --out " + rec);
@@ -104,10 +104,15 @@ TEST(CalibratePvCli, TheDrillsCubeAndTargetRefineThePvAgainstTheTof) {
   const CliRun r = cli("calibrate pv " + rec + " --out " + rig + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json j = nlohmann::json::parse(r.output);
-  std::printf("calibrate pv: %d pairs, %.3f mm / %.3f deg from the truth (predicted %.2f mm, %.3f deg); the factory's %.3f mm, %.3f deg\n",
+  std::printf("calibrate pv: %d pairs, %.3f mm / %.3f deg from the truth (predicted %.2f mm, %.3f deg), %.3f mm at the tool's distance; "
+              "the factory's %.3f mm, %.3f deg\n",
               j["pairs"].get<int>(), j["truth_error_mm"].get<double>(), j["truth_error_deg"].get<double>(), j["predicted_mm"].get<double>(),
-              j["predicted_deg"].get<double>(), j["factory_error_mm"].get<double>(), j["factory_error_deg"].get<double>());
-  EXPECT_LT(j["truth_error_mm"].get<double>(), j["factory_error_mm"].get<double>() / 3);
+              j["predicted_deg"].get<double>(), j["truth_error_at_tool_mm"].get<double>(), j["factory_error_mm"].get<double>(),
+              j["factory_error_deg"].get<double>());
+  // Where the tool was shown the pv and the ToF agree to tenths of a mm (the factory's: 2-3 mm); the rotation, which
+  // carries it elsewhere, to better than half the factory's.
+  EXPECT_LT(j["truth_error_at_tool_mm"].get<double>(), 0.5);
+  EXPECT_LT(j["truth_error_deg"].get<double>(), j["factory_error_deg"].get<double>() / 2);
   EXPECT_LT(j["truth_error_mm"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_mm"].get<double>());
   EXPECT_LT(j["truth_error_deg"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_deg"].get<double>());
   nlohmann::json file;

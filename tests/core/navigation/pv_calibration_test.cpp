@@ -1,6 +1,7 @@
-// The headset's pv camera refined against its ToF from the drill carrying its cube and an IR target, turned in a
-// divot (pivot, then spin) in view of both: the simulator publishes the pv's factory extrinsics with their error
-// (pv-calibration.json sets calibration_errors.scale 1); the refined tof_from_pv is measured against the truth.
+// The headset's pv camera refined against its ToF from the pv calibration tool (four tags on a plate, four IR
+// spheres around it) turned in a divot (pivot, then spin) while the headset watches it: the simulator publishes
+// the pv's factory extrinsics with their error (pv-calibration.json sets calibration_errors.scale 1); the refined
+// tof_from_pv is measured against the simulator's true one.
 #include "navigation/pv_calibration.h"
 
 #include <gmock/gmock.h>
@@ -39,13 +40,13 @@ void collect(sim::OperatingRoom& room, PvCalibrationCollector& collector, double
   }
 }
 
-model::MarkerDefinition cube() { return model::loadMarker(sourceDir() / "resources/tools/drill_cube.json"); }
-model::IrTargetDefinition drillTarget() { return model::loadIrTarget(sourceDir() / "resources/tools/ir_target_drill.json"); }
+model::MarkerDefinition plate() { return model::loadMarker(sourceDir() / "resources/tools/pv_calibration_plate.json"); }
+model::IrTargetDefinition spheres() { return model::loadIrTarget(sourceDir() / "resources/tools/ir_target_pv_plate.json"); }
 
-TEST(PvCalibration, ThePivotAndSpinRefineThePvAgainstTheTof) {
+TEST(PvCalibration, TheToolTurnedInViewRefinesThePvAgainstTheTof) {
   const sim::Scenario s = pvScenario();
   sim::OperatingRoom room(s);
-  PvCalibrationCollector collector(cube(), drillTarget());
+  PvCalibrationCollector collector(plate(), spheres());
   collect(room, collector, s.drill.prepare_s, s.drill.prepare_s + s.drill.pivot_s + s.drill.spin_s);
   const sim::RigCalibration& on_file = room.publishedCalibration();
   const sim::RigCalibration& truth = room.trueCalibration();
@@ -62,8 +63,14 @@ TEST(PvCalibration, ThePivotAndSpinRefineThePvAgainstTheTof) {
               error_mm, error_deg, r.predicted.mm, r.predicted.deg, factory_mm, factory_deg);
   EXPECT_GE(r.pairs.size(), 30u);
   EXPECT_GT(factory_mm, 1.0) << "the scenario publishes a factory error worth refining";
-  EXPECT_LT(error_mm, factory_mm / 3);
   EXPECT_LT(error_mm, 3 * std::sqrt(3.0) * r.predicted.mm) << "within the prediction (3 sigma of a 3-D error)";
+  EXPECT_LT(error_deg, factory_deg / 2);
+  // Where the tool was shown the pv and the ToF agree to a few tenths of a mm (the factory's: 2-3 mm).
+  const Eigen::Vector3d at_tool(0, 0, r.mean_distance_mm);
+  const double at_tool_mm = (r.tof_from_pv * at_tool - true_tof_from_pv * at_tool).norm();
+  std::printf("at the tool's mean distance (%.0f mm) %.3f mm; the factory's %.3f mm\n", r.mean_distance_mm, at_tool_mm,
+              (factory * at_tool - true_tof_from_pv * at_tool).norm());
+  EXPECT_LT(at_tool_mm, 0.5);
   EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * r.predicted.deg);
   EXPECT_TRUE(r.holo_from_pv.isApprox(on_file.holo_from_tof * r.tof_from_pv));
 }
@@ -72,7 +79,7 @@ TEST(PvCalibration, ThePivotAndSpinRefineThePvAgainstTheTof) {
 TEST(PvCalibration, RefusesMotionAboutOneAxisWithTheReason) {
   const sim::Scenario s = pvScenario();
   sim::OperatingRoom room(s);
-  PvCalibrationCollector collector(cube(), drillTarget());
+  PvCalibrationCollector collector(plate(), spheres());
   const double spin_from = s.drill.prepare_s + s.drill.pivot_s;
   collect(room, collector, spin_from + 0.2, spin_from + s.drill.spin_s - 0.2);
   try {
@@ -87,7 +94,7 @@ TEST(PvCalibration, RefusesMotionAboutOneAxisWithTheReason) {
 TEST(PvCalibration, NamesWhatWasNeverSeen) {
   const sim::Scenario s = pvScenario();
   sim::OperatingRoom room(s);
-  PvCalibrationCollector no_pv(cube(), drillTarget());
+  PvCalibrationCollector no_pv(plate(), spheres());
   no_pv.addTof(room.renderTof(30));
   EXPECT_THROW(
       {
@@ -99,12 +106,12 @@ TEST(PvCalibration, NamesWhatWasNeverSeen) {
         }
       },
       InvalidInput);
-  model::MarkerDefinition empty = cube();
+  model::MarkerDefinition empty = plate();
   empty.tags.clear();
-  EXPECT_THROW(PvCalibrationCollector(empty, drillTarget()), InvalidInput);
+  EXPECT_THROW(PvCalibrationCollector(empty, spheres()), InvalidInput);
   PvCalibrationOptions bad;
   bad.max_gap_s = 0;
-  EXPECT_THROW(PvCalibrationCollector(cube(), drillTarget(), bad), InvalidInput);
+  EXPECT_THROW(PvCalibrationCollector(plate(), spheres(), bad), InvalidInput);
 }
 
 }  // namespace
