@@ -357,7 +357,7 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
   std::optional<double> factory_mm, factory_deg, error_mm, error_deg, at_tool_mm;
   // A rotation error and the translation error it induces cancel where the tool was shown: what the pv and the ToF
   // disagree by there, on the pv's axis at the tool's mean distance.
-  const Eigen::Vector3d tool_in_pv(0, 0, r.mean_distance_mm);
+  const Eigen::Vector3d& tool_in_pv = r.predicted.about_mm;
   if (truth) {
     at_tool_mm = (r.tof_from_pv * tool_in_pv - *truth * tool_in_pv).norm();
     factory_mm = geometry::translationDistance(factory_tof_from_pv, *truth);
@@ -419,9 +419,8 @@ int runPvCalibration(const PvCliOptions& o) {
   } catch (const InvalidInput& e) {
     throw InvalidInput(o.recording + ": " + e.what());
   }
-  // In the headset frame the pv now carries the ToF's own error (common to both, so not between them) and the fit's.
-  const geometry::CalibrationSigma tof_sigma = rig.sigmaOf("holo_from_tof").value_or(geometry::CalibrationSigma{0, 0});
-  const geometry::CalibrationSigma sigma{std::hypot(r.predicted.mm, tof_sigma.mm), std::hypot(r.predicted.deg, tof_sigma.deg)};
+  // Relative to the ToF (the navigation adds the ToF's own error where the pv is used against another sensor).
+  const geometry::CalibrationSigma& sigma = r.predicted;
   navigation::RigCalibrationUpdate update;
   if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
   update.poses["holo_from_pv"] = r.holo_from_pv;

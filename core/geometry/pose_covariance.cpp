@@ -97,6 +97,14 @@ PoseCovariance isotropicCovariance(double sigma_deg, double sigma_mm) {
   return c;
 }
 
+PoseCovariance CalibrationSigma::covariance(const Rigid3& dst_from_src) const {
+  // e(q) = dw x R (q - c) + dv_c: the origin's error dv = dv_c + (R c) x dw, correlated with dw.
+  PoseCovariance about = PoseCovariance::Identity();
+  about.bottomLeftCorner<3, 3>() = skew(dst_from_src.rotationMatrix() * about_mm);
+  const PoseCovariance c = about * isotropicCovariance(deg, mm) * about.transpose();
+  return 0.5 * (c + c.transpose());
+}
+
 CalibrationSigma CalibrationSigma::combinedWith(const CalibrationSigma& other) const {
   return {std::hypot(mm, other.mm), std::hypot(deg, other.deg)};
 }

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "geometry/rigid3.h"
@@ -32,11 +33,20 @@ PoseCovariance propagateCovariance(const std::function<Rigid3(const Rigid3&)>& f
 // Independent, isotropic errors of 1 sigma in rotation (degrees) and in src's origin (mm).
 PoseCovariance isotropicCovariance(double sigma_deg, double sigma_mm);
 // A calibrated transform's error as a calibration reports it or a device's specification states it: 1 sigma per
-// axis of its small rotation (degrees) and of its translation (mm), independent.
+// axis of its small rotation (degrees) and of its translation (mm), independent, the translation's at `about_mm`
+// (a point of the transform's source frame; the origin by default). A calibration from a tool shown at one place
+// trades rotation for translation there: its error is small at that point and grows with the distance from it.
+// `relative_to`: the transform it was calibrated against (its error is then relative to that one's), or empty.
 struct CalibrationSigma {
+  CalibrationSigma() = default;
+  CalibrationSigma(double mm_, double deg_, Eigen::Vector3d about = Eigen::Vector3d::Zero(), std::string relative = {})
+      : mm(mm_), deg(deg_), about_mm(std::move(about)), relative_to(std::move(relative)) {}
   double mm = 0;
   double deg = 0;
-  PoseCovariance covariance() const { return isotropicCovariance(deg, mm); }
+  Eigen::Vector3d about_mm = Eigen::Vector3d::Zero();
+  std::string relative_to;
+  // Of dst_from_src in the PoseCovariance convention (the rotation turning about `about_mm`).
+  PoseCovariance covariance(const Rigid3& dst_from_src) const;
   // Of the relative transform between two independently calibrated ones (e.g. pv to IR sensor through the headset).
   CalibrationSigma combinedWith(const CalibrationSigma& other) const;
 };

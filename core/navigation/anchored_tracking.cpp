@@ -73,14 +73,7 @@ void AnchoredTrackingOptions::validate() const {
 AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions options)
     : rig_(std::move(rig)), options_(std::move(options)) {
   options_.validate();
-  // The pv camera's extrinsic error relative to the IR sensor the targets are measured with, each calibrated on its
-  // own: a drill's cube seen by the pv and the femur's target by the IR sensor carry both. The IR sensor is the
-  // reference: between things it measures in one frame its own error cancels.
-  geometry::CalibrationSigma pv_relative = rig_.sigmaOf("holo_from_pv").value_or(geometry::CalibrationSigma{});
-  if (!options_.ir_targets.empty())
-    pv_relative = pv_relative.combinedWith(
-        rig_.sigmaOf(options_.ir_sensor == IrSensor::tof ? "holo_from_tof" : "holo_from_stereo_left").value_or(geometry::CalibrationSigma{}));
-  pv_extrinsic_covariance_ = pv_relative.covariance();
+  pv_extrinsic_covariance_ = pvRelativeCovariance();
   fiducial::AprilTagDetectorOptions detector;
   if (!options_.image_markers.empty()) detector.family = options_.image_markers.front().family;
   detector.quad_decimate = options_.tag_decimate;
@@ -98,6 +91,25 @@ AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions o
 }
 
 AnchoredTracking::~AnchoredTracking() = default;
+
+// The pv camera's extrinsic error relative to the IR sensor the targets are measured with: a drill's cube seen by
+// the pv and the femur's target by the IR sensor carry it. The IR sensor is the reference: between things it
+// measures in one frame its own error cancels. Each calibrated on its own (the factory's), both errors count; the
+// pv calibrated against that sensor (calibrate pv), only that calibration's; against another, that one's as well.
+geometry::PoseCovariance AnchoredTracking::pvRelativeCovariance() const {
+  const geometry::CalibrationSigma pv = rig_.sigmaOf("holo_from_pv").value_or(geometry::CalibrationSigma{});
+  geometry::PoseCovariance c = pv.covariance(rig_.holo_from_pv);
+  if (options_.ir_targets.empty()) return c;
+  const std::string reference = options_.ir_sensor == IrSensor::tof ? "holo_from_tof" : "holo_from_stereo_left";
+  auto isotropic = [&](const std::string& field) {
+    return rig_.sigmaOf(field).value_or(geometry::CalibrationSigma{}).covariance(Rigid3());
+  };
+  if (pv.relative_to != reference) {
+    c += isotropic(reference);
+    if (!pv.relative_to.empty()) c += isotropic(pv.relative_to);
+  }
+  return c;
+}
 
 bool AnchoredTracking::usesFrame(const std::string& stream, const sensors::Frame& frame) const {
   if (std::holds_alternative<sensors::ColorFrame>(frame)) return stream == "pv" && !options_.image_markers.empty();

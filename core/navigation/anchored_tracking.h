@@ -110,6 +110,7 @@ class AnchoredTracking {
                                                const geometry::Rigid3& b, TimePoint stamp) const;
 
   geometry::PoseCovariance headCovariance() const;  // the head pose's jitter, options_.head_pose_sigma_*
+  geometry::PoseCovariance pvRelativeCovariance() const;  // the pv's extrinsic error against the IR sensor in use
 
   RigCalibration rig_;
   AnchoredTrackingOptions options_;

@@ -18,12 +18,32 @@ using geometry::rowMajorJson;
 
 namespace {
 
-// A transform's error, {"mm": ..., "deg": ...}, 1 sigma per axis.
+constexpr const char* kRigFields[] = {"holo_from_tof", "holo_from_pv", "holo_from_stereo_left", "cam_from_cam_rgb", "base_from_marker2", "ee_from_cam"};
+
+bool isRigField(const std::string& name) {
+  return std::find_if(std::begin(kRigFields), std::end(kRigFields), [&](const char* f) { return name == f; }) != std::end(kRigFields);
+}
+
+// A transform's error, {"mm": ..., "deg": ...}, 1 sigma per axis, optionally "about_mm": [x, y, z] (where the
+// translation's sigma holds) and "relative_to": the rig transform it was calibrated against.
 geometry::CalibrationSigma readSigma(const JsonObjectReader& t) {
-  const geometry::CalibrationSigma value{t.number("mm"), t.number("deg")};
+  geometry::CalibrationSigma value{t.number("mm"), t.number("deg")};
   if (!(value.mm >= 0 && value.mm <= 100)) t.fail("mm", "must be in [0, 100]");
   if (!(value.deg >= 0 && value.deg <= 20)) t.fail("deg", "must be in [0, 20]");
+  if (t.has("about_mm")) {
+    value.about_mm = t.vector3("about_mm");
+    if (!(value.about_mm.norm() <= 5000)) t.fail("about_mm", "must lie within 5 m of the frame's origin");
+  }
+  value.relative_to = t.string("relative_to", "");
+  if (!value.relative_to.empty() && !isRigField(value.relative_to)) t.fail("relative_to", "not a rig transform");
   return value;
+}
+
+nlohmann::json sigmaJson(const geometry::CalibrationSigma& value) {
+  nlohmann::json j = {{"mm", value.mm}, {"deg", value.deg}};
+  if (!value.about_mm.isZero()) j["about_mm"] = {value.about_mm.x(), value.about_mm.y(), value.about_mm.z()};
+  if (!value.relative_to.empty()) j["relative_to"] = value.relative_to;
+  return j;
 }
 
 }  // namespace
@@ -59,7 +79,7 @@ nlohmann::json rigCalibrationJson(const RigCalibration& c) {
                       {"cam_from_cam_rgb", geometry::rowMajorJson(c.cam_from_cam_rgb)},
                       {"base_from_marker2", geometry::rowMajorJson(c.base_from_marker2)}};
   if (c.ee_from_cam) j["ee_from_cam"] = geometry::rowMajorJson(*c.ee_from_cam);
-  for (const auto& [field, value] : c.sigma) j["sigma"][field] = {{"mm", value.mm}, {"deg", value.deg}};
+  for (const auto& [field, value] : c.sigma) j["sigma"][field] = sigmaJson(value);
   return j;
 }
 
@@ -78,11 +98,6 @@ RigCalibration rigCalibrationFromMetadata(const std::string& metadata_json, cons
 namespace {
 
 constexpr const char* kRigCalibrationFormat = "hipnav-rig-calibration";
-constexpr const char* kRigFields[] = {"holo_from_tof", "holo_from_pv", "holo_from_stereo_left", "cam_from_cam_rgb", "base_from_marker2", "ee_from_cam"};
-
-bool isRigField(const std::string& name) {
-  return std::find_if(std::begin(kRigFields), std::end(kRigFields), [&](const char* f) { return name == f; }) != std::end(kRigFields);
-}
 
 }  // namespace
 
@@ -115,7 +130,7 @@ void saveRigCalibrationUpdate(const RigCalibrationUpdate& u, const std::filesyst
     if (!isRigField(key)) throw InvalidInput(file.string() + ": '" + key + "' is not a rig transform");
     j[key] = rowMajorJson(pose);
   }
-  for (const auto& [key, value] : u.sigma) j["sigma"][key] = {{"mm", value.mm}, {"deg", value.deg}};
+  for (const auto& [key, value] : u.sigma) j["sigma"][key] = sigmaJson(value);
   for (const auto& [key, value] : u.source) j["source"][key] = value;
   writeJsonFile(file, j);
 }

@@ -279,7 +279,7 @@ guidance::CommandReply Navigator::align() {
       geometry::CalibrationSigma{options_.marker2_mount_sigma_mm, options_.marker2_mount_sigma_deg});
   anchor_from_base_ = anchor_from_marker2->pose * base_from_marker2.inverse();
   anchor_from_base_covariance_ = geometry::composeCovariance(anchor_from_marker2->pose, anchor_from_marker2->covariance,
-                                                             base_from_marker2.inverse(), geometry::inverseCovariance(base_from_marker2, mount.covariance()));
+                                                             base_from_marker2.inverse(), geometry::inverseCovariance(base_from_marker2, mount.covariance(base_from_marker2)));
   anchored_by_ = "marker2";
   base_from_cam_at_link_.reset();
   tracking_.graph().removeTransform("anchor", "femur");  // re-anchored by the next depth frame

@@ -117,9 +117,10 @@ PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_to
   r.holo_from_pv = holo_from_tof * r.tof_from_pv;
   r.target_from_marker = r.fit.base_from_marker;
   const double n = static_cast<double>(r.pairs.size());
-  for (const PvCalibrationPair& p : r.pairs) r.mean_distance_mm += p.pv_from_marker.translation().norm() / n;
-  const double rotation_rad = std::max(0.05 / kDeg, 2 * r.fit.rms_rad / std::sqrt(n));
-  r.predicted = {std::hypot(std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), rotation_rad * r.mean_distance_mm), rotation_rad * kDeg};
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const PvCalibrationPair& p : r.pairs) centre += p.pv_from_marker.translation() / n;
+  r.mean_distance_mm = centre.norm();
+  r.predicted = {std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), std::max(0.05, 2 * r.fit.rms_rad * kDeg / std::sqrt(n)), centre, "holo_from_tof"};
   return r;
 }
 

@@ -53,12 +53,12 @@ struct PvCalibrationResult {
   geometry::Rigid3 target_from_marker;  // the tool's offset, as the fit places it
   robot::HandEyeResult fit;          // residuals per pair in the target's frame
   std::vector<PvCalibrationPair> pairs;
-  // tof_from_pv's error (1 sigma per axis) as predicted from the fit's residuals: rotation 2 x RMS / sqrt(pairs),
-  // at least 0.05 deg; translation 2 x RMS / sqrt(pairs), at least 0.2 mm, with the rotation's error times the
-  // tool's mean distance added (the fit trades one for the other there: taken as independent, a bound). Relative
-  // to the ToF: what a pv-tracked tool against a ToF-tracked femur carries.
+  // tof_from_pv's error (1 sigma per axis) as predicted from the fit's residuals (measured at the tool): 2 x RMS /
+  // sqrt(pairs), at least 0.2 mm and 0.05 deg, the translation's about the tool's mean position in the pv frame
+  // (the fit trades rotation for translation there), relative to holo_from_tof: what a pv-tracked tool against a
+  // ToF-tracked femur carries.
   geometry::CalibrationSigma predicted;
-  double mean_distance_mm = 0;  // of the marker from the pv over the pairs: where the calibration holds best
+  double mean_distance_mm = 0;  // of the marker's mean position from the pv: where the calibration holds best
   int pv_frames = 0, markers_seen = 0, tof_frames = 0, targets_seen = 0;
 };
 

@@ -113,11 +113,13 @@ TEST(CalibratePvCli, TheCalibrationToolRefinesThePvAgainstTheTof) {
   // carries it elsewhere, to better than half the factory's.
   EXPECT_LT(j["truth_error_at_tool_mm"].get<double>(), 0.5);
   EXPECT_LT(j["truth_error_deg"].get<double>(), j["factory_error_deg"].get<double>() / 2);
-  EXPECT_LT(j["truth_error_mm"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_mm"].get<double>());
+  EXPECT_LT(j["truth_error_at_tool_mm"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_mm"].get<double>());
   EXPECT_LT(j["truth_error_deg"].get<double>(), 3 * std::sqrt(3.0) * j["predicted_deg"].get<double>());
   nlohmann::json file;
   std::ifstream(rig) >> file;
   EXPECT_EQ(file["format"], "hipnav-rig-calibration");
+  EXPECT_EQ(file["sigma"]["holo_from_pv"]["relative_to"], "holo_from_tof");
+  EXPECT_GT(file["sigma"]["holo_from_pv"]["about_mm"][2].get<double>(), 500) << "where the tool was shown";
   // A recording without the tool's pv frames says so.
   const std::string ir = (dir / "ir").string();
   ASSERT_EQ(cli("sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1 --out " + ir).exit_code, 0);
