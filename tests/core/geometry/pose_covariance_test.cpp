@@ -65,6 +65,35 @@ TEST(PoseCovariance, AChainAndAnInverseMatchMonteCarlo) {
   }
 }
 
+// A calibration's error about a point c of its source frame: poses drawn as the model says (a rotation turning about
+// c, a translation error at c), not through the formula; their spread in the origin's convention matches it, and
+// the error at c stays the translation's sigma while the origin's grows with the lever.
+TEST(PoseCovariance, ACalibrationSigmaAboutAPointMatchesMonteCarlo) {
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> g(0, 1);
+  const Rigid3 dst_from_src = randomPose(rng, 50);
+  const Eigen::Vector3d c(20, -30, 670);
+  const CalibrationSigma sigma(0.2, 0.1, c, "holo_from_tof");
+  const double rad = 0.1 * M_PI / 180;
+  std::vector<Eigen::Matrix<double, 6, 1>> errors;
+  double at_c_ssq = 0, at_origin_ssq = 0;
+  const int n = 40000;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d dw = rad * Eigen::Vector3d(g(rng), g(rng), g(rng)), dv_c = 0.2 * Eigen::Vector3d(g(rng), g(rng), g(rng));
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(dw.norm(), dw.normalized()).toRotationMatrix() * dst_from_src.rotationMatrix();
+    const Eigen::Vector3d c_moved = dst_from_src * c + dv_c;  // where c lands: only the translation's error
+    const Rigid3 drawn(r, c_moved - r * c);
+    errors.push_back(errorOf(drawn, dst_from_src));
+    at_c_ssq += (drawn * c - dst_from_src * c).squaredNorm();
+    at_origin_ssq += (drawn.translation() - dst_from_src.translation()).squaredNorm();
+  }
+  expectClose(sampleCovariance(errors), sigma.covariance(dst_from_src), 0.05);
+  EXPECT_NEAR(std::sqrt(at_c_ssq / n), 0.2 * std::sqrt(3.0), 0.01);
+  EXPECT_NEAR(std::sqrt(at_origin_ssq / n), std::sqrt(3 * 0.04 + 2 * std::pow(rad * c.norm(), 2)), 0.05);
+  // About the origin: the isotropic covariance.
+  EXPECT_TRUE(CalibrationSigma(0.2, 0.1).covariance(dst_from_src).isApprox(isotropicCovariance(0.1, 0.2)));
+}
+
 // An input that appears twice: a camera's motion inv(B0 X) B X seen through an uncertain hand-eye X. Its error
 // cancels when the camera has not moved and grows with the motion.
 TEST(PoseCovariance, PropagationThroughAFunctionMatchesMonteCarloAndCancelsARepeatedInput) {

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
@@ -61,6 +62,30 @@ TEST(DrillCalibration, RoundTripsAndNamesBadFields) {
     }
   }
   EXPECT_THROW(loadDrillCalibration(dir / "missing.json"), FileError);
+}
+
+// A calibration's sigma about a point and against another transform survives the file, and a bad one is named.
+TEST(RigCalibration, TheFileKeepsASigmaAboutAPointRelativeToAnotherTransform) {
+  TempDir dir;
+  RigCalibrationUpdate u;
+  u.poses["holo_from_pv"] = Rigid3::translation({16, -20, 10});
+  u.sigma["holo_from_pv"] = geometry::CalibrationSigma(0.2, 0.08, Eigen::Vector3d(-10, 5, 670), "holo_from_tof");
+  saveRigCalibrationUpdate(u, dir / "rig.json");
+  const RigCalibrationUpdate back = loadRigCalibrationUpdate(dir / "rig.json");
+  const geometry::CalibrationSigma& s = back.sigma.at("holo_from_pv");
+  EXPECT_DOUBLE_EQ(s.mm, 0.2);
+  EXPECT_TRUE(s.about_mm.isApprox(Eigen::Vector3d(-10, 5, 670)));
+  EXPECT_EQ(s.relative_to, "holo_from_tof");
+  nlohmann::json j;
+  std::ifstream(dir / "rig.json") >> j;
+  j["sigma"]["holo_from_pv"]["relative_to"] = "holo_from_nowhere";
+  std::ofstream(dir / "bad.json") << j.dump();
+  try {
+    loadRigCalibrationUpdate(dir / "bad.json");
+    ADD_FAILURE() << "an unknown relative_to was read";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("relative_to"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RigCalibration, ReadsTheRecordingMetadata) {
