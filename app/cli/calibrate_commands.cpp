@@ -348,27 +348,28 @@ struct PvCliOptions {
   std::string target;  // the tool's IR target (default resources/tools/ir_target_pv_plate.json)
   std::string out;              // hipnav-rig-calibration, merged into when it exists
   double decimate = 1;
+  std::string sensor = "tof";  // the IR sensor the target is tracked in: tof or stereo
   bool json = false;
 };
 
 int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationResult& r, const std::string& tool,
-                       const geometry::Rigid3& factory_tof_from_pv, const std::optional<geometry::Rigid3>& truth) {
+                       const geometry::Rigid3& factory_ir_from_pv, const std::optional<geometry::Rigid3>& truth) {
   constexpr double kDeg = 180 / M_PI;
   std::optional<double> factory_mm, factory_deg, error_mm, error_deg, at_tool_mm;
   // A rotation error and the translation error it induces cancel where the tool was shown: what the pv and the ToF
   // disagree by there, on the pv's axis at the tool's mean distance.
   const Eigen::Vector3d& tool_in_pv = r.predicted.about_mm;
   if (truth) {
-    at_tool_mm = (r.tof_from_pv * tool_in_pv - *truth * tool_in_pv).norm();
-    factory_mm = geometry::translationDistance(factory_tof_from_pv, *truth);
-    factory_deg = geometry::rotationDistance(factory_tof_from_pv, *truth) * kDeg;
-    error_mm = geometry::translationDistance(r.tof_from_pv, *truth);
-    error_deg = geometry::rotationDistance(r.tof_from_pv, *truth) * kDeg;
+    at_tool_mm = (r.ir_from_pv * tool_in_pv - *truth * tool_in_pv).norm();
+    factory_mm = geometry::translationDistance(factory_ir_from_pv, *truth);
+    factory_deg = geometry::rotationDistance(factory_ir_from_pv, *truth) * kDeg;
+    error_mm = geometry::translationDistance(r.ir_from_pv, *truth);
+    error_deg = geometry::rotationDistance(r.ir_from_pv, *truth) * kDeg;
   }
   if (o.json) {
     nlohmann::json j = {{"out", o.out}, {"pairs", r.pairs.size()}, {"pv_frames", r.pv_frames}, {"markers_seen", r.markers_seen},
-                        {"tof_frames", r.tof_frames}, {"targets_seen", r.targets_seen},
-                        {"holo_from_pv", geometry::rowMajorJson(r.holo_from_pv)}, {"tof_from_pv", geometry::rowMajorJson(r.tof_from_pv)},
+                        {"ir_frames", r.ir_frames}, {"relative_to", r.predicted.relative_to}, {"targets_seen", r.targets_seen},
+                        {"holo_from_pv", geometry::rowMajorJson(r.holo_from_pv)}, {"ir_from_pv", geometry::rowMajorJson(r.ir_from_pv)},
                         {"rms_mm", r.fit.rms_mm}, {"rms_deg", r.fit.rms_rad * kDeg}, {"predicted_mm", r.predicted.mm},
                         {"predicted_deg", r.predicted.deg}, {"mean_distance_mm", r.mean_distance_mm}};
     if (error_mm)
@@ -377,12 +378,12 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
     std::cout << j.dump(2) << '\n';
     return kExitOk;
   }
-  std::cout << std::fixed << std::setprecision(2) << "pv camera against the ToF from " << o.recording << " ('" << tool << "' on one tool)\n"
+  std::cout << std::fixed << std::setprecision(2) << "pv camera against the " << o.sensor << " from " << o.recording << " ('" << tool << "' on one tool)\n"
             << "  pairs                   " << r.pairs.size() << " (the marker in " << r.markers_seen << " of " << r.pv_frames
-            << " pv frames, the target in " << r.targets_seen << " of " << r.tof_frames << " ToF frames, at "
+            << " pv frames, the target in " << r.targets_seen << " of " << r.ir_frames << " " << o.sensor << " frames, at "
             << std::setprecision(0) << r.mean_distance_mm << std::setprecision(2) << " mm on average)\n"
             << "  residual                " << r.fit.rms_mm << " mm, " << r.fit.rms_rad * kDeg << " deg RMS (max " << r.fit.max_mm << " mm)\n"
-            << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma, against the ToF)\n";
+            << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma, against the " << o.sensor << ")\n";
   if (error_mm)
     std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg (the factory's: " << *factory_mm
               << " mm, " << *factory_deg << " deg); " << *at_tool_mm << " mm at the tool's distance\n";
@@ -390,36 +391,41 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
   return kExitOk;
 }
 
-// The pv camera refined against the ToF from a tool carrying tags and IR spheres (navigation/pv_calibration.h).
+// The pv camera refined against the ToF or the stereo pair from a tool carrying tags and IR spheres (navigation/pv_calibration.h).
 int runPvCalibration(const PvCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
   const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  const geometry::Rigid3& holo_from_ir = o.sensor == "tof" ? rig.holo_from_tof : rig.holo_from_stereo_left;
   const std::filesystem::path marker_file = o.marker.empty() ? resourceDir() / "tools/pv_calibration_plate.json" : std::filesystem::path(o.marker);
   const std::filesystem::path target_file = o.target.empty() ? resourceDir() / "tools/ir_target_pv_plate.json" : std::filesystem::path(o.target);
   const model::MarkerDefinition marker = model::loadMarker(marker_file);
   const model::IrTargetDefinition target = model::loadIrTarget(target_file);
   navigation::PvCalibrationOptions options;
   options.tag_decimate = o.decimate;
+  options.sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
   navigation::PvCalibrationCollector collector(marker, target, options);
-  bool tof_seen = false, pv_seen = false;
+  bool ir_seen = false, pv_seen = false;
   while (auto record = reader.next()) {
-    if (const auto* tof = std::get_if<sensors::TofFrame>(record->frame.get())) {
+    if (const auto* tof = std::get_if<sensors::TofFrame>(record->frame.get()); tof && o.sensor == "tof") {
       collector.addTof(*tof);
-      tof_seen = true;
+      ir_seen = true;
+    } else if (const auto* stereo = std::get_if<sensors::StereoIrFrame>(record->frame.get()); stereo && o.sensor == "stereo") {
+      collector.addStereo(*stereo);
+      ir_seen = true;
     } else if (const auto* pv = std::get_if<sensors::ColorFrame>(record->frame.get()); pv && record->stream == "pv") {
       collector.addPv(*pv);
       pv_seen = true;
     }
   }
-  if (!tof_seen) throw InvalidInput(o.recording + ": no ToF stream (the IR target's poses)");
+  if (!ir_seen) throw InvalidInput(o.recording + ": no " + o.sensor + " stream (the IR target's poses)");
   if (!pv_seen) throw InvalidInput(o.recording + ": no pv stream (the marker's poses)");
   navigation::PvCalibrationResult r;
   try {
-    r = collector.calibrate(rig.holo_from_tof);
+    r = collector.calibrate(holo_from_ir);
   } catch (const InvalidInput& e) {
     throw InvalidInput(o.recording + ": " + e.what());
   }
-  // Relative to the ToF (the navigation adds the ToF's own error where the pv is used against another sensor).
+  // Relative to the IR sensor (the navigation adds that sensor's own error where the pv is used against another).
   const geometry::CalibrationSigma& sigma = r.predicted;
   navigation::RigCalibrationUpdate update;
   if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
@@ -428,8 +434,8 @@ int runPvCalibration(const PvCliOptions& o) {
   update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --marker " + marker_file.string() + " --ir-target " + target_file.string();
   navigation::saveRigCalibrationUpdate(update, o.out);
   // Against the truth, relative to the ToF (what the pair of sensors needs): the factory's and the refined.
-  return printPvCalibration(o, r, marker.name + "' and '" + target.name, rig.holo_from_tof.inverse() * rig.holo_from_pv,
-                            firstTruth(o.recording, "world_from_tof", "world_from_pv"));
+  return printPvCalibration(o, r, marker.name + "' and '" + target.name, holo_from_ir.inverse() * rig.holo_from_pv,
+                            firstTruth(o.recording, o.sensor == "tof" ? "world_from_tof" : "world_from_stereo_left", "world_from_pv"));
 }
 
 int runHandEye(const HandEyeCliOptions& o) {
@@ -551,12 +557,13 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   m2->add_flag("--json", marker2.json, "Print JSON");
   m2->callback([&action] { action = [] { return runMarker2Calibration(marker2); }; });
   static PvCliOptions pv;
-  CLI::App* pvc = calibrate->add_subcommand("pv", "The headset's pv camera against its ToF (holo_from_pv) from a tool with tags and IR spheres");
+  CLI::App* pvc = calibrate->add_subcommand("pv", "The headset's pv camera against its ToF or stereo pair (holo_from_pv) from a tool with tags and IR spheres");
   pvc->add_option("REC_DIR", pv.recording, "Recording (tof and pv streams) of the tool turned slowly in view of both")->required();
   pvc->add_option("--marker", pv.marker, "The tool's tag marker definition (default: the pv calibration tool's plate, resources/tools/pv_calibration_plate.json)");
   pvc->add_option("--ir-target", pv.target, "The tool's IR target definition (default: its spheres, resources/tools/ir_target_pv_plate.json)");
   pvc->add_option("--out", pv.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
   pvc->add_option("--decimate", pv.decimate, "AprilTag quad decimation (default 1: full resolution)")->check(CLI::Range(1.0, 8.0));
+  pvc->add_option("--sensor", pv.sensor, "The IR sensor that tracks the spheres: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   pvc->add_flag("--json", pv.json, "Print JSON");
   pvc->callback([&action] { action = [] { return runPvCalibration(pv); }; });
   static HandEyeCliOptions hand_eye;

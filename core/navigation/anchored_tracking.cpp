@@ -37,6 +37,7 @@ TimePoint hostTime(const sensors::FrameHeader& header) {
 
 struct AnchoredTracking::Trackers {
   fiducial::TagRegionDetector detector;
+  std::unique_ptr<fiducial::TagRegionDetector> full_resolution;  // when the options decimate: for calibrations
   std::unique_ptr<ir::TofTargetTracker> tof;
   std::unique_ptr<ir::StereoTargetTracker> stereo;
   Trackers(fiducial::AprilTagDetectorOptions options, fiducial::TagRegionOptions regions) : detector(std::move(options), regions) {}
@@ -78,6 +79,10 @@ AnchoredTracking::AnchoredTracking(RigCalibration rig, AnchoredTrackingOptions o
   if (!options_.image_markers.empty()) detector.family = options_.image_markers.front().family;
   detector.quad_decimate = options_.tag_decimate;
   trackers_ = std::make_unique<Trackers>(detector, options_.tag_regions);
+  if (detector.quad_decimate > 1) {
+    detector.quad_decimate = 1;
+    trackers_->full_resolution = std::make_unique<fiducial::TagRegionDetector>(detector, options_.tag_regions);
+  }
   for (const auto& t : options_.ir_targets) {
     const auto named = options_.pose_tracks.find(t.name);
     ir_tracks_.emplace(t.name, PoseTrack(named != options_.pose_tracks.end() ? named->second : PoseTrackOptions::patient()));
@@ -194,7 +199,9 @@ void AnchoredTracking::processPv(const sensors::ColorFrame& frame) {
   const TimePoint stamp = hostTime(frame.header);
   const auto head = head_.at(frame.header.device_time_ns);
   const bool is_frozen = freeze_.frozen("pv", frame.header, sampleBytes(frame.rgb));
-  const auto detections = is_frozen || !head ? std::vector<fiducial::TagDetection>{} : trackers_->detector.detect(frame.rgb, frame.header.device_time_ns);
+  fiducial::TagRegionDetector& detector =
+      full_resolution_tags_ && trackers_->full_resolution ? *trackers_->full_resolution : trackers_->detector;
+  const auto detections = is_frozen || !head ? std::vector<fiducial::TagDetection>{} : detector.detect(frame.rgb, frame.header.device_time_ns);
   for (const model::MarkerDefinition& marker : options_.image_markers) {
     if (is_frozen) {
       setAnchored(marker.name, std::nullopt, "frozen", "the pv camera repeats its last image", 0, stamp);

@@ -85,6 +85,10 @@ class AnchoredTracking {
   const std::map<std::string, SourceStatus>& statuses() const { return statuses_; }
   const std::optional<geometry::Rigid3>& baseFromEe() const { return base_from_ee_; }
   const RigCalibration& rig() const { return rig_; }
+  // The pv's tags found at full resolution (quad decimation 1) from the next frame on, whatever tag_decimate says:
+  // a calibration wants the best corners (at decimation 2 the drill's cube tilts by up to a degree), guidance the
+  // frame rate.
+  void setFullResolutionTags(bool on) { full_resolution_tags_ = on; }
 
  private:
   struct Trackers;
@@ -116,6 +120,7 @@ class AnchoredTracking {
   AnchoredTrackingOptions options_;
   geometry::PoseCovariance pv_extrinsic_covariance_ = geometry::PoseCovariance::Zero();  // of holo_from_pv, see the constructor
   std::unique_ptr<Trackers> trackers_;
+  bool full_resolution_tags_ = false;
   geometry::FrameGraph graph_;
   HeadPoseHistory head_;
   std::optional<Eigen::Matrix4d> last_head_pose_;  // the last one received, to spot a stuck head tracker

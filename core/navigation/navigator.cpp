@@ -127,6 +127,8 @@ std::string Navigator::femurTrackerName() const { return depthPath() ? "femur" :
 
 std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& stream, const sensors::FramePtr& frame) {
   const auto started = Clock::now();
+  // While the drill is being calibrated its marker's corners are found at full resolution.
+  tracking_.setFullResolutionTags(drill_calibrator_.phase() != DrillCalibrator::Phase::idle);
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
   if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
   collectDrillPoses(done);

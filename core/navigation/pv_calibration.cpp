@@ -1,4 +1,4 @@
-// The pv camera against the ToF: marker poses in the pv frames paired with the target's ToF pose at their instants.
+// The pv camera against the IR sensor: marker poses in the pv frames paired with the target's IR pose at their instants.
 #include "navigation/pv_calibration.h"
 
 #include <algorithm>
@@ -8,6 +8,7 @@
 #include "base/error.h"
 #include "tracking/fiducial/apriltag_detector.h"
 #include "tracking/fiducial/marker_pose.h"
+#include "tracking/ir/stereo_tracker.h"
 #include "tracking/ir/tof_tracker.h"
 
 namespace hipnav::navigation {
@@ -29,9 +30,12 @@ void PvCalibrationOptions::validate() const {
 
 struct PvCalibrationCollector::Trackers {
   fiducial::AprilTagDetector tags;
-  tracking::ir::TofTargetTracker tof;
-  Trackers(fiducial::AprilTagDetectorOptions detector, const model::IrTargetDefinition& target)
-      : tags(std::move(detector)), tof({target}) {}
+  std::unique_ptr<tracking::ir::TofTargetTracker> tof;
+  std::unique_ptr<tracking::ir::StereoTargetTracker> stereo;
+  Trackers(fiducial::AprilTagDetectorOptions detector, const model::IrTargetDefinition& target, IrSensor sensor) : tags(std::move(detector)) {
+    if (sensor == IrSensor::tof) tof = std::make_unique<tracking::ir::TofTargetTracker>(std::vector{target});
+    else stereo = std::make_unique<tracking::ir::StereoTargetTracker>(std::vector{target});
+  }
 };
 
 PvCalibrationCollector::PvCalibrationCollector(model::MarkerDefinition marker, model::IrTargetDefinition target, PvCalibrationOptions options)
@@ -41,18 +45,31 @@ PvCalibrationCollector::PvCalibrationCollector(model::MarkerDefinition marker, m
   fiducial::AprilTagDetectorOptions detector;
   detector.family = marker_.family;
   detector.quad_decimate = options_.tag_decimate;
-  trackers_ = std::make_unique<Trackers>(detector, target_);
+  trackers_ = std::make_unique<Trackers>(detector, target_, options_.sensor);
 }
 
 PvCalibrationCollector::~PvCalibrationCollector() = default;
 
+const char* PvCalibrationCollector::sensorField() const {
+  return options_.sensor == IrSensor::tof ? "holo_from_tof" : "holo_from_stereo_left";
+}
+
 void PvCalibrationCollector::addTof(const sensors::TofFrame& frame) {
-  ++tof_frames_;
-  const tracking::ir::IrTrackingResult r = trackers_->tof.track(frame);
-  const tracking::ir::TargetPose& pose = r.targets.front();
+  if (!trackers_->tof) throw InvalidInput("pv calibration: a ToF frame, but the target is tracked in the stereo pair");
+  addTarget(frame.header.device_time_ns, trackers_->tof->track(frame));
+}
+
+void PvCalibrationCollector::addStereo(const sensors::StereoIrFrame& frame) {
+  if (!trackers_->stereo) throw InvalidInput("pv calibration: a stereo frame, but the target is tracked in the ToF");
+  addTarget(frame.header.device_time_ns, trackers_->stereo->track(frame));
+}
+
+void PvCalibrationCollector::addTarget(std::int64_t device_time_ns, const tracking::ir::IrTrackingResult& result) {
+  ++ir_frames_;
+  const tracking::ir::TargetPose& pose = result.targets.front();
   // Only confident poses: an interpolated pair inherits the worse of its two frames.
   if (pose.status != tracking::ir::TargetStatus::ok || pose.predicted_error_mm > options_.max_target_error_mm) return;
-  targets_.push_back({frame.header.device_time_ns, pose.sensor_from_target});
+  targets_.push_back({device_time_ns, pose.sensor_from_target});
 }
 
 void PvCalibrationCollector::addPv(const sensors::ColorFrame& frame) {
@@ -73,7 +90,7 @@ std::vector<PvCalibrationPair> PvCalibrationCollector::pairs() const {
   std::int64_t last_ns = INT64_MIN;
   for (const Sample& m : markers) {
     if (last_ns != INT64_MIN && m.device_time_ns - last_ns < spacing_ns) continue;
-    // The ToF frames on both sides of the pv frame, close in time and with little motion between them.
+    // The IR frames on both sides of the pv frame, close in time and with little motion between them.
     const auto after = std::lower_bound(targets.begin(), targets.end(), m, byTime);
     if (after == targets.begin() || after == targets.end()) continue;
     const Sample& before = *std::prev(after);
@@ -89,10 +106,10 @@ std::vector<PvCalibrationPair> PvCalibrationCollector::pairs() const {
   return out;
 }
 
-PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_tof, const robot::HandEyeOptions& options) const {
+PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_ir, const robot::HandEyeOptions& options) const {
   PvCalibrationResult r;
   r.pv_frames = pv_frames_;
-  r.tof_frames = tof_frames_;
+  r.ir_frames = ir_frames_;
   r.markers_seen = static_cast<int>(markers_.size());
   r.targets_seen = static_cast<int>(targets_.size());
   if (r.markers_seen == 0)
@@ -100,27 +117,27 @@ PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_to
                        std::to_string(pv_frames_) + " pv frames");
   if (r.targets_seen == 0)
     throw InvalidInput("pv calibration: the IR target '" + target_.name + "' was not tracked (ok, within " +
-                       std::to_string(options_.max_target_error_mm) + " mm) in any of " + std::to_string(tof_frames_) + " ToF frames");
+                       std::to_string(options_.max_target_error_mm) + " mm) in any of " + std::to_string(ir_frames_) + " IR sensor frames");
   r.pairs = pairs();
-  // The hand-eye form: base_from_ee = target_from_tof, cam_from_marker = pv_from_marker, ee_from_cam = tof_from_pv.
+  // The hand-eye form: base_from_ee = target_from_tof, cam_from_marker = pv_from_marker, ee_from_cam = ir_from_pv.
   std::vector<robot::HandEyePair> hand_eye;
-  for (const PvCalibrationPair& p : r.pairs) hand_eye.push_back({p.tof_from_target.inverse(), p.pv_from_marker});
+  for (const PvCalibrationPair& p : r.pairs) hand_eye.push_back({p.ir_from_target.inverse(), p.pv_from_marker});
   robot::HandEyeOptions hand_eye_options = options;
   hand_eye_options.axis_min_rotation_rad = std::max(options.axis_min_rotation_rad, options_.axis_min_rotation_deg / kDeg);
   try {
     r.fit = robot::calibrateHandEye(hand_eye, hand_eye_options);
   } catch (const InvalidInput& e) {
     throw InvalidInput("pv calibration: " + std::to_string(r.pairs.size()) + " pairs (the marker in " + std::to_string(r.markers_seen) +
-                       " pv frames, the target in " + std::to_string(r.targets_seen) + " ToF frames) cannot calibrate: " + e.what());
+                       " pv frames, the target in " + std::to_string(r.targets_seen) + " IR sensor frames) cannot calibrate: " + e.what());
   }
-  r.tof_from_pv = r.fit.ee_from_cam;
-  r.holo_from_pv = holo_from_tof * r.tof_from_pv;
+  r.ir_from_pv = r.fit.ee_from_cam;
+  r.holo_from_pv = holo_from_ir * r.ir_from_pv;
   r.target_from_marker = r.fit.base_from_marker;
   const double n = static_cast<double>(r.pairs.size());
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const PvCalibrationPair& p : r.pairs) centre += p.pv_from_marker.translation() / n;
   r.mean_distance_mm = centre.norm();
-  r.predicted = {std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), std::max(0.05, 2 * r.fit.rms_rad * kDeg / std::sqrt(n)), centre, "holo_from_tof"};
+  r.predicted = {std::max(0.2, 2 * r.fit.rms_mm / std::sqrt(n)), std::max(0.05, 2 * r.fit.rms_rad * kDeg / std::sqrt(n)), centre, sensorField()};
   return r;
 }
 

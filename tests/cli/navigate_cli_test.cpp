@@ -92,6 +92,18 @@ TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
   }
   EXPECT_GT(late, 200);
   EXPECT_GE(late_tracked, 0.99 * late);
+  // The drill calibrated in the session instead, from the recording's spoken pivot, spin and calibrated: its cube
+  // found at full resolution while calibrating (at the guidance's decimation 2 its axis came out 1.0 deg off, the
+  // arrow's angle error with it, against 0.09 deg).
+  const std::string rec = (dir / "rec").string(), guidance = (dir / "in-session.jsonl").string();
+  const CliRun navigate = cli("navigate " + rec + " --sensor stereo --touch F01,F06,F09,F03 --out " + guidance);
+  ASSERT_EQ(navigate.exit_code, 0) << navigate.output;
+  EXPECT_THAT(navigate.output, HasSubstr("drill calibrated on 'cube'"));
+  const CliRun eval = cli("nav-eval " + rec + " --guidance " + guidance + " --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.output;
+  const nlohmann::json e = nlohmann::json::parse(eval.output, nullptr, false);
+  expectTheTarget(e, 0.65);
+  EXPECT_LT(e["angle_error_diff_mean_deg"].get<double>(), 0.2);
 }
 
 // The pv camera refined against the ToF from the drill's cube and IR target (pv-calibration.json: the factory's pv

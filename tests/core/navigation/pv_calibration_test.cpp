@@ -1,7 +1,7 @@
 // The headset's pv camera refined against its ToF from the pv calibration tool (four tags on a plate, four IR
 // spheres around it) turned in a divot (pivot, then spin) while the headset watches it: the simulator publishes
 // the pv's factory extrinsics with their error (pv-calibration.json sets calibration_errors.scale 1); the refined
-// tof_from_pv is measured against the simulator's true one.
+// ir_from_pv is measured against the simulator's true one.
 #include "navigation/pv_calibration.h"
 
 #include <gmock/gmock.h>
@@ -51,15 +51,15 @@ TEST(PvCalibration, TheToolTurnedInViewRefinesThePvAgainstTheTof) {
   const sim::RigCalibration& on_file = room.publishedCalibration();
   const sim::RigCalibration& truth = room.trueCalibration();
   const PvCalibrationResult r = collector.calibrate(on_file.holo_from_tof);
-  const Rigid3 true_tof_from_pv = truth.holo_from_tof.inverse() * truth.holo_from_pv;
+  const Rigid3 true_ir_from_pv = truth.holo_from_tof.inverse() * truth.holo_from_pv;
   const Rigid3 factory = on_file.holo_from_tof.inverse() * on_file.holo_from_pv;
-  const double error_mm = geometry::translationDistance(r.tof_from_pv, true_tof_from_pv);
-  const double error_deg = geometry::rotationDistance(r.tof_from_pv, true_tof_from_pv) * kDeg;
-  const double factory_mm = geometry::translationDistance(factory, true_tof_from_pv);
-  const double factory_deg = geometry::rotationDistance(factory, true_tof_from_pv) * kDeg;
+  const double error_mm = geometry::translationDistance(r.ir_from_pv, true_ir_from_pv);
+  const double error_deg = geometry::rotationDistance(r.ir_from_pv, true_ir_from_pv) * kDeg;
+  const double factory_mm = geometry::translationDistance(factory, true_ir_from_pv);
+  const double factory_deg = geometry::rotationDistance(factory, true_ir_from_pv) * kDeg;
   std::printf("%zu pairs (marker in %d of %d pv frames, target in %d of %d ToF frames), residual %.3f mm / %.3f deg RMS: "
-              "tof_from_pv %.3f mm, %.3f deg from the truth (predicted %.2f mm, %.3f deg 1 sigma); the factory's %.3f mm, %.3f deg\n",
-              r.pairs.size(), r.markers_seen, r.pv_frames, r.targets_seen, r.tof_frames, r.fit.rms_mm, r.fit.rms_rad * kDeg,
+              "ir_from_pv %.3f mm, %.3f deg from the truth (predicted %.2f mm, %.3f deg 1 sigma); the factory's %.3f mm, %.3f deg\n",
+              r.pairs.size(), r.markers_seen, r.pv_frames, r.targets_seen, r.ir_frames, r.fit.rms_mm, r.fit.rms_rad * kDeg,
               error_mm, error_deg, r.predicted.mm, r.predicted.deg, factory_mm, factory_deg);
   EXPECT_GE(r.pairs.size(), 30u);
   EXPECT_GT(factory_mm, 1.0) << "the scenario publishes a factory error worth refining";
@@ -67,12 +67,45 @@ TEST(PvCalibration, TheToolTurnedInViewRefinesThePvAgainstTheTof) {
   EXPECT_LT(error_deg, factory_deg / 2);
   // Where the tool was shown the pv and the ToF agree to a few tenths of a mm (the factory's: 2-3 mm).
   const Eigen::Vector3d at_tool(0, 0, r.mean_distance_mm);
-  const double at_tool_mm = (r.tof_from_pv * at_tool - true_tof_from_pv * at_tool).norm();
+  const double at_tool_mm = (r.ir_from_pv * at_tool - true_ir_from_pv * at_tool).norm();
   std::printf("at the tool's mean distance (%.0f mm) %.3f mm; the factory's %.3f mm\n", r.mean_distance_mm, at_tool_mm,
-              (factory * at_tool - true_tof_from_pv * at_tool).norm());
+              (factory * at_tool - true_ir_from_pv * at_tool).norm());
   EXPECT_LT(at_tool_mm, 0.5);
   EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * r.predicted.deg);
-  EXPECT_TRUE(r.holo_from_pv.isApprox(on_file.holo_from_tof * r.tof_from_pv));
+  EXPECT_TRUE(r.holo_from_pv.isApprox(on_file.holo_from_tof * r.ir_from_pv));
+}
+
+// The same tool against the stereo pair (its spheres in the grey cameras), the other IR sensor a lab may track with:
+// the result is relative to holo_from_stereo_left.
+TEST(PvCalibration, AgainstTheStereoPairToo) {
+  sim::Scenario s = pvScenario();
+  s.tof.enabled = false;
+  s.stereo.enabled = true;
+  sim::OperatingRoom room(s);
+  PvCalibrationOptions options;
+  options.sensor = IrSensor::stereo;
+  PvCalibrationCollector collector(plate(), spheres(), options);
+  const double from = s.drill.prepare_s, to = from + s.drill.pivot_s + s.drill.spin_s;
+  for (auto k = static_cast<std::uint64_t>(from * 30); static_cast<double>(k) / 30 < to; k += 3) {
+    collector.addStereo(room.renderStereo(k - 1));  // both at 30 Hz, at the same instants: the pair around pv k
+    collector.addStereo(room.renderStereo(k));
+    collector.addPv(room.renderPv(k));
+  }
+  EXPECT_THROW(collector.addTof(room.renderTof(0)), InvalidInput);
+  const sim::RigCalibration& on_file = room.publishedCalibration();
+  const sim::RigCalibration& truth = room.trueCalibration();
+  const PvCalibrationResult r = collector.calibrate(on_file.holo_from_stereo_left);
+  const Rigid3 true_ir_from_pv = truth.holo_from_stereo_left.inverse() * truth.holo_from_pv;
+  const Rigid3 factory = on_file.holo_from_stereo_left.inverse() * on_file.holo_from_pv;
+  const Eigen::Vector3d& at_tool = r.predicted.about_mm;
+  const double at_tool_mm = (r.ir_from_pv * at_tool - true_ir_from_pv * at_tool).norm();
+  const double error_deg = geometry::rotationDistance(r.ir_from_pv, true_ir_from_pv) * kDeg;
+  std::printf("stereo: %zu pairs, %.3f mm at the tool (the factory's %.3f mm), %.3f deg (the factory's %.3f deg)\n", r.pairs.size(),
+              at_tool_mm, (factory * at_tool - true_ir_from_pv * at_tool).norm(), error_deg,
+              geometry::rotationDistance(factory, true_ir_from_pv) * kDeg);
+  EXPECT_EQ(r.predicted.relative_to, "holo_from_stereo_left");
+  EXPECT_LT(at_tool_mm, 0.5);
+  EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * r.predicted.deg);
 }
 
 // The spin alone turns the tool about one line: the offset along it is unknown, and the calibration says so.
