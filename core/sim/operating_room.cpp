@@ -165,16 +165,18 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   calibration_.cam_from_cam_rgb = Rigid3::translation({25, 0, 0});
   world_from_base_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitZ())),
                             head_world + Eigen::Vector3d(450, 250, -300));
+  // marker2 on a bracket of the robot base, turned towards the headset and tilted back 25 degrees (a board seen
+  // face-on is the worst case for its pose); marker1 on the table beside the hip. The bracket is the rig's: set
+  // once for the floor stand, carried along when the base stands on the cart (a calibration of it holds for both).
+  const Eigen::Vector3d bracket = world_from_base_.translation() + Eigen::Vector3d(-150, 0, 320);
+  calibration_.base_from_marker2 =
+      world_from_base_.inverse() * Rigid3(facingRotation(eye - bracket, Eigen::Vector3d::UnitZ()), bracket) *
+      Rigid3::fromAxisAngle(Eigen::Vector3d(25 * kPi / 180, 0, 0));
   // With the simulated arm holding the camera (robot.arm), its base stands on a cart 250 mm higher: from the
   // floor stand above the LBR iiwa 14 reaches the start view only with its elbow nearly straight.
   if (s.robot.arm) world_from_base_ = Rigid3::translation({0, 0, 250}) * world_from_base_;
-
-  // marker2 on a bracket of the robot base, turned towards the headset and tilted back 25 degrees (a board seen
-  // face-on is the worst case for its pose); marker1 on the table beside the hip.
-  const Eigen::Vector3d marker2_position = world_from_base_.translation() + Eigen::Vector3d(-150, 0, 320);
-  world_from_marker2_ = Rigid3(facingRotation(eye - marker2_position, Eigen::Vector3d::UnitZ()), marker2_position) *
-                        Rigid3::fromAxisAngle(Eigen::Vector3d(25 * kPi / 180, 0, 0));
-  calibration_.base_from_marker2 = world_from_base_.inverse() * world_from_marker2_;
+  world_from_marker2_ = world_from_base_ * calibration_.base_from_marker2;
+  const Eigen::Vector3d marker2_position = world_from_marker2_.translation();
   published_calibration_ = publishCalibration(calibration_, s.calibration_errors, s.seed);
   world_from_marker1_ = Rigid3(Eigen::Matrix3d::Identity(),
                                Eigen::Vector3d(head_world.x() - 100, head_world.y() + 100, table_height_mm_ + 3));

@@ -244,7 +244,10 @@ struct SphereOccluderSpec {
 // factory errors the cube drill against an IR-tracked femur and the depth path cannot meet their budgets.
 struct CalibrationErrorSpec {
   double scale = 0;
-  std::uint64_t seed = 0;  // 0: from the scenario's seed
+  // One lab's rig by default: every scenario not naming its own seed has the same headset's and camera's factory
+  // errors, so a calibration made on one (calibrate pv, marker2, hand-eye) holds for the others. 0: from the
+  // scenario's seed.
+  std::uint64_t seed = 1;
   geometry::CalibrationSigma holo_from_tof{1.0, 0.2};          // the headset's ToF sensor (factory)
   geometry::CalibrationSigma holo_from_stereo_left{0.5, 0.1};  // its grey head-tracking cameras (factory)
   geometry::CalibrationSigma holo_from_pv{2.0, 0.25};          // its colour camera (factory; hl2ss users refine it)
