@@ -61,6 +61,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   bool depth_possible = false, ir_sensor = false;  // for FemurTracking::automatic
   bool drill_pivots = false;                        // the simulated operator calibrates the drill in the session
   std::filesystem::path scenario_hand_eye;          // the scenario's hand-eye calibration of its camera mount
+  std::filesystem::path scenario_rig;               // and its lab's rig calibration file
   std::shared_ptr<robot::RobotArm> live_arm;       // an arm the workstation commands
   if (simulated) {
     const sim::LoadedScenario loaded = sim::loadScenario(source, resourceDir());
@@ -73,6 +74,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     options.touch_fiducials = scenario.drill.touch_fiducials;
     drill_pivots = scenario.drill.enabled && scenario.drill.pivot_s > 0 && scenario.drill.spin_s > 0;
     scenario_hand_eye = scenario.robot.hand_eye_calibration;
+    scenario_rig = scenario.rig_calibration;
     auto sim_source = std::make_unique<sim::SimSource>(
         scenario, sim::SimSourceOptions{.realtime = !request.lockstep, .duration_s = 0, .paced = request.lockstep});
     live_arm = sim_source->liveArm();
@@ -127,10 +129,11 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     options.marker1 = model::loadMarker(resourceDir() / "tools/marker1.json");
     opened.description += " (femur: depth camera)";
   }
-  // The lab's own calibrations (calibrate marker2, ...) over the source's.
-  if (!request.rig_calibration.empty()) {
-    navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(request.rig_calibration));
-    opened.description += " (rig: " + request.rig_calibration.filename().string() + ")";
+  // The lab's own calibrations (calibrate marker2, pv, ...) over the source's: given, or the scenario's.
+  const std::filesystem::path rig_file = !request.rig_calibration.empty() ? request.rig_calibration : scenario_rig;
+  if (!rig_file.empty()) {
+    navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(rig_file));
+    opened.description += " (rig: " + rig_file.filename().string() + ")";
   }
   opened.femur_source = options.femur_source;
   opened.arm = live_arm;

@@ -565,6 +565,10 @@ LoadedScenario loadScenario(const std::filesystem::path& file, const std::filesy
   readHeadset(root, s, loaded.warnings);
   readRobot(root, base, s, loaded.warnings);
   readCalibrationErrors(root, s, loaded.warnings);
+  if (root.has("rig_calibration")) {
+    s.rig_calibration = resolve(root.string("rig_calibration"), base);
+    if (!std::filesystem::is_regular_file(s.rig_calibration)) root.fail("rig_calibration", "no such file: " + s.rig_calibration.string());
+  }
   checkIrTargets(root, s);
   collect(root, loaded.warnings);
   return loaded;

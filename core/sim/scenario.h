@@ -276,6 +276,9 @@ struct Scenario {
   HeadsetSpec headset;
   RobotSpec robot;
   CalibrationErrorSpec calibration_errors;
+  // The lab's rig calibration file for this rig (hipnav-rig-calibration, relative to the scenario): what the window
+  // and `serve --sim` apply over the published calibration when --rig-calibration is not given; empty: none.
+  std::filesystem::path rig_calibration;
   std::vector<std::pair<std::string, Eigen::Vector3d>> fiducials_mm;  // from digitizer.plan, femur frame
   Eigen::Vector3d entry_mm = Eigen::Vector3d::Zero();                  // from drill.plan, femur frame
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();

@@ -11,6 +11,7 @@
 
 #include "base/error.h"
 #include "sim/operating_room.h"
+#include "setup/live_setup.h"
 #include "sim/scenario.h"
 #include "support/temp_dir.h"
 
@@ -106,6 +107,33 @@ TEST(PvCalibration, AgainstTheStereoPairToo) {
   EXPECT_EQ(r.predicted.relative_to, "holo_from_stereo_left");
   EXPECT_LT(at_tool_mm, 0.5);
   EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * r.predicted.deg);
+}
+
+// The shipped lab rig files (scripts/calibrate-lab-rig.sh) are the default rig's calibrations: over any scenario's
+// published factory errors (scale 1, the default seed) the pv agrees with its IR sensor where the drill works and
+// marker2's mount is the truth's, to tenths of a mm. Fails when the rig's draw changes and the files are stale.
+TEST(LabRig, TheShippedFilesCalibrateTheDefaultRig) {
+  sim::Scenario s = sim::loadScenario(sourceDir() / "resources/scenarios/navigate-cube.json", sourceDir() / "resources").scenario;
+  s.calibration_errors.scale = 1;
+  const sim::OperatingRoom room(s);
+  const sim::RigCalibration& truth = room.trueCalibration();
+  for (const auto& [file, sensor] : {std::pair{"lab-tof.json", &sim::RigCalibration::holo_from_tof},
+                                     std::pair{"lab-stereo.json", &sim::RigCalibration::holo_from_stereo_left}}) {
+    RigCalibration rig = setup::navigationRig(room.publishedCalibration());
+    const Rigid3 factory_pv = rig.holo_from_pv;
+    applyRigCalibrationUpdate(rig, loadRigCalibrationUpdate(sourceDir() / "resources/rig" / file));
+    const Rigid3 published_sensor = room.publishedCalibration().*sensor, true_sensor = truth.*sensor;
+    const Eigen::Vector3d drill_in_pv(0, 0, 600);  // where the drill works
+    auto at_drill = [&](const Rigid3& holo_from_pv) {
+      return ((published_sensor.inverse() * holo_from_pv) * drill_in_pv - (true_sensor.inverse() * truth.holo_from_pv) * drill_in_pv).norm();
+    };
+    const double base_mm = geometry::translationDistance(rig.base_from_marker2, truth.base_from_marker2);
+    std::printf("%s: the pv against its sensor %.3f mm at 600 mm (factory %.3f mm); marker2 %.3f mm\n", file, at_drill(rig.holo_from_pv),
+                at_drill(factory_pv), base_mm);
+    EXPECT_LT(at_drill(rig.holo_from_pv), 0.5) << file;
+    EXPECT_GT(at_drill(factory_pv), 1.0) << file << ": the factory's is worth calibrating";
+    EXPECT_LT(base_mm, 0.5) << file;
+  }
 }
 
 // The spin alone turns the tool about one line: the offset along it is unknown, and the calibration says so.

@@ -510,7 +510,9 @@ TEST(Scenario, NewSectionsParseAndTheirBadFieldsAreNamed) {
       "marker1": {"removed_s": 6},
       "headset": {"glance_marker2_s": 1.5},
       "robot": {"rate_hz": 100},
-      "tof": {"rate_hz": 23}})");
+      "tof": {"rate_hz": 23},
+      "rig_calibration": "rig.json"})");
+  writeFile(dir / "rig.json", "{}");
   const LoadedScenario loaded = loadScenario(dir / "s.json", sourceDir() / "resources");
   EXPECT_TRUE(loaded.warnings.empty()) << loaded.warnings.front();
   const Scenario& s = loaded.scenario;
@@ -527,6 +529,7 @@ TEST(Scenario, NewSectionsParseAndTheirBadFieldsAreNamed) {
   EXPECT_TRUE(room.truth(5).marker1_present);
   EXPECT_FALSE(room.truth(6).marker1_present);
   EXPECT_DOUBLE_EQ(room.tofRateHz(), 23);
+  EXPECT_EQ(s.rig_calibration, dir / "rig.json");
 
   struct Bad {
     const char* json;
@@ -538,7 +541,11 @@ TEST(Scenario, NewSectionsParseAndTheirBadFieldsAreNamed) {
                          Bad{R"({"version": 1, "drill": {"plan": "nope.json"}})", "drill.plan"},
                          Bad{R"({"version": 1, "drill": {"start_angle_deg": 120}})", "drill.start_angle_deg"},
                          Bad{R"({"version": 1, "marker2": {"definition": "nope.json"}})", "marker2.definition"},
-                         Bad{R"({"version": 1, "robot": {"ee_from_cam": [1, 0, 0]}})", "robot.ee_from_cam"}}) {
+                         Bad{R"({"version": 1, "robot": {"ee_from_cam": [1, 0, 0]}})", "robot.ee_from_cam"},
+                         Bad{R"({"version": 1, "rig_calibration": "nope.json"})", "rig_calibration"},
+                         Bad{R"({"version": 1, "headset": {"watch_drill_preparation": true}})", "headset.watch_drill_preparation"},
+                         Bad{R"({"version": 1, "headset": {"glance_marker2_s": 2, "watch_drill_preparation": true},
+                                 "drill": {"prepare_s": 1, "pivot_s": 2, "start_s": 5}})", "headset.watch_drill_preparation"}}) {
     writeFile(dir / "bad.json", bad.json);
     try {
       loadScenario(dir / "bad.json", sourceDir() / "resources");
@@ -547,6 +554,36 @@ TEST(Scenario, NewSectionsParseAndTheirBadFieldsAreNamed) {
       EXPECT_EQ(e.field(), bad.field) << e.what();
     }
   }
+  // A target placed twice over (a position and a whole pose) is refused, naming the pose.
+  writeFile(dir / "twice.json", R"({"version": 1, "ir_targets": [{"definition": ")" +
+                                    (sourceDir() / "resources/tools/ir_target_femur.json").string() +
+                                    R"(", "position_mm": [0, 0, 0], "parent_from_target": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}]})");
+  try {
+    loadScenario(dir / "twice.json", sourceDir() / "resources");
+    ADD_FAILURE() << "a target placed twice over was read";
+  } catch (const FormatError& e) {
+    EXPECT_EQ(e.field(), "ir_targets[0].parent_from_target") << e.what();
+  }
+}
+
+// headset.watch_drill_preparation: while the drill is pivoted and spun the headset looks at its marker, then turns
+// back to where it looks without the key.
+TEST(OperatingRoom, TheHeadsetWatchesTheDrillsPreparationThenTheSite) {
+  Scenario s = loadScenario(sourceDir() / "resources/scenarios/navigate-cube.json", sourceDir() / "resources").scenario;
+  const OperatingRoom plain(s);
+  s.headset.watch_drill_preparation = true;
+  const OperatingRoom watching(s);
+  auto offAxisDeg = [](const Truth& t) {
+    const Eigen::Vector3d cube = t.world_from_tof.inverse() * t.world_from_cube.translation();
+    return std::atan2(cube.head<2>().norm(), cube.z()) * 180 / M_PI;
+  };
+  const double during = s.drill.prepare_s + 1, after = s.drill.preparationEnd_s() + s.headset.turn_s + 0.1;
+  std::printf("the cube %.1f deg off the ToF's axis while watched, %.1f deg without the key\n", offAxisDeg(watching.truth(during)),
+              offAxisDeg(plain.truth(during)));
+  EXPECT_LT(offAxisDeg(watching.truth(during)), 8);
+  EXPECT_GT(offAxisDeg(plain.truth(during)), 15);
+  EXPECT_TRUE(watching.truth(after).world_from_tof.isApprox(plain.truth(after).world_from_tof, 1e-9));
+  EXPECT_TRUE(watching.truth(0).world_from_anchor.isApprox(watching.truth(after).world_from_anchor, 1e-9)) << "the anchor stays put";
 }
 
 TEST(SimRandom, GaussHasUnitVarianceAndNormalTails) {
