@@ -102,8 +102,10 @@ constexpr const char* kRigCalibrationFormat = "hipnav-rig-calibration";
 }  // namespace
 
 RigCalibrationUpdate loadRigCalibrationUpdate(const std::filesystem::path& file) {
-  const std::string name = file.string();
-  const nlohmann::json root = readJsonFile(file);
+  return parseRigCalibrationUpdate(readJsonFile(file), file.string());
+}
+
+RigCalibrationUpdate parseRigCalibrationUpdate(const nlohmann::json& root, const std::string& name) {
   const JsonObjectReader r(root, name);
   if (r.string("format") != kRigCalibrationFormat) r.fail("format", std::string("expected '") + kRigCalibrationFormat + "'");
   if (const int version = r.integer("version"); version != kRigCalibrationFileVersion)
@@ -210,8 +212,10 @@ nlohmann::json markerGeometryJson(const MarkerGeometry& g) {
 }  // namespace
 
 DrillCalibration loadDrillCalibration(const std::filesystem::path& file) {
-  const std::string name = file.string();
-  const nlohmann::json root = readJsonFile(file);
+  return parseDrillCalibration(readJsonFile(file), file.string());
+}
+
+DrillCalibration parseDrillCalibration(const nlohmann::json& root, const std::string& name) {
   const JsonObjectReader r(root, name);
   const int version = r.integer("version");
   if (version < 1 || version > kDrillCalibrationFormatVersion)

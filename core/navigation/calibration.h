@@ -49,6 +49,8 @@ struct RigCalibrationUpdate {
 // Throws FileError / FormatError naming the file and the field (an unknown field name is an error: a typo would
 // leave the factory's transform in use unnoticed).
 RigCalibrationUpdate loadRigCalibrationUpdate(const std::filesystem::path& file);
+// The same from parsed JSON; `name` names it in errors.
+RigCalibrationUpdate parseRigCalibrationUpdate(const nlohmann::json& root, const std::string& name);
 void saveRigCalibrationUpdate(const RigCalibrationUpdate& update, const std::filesystem::path& file);
 void applyRigCalibrationUpdate(RigCalibration& rig, const RigCalibrationUpdate& update);
 
@@ -86,6 +88,7 @@ struct DrillCalibration {
 };
 // Throws FileError / FormatError naming the file and the field. Reads versions 1 and 2.
 DrillCalibration loadDrillCalibration(const std::filesystem::path& file);
+DrillCalibration parseDrillCalibration(const nlohmann::json& root, const std::string& name);
 void saveDrillCalibration(const DrillCalibration& calibration, const std::filesystem::path& file);
 
 }  // namespace hipnav::navigation
