@@ -119,7 +119,7 @@ PvCalibrationResult PvCalibrationCollector::calibrate(const Rigid3& holo_from_ir
     throw InvalidInput("pv calibration: the IR target '" + target_.name + "' was not tracked (ok, within " +
                        std::to_string(options_.max_target_error_mm) + " mm) in any of " + std::to_string(ir_frames_) + " IR sensor frames");
   r.pairs = pairs();
-  // The hand-eye form: base_from_ee = target_from_tof, cam_from_marker = pv_from_marker, ee_from_cam = ir_from_pv.
+  // The hand-eye form: base_from_ee = target_from_ir, cam_from_marker = pv_from_marker, ee_from_cam = ir_from_pv.
   std::vector<robot::HandEyePair> hand_eye;
   for (const PvCalibrationPair& p : r.pairs) hand_eye.push_back({p.ir_from_target.inverse(), p.pv_from_marker});
   robot::HandEyeOptions hand_eye_options = options;
