@@ -64,10 +64,11 @@ void AnchoredTrackingOptions::validate() const {
   if (!(continuity_ms >= 0)) throw InvalidInput("tracking: continuity_ms must be >= 0, not " + std::to_string(continuity_ms));
   if (!(head_pose_sigma_mm >= 0) || !(head_pose_sigma_deg >= 0))
     throw InvalidInput("tracking: head_pose_sigma_mm and head_pose_sigma_deg must be >= 0");
-  for (const auto& [name, track] : pose_tracks) {
+  for (const auto& entry : pose_tracks) {
+    const std::string& name = entry.first;  // not a structured binding: clang 14 (the fuzz build) cannot capture it
     if (std::none_of(ir_targets.begin(), ir_targets.end(), [&](const model::IrTargetDefinition& t) { return t.name == name; }))
       throw InvalidInput("tracking: pose_tracks names '" + name + "', which is no IR target tracked here");
-    track.validate();
+    entry.second.validate();
   }
 }
 

@@ -133,7 +133,9 @@ ViewPlanResult planView(const ArmModel& arm, const ViewPlanInput& in, const View
     return result;
   }
 
-  const auto [e1, e2] = basisAround(current_dir);
+  // Plain variables, not a structured binding: clang 14 (the fuzz build) cannot capture those in the lambda below.
+  const std::pair<Eigen::Vector3d, Eigen::Vector3d> basis = basisAround(current_dir);
+  const Eigen::Vector3d e1 = basis.first, e2 = basis.second;
   const Eigen::Matrix3d current_rotation = base_from_cam.rotationMatrix();
   const Eigen::Vector3d current_z = current_rotation.col(2);
   // Rings out to the far edge of the cap as seen from the current direction.
