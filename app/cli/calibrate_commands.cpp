@@ -18,6 +18,7 @@
 #include "geometry/pose_json.h"
 #include "model/ir_target.h"
 #include "navigation/anchored_tracking.h"
+#include "navigation/depth_colour_calibration.h"
 #include "navigation/drill_calibrator.h"
 #include "navigation/hand_eye_views.h"
 #include "navigation/pv_calibration.h"
@@ -126,8 +127,16 @@ struct HandEyeCliOptions {
   double flange_noise_mm = 0.1, flange_noise_deg = 0.02;  // on the flange poses
   bool views = false;        // FILE is a recording of the arm's still views of a tag board
   std::string marker;        // with --views: the board (default resources/tools/marker1.json)
+  std::string rig_calibration;  // with --views: the lab's cam_from_cam_rgb (calibrate depth-colour) over the recording's
   bool json = false;
 };
+
+// A recording's published rig calibration, with the lab's file (hipnav-rig-calibration) over it when given.
+navigation::RigCalibration recordingRig(const session::RecordingReader& reader, const std::string& recording, const std::string& rig_file) {
+  navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), recording);
+  if (!rig_file.empty()) navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(rig_file));
+  return rig;
+}
 
 nlohmann::json vecJson(const Eigen::Vector3d& v) { return nlohmann::json{v.x(), v.y(), v.z()}; }
 
@@ -248,7 +257,7 @@ std::optional<geometry::Rigid3> firstTruth(const std::filesystem::path& recordin
 // From a recording of the arm holding the camera still at views of the board (robot and color streams).
 int runHandEyeFromViews(const HandEyeCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.file);
-  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.file);
+  const navigation::RigCalibration rig = recordingRig(reader, o.file, o.rig_calibration);
   const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker1.json" : std::filesystem::path(o.marker));
   navigation::HandEyeViewCollector collector(board);
   bool robot_seen = false;
@@ -283,13 +292,14 @@ struct Marker2CliOptions {
   std::string hand_eye;  // hipnav-hand-eye-calibration of this camera mount
   std::string marker;    // default resources/tools/marker2.json
   std::string out;       // hipnav-rig-calibration, merged into when it exists
+  std::string rig_calibration;  // the lab's cam_from_cam_rgb over the recording's (the one the hand-eye used)
   bool json = false;
 };
 
 // marker2 on the robot's base, located by the robot-held camera's still views of it.
 int runMarker2Calibration(const Marker2CliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
-  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  const navigation::RigCalibration rig = recordingRig(reader, o.recording, o.rig_calibration);
   const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker2.json" : std::filesystem::path(o.marker));
   const geometry::Rigid3 ee_from_cam = robot::loadHandEyeCalibration(o.hand_eye);
   // The colour camera's mount as the views calibrated it; for a hand-eye from elsewhere, its error and the factory
@@ -315,7 +325,8 @@ int runMarker2Calibration(const Marker2CliOptions& o) {
   if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
   update.poses["base_from_marker2"] = b.base_from_marker;
   update.sigma["base_from_marker2"] = b.predicted;
-  update.source["base_from_marker2"] = "calibrate marker2 " + o.recording + " --hand-eye " + o.hand_eye;
+  update.source["base_from_marker2"] = "calibrate marker2 " + o.recording + " --hand-eye " + o.hand_eye +
+                                       (o.rig_calibration.empty() ? "" : " --rig-calibration " + o.rig_calibration);
   navigation::saveRigCalibrationUpdate(update, o.out);
   constexpr double kDeg = 180 / M_PI;
   std::optional<double> error_mm, error_deg;
@@ -338,6 +349,68 @@ int runMarker2Calibration(const Marker2CliOptions& o) {
             << "  views' spread           " << b.spread_mm << " mm, " << b.spread_deg << " deg RMS\n"
             << "  predicted error         " << b.predicted.mm << " mm, " << b.predicted.deg << " deg (1 sigma, the colour camera's mount included)\n";
   if (error_mm) std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg\n";
+  std::cout << "  written to " << o.out << '\n';
+  return kExitOk;
+}
+
+struct DepthColourCliOptions {
+  std::string recording;
+  std::string marker;  // default resources/tools/marker1.json
+  std::string out;     // hipnav-rig-calibration, merged into when it exists
+  bool json = false;
+};
+
+// The depth camera's colour camera against its depth sensor, from the arm's still views of a tag board.
+int runDepthColourCalibration(const DepthColourCliOptions& o) {
+  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker1.json" : std::filesystem::path(o.marker));
+  navigation::HandEyeViewCollector collector(board);
+  std::vector<sensors::DepthFrame> depth;
+  while (auto record = reader.next()) {
+    if (const auto* robot = std::get_if<sensors::RobotState>(record->frame.get())) collector.addRobot(*robot);
+    else if (const auto* color = std::get_if<sensors::ColorFrame>(record->frame.get()); color && record->stream == "color") collector.addColor(*color);
+    else if (const auto* d = std::get_if<sensors::DepthFrame>(record->frame.get())) depth.push_back(*d);
+  }
+  navigation::DepthColourResult r;
+  try {
+    r = navigation::calibrateDepthToColour(collector.views(), depth, board, rig.cam_from_cam_rgb);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(o.recording + ": " + board.name + " (" + std::to_string(collector.boardsSeen()) + " of " +
+                       std::to_string(collector.colorFrames()) + " colour frames saw it, " + std::to_string(depth.size()) +
+                       " depth frames): " + e.what());
+  }
+  navigation::RigCalibrationUpdate update;
+  if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
+  update.poses["cam_from_cam_rgb"] = r.cam_from_cam_rgb;
+  update.sigma["cam_from_cam_rgb"] = r.predicted;
+  update.source["cam_from_cam_rgb"] = "calibrate depth-colour " + o.recording;
+  navigation::saveRigCalibrationUpdate(update, o.out);
+  constexpr double kDeg = 180 / M_PI;
+  std::optional<double> error_mm, error_deg, factory_mm, factory_deg;
+  if (const auto truth = firstTruth(o.recording, "world_from_cam", "world_from_cam_rgb")) {
+    error_mm = geometry::translationDistance(r.cam_from_cam_rgb, *truth);
+    error_deg = geometry::rotationDistance(r.cam_from_cam_rgb, *truth) * kDeg;
+    factory_mm = geometry::translationDistance(rig.cam_from_cam_rgb, *truth);
+    factory_deg = geometry::rotationDistance(rig.cam_from_cam_rgb, *truth) * kDeg;
+  }
+  if (o.json) {
+    nlohmann::json j = {{"out", o.out}, {"views", r.views.size()}, {"cam_from_cam_rgb", geometry::rowMajorJson(r.cam_from_cam_rgb)},
+                        {"normal_spread_deg", r.normal_spread_deg}, {"normal_rms_deg", r.normal_rms_deg},
+                        {"offset_rms_mm", r.offset_rms_mm}, {"predicted_mm", r.predicted.mm}, {"predicted_deg", r.predicted.deg}};
+    if (error_mm) j.update({{"truth_error_mm", *error_mm}, {"truth_error_deg", *error_deg}, {"factory_error_mm", *factory_mm}, {"factory_error_deg", *factory_deg}});
+    std::cout << j.dump(2) << '\n';
+    return kExitOk;
+  }
+  const Eigen::Vector3d t = r.cam_from_cam_rgb.translation();
+  std::cout << std::fixed << std::setprecision(3) << "The depth camera's colour camera from " << o.recording << " (" << r.views.size()
+            << " still views of '" << board.name << "', normals spread " << std::setprecision(1) << r.normal_spread_deg << " deg RMS)\n"
+            << std::setprecision(3) << "  cam_from_cam_rgb translation [" << t.x() << ", " << t.y() << ", " << t.z() << "] mm\n"
+            << "  residual                " << r.normal_rms_deg << " deg (normals), " << r.offset_rms_mm << " mm (planes) RMS\n"
+            << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma)\n";
+  if (error_mm)
+    std::cout << "  against the simulator's truth " << *error_mm << " mm, " << *error_deg << " deg (factory: " << *factory_mm << " mm, "
+              << *factory_deg << " deg)\n";
   std::cout << "  written to " << o.out << '\n';
   return kExitOk;
 }
@@ -431,7 +504,9 @@ int runPvCalibration(const PvCliOptions& o) {
   if (std::filesystem::exists(o.out)) update = navigation::loadRigCalibrationUpdate(o.out);
   update.poses["holo_from_pv"] = r.holo_from_pv;
   update.sigma["holo_from_pv"] = sigma;
-  update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --marker " + marker_file.string() + " --ir-target " + target_file.string();
+  // The command as given (a default tool is the shipped one, named as such: no machine's paths in a lab's file).
+  update.source["holo_from_pv"] = "calibrate pv " + o.recording + " --sensor " + o.sensor + (o.marker.empty() ? "" : " --marker " + o.marker) +
+                                  (o.target.empty() ? "" : " --ir-target " + o.target);
   navigation::saveRigCalibrationUpdate(update, o.out);
   // Against the truth, relative to the ToF (what the pair of sensors needs): the factory's and the refined.
   return printPvCalibration(o, r, marker.name + "' and '" + target.name, holo_from_ir.inverse() * rig.holo_from_pv,
@@ -554,8 +629,16 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   m2->add_option("--hand-eye", marker2.hand_eye, "Hand-eye calibration of this camera mount (calibrate hand-eye --views)")->required();
   m2->add_option("--marker", marker2.marker, "marker2's definition (default resources/tools/marker2.json)");
   m2->add_option("--out", marker2.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
+  m2->add_option("--rig-calibration", marker2.rig_calibration, "The lab's rig calibration over the recording's (its cam_from_cam_rgb: the one the hand-eye calibration used)");
   m2->add_flag("--json", marker2.json, "Print JSON");
   m2->callback([&action] { action = [] { return runMarker2Calibration(marker2); }; });
+  static DepthColourCliOptions depth_colour;
+  CLI::App* dc = calibrate->add_subcommand("depth-colour", "The depth camera's colour camera against its depth sensor (cam_from_cam_rgb) from still views of a tag board");
+  dc->add_option("REC_DIR", depth_colour.recording, "Recording (robot, color and depth streams) of the arm holding the camera still at tilted views of the board")->required();
+  dc->add_option("--marker", depth_colour.marker, "The board's marker definition, with its body (default resources/tools/marker1.json)");
+  dc->add_option("--out", depth_colour.out, "Rig calibration file to write (hipnav-rig-calibration; merged into when it exists)")->required();
+  dc->add_flag("--json", depth_colour.json, "Print JSON");
+  dc->callback([&action] { action = [] { return runDepthColourCalibration(depth_colour); }; });
   static PvCliOptions pv;
   CLI::App* pvc = calibrate->add_subcommand("pv", "The headset's pv camera against its ToF or stereo pair (holo_from_pv) from a tool with tags and IR spheres");
   pvc->add_option("REC_DIR", pv.recording, "Recording (tof and pv streams) of the tool turned slowly in view of both")->required();
@@ -589,6 +672,7 @@ void addCalibrateCommands(CLI::App& app, Action& action) {
   he->add_flag("--views", hand_eye.views,
                "FILE is a recording (robot and color streams) of the arm holding the camera still at views of a tag board");
   he->add_option("--marker", hand_eye.marker, "With --views: the board's marker definition (default resources/tools/marker1.json)");
+  he->add_option("--rig-calibration", hand_eye.rig_calibration, "With --views: the lab's rig calibration over the recording's (its cam_from_cam_rgb, from calibrate depth-colour)");
   he->add_flag("--json", hand_eye.json, "Print JSON");
   he->callback([&action] { action = [] { return runHandEye(hand_eye); }; });
 }

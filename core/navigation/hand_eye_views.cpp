@@ -97,6 +97,7 @@ std::vector<HandEyeView> HandEyeViewCollector::views() const {
     flanges.push_back(*still);
     boards.push_back(d.cam_rgb_from_marker);
     views.back().reprojection_px = std::max(views.back().reprojection_px, d.reprojection_px);
+    views.back().end_s = static_cast<double>(d.device_time_ns) * 1e-9;
   }
   if (!flanges.empty()) close();
   return views;

@@ -32,6 +32,7 @@ struct HandEyeView {
   geometry::Rigid3 base_from_ee;   // the flange, mean over the view's frames
   geometry::Rigid3 cam_rgb_from_marker;  // the board in the colour camera, mean over the frames
   double reprojection_px = 0;      // the worst frame's RMS
+  double end_s = 0;                // the last frame of the view
 };
 
 struct HandEyeViewResult {

@@ -48,6 +48,11 @@ navigation::RigCalibration navigationRig(const sim::RigCalibration& c) {
   return rig;
 }
 
+void applyHandEyeCalibration(navigation::RigCalibration& rig, const std::filesystem::path& file) {
+  rig.ee_from_cam = robot::loadHandEyeCalibration(file);
+  if (const auto sigma = robot::loadHandEyePredictedError(file)) rig.sigma["ee_from_cam"] = *sigma;
+}
+
 OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan) {
   const std::filesystem::path source = request.source.empty() ? resourceDir() / "scenarios/navigate-ir.json" : std::filesystem::path(request.source);
   navigation::NavigatorOptions options;
@@ -115,10 +120,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     options.femur_source = guidance::FemurSource::depth_camera;
     // Given, or the scenario's own (made for its camera mount); a recording may carry one in its metadata.
     const std::filesystem::path hand_eye = !request.hand_eye.empty() ? request.hand_eye : scenario_hand_eye;
-    if (!hand_eye.empty()) {
-      rig.ee_from_cam = robot::loadHandEyeCalibration(hand_eye);
-      if (const auto sigma = robot::loadHandEyePredictedError(hand_eye)) rig.sigma["ee_from_cam"] = *sigma;
-    }
+    if (!hand_eye.empty()) applyHandEyeCalibration(rig, hand_eye);
     if (!rig.ee_from_cam)
       throw InvalidInput(source.string() + ": the depth path needs a hand-eye calibration of this camera mount (--hand-eye FILE, "
                          "from hipnav-cli calibrate hand-eye --views; the source names none)");

@@ -24,6 +24,8 @@ namespace hipnav::setup {
 
 // What the navigation reads of the simulator's published rig calibration (its transforms and their errors' sigmas).
 navigation::RigCalibration navigationRig(const sim::RigCalibration& published);
+// A hand-eye calibration file (calibrate hand-eye) into the rig: ee_from_cam and its predicted error.
+void applyHandEyeCalibration(navigation::RigCalibration& rig, const std::filesystem::path& file);
 
 std::filesystem::path resourceDir();  // HIPNAV_RESOURCE_DIR or the source tree's resources/
 std::filesystem::path planDir();      // HIPNAV_PLAN_DIR or the source tree's plans/

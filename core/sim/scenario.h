@@ -240,10 +240,10 @@ struct SphereOccluderSpec {
 // (OperatingRoom::publishedCalibration, a recording's metadata) with an error drawn once from these magnitudes, 1
 // sigma per axis, seeded; the truth stays in truth.jsonl. Scenario key "calibration_errors"; docs/scenario-format.md
 // gives the sources (most are estimates: no vendor publishes them). scale 0: a perfect rig, which states no figures
-// (the navigation then assumes its own). The default is 0 until the calibration procedures of issue #24 exist: with
-// factory errors the cube drill against an IR-tracked femur and the depth path cannot meet their budgets.
+// (the navigation then assumes its own). With factory errors the cube drill against an IR-tracked femur and the
+// depth path need the lab's calibrations (calibrate pv, marker2, hand-eye): the shipped scenarios name them.
 struct CalibrationErrorSpec {
-  double scale = 0;
+  double scale = 1;
   // One lab's rig by default: every scenario not naming its own seed has the same headset's and camera's factory
   // errors, so a calibration made on one (calibrate pv, marker2, hand-eye) holds for the others. 0: from the
   // scenario's seed.

@@ -9,10 +9,10 @@
 
 #include "base/error.h"
 #include "guidance/guidance.h"
+#include "navigation/calibration.h"
 #include "navigation/live_session.h"
 #include "navigation/navigator.h"
 #include "plan/plan.h"
-#include "robot/hand_eye_io.h"
 #include "setup/live_setup.h"
 #include "sim/operating_room.h"
 #include "sim/scenario.h"
@@ -79,10 +79,11 @@ class NavigatorDepthTest : public ::testing::Test {
   }
 
   static RigCalibration rig(bool with_hand_eye = true) {
+    // What the lab navigates with: the published (factory) calibration, the lab's hand-eye and rig calibrations
+    // that the scenario names (measured by the procedures, not the truth).
     RigCalibration r = setup::navigationRig(room_->publishedCalibration());
-    // The shipped demo calibration: measured (simulated pairs, 0.6 mm / 0.1 deg off), not the truth.
-    if (with_hand_eye)
-      r.ee_from_cam = robot::loadHandEyeCalibration(sourceDir() / "resources/tools/hand_eye_demo.json");
+    applyRigCalibrationUpdate(r, loadRigCalibrationUpdate(scenario_->rig_calibration));
+    if (with_hand_eye) setup::applyHandEyeCalibration(r, scenario_->robot.hand_eye_calibration);
     return r;
   }
 
