@@ -155,13 +155,16 @@ TEST(Cli, SimWritesARecordingAndItsGroundTruth) {
 }
 
 // The rig's calibrated transforms as the recording publishes them: estimates with errors drawn from their stated
-// magnitudes, never the truth (which truth.jsonl's world poses give, computed here from them); a perfect rig with
-// calibration_errors.scale 0 (for now the default).
+// magnitudes (the default), never the truth (which truth.jsonl's world poses give, computed here from them); a
+// perfect rig with calibration_errors.scale 0.
 TEST(Cli, TheMetadataCarriesTheRigsCalibrationsWithTheirErrorsNotTheTruth) {
   TempDir dir;
   auto record = [&](const std::string& name, const std::string& extra) {
     nlohmann::json scenario = nlohmann::json::parse(hipnav::testing::readFile(sourceDir() / "resources/scenarios/demo.json"));
     if (!extra.empty()) scenario.update(nlohmann::json::parse(extra));
+    // The lab's files it names, relative to the shipped scenario.
+    scenario["rig_calibration"] = (sourceDir() / "resources/rig/lab-tof.json").string();
+    scenario["robot"]["hand_eye_calibration"] = (sourceDir() / "resources/rig/hand_eye.json").string();
     const std::string file = (dir / (name + ".json")).string();
     writeFile(file, scenario.dump());
     const CliRun run = cli("sim " + file + " --duration 0.1 --out " + (dir / name).string());
@@ -177,7 +180,7 @@ TEST(Cli, TheMetadataCarriesTheRigsCalibrationsWithTheirErrorsNotTheTruth) {
                                                               {"holo_from_stereo_left", "world_from_holo", "world_from_stereo_left"},
                                                               {"cam_from_cam_rgb", "world_from_cam", "world_from_cam_rgb"},
                                                               {"base_from_marker2", "world_from_base", "world_from_marker2"}};
-  const auto [truth, published] = record("factory", R"({"calibration_errors": {"scale": 1}})");
+  const auto [truth, published] = record("factory", "");
   for (const auto& [name, dst, src] : transforms) {
     const geometry::Rigid3 exact = pose(truth[dst]).inverse() * pose(truth[src]);
     const geometry::PoseError error = geometry::poseError(pose(published[name]), exact);

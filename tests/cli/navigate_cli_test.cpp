@@ -26,8 +26,12 @@ using ::testing::HasSubstr;
 using hipnav::testing::cli;
 using hipnav::testing::CliRun;
 
-// Simulates `scenario`, calibrates the drill on its pivot (0.5-4.5 s) and spin (4.5-7.5 s), navigates and
-// evaluates; returns nav-eval's JSON.
+// The lab's rig calibration of the default rig (calibrate marker2, pv against the stereo pair): what a lab
+// navigates with over the recording's factory calibration.
+std::string labRig() { return " --rig-calibration " + (sourceDir() / "resources/rig/lab-stereo.json").string(); }
+
+// Simulates `scenario`, calibrates the drill on its pivot (0.5-4.5 s) and spin (4.5-7.5 s), navigates with the
+// lab's rig calibration and evaluates; returns nav-eval's JSON.
 nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::string& scenario, const std::string& drill_args,
                                    const std::string& sensor) {
   const std::string rec = (dir / "rec").string();
@@ -37,7 +41,7 @@ nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::string& scenar
                                " --pivot-s 0.5:4.5 --spin-s 4.5:7.5 --out " + (dir / "drill.json").string() + " --json");
   EXPECT_EQ(calibrate.exit_code, 0) << calibrate.output;
   const CliRun navigate = cli("navigate " + rec + " " + drill_args + " --sensor " + sensor + " --drill-calibration " +
-                              (dir / "drill.json").string() + " --touch F01,F06,F09,F03 --out " + (dir / "guidance.jsonl").string());
+                              (dir / "drill.json").string() + labRig() + " --touch F01,F06,F09,F03 --out " + (dir / "guidance.jsonl").string());
   EXPECT_EQ(navigate.exit_code, 0) << navigate.output;
   EXPECT_THAT(navigate.output, HasSubstr("femur registered to its IR target"));
   const CliRun eval = cli("nav-eval " + rec + " --guidance " + (dir / "guidance.jsonl").string() + " --json");
@@ -96,7 +100,7 @@ TEST(NavigateCli, TheAprilTagCubeMeetsTheStateTarget) {
   // found at full resolution while calibrating (at the guidance's decimation 2 its axis came out 1.0 deg off, the
   // arrow's angle error with it, against 0.09 deg).
   const std::string rec = (dir / "rec").string(), guidance = (dir / "in-session.jsonl").string();
-  const CliRun navigate = cli("navigate " + rec + " --sensor stereo --touch F01,F06,F09,F03 --out " + guidance);
+  const CliRun navigate = cli("navigate " + rec + " --sensor stereo" + labRig() + " --touch F01,F06,F09,F03 --out " + guidance);
   ASSERT_EQ(navigate.exit_code, 0) << navigate.output;
   EXPECT_THAT(navigate.output, HasSubstr("drill calibrated on 'cube'"));
   const CliRun eval = cli("nav-eval " + rec + " --guidance " + guidance + " --json");

@@ -391,12 +391,13 @@ TEST(ServeCliLive, TheSimulatorRunsLiveAndTheStreamTurnsNotTrackedWhenItEnds) {
   scenario["duration_s"] = 10;
   for (auto& t : scenario["ir_targets"]) t["definition"] = std::string(HIPNAV_SOURCE_DIR) + "/resources/tools/" +
                                                             std::filesystem::path(t["definition"].get<std::string>()).filename().string();
+  scenario["rig_calibration"] = std::string(HIPNAV_SOURCE_DIR) + "/resources/rig/lab-stereo.json";
   const std::string file = (dir / "short.json").string();
   std::ofstream(file) << scenario.dump();
   const std::string out = (dir / "updates.jsonl").string();
   const CliRun r = cli("serve --sim " + file + " --lockstep --port 0 --exit-at-end --duration 300 --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_THAT(r.output, ::testing::HasSubstr("simulator: navigate-ir (drill: calibrated in the session) in lockstep"));
+  EXPECT_THAT(r.output, ::testing::HasSubstr("simulator: navigate-ir (drill: calibrated in the session) (rig: lab-stereo.json) in lockstep"));
   EXPECT_THAT(r.output, ::testing::HasSubstr("voice calibrated: accepted (drill calibrated on 'ir_target_drill'"));
   std::ifstream in(out);
   std::vector<nlohmann::json> lines;

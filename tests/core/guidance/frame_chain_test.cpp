@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "geometry/frame_graph.h"
+#include "navigation/calibration.h"
 #include "plan/plan.h"
 #include "sim/operating_room.h"
 #include "support/pose_matchers.h"
@@ -49,8 +50,17 @@ Eigen::Vector2d pixelOf(const sensors::PinholeIntrinsics& k, const Rigid3& pv_fr
   return {k.fx * c.x() / c.z() + k.cx, k.fy * c.y() / c.z() + k.cy};
 }
 
+// The lab's calibration of the default rig: the factory's (published) with the procedures' results over it.
+sim::RigCalibration labCalibration(const sim::OperatingRoom& room) {
+  sim::RigCalibration rig = room.publishedCalibration();
+  const navigation::RigCalibrationUpdate lab = navigation::loadRigCalibrationUpdate(sourceDir() / "resources/rig/lab-tof.json");
+  rig.cam_from_cam_rgb = lab.poses.at("cam_from_cam_rgb");
+  rig.holo_from_pv = lab.poses.at("holo_from_pv");
+  return rig;
+}
+
 // The arrow where the headset's camera sees the truth: the planned entry (on the femur) and the drill tip, chained
-// from marker poses detected in the rendered pv and cam_rgb frames with the rig calibration on file, projected into
+// from marker poses detected in the rendered pv and cam_rgb frames with the lab's rig calibration, projected into
 // the pv image through the calibration on file; against the true entry and tip projected with the simulator's true
 // pv pose and intrinsics (which no equation under test computes). In pixels, as the wearer sees the overlay, and as
 // mm across the line of sight at the point's distance: a chain with an inverted, missing or swapped link (cam_rgb
@@ -58,7 +68,7 @@ Eigen::Vector2d pixelOf(const sensors::PinholeIntrinsics& k, const Rigid3& pv_fr
 TEST(FrameChain, TheArrowLandsWhereTheHeadsetCameraSeesTheTruth) {
   const sim::Scenario s = scenario();
   sim::OperatingRoom room(s);
-  const sim::RigCalibration& on_file = room.publishedCalibration();
+  const sim::RigCalibration on_file = labCalibration(room);
   const sim::RigCalibration& truth_rig = room.trueCalibration();
   MarkerDetector detect;
   const plan::Plan plan = plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan;

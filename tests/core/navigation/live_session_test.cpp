@@ -94,8 +94,10 @@ double simulatedSeconds(TimePoint t) { return std::chrono::duration<double>(t.ti
 // What the snapshot carries against the simulator's truth at the instants of the frames behind each pose (offline,
 // host time = simulated time): the drill in the femur frame (both targets seen by the same stereo pair: the
 // trackers' and the drill calibration's error) and the planned entry in the anchor frame the hologram is drawn in
-// (the whole IR chain: target, stereo pair, holo_from_stereo on file, the headset's pose). A chain with a wrong or
-// inverted link is off by tens of mm.
+// (the whole IR chain: target, stereo pair, holo_from_stereo on file, the headset's pose). The factory's error of
+// holo_from_stereo_left (0.1 deg over 600 mm) moves the hologram as a whole: against the truth seen through the
+// published transform the chain is within the trackers' error, against the truth within that plus the factory's
+// part. A chain with a wrong or inverted link is off by tens of mm.
 TEST(LiveSession, WhileNavigatingTheSnapshotCarriesThePosesTheTruthHas) {
   SimSession s = makeSession(24);
   const sim::SimSource& source = *s.source;
@@ -103,6 +105,8 @@ TEST(LiveSession, WhileNavigatingTheSnapshotCarriesThePosesTheTruthHas) {
   LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000, .frame_clock = true});
   int compared = 0;
   double worst_mm = 0, worst_deg = 0, sum_mm = 0, entry_sum_mm = 0, entry_worst_mm = 0;
+  double tracking_sum_mm = 0, tracking_worst_mm = 0, factory_sum_mm = 0;
+  const geometry::Rigid3 published_holo_from_stereo = source.calibration().holo_from_stereo_left;
   bool carried = true;
   // Every refreshed state, on the worker thread, in the frames' clock: what the test sees does not depend on load.
   session.setRefreshHook([&](const SessionSnapshot& snap) {
@@ -121,6 +125,12 @@ TEST(LiveSession, WhileNavigatingTheSnapshotCarriesThePosesTheTruthHas) {
     const double entry_mm = (*snap.anchor_from_femur * plan.entry_mm - true_entry).norm();
     entry_sum_mm += entry_mm;
     entry_worst_mm = std::max(entry_worst_mm, entry_mm);
+    const Eigen::Vector3d published_entry = at_femur.world_from_anchor.inverse() * at_femur.world_from_holo * published_holo_from_stereo *
+                                            at_femur.world_from_stereo_left.inverse() * at_femur.world_from_femur * plan.entry_mm;
+    const double tracking_mm = (*snap.anchor_from_femur * plan.entry_mm - published_entry).norm();
+    tracking_sum_mm += tracking_mm;
+    tracking_worst_mm = std::max(tracking_worst_mm, tracking_mm);
+    factory_sum_mm += (published_entry - true_entry).norm();
     ++compared;
   });
   session.start();
@@ -128,14 +138,17 @@ TEST(LiveSession, WhileNavigatingTheSnapshotCarriesThePosesTheTruthHas) {
   EXPECT_TRUE(carried) << "a tracked state without the drill in the femur frame, the femur in the anchor or their stamps";
   ASSERT_GT(compared, 10);
   std::printf("over %d snapshots: the drill tip in the femur frame %.3f mm mean, %.3f mm and %.3f deg worst; the entry in "
-              "the anchor %.3f mm mean, %.3f mm worst\n", compared, sum_mm / compared, worst_mm, worst_deg, entry_sum_mm / compared,
-              entry_worst_mm);
+              "the anchor %.3f mm mean, %.3f mm worst (the factory's holo_from_stereo_left %.3f mm of it; against the truth "
+              "through it %.3f mm mean, %.3f mm worst)\n", compared, sum_mm / compared, worst_mm, worst_deg, entry_sum_mm / compared,
+              entry_worst_mm, factory_sum_mm / compared, tracking_sum_mm / compared, tracking_worst_mm);
   // The drill target's rotation error (0.2-0.3 deg) reaches the tip 234 mm away: within the guidance's 3 mm.
   EXPECT_LT(sum_mm / compared, 1.0);
   EXPECT_LT(worst_mm, 3.0);
   EXPECT_LT(worst_deg, 1.0);
-  EXPECT_LT(entry_sum_mm / compared, 1.0) << "the IR path's target at the entry";
-  EXPECT_LT(entry_worst_mm, 2.0);
+  EXPECT_LT(tracking_sum_mm / compared, 1.0) << "the IR path's target at the entry, the factory's calibration taken as true";
+  EXPECT_LT(tracking_worst_mm, 2.0);
+  EXPECT_LT(entry_sum_mm / compared, factory_sum_mm / compared + 1.0) << "the IR path's target at the entry";
+  EXPECT_LT(entry_worst_mm, factory_sum_mm / compared + 2.0);
 }
 
 // A snapshot is judged again when it is read, not only when the worker refreshed it: with a stepped clock and a
