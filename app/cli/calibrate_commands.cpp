@@ -404,7 +404,8 @@ int runDepthColourCalibration(const DepthColourCliOptions& o) {
   }
   const Eigen::Vector3d t = r.cam_from_cam_rgb.translation();
   std::cout << std::fixed << std::setprecision(3) << "The depth camera's colour camera from " << o.recording << " (" << r.views.size()
-            << " still views of '" << board.name << "', normals spread " << std::setprecision(1) << r.normal_spread_deg << " deg RMS)\n"
+            << " still views of '" << board.name << "', normals spread " << std::setprecision(1) << r.normal_spread_deg
+            << " deg RMS where least)\n"
             << std::setprecision(3) << "  cam_from_cam_rgb translation [" << t.x() << ", " << t.y() << ", " << t.z() << "] mm\n"
             << "  residual                " << r.normal_rms_deg << " deg (normals), " << r.offset_rms_mm << " mm (planes) RMS\n"
             << "  predicted error         " << r.predicted.mm << " mm, " << r.predicted.deg << " deg (1 sigma)\n";

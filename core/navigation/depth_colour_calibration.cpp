@@ -162,13 +162,13 @@ void predict(DepthColourResult& r) {
   r.predicted = {sigma_mm / std::sqrt(tr.eigenvalues()(0)), sigma_rad / std::sqrt(rot.eigenvalues()(0)) * kDeg};
 }
 
+// The normals' spread in the direction they spread least: asin of the root of the smallest eigenvalue of their
+// mean outer product (a set tilted one way only has none across it, however far it tilts).
 double normalSpreadDeg(const std::vector<DepthColourView>& views) {
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const DepthColourView& v : views) mean += v.normal_depth;
-  mean.normalize();
-  double sum2 = 0;
-  for (const DepthColourView& v : views) sum2 += std::pow(std::acos(std::clamp(v.normal_depth.dot(mean), -1.0, 1.0)), 2);
-  return std::sqrt(sum2 / static_cast<double>(views.size())) * kDeg;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const DepthColourView& v : views) scatter += v.normal_depth * v.normal_depth.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter / static_cast<double>(views.size()));
+  return std::asin(std::sqrt(std::clamp(eig.eigenvalues()(0), 0.0, 1.0))) * kDeg;
 }
 }  // namespace
 
@@ -195,9 +195,9 @@ DepthColourResult calibrateDepthToColour(const std::vector<HandEyeView>& views, 
   r.normal_spread_deg = normalSpreadDeg(r.views);
   if (r.normal_spread_deg < o.min_normal_spread_deg)
     throw InvalidInput("depth-to-colour calibration: the board's normals spread " + std::to_string(r.normal_spread_deg) +
-                       " deg RMS over the views, at least " + std::to_string(o.min_normal_spread_deg) +
-                       " needed (tilt the camera more between views: neither the rotation about the normal nor the "
-                       "translation across it is fixed)");
+                       " deg RMS over the views in their least-spread direction, at least " + std::to_string(o.min_normal_spread_deg) +
+                       " needed (tilt the camera more, and both ways, between views: neither the rotation about the normals "
+                       "nor the translation across them is fixed)");
   solve(r);
   predict(r);
   return r;

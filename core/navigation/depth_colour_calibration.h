@@ -21,7 +21,8 @@ struct DepthColourOptions {
   double plane_band_mm = 15;      // points this far from the expected plane are not the board's
   int min_points = 500;           // depth points of the board's face in one view
   int min_views = 4;
-  double min_normal_spread_deg = 10;  // the views' normals about their mean, RMS: less does not fix the rotation about it
+  double min_normal_spread_deg = 5;   // the views' normals, RMS, in their least-spread direction: less does not fix
+                                      // the rotation about them or the translation across
   double max_plane_rms_mm = 3.0;      // a view whose face is not flat is not the board (or the board is not seen)
   void validate() const;          // throws InvalidInput
 };
@@ -39,7 +40,7 @@ struct DepthColourResult {
   std::vector<DepthColourView> views;
   double normal_rms_deg = 0;   // residuals: the depth normals against the rotated colour ones
   double offset_rms_mm = 0;    // and the offsets against the translated planes
-  double normal_spread_deg = 0;
+  double normal_spread_deg = 0;  // in the direction the normals spread least (DepthColourOptions::min_normal_spread_deg)
   // 1 sigma per axis, from the residuals through the views' geometry (twice the residual RMS, at least 0.02 deg
   // and 0.1 mm: the figure does not see a bias both cameras share, such as a depth scale error).
   geometry::CalibrationSigma predicted;

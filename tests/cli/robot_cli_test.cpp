@@ -166,6 +166,58 @@ TEST(CalibrateHandEye, FromTheColourCamerasViewsOfTheBoard) {
 // 'Author + Obstacle' end to end: the simulated arm moves the camera around the hand; `register --hand-eye`
 // follows the camera's motion from the robot stream and tracks through it, within 2 mm of the truth; without the
 // hand-eye calibration the same recording loses the femur while the camera moves.
+// The depth camera's colour camera calibrated against its depth sensor from the arm's tilted views of marker1
+// (depth-colour-views.json, the default rig's factory errors): the rotation, which the femur's 700 mm turn into
+// millimetres, to a small fraction of the factory's; the hand-eye through it then lands on the true mount.
+TEST(CalibrateDepthColour, FromPlaneViewsOfTheBoard) {
+  testing::TempDir dir;
+  const std::string rec = (dir / "rec").string(), rig = (dir / "rig.json").string();
+  ASSERT_EQ(cli("sim " + (testing::sourceDir() / "resources/scenarios/depth-colour-views.json").string() + " --out " + rec).exit_code, 0);
+  const auto run = cli("calibrate depth-colour " + rec + " --out " + rig + " --json");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const nlohmann::json j = nlohmann::json::parse(run.output);
+  const double error_mm = j["truth_error_mm"].get<double>(), error_deg = j["truth_error_deg"].get<double>();
+  std::cout << "depth-colour from " << j["views"] << " views: " << error_mm << " mm, " << error_deg << " deg from the truth (factory "
+            << j["factory_error_mm"] << " mm, " << j["factory_error_deg"] << " deg; predicted " << j["predicted_mm"] << " mm, "
+            << j["predicted_deg"] << " deg)\n";
+  EXPECT_GE(j["views"].get<int>(), 10);
+  EXPECT_LT(error_deg, 0.05) << "0.05 deg is 0.6 mm at the femur";
+  EXPECT_LT(error_deg, j["factory_error_deg"].get<double>() / 10);
+  EXPECT_LT(error_mm, 1.0);
+  EXPECT_LT(error_mm, 3 * std::sqrt(3.0) * j["predicted_mm"].get<double>()) << "the predicted error (1 sigma per axis) covers it";
+  EXPECT_LT(error_deg, 3 * std::sqrt(3.0) * j["predicted_deg"].get<double>());
+  const nlohmann::json file = readJson(rig);
+  EXPECT_EQ(file["format"], "hipnav-rig-calibration");
+  EXPECT_EQ(file["cam_from_cam_rgb"], j["cam_from_cam_rgb"]);
+  EXPECT_DOUBLE_EQ(file["sigma"]["cam_from_cam_rgb"]["deg"].get<double>(), j["predicted_deg"].get<double>());
+
+  // The hand-eye of the same mount through it: ee_from_cam (the depth camera) against the truth, within the
+  // procedures' errors, where the factory's transform leaves it off by that transform's error.
+  const std::string views = (dir / "views").string();
+  ASSERT_EQ(cli("sim " + (testing::sourceDir() / "resources/scenarios/hand-eye-views.json").string() + " --out " + views).exit_code, 0);
+  const auto factory = nlohmann::json::parse(cli("calibrate hand-eye " + views + " --views --json").output);
+  const auto lab = nlohmann::json::parse(cli("calibrate hand-eye " + views + " --views --rig-calibration " + rig + " --json").output);
+  std::cout << "hand-eye: " << factory["truth_error_mm"] << " mm, " << factory["truth_error_deg"] << " deg through the factory's, "
+            << lab["truth_error_mm"] << " mm, " << lab["truth_error_deg"] << " deg through the calibrated\n";
+  EXPECT_LT(lab["truth_error_deg"].get<double>(), 0.05);
+  EXPECT_LT(lab["truth_error_mm"].get<double>(), 1.0);
+  EXPECT_GT(factory["truth_error_deg"].get<double>(), 0.3);
+
+  // No depth in the recording, or views whose board normals hardly differ: refused with the reason.
+  auto refused = cli("calibrate depth-colour " + views + " --out " + (dir / "x.json").string());
+  EXPECT_EQ(refused.exit_code, 2);
+  EXPECT_THAT(refused.output, ::testing::HasSubstr("no depth frames"));
+  nlohmann::json flat = readJson(testing::sourceDir() / "resources/scenarios/depth-colour-views.json");
+  flat["duration_s"] = 12;
+  flat["robot"]["hand_eye_views"].update({{"count", 5}, {"cone_deg", 2}, {"roll_deg", 5}});
+  testing::writeFile(dir / "flat.json", flat.dump());
+  ASSERT_EQ(cli("sim " + (dir / "flat.json").string() + " --out " + (dir / "flat").string()).exit_code, 0);
+  refused = cli("calibrate depth-colour " + (dir / "flat").string() + " --out " + (dir / "x.json").string());
+  EXPECT_EQ(refused.exit_code, 2);
+  EXPECT_THAT(refused.output, ::testing::HasSubstr("normals spread"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.json"));
+}
+
 TEST(RegisterWithTheArm, TracksThroughTheCameraMotion) {
   testing::TempDir dir;
   const std::string rec = (dir / "rec").string();

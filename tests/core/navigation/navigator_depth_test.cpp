@@ -142,13 +142,14 @@ std::vector<Item>* NavigatorDepthTest::session_ = nullptr;
 plan::Plan NavigatorDepthTest::plan_;
 std::shared_ptr<const registration::FemurModel>* NavigatorDepthTest::model_ = nullptr;
 
-// All six stages in order, then the femur in the anchor within a millimetre of the truth at the planned entry (the
-// registration's 0.1 mm plus the two sightings of marker1 that link the camera to the anchor), and the guidance
-// errors within a millimetre and a degree of the true ones.
+// All six stages in order, then the femur in the anchor within a millimetre of the truth at the planned entry with
+// the default rig's factory errors and the lab's calibrations (the registration's tenths of a millimetre, the two
+// sightings of marker1 that link the camera to the anchor, the calibrated depth-to-colour transform between them),
+// and the guidance errors within a millimetre and a degree of the true ones.
 TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
   Navigator nav(plan_, rig(), options());
   std::map<std::string, double> accepted;
-  std::vector<double> entry_error_mm, position_diff_mm, angle_diff_deg, predicted_tip_mm;
+  std::vector<double> entry_error_mm, registration_error_mm, position_diff_mm, angle_diff_deg, predicted_tip_mm;
   int green_head = 0, tip_covered = 0;
   play(nav, &accepted, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
     const sim::Truth truth = room_->truth(t_s);
@@ -156,6 +157,11 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
     if (nav.workflow().stage() == guidance::Stage::navigate && done.stream == "depth") {
       const geometry::FrameLookup l = nav.frames().resolve("anchor", "femur", hostTime(done.header), fromMilliseconds(100));
       if (l.ok()) entry_error_mm.push_back((l.dst_from_src * plan_.entry_mm - anchor_from_femur_true * plan_.entry_mm).norm());
+      // The registration's part: the femur in the depth camera's frame, against the truth at the frame's instant.
+      if (const auto view = nav.cameraView(); l.ok() && view && view->result.pose_valid) {
+        const Rigid3 cam_from_femur_true = truth.world_from_cam.inverse() * truth.world_from_femur;
+        registration_error_mm.push_back((view->result.cam_from_femur * plan_.entry_mm - cam_from_femur_true * plan_.entry_mm).norm());
+      }
     }
     if (!u.guidance.tracked()) return;
     const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
@@ -177,9 +183,12 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
   ASSERT_GT(entry_error_mm.size(), 100u);
   double mean = 0, max = 0;
   for (double e : entry_error_mm) mean += e / static_cast<double>(entry_error_mm.size()), max = std::max(max, e);
+  double registration_mean = 0;
+  for (double e : registration_error_mm) registration_mean += e / static_cast<double>(registration_error_mm.size());
   std::cout << "anchored femur at the entry: mean " << mean << " mm, max " << max << " mm over " << entry_error_mm.size()
-            << " depth frames\n";
-  EXPECT_LT(mean, 1.0);
+            << " depth frames (the registration's part, in the camera's frame: mean " << registration_mean << " mm)\n";
+  EXPECT_LT(registration_mean, 0.5);
+  EXPECT_LT(mean, 1.0) << "the issue's target: 1.5 mm mean on the depth path";
   EXPECT_LT(max, 1.5);
   ASSERT_GT(position_diff_mm.size(), 100u);
   double pmax = 0, amax = 0, pmean = 0;
