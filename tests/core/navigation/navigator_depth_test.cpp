@@ -205,6 +205,35 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
   EXPECT_GT(green_head, 10) << "the drill reaches the entry in the hold phase";
 }
 
+// The lab's calibrations but the factory's depth-to-colour transform (what a lab gets without calibrate
+// depth-colour): every link from the registered femur passes through it, and its 0.57 deg over the camera's 700 mm
+// put the femur millimetres off at the entry. The arrow is then never green where the true error is over the
+// threshold by more than the margin (the stated factory sigma keeps the prediction honest enough here).
+TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimetresOff) {
+  RigCalibration r = rig();
+  r.cam_from_cam_rgb = room_->publishedCalibration().cam_from_cam_rgb;
+  r.sigma["cam_from_cam_rgb"] = room_->publishedCalibration().sigma.at("cam_from_cam_rgb");
+  Navigator nav(plan_, r, options());
+  std::vector<double> entry_error_mm;
+  int wrongly_green = 0;
+  play(nav, nullptr, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
+    const sim::Truth truth = room_->truth(t_s);
+    if (nav.workflow().stage() == guidance::Stage::navigate && done.stream == "depth") {
+      const geometry::FrameLookup l = nav.frames().resolve("anchor", "femur", hostTime(done.header), fromMilliseconds(100));
+      const Rigid3 anchor_from_femur_true = truth.world_from_anchor.inverse() * truth.world_from_femur;
+      if (l.ok()) entry_error_mm.push_back((l.dst_from_src * plan_.entry_mm - anchor_from_femur_true * plan_.entry_mm).norm());
+    }
+    const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
+    if (u.guidance.head == guidance::Indicator::green && t.position_error_mm > plan_.position_threshold_mm + 0.5) ++wrongly_green;
+  });
+  ASSERT_GT(entry_error_mm.size(), 100u);
+  double mean = 0;
+  for (double e : entry_error_mm) mean += e / static_cast<double>(entry_error_mm.size());
+  std::cout << "with the factory's depth-to-colour transform the femur is " << mean << " mm off at the entry\n";
+  EXPECT_GT(mean, 3.0);
+  EXPECT_EQ(wrongly_green, 0);
+}
+
 // Once the depth camera stops, the femur's pose ages out: not tracked within the plan's pose age, never green.
 TEST_F(NavigatorDepthTest, NeverGreenAfterTheDepthCameraStops) {
   Navigator nav(plan_, rig(), options());
