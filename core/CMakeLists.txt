@@ -14,6 +14,7 @@ add_subdirectory(navigation)
 add_subdirectory(evaluation)
 add_subdirectory(streaming)
 add_subdirectory(setup)
+add_subdirectory(devices)
 
 add_library(hipnav_core INTERFACE)
 add_library(hipnav::core ALIAS hipnav_core)

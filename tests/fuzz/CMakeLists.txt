@@ -1,6 +1,6 @@
 # Fuzz targets. With clang and HIPNAV_BUILD_FUZZERS they link libFuzzer (make fuzz); every build also links them
 # with a plain driver that replays the kept corpus under CTest, so a fixed crash stays fixed.
-set(HIPNAV_FUZZ_TARGETS mesh vtp plan recording measurements streaming calibration)
+set(HIPNAV_FUZZ_TARGETS mesh vtp plan recording measurements streaming calibration hl2ss)
 # vtp is the mesh target compiled for VTP input.
 set(vtp_fuzz_source mesh_fuzz.cpp)
 set(vtp_fuzz_definitions HIPNAV_FUZZ_VTP)
@@ -11,6 +11,7 @@ set(recording_fuzz_deps hipnav::session)
 set(measurements_fuzz_deps hipnav::evaluation)
 set(streaming_fuzz_deps hipnav::streaming)
 set(calibration_fuzz_deps hipnav::navigation)
+set(hl2ss_fuzz_deps hipnav::hl2ss)
 
 foreach(name IN LISTS HIPNAV_FUZZ_TARGETS)
   set(source ${name}_fuzz.cpp)

@@ -1,0 +1,3 @@
+hipnav_add_module(NAME hl2ss
+  SOURCES wire.cpp ahat.cpp
+  PUBLIC_DEPS hipnav::sensors hipnav::geometry hipnav::base)

@@ -1,0 +1,111 @@
+// AHAT payloads and calibration (layouts: docs/notes/hl2ss-protocol.md; hl2ss 9a70fad2 stream_rm_zht.cpp,
+// encoder_rm_zht.cpp, viewer/hl2ss.py).
+#include "devices/hl2ss/ahat.h"
+
+#include <cmath>
+
+#include "base/error.h"
+#include "devices/hl2ss/bytes.h"
+
+namespace hipnav::devices::hl2ss {
+
+namespace {
+constexpr std::uint32_t kImageBytes = 2 * kAhatPixels;
+
+void readImage(ByteReader& r, sensors::ImageU16& image, const char* field) {
+  image = sensors::ImageU16(kAhatWidth, kAhatHeight);
+  const auto bytes = r.bytes(kImageBytes, field);
+  for (std::size_t i = 0; i < kAhatPixels; ++i)
+    image.data[i] = static_cast<std::uint16_t>(bytes[2 * i] | (bytes[2 * i + 1] << 8));
+}
+
+void readFloats(ByteReader& r, std::vector<float>& out, std::size_t n, const char* field) {
+  out.resize(n);
+  for (float& v : out) v = r.f32(field);
+}
+}  // namespace
+
+AhatFrame decodeAhatRawPayload(std::span<const std::uint8_t> payload) {
+  ByteReader r(payload, "hl2ss AHAT payload");
+  const std::uint32_t size_z = r.u32("size_z"), size_ab = r.u32("size_ab");
+  if (size_z != 0)
+    throw InvalidInput("hl2ss AHAT payload: size_z: " + std::to_string(size_z) + " bytes of Zdepth (the raw profile sends 0)");
+  if (size_ab != 2 * kImageBytes)
+    throw InvalidInput("hl2ss AHAT payload: size_ab: " + std::to_string(size_ab) + " bytes, " + std::to_string(2 * kImageBytes) +
+                       " expected for raw depth and active brightness (an H.26x stream?)");
+  if (payload.size() != 8 + size_ab + 8)
+    throw InvalidInput("hl2ss AHAT payload: " + std::to_string(payload.size()) + " bytes, " + std::to_string(8 + size_ab + 8) +
+                       " expected (sizes, images, sensor ticks)");
+  AhatFrame f;
+  readImage(r, f.depth_mm, "depth");
+  readImage(r, f.active_brightness, "active brightness");
+  f.sensor_ticks = r.u64("sensor ticks");
+  return f;
+}
+
+std::vector<std::uint8_t> encodeAhatRawPayload(const AhatFrame& f) {
+  if (f.depth_mm.width != kAhatWidth || f.depth_mm.height != kAhatHeight || f.active_brightness.width != kAhatWidth ||
+      f.active_brightness.height != kAhatHeight)
+    throw InvalidInput("hl2ss AHAT payload: the images must be 512 x 512");
+  ByteWriter w;
+  w.data().reserve(16 + 2 * kImageBytes);
+  w.u32(0);
+  w.u32(2 * kImageBytes);
+  for (std::uint16_t d : f.depth_mm.data) w.u16(d >= kAhatInvalidDepth ? 0 : d);
+  for (std::uint16_t a : f.active_brightness.data) w.u16(a);
+  w.u64(f.sensor_ticks);
+  return std::move(w.data());
+}
+
+AhatCalibration decodeAhatCalibration(std::span<const std::uint8_t> reply) {
+  if (reply.size() != 4 * kAhatCalibrationFloats)
+    throw InvalidInput("hl2ss AHAT calibration: " + std::to_string(reply.size()) + " bytes, " + std::to_string(4 * kAhatCalibrationFloats) +
+                       " expected (uv2x, uv2y, extrinsics, scale, alias, mapx, mapy, K)");
+  ByteReader r(reply, "hl2ss AHAT calibration");
+  AhatCalibration c;
+  readFloats(r, c.uv2x, kAhatPixels, "uv2x");
+  readFloats(r, c.uv2y, kAhatPixels, "uv2y");
+  for (float& v : c.extrinsics) v = r.f32("extrinsics");
+  c.scale = r.f32("scale");
+  c.alias = r.f32("alias");
+  readFloats(r, c.mapx, kAhatPixels, "mapx");
+  readFloats(r, c.mapy, kAhatPixels, "mapy");
+  for (float& v : c.intrinsics) v = r.f32("K");
+  for (const auto* v : {&c.uv2x, &c.uv2y})
+    for (float x : *v)
+      if (!std::isfinite(x)) throw InvalidInput("hl2ss AHAT calibration: uv2x/uv2y: not finite");
+  if (!(c.scale > 0) || !(c.alias > 0) || !std::isfinite(c.scale) || !std::isfinite(c.alias))
+    throw InvalidInput("hl2ss AHAT calibration: scale and alias must be positive");
+  cameraFromRig(c);  // throws for extrinsics that are not rigid
+  return c;
+}
+
+std::vector<std::uint8_t> encodeAhatCalibration(const AhatCalibration& c) {
+  if (c.uv2x.size() != kAhatPixels || c.uv2y.size() != kAhatPixels || c.mapx.size() != kAhatPixels || c.mapy.size() != kAhatPixels)
+    throw InvalidInput("hl2ss AHAT calibration: each map must have 512 x 512 values");
+  ByteWriter w;
+  w.data().reserve(4 * kAhatCalibrationFloats);
+  for (float v : c.uv2x) w.f32(v);
+  for (float v : c.uv2y) w.f32(v);
+  for (float v : c.extrinsics) w.f32(v);
+  w.f32(c.scale);
+  w.f32(c.alias);
+  for (float v : c.mapx) w.f32(v);
+  for (float v : c.mapy) w.f32(v);
+  for (float v : c.intrinsics) w.f32(v);
+  return std::move(w.data());
+}
+
+geometry::Rigid3 cameraFromRig(const AhatCalibration& c) {
+  // The same float4x4 convention as a frame's pose: rig to camera, p_camera = p_rig * M.
+  std::optional<geometry::Rigid3> t;
+  try {
+    t = worldFromRig(c.extrinsics);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(std::string("hl2ss AHAT calibration: extrinsics: ") + e.what());
+  }
+  if (!t) throw InvalidInput("hl2ss AHAT calibration: extrinsics: all zeros");
+  return *t;
+}
+
+}  // namespace hipnav::devices::hl2ss

@@ -1,0 +1,50 @@
+// The HoloLens 2 AHAT (articulated hand tracking) depth sensor as hl2ss streams it (port 3804): the payload of its
+// packets and its calibration reply. 512 x 512 pixels; depth in mm along each pixel's ray (not along the optical
+// axis), 0 where there is none (the server zeroes values >= 4090); 16-bit active brightness.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "devices/hl2ss/wire.h"
+#include "sensors/image.h"
+
+namespace hipnav::devices::hl2ss {
+
+constexpr int kAhatWidth = 512, kAhatHeight = 512;
+constexpr std::size_t kAhatPixels = static_cast<std::size_t>(kAhatWidth) * kAhatHeight;
+constexpr std::uint16_t kAhatInvalidDepth = 4090;  // and above: the server sends 0
+
+struct AhatFrame {
+  sensors::ImageU16 depth_mm;           // along the ray
+  sensors::ImageU16 active_brightness;
+  std::uint64_t sensor_ticks = 0;       // the sensor's own timestamp (100 ns)
+};
+
+// The payload (after the packet header): u32 size_z, u32 size_ab, the depth data, the AB data, u64 sensor ticks.
+// Profile "same" + raw: size_z 0 and the AB data the depth image then the AB image, u16 each, row-major. Throws
+// InvalidInput naming the field for any other layout or size (the H.26x and Zdepth profiles are decoded elsewhere).
+AhatFrame decodeAhatRawPayload(std::span<const std::uint8_t> payload);
+// The server's encoding of the same (depth >= 4090 sent as 0).
+std::vector<std::uint8_t> encodeAhatRawPayload(const AhatFrame& frame);
+
+// The calibration reply (mode 2): 1,048,598 f32. uv2x, uv2y: each pixel's point on the camera's unit plane (0 where
+// the device has none); extrinsics: rig to camera, a float4x4 in the row-vector convention, metres; scale (1000) and
+// alias (1055: depth wraps beyond alias / scale metres); mapx, mapy, K: an undistorted virtual pinhole.
+struct AhatCalibration {
+  std::vector<float> uv2x, uv2y;        // row-major, kAhatPixels each
+  std::array<float, 16> extrinsics{};   // as sent
+  float scale = 1000, alias = 1055;
+  std::vector<float> mapx, mapy;
+  std::array<float, 4> intrinsics{};    // fx, fy, cx, cy of the virtual pinhole
+};
+constexpr std::size_t kAhatCalibrationFloats = 4 * kAhatPixels + 16 + 2 + 4;
+AhatCalibration decodeAhatCalibration(std::span<const std::uint8_t> reply);
+std::vector<std::uint8_t> encodeAhatCalibration(const AhatCalibration& calibration);
+// camera_from_rig (mm) of the extrinsics, in our column-vector convention; throws InvalidInput when not rigid.
+geometry::Rigid3 cameraFromRig(const AhatCalibration& calibration);
+
+}  // namespace hipnav::devices::hl2ss
