@@ -1,6 +1,7 @@
 // Sensor presets, unprojection maps, depth back-projection and frame helpers.
 #include "sensors/frames.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -68,6 +69,16 @@ const FrameHeader& headerOf(const Frame& frame) {
 
 FrameHeader& headerOf(Frame& frame) {
   return std::visit([](auto& f) -> FrameHeader& { return f.header; }, frame);
+}
+
+double farthestPixelWithin(int width, int height, double radius_px) {
+  double best = 0;
+  for (int row = 0; row < height; ++row)
+    for (int col = 0; col < width; ++col) {
+      const double d = std::hypot(row - (height - 1) / 2.0, col - (width - 1) / 2.0);
+      if (d <= radius_px) best = std::max(best, d);
+    }
+  return best;
 }
 
 }  // namespace hipnav::sensors

@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -31,17 +32,29 @@ struct PinholeIntrinsics {
   bool operator==(const PinholeIntrinsics&) const = default;
 };
 
-// Per-pixel unprojection of a ToF sensor (HoloLens research mode): pixel (row i, col j) with depth Z is at
-// Z * [u(i,j), v(i,j), 1] in the sensor frame. Only pixels inside the valid circle are measured.
+// Per-pixel unprojection of a ToF sensor (HoloLens research mode): pixel (row i, col j) with depth Z along the
+// optical axis is at Z * [u(i,j), v(i,j), 1] in the sensor frame. A sensor whose depth is the distance along the
+// pixel's ray instead (the HoloLens 2 AHAT as hl2ss streams it) has depth_along_ray set: Z = depth / |[u, v, 1]|.
+// Only pixels inside the valid circle are measured.
 struct UnprojectionMap {
   ImageF32 u;
   ImageF32 v;
   double valid_centre_col = 0;  // pixels
   double valid_centre_row = 0;
   double valid_radius_px = 0;
+  bool depth_along_ray = false;
   bool isValidPixel(int row, int col) const {
     const double dr = row - valid_centre_row, dc = col - valid_centre_col;
     return dr * dr + dc * dc <= valid_radius_px * valid_radius_px;
+  }
+  // A pixel's depth value as Z along the optical axis, and the point it measures (sensor frame, mm).
+  double axialDepth(int row, int col, double depth) const {
+    if (!depth_along_ray) return depth;
+    const double a = u.at(row, col), b = v.at(row, col);
+    return depth / std::sqrt(a * a + b * b + 1);
+  }
+  Eigen::Vector3d point(int row, int col, double depth) const {
+    return axialDepth(row, col, depth) * Eigen::Vector3d(u.at(row, col), v.at(row, col), 1.0);
   }
   bool operator==(const UnprojectionMap&) const = default;
 };
@@ -59,6 +72,9 @@ TofSensorModel hololens1ShortThrow();  // 448 x 450, 30 Hz (the depth stream may
 TofSensorModel hololens2Ahat();        // 512 x 512, 45 Hz, 16-bit active brightness
 // An unprojection map of an ideal pinhole with the given intrinsics and a central valid circle.
 UnprojectionMap pinholeUnprojectionMap(const PinholeIntrinsics& intrinsics, double valid_radius_px);
+// The distance from the image centre of the farthest pixel centre within `radius_px` of it: a valid circle of that
+// radius holds the same pixels and is what a device's per-pixel validity reproduces exactly (hl2ss's AHAT).
+double farthestPixelWithin(int width, int height, double radius_px);
 
 struct TofFrame {
   FrameHeader header;

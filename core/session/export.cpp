@@ -151,7 +151,10 @@ class Exporter {
             {"height", f.sensor.height},
             {"rate_hz", f.sensor.rate_hz},
             {"reflectivity_bits", f.sensor.reflectivity_bits},
-            {"unprojection", "point(row i, col j) = depth_mm(i,j) * [u(i,j), v(i,j), 1] (u.tiff, v.tiff: float32)"},
+            {"unprojection", f.unprojection->depth_along_ray
+                                 ? "point(row i, col j) = depth_mm(i,j) * [u, v, 1] / |[u, v, 1]| (depth along the ray; u.tiff, v.tiff: float32)"
+                                 : "point(row i, col j) = depth_mm(i,j) * [u(i,j), v(i,j), 1] (u.tiff, v.tiff: float32)"},
+            {"depth_along_ray", f.unprojection->depth_along_ray},
             {"valid_centre_col", f.unprojection->valid_centre_col},
             {"valid_centre_row", f.unprojection->valid_centre_row},
             {"valid_radius_px", f.unprojection->valid_radius_px}},

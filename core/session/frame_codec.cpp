@@ -102,7 +102,8 @@ struct Encoder {
     out.put(f.sensor.rate_hz);
     out.put<std::int32_t>(f.sensor.reflectivity_bits);
     const bool with_map = include_map && f.unprojection;
-    out.put<std::uint8_t>(with_map ? 1 : 0);
+    // 1: a map for depth along the optical axis, 2: for depth along the ray (docs/recording-format.md).
+    out.put<std::uint8_t>(!with_map ? 0 : f.unprojection->depth_along_ray ? 2 : 1);
     if (with_map) {
       out.put(f.unprojection->valid_centre_col);
       out.put(f.unprojection->valid_centre_row);
@@ -224,12 +225,13 @@ sensors::Frame decodeFrame(sensors::StreamKind kind, ByteReader& in,
       f.sensor.rate_hz = in.get<double>();
       f.sensor.reflectivity_bits = in.get<std::int32_t>();
       const auto with_map = in.get<std::uint8_t>();
-      if (with_map > 1) throw DecodeError("bad unprojection-map flag");
+      if (with_map > 2) throw DecodeError("bad unprojection-map flag");
       if (with_map) {
         auto map = std::make_shared<UnprojectionMap>();
         map->valid_centre_col = in.get<double>();
         map->valid_centre_row = in.get<double>();
         map->valid_radius_px = in.get<double>();
+        map->depth_along_ray = with_map == 2;
         map->u = getImage<float>(in);
         map->v = getImage<float>(in);
         stream_map = std::move(map);

@@ -180,7 +180,8 @@ sensors::TofFrame OperatingRoom::renderTof(std::uint64_t sequence) {
         }
       }
       if (z > 0 && !sphere_depth_invalid) {
-        const double noisy = z + spec.depth_noise_mm * (z / 600.0) * rng.gauss();
+        const double measured = map.depth_along_ray ? z * dir.norm() : z;  // the AHAT measures the range along the ray
+        const double noisy = measured + spec.depth_noise_mm * (measured / 600.0) * rng.gauss();
         frame.depth_mm.at(row, col) = static_cast<std::uint16_t>(std::clamp(std::lround(noisy), 0L, 65535L));
       }
       const double noisy_r = reflectivity + (reflectivity > 0 && reflectivity < 240 ? 3.0 * rng.gauss() : 0.0);

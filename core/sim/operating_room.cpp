@@ -199,8 +199,13 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   const double f = s.tof.sensor == "hololens2" ? 220.0 : 190.0;
   sensors::PinholeIntrinsics tof_k{tof_sensor_.width, tof_sensor_.height, f, f, (tof_sensor_.width - 1) / 2.0,
                                    (tof_sensor_.height - 1) / 2.0, {}};
-  tof_map_ = std::make_shared<sensors::UnprojectionMap>(
-      sensors::pinholeUnprojectionMap(tof_k, 0.48 * std::min(tof_sensor_.width, tof_sensor_.height)));
+  auto tof_map = sensors::pinholeUnprojectionMap(tof_k, 0.48 * std::min(tof_sensor_.width, tof_sensor_.height));
+  if (s.tof.sensor == "hololens2") {
+    tof_map.depth_along_ray = true;  // as hl2ss streams the AHAT: the range along each ray
+    // The circle as the device's per-pixel calibration states it (devices/hl2ss/ahat.h): the same pixels.
+    tof_map.valid_radius_px = sensors::farthestPixelWithin(tof_sensor_.width, tof_sensor_.height, tof_map.valid_radius_px);
+  }
+  tof_map_ = std::make_shared<sensors::UnprojectionMap>(std::move(tof_map));
   depth_intrinsics_ = {640, 480, 570.3, 570.3, 319.5, 239.5, {}};  // Xtion Pro Live, as OpenNI reports it
   auto centred = [](const ColorCameraSpec& c) {
     return sensors::PinholeIntrinsics{c.width, c.height, c.focal_px, c.focal_px, (c.width - 1) / 2.0, (c.height - 1) / 2.0, {}};

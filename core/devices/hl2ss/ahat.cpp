@@ -108,4 +108,66 @@ geometry::Rigid3 cameraFromRig(const AhatCalibration& c) {
   return *t;
 }
 
+namespace {
+double centreCol() { return (kAhatWidth - 1) / 2.0; }
+double centreRow() { return (kAhatHeight - 1) / 2.0; }
+double distanceFromCentre(int row, int col) { return std::hypot(row - centreRow(), col - centreCol()); }
+}  // namespace
+
+sensors::UnprojectionMap ahatUnprojection(const AhatCalibration& c) {
+  sensors::UnprojectionMap map;
+  map.u = sensors::ImageF32(kAhatWidth, kAhatHeight);
+  map.v = sensors::ImageF32(kAhatWidth, kAhatHeight);
+  map.depth_along_ray = true;
+  map.valid_centre_col = centreCol();
+  map.valid_centre_row = centreRow();
+  double nearest_invalid = INFINITY;
+  for (int row = 0; row < kAhatHeight; ++row)
+    for (int col = 0; col < kAhatWidth; ++col) {
+      const std::size_t i = static_cast<std::size_t>(row) * kAhatWidth + static_cast<std::size_t>(col);
+      map.u.at(row, col) = c.uv2x[i];
+      map.v.at(row, col) = c.uv2y[i];
+      if (c.uv2x[i] == 0 && c.uv2y[i] == 0) nearest_invalid = std::min(nearest_invalid, distanceFromCentre(row, col));
+    }
+  if (nearest_invalid < 1) throw InvalidInput("hl2ss AHAT calibration: uv2x/uv2y: no ray at the image centre");
+  double radius = 0;
+  for (int row = 0; row < kAhatHeight; ++row)
+    for (int col = 0; col < kAhatWidth; ++col)
+      if (const double d = distanceFromCentre(row, col); d < nearest_invalid) radius = std::max(radius, d);
+  map.valid_radius_px = radius;
+  return map;
+}
+
+AhatCalibration ahatCalibrationOf(const sensors::UnprojectionMap& map, const geometry::Rigid3& camera_from_rig) {
+  if (map.u.width != kAhatWidth || map.u.height != kAhatHeight || !map.depth_along_ray)
+    throw InvalidInput("hl2ss AHAT calibration: the map must be 512 x 512 with depth along the ray");
+  AhatCalibration c;
+  c.uv2x.assign(kAhatPixels, 0);
+  c.uv2y.assign(kAhatPixels, 0);
+  c.mapx.resize(kAhatPixels);
+  c.mapy.resize(kAhatPixels);
+  for (int row = 0; row < kAhatHeight; ++row)
+    for (int col = 0; col < kAhatWidth; ++col) {
+      const std::size_t i = static_cast<std::size_t>(row) * kAhatWidth + static_cast<std::size_t>(col);
+      if (map.isValidPixel(row, col)) c.uv2x[i] = map.u.at(row, col), c.uv2y[i] = map.v.at(row, col);
+      c.mapx[i] = static_cast<float>(col);
+      c.mapy[i] = static_cast<float>(row);
+    }
+  const double fx = 1.0 / (map.u.at(0, 1) - map.u.at(0, 0)), fy = 1.0 / (map.v.at(1, 0) - map.v.at(0, 0));
+  c.intrinsics = {static_cast<float>(fx), static_cast<float>(fy), static_cast<float>(-map.u.at(0, 0) * fx),
+                  static_cast<float>(-map.v.at(0, 0) * fy)};
+  c.extrinsics = encodePose(camera_from_rig);
+  return c;
+}
+
+sensors::TofFrame tofFrameOf(AhatFrame frame, std::shared_ptr<const sensors::UnprojectionMap> map, const sensors::FrameHeader& header) {
+  sensors::TofFrame f;
+  f.header = header;
+  f.sensor = sensors::hololens2Ahat();
+  f.reflectivity = std::move(frame.active_brightness);
+  f.depth_mm = std::move(frame.depth_mm);
+  f.unprojection = std::move(map);
+  return f;
+}
+
 }  // namespace hipnav::devices::hl2ss

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "devices/hl2ss/wire.h"
+#include "sensors/frames.h"
 #include "sensors/image.h"
 
 namespace hipnav::devices::hl2ss {
@@ -46,5 +47,16 @@ AhatCalibration decodeAhatCalibration(std::span<const std::uint8_t> reply);
 std::vector<std::uint8_t> encodeAhatCalibration(const AhatCalibration& calibration);
 // camera_from_rig (mm) of the extrinsics, in our column-vector convention; throws InvalidInput when not rigid.
 geometry::Rigid3 cameraFromRig(const AhatCalibration& calibration);
+
+// Our unprojection map of a calibration: u = uv2x, v = uv2y, depth along the ray. The valid circle is centred on
+// the image and reaches the farthest pixel nearer than any pixel without a ray (uv2x and uv2y both 0): exactly the
+// pixels the device can unproject there. Throws InvalidInput when the centre itself has none.
+sensors::UnprojectionMap ahatUnprojection(const AhatCalibration& calibration);
+// What a server sends for a map (the emulator): uv2x, uv2y where valid and 0 outside the valid circle, mapx/mapy
+// the identity and K the map's pinhole (the maps we make are pinholes); needs depth_along_ray and 512 x 512.
+AhatCalibration ahatCalibrationOf(const sensors::UnprojectionMap& map, const geometry::Rigid3& camera_from_rig);
+
+// An AHAT frame as our ToF frame (sensor model hololens2Ahat, 16-bit active brightness).
+sensors::TofFrame tofFrameOf(AhatFrame frame, std::shared_ptr<const sensors::UnprojectionMap> map, const sensors::FrameHeader& header);
 
 }  // namespace hipnav::devices::hl2ss

@@ -96,7 +96,7 @@ std::vector<RangeSample> rangeSamples(const sensors::TofFrame& frame, const Blob
       for (int c = c0; c <= c1; ++c) {
         const double z = frame.depth_mm.at(r, c);
         if (z <= 0 || !map.isValidPixel(r, c) || (pass == 0 && frame.reflectivity.at(r, c) < bright)) continue;
-        const Eigen::Vector3d p = z * Eigen::Vector3d(map.u.at(r, c), map.v.at(r, c), 1.0);
+        const Eigen::Vector3d p = map.point(r, c, z);
         const double along = p.dot(ray);
         const double perp_sq = (p - along * ray).squaredNorm();
         if (!(perp_sq < radius_mm * radius_mm) || !p.allFinite()) continue;  // beside the silhouette (or NaN)
@@ -120,7 +120,7 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
   const double rough_range = [&] {
     const int r = std::clamp(static_cast<int>(std::lround(centre_px.y())), 0, frame.depth_mm.height - 1);
     const int c = std::clamp(static_cast<int>(std::lround(centre_px.x())), 0, frame.depth_mm.width - 1);
-    return frame.depth_mm.at(r, c) > 0 ? frame.depth_mm.at(r, c) / std::max(ray.z(), 1e-3) : 600.0;
+    return frame.depth_mm.at(r, c) > 0 ? map.axialDepth(r, c, frame.depth_mm.at(r, c)) / std::max(ray.z(), 1e-3) : 600.0;
   }();
   const double prior_sd = std::max(noise.prior_range_sd_per_mm * rough_range, 0.05);
   const std::vector<RangeSample> samples = rangeSamples(frame, blob, ray, radius_mm, bright, prior_sd, 0.5 * pixel_rad * rough_range);
@@ -169,7 +169,7 @@ SphereCentre seedSphereCentre(const sensors::TofFrame& frame, const Blob& blob) 
   int n = 0;
   for (int r = blob.row_min; r <= blob.row_max; ++r)
     for (int c = blob.col_min; c <= blob.col_max; ++c) {
-      const double z = frame.depth_mm.at(r, c);
+      const double z = map.axialDepth(r, c, frame.depth_mm.at(r, c));
       if (z > 0 && frame.reflectivity.at(r, c) >= defaultThreshold(frame.sensor.reflectivity_bits).low) {
         sum += z;
         ++n;

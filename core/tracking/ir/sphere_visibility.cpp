@@ -85,7 +85,7 @@ HiddenSphereVerdict TofSphereVisibility::explainMissing(const Eigen::Vector3d& c
     if (!map.isValidPixel(r, c)) return;
     ++disc;
     if (frame_.reflectivity.at(r, c) >= bright_.low) ++bright;
-    const double z = frame_.depth_mm.at(r, c);
+    const double z = map.axialDepth(r, c, frame_.depth_mm.at(r, c));
     if (z > 0 && z < front_z - margin) {
       ++nearer;
       nearest_gap = std::max(nearest_gap, front_z - z);

@@ -215,5 +215,37 @@ TEST(Hl2ssAhat, TheCalibrationReplyIsItsFloatsInOrder) {
   EXPECT_THAT(errorOf([&] { decodeAhatCalibration(bad_scale); }), HasSubstr("scale and alias"));
 }
 
+// The map the simulator gives its AHAT (a pinhole, depth along the ray, the valid circle snapped to a pixel) goes
+// through the calibration reply and comes back the same map: the same rays, the same valid pixels, the same
+// circle. A point is then its depth away from the sensor along its ray.
+TEST(Hl2ssAhat, AMapSurvivesTheCalibrationReply) {
+  const sensors::PinholeIntrinsics k{kAhatWidth, kAhatHeight, 220, 220, 255.5, 255.5, {}};
+  sensors::UnprojectionMap map = sensors::pinholeUnprojectionMap(k, 0.48 * 512);
+  map.depth_along_ray = true;
+  map.valid_radius_px = sensors::farthestPixelWithin(kAhatWidth, kAhatHeight, map.valid_radius_px);
+  const geometry::Rigid3 camera_from_rig = geometry::Rigid3::fromAxisAngle(Eigen::Vector3d(0.1, -0.2, 0.05), Eigen::Vector3d(3, -12, 6));
+  const AhatCalibration sent = ahatCalibrationOf(map, camera_from_rig);
+  const AhatCalibration got = decodeAhatCalibration(encodeAhatCalibration(sent));
+  const sensors::UnprojectionMap back = ahatUnprojection(got);
+  EXPECT_EQ(back.valid_radius_px, map.valid_radius_px);
+  EXPECT_EQ(back.valid_centre_col, map.valid_centre_col);
+  for (int row = 0; row < kAhatHeight; row += 7)
+    for (int col = 0; col < kAhatWidth; col += 5) {
+      ASSERT_EQ(back.isValidPixel(row, col), map.isValidPixel(row, col)) << row << ", " << col;
+      if (map.isValidPixel(row, col)) ASSERT_EQ(back.u.at(row, col), map.u.at(row, col));
+    }
+  EXPECT_TRUE(back.depth_along_ray);
+  EXPECT_NEAR(got.intrinsics[0], 220, 1e-3);
+  EXPECT_NEAR(got.intrinsics[2], 255.5, 1e-3);
+  EXPECT_NEAR(geometry::translationDistance(cameraFromRig(got), camera_from_rig), 0, 1e-3);
+  EXPECT_NEAR(back.point(40, 300, 612).norm(), 612, 1e-3) << "depth along the ray";
+  EXPECT_LT(back.point(40, 300, 612).z(), 612 - 50);
+  // No ray at the centre: refused.
+  AhatCalibration blind = got;
+  std::fill(blind.uv2x.begin(), blind.uv2x.end(), 0.f);
+  std::fill(blind.uv2y.begin(), blind.uv2y.end(), 0.f);
+  EXPECT_THAT(errorOf([&] { ahatUnprojection(blind); }), HasSubstr("no ray at the image centre"));
+}
+
 }  // namespace
 }  // namespace hipnav::devices::hl2ss

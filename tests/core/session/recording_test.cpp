@@ -82,11 +82,15 @@ TEST(Recording, SummaryGivesCountsRatesAndDuration) {
   EXPECT_EQ(reader.endTimeNs() - reader.startTimeNs(), 399 * 1'250'000);  // 400 frames, 1.25 ms apart
 }
 
-TEST(Recording, TofUnprojectionMapIsSharedAndRecoveredInEveryChunk) {
+// Both depth conventions (along the optical axis, has_map 1; along the ray, 2: the HoloLens 2 AHAT) come back.
+class RecordingTofMap : public ::testing::TestWithParam<bool> {};
+
+TEST_P(RecordingTofMap, IsSharedAndRecoveredInEveryChunk) {
   TempDir dir;
   std::mt19937_64 rng(5);
   auto map = std::make_shared<sensors::UnprojectionMap>(
       sensors::pinholeUnprojectionMap(hipnav::testing::testIntrinsics(48, 45), 21.5));
+  map->depth_along_ray = GetParam();
   {
     RecordingOptions options;
     options.chunk_max_bytes = 16 * 1024;  // a few frames per chunk
@@ -101,7 +105,10 @@ TEST(Recording, TofUnprojectionMapIsSharedAndRecoveredInEveryChunk) {
   const auto& tof = std::get<sensors::TofFrame>(*record->frame);
   EXPECT_EQ(tof.header.sequence, 20u);
   EXPECT_EQ(*tof.unprojection, *map);
+  EXPECT_EQ(tof.unprojection->depth_along_ray, GetParam());
 }
+INSTANTIATE_TEST_SUITE_P(Depth, RecordingTofMap, ::testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "AlongTheRay" : "AlongTheAxis"; });
 
 TEST(Recording, SeekFindsTheFirstRecordAtOrAfterATime) {
   TempDir dir;
