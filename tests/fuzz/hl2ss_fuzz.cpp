@@ -1,5 +1,5 @@
 // Fuzz target for the hl2ss wire decoders (core/devices/hl2ss): the first byte picks one, the rest is its input.
-// Stream requests (the emulator's side), the packet assembler fed in pieces, poses, AHAT raw payloads and
+// Stream requests (the emulator's side), the packet assembler fed in pieces, poses, AHAT and VLC raw payloads and
 // calibration replies; each must refuse with InvalidInput or decode, never crash or read out of bounds.
 #include <array>
 #include <cstddef>
@@ -9,6 +9,7 @@
 
 #include "base/error.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/wire.h"
 
 namespace hl2ss = hipnav::devices::hl2ss;
@@ -29,7 +30,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 8) {
+    switch (data[0] % 10) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -43,6 +44,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       }
       case 6: (void)hl2ss::decodeAhatRawPayload(in); break;
       case 7: (void)hl2ss::decodeAhatCalibration(in); break;
+      case 8: (void)hl2ss::decodeVlcRawPayload(in); break;
+      case 9: (void)hl2ss::decodeVlcCalibration(in); break;
     }
   } catch (const hipnav::Error&) {
   }

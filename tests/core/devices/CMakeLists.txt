@@ -1,1 +1,1 @@
-hipnav_add_test(NAME devices/hl2ss SOURCES hl2ss_wire_test.cpp DEPS hipnav::hl2ss)
+hipnav_add_test(NAME devices/hl2ss SOURCES hl2ss_wire_test.cpp hl2ss_vlc_test.cpp DEPS hipnav::hl2ss)

@@ -1,0 +1,53 @@
+// The HoloLens 2 visible-light (VLC) grey cameras as hl2ss streams them (ports 3800-3803): 640 x 480 u8, sideways
+// as mounted (the front pair looks forward with the left one turned clockwise and the right one anticlockwise),
+// then 24 bytes of metadata; and their calibration reply. The stereo pair the IR tracker uses is the front two,
+// turned upright (hl2ss viewer/hl2ss_3dcv.py rm_vlc_rotate_*: image, intrinsics and extrinsics together).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "devices/hl2ss/wire.h"
+#include "sensors/frames.h"
+#include "sensors/image.h"
+
+namespace hipnav::devices::hl2ss {
+
+constexpr int kVlcWidth = 640, kVlcHeight = 480;
+constexpr std::size_t kVlcPixels = static_cast<std::size_t>(kVlcWidth) * kVlcHeight;
+
+struct VlcFrame {
+  sensors::ImageU8 image;      // as sent: 640 wide, 480 high
+  std::uint64_t sensor_ticks = 0;
+  std::uint64_t exposure = 0;  // 100 ns
+  std::uint32_t gain = 0;
+};
+// Raw profile: the image then sensor ticks u64, exposure u64, gain u32, reserved u32. Throws InvalidInput otherwise.
+VlcFrame decodeVlcRawPayload(std::span<const std::uint8_t> payload);
+std::vector<std::uint8_t> encodeVlcRawPayload(const VlcFrame& frame);
+
+// Calibration (mode 2): uv2x, uv2y (640 x 480 f32 each), extrinsics (rig to camera, float4x4 row-vector, m), mapx,
+// mapy, K (fx, fy, cx, cy of the undistorted virtual pinhole).
+struct VlcCalibration {
+  std::vector<float> uv2x, uv2y;
+  std::array<float, 16> extrinsics{};
+  std::vector<float> mapx, mapy;
+  std::array<float, 4> intrinsics{};
+};
+constexpr std::size_t kVlcCalibrationFloats = 4 * kVlcPixels + 16 + 4;
+VlcCalibration decodeVlcCalibration(std::span<const std::uint8_t> reply);
+std::vector<std::uint8_t> encodeVlcCalibration(const VlcCalibration& calibration);
+
+// The quarter turn that makes a camera's image upright: clockwise for left-front and right-right, anticlockwise for
+// left-left and right-front. Throws InvalidInput for a port that is not a VLC camera's.
+enum class QuarterTurn { clockwise, anticlockwise };
+QuarterTurn uprightTurn(Port camera);
+sensors::ImageU8 turnImage(const sensors::ImageU8& image, QuarterTurn turn);
+// The pinhole of the turned image (480 wide, 640 high) from the sent one's, and the turned camera's frame:
+// turned_from_camera (its x is the old -y for a clockwise turn, +y anticlockwise).
+sensors::PinholeIntrinsics turnIntrinsics(const sensors::PinholeIntrinsics& sent, QuarterTurn turn);
+geometry::Rigid3 turnedFromCamera(QuarterTurn turn);
+
+}  // namespace hipnav::devices::hl2ss
