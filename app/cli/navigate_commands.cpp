@@ -206,6 +206,7 @@ int runNavEval(const NavEvalOptions& o) {
   if (!in) throw FileError(o.guidance, "cannot open");
   int navigating = 0, tracked = 0, head_checked = 0, head_agree = 0, shaft_checked = 0, shaft_agree = 0;
   int false_green_head = 0, false_green_shaft = 0;
+  int unsafe_green_head = 0, unsafe_green_shaft = 0;  // green where the truth is beyond the threshold by the margin
   double pos_sum = 0, pos_max = 0, ang_sum = 0, ang_max = 0;
   for (int line_no = 1; std::getline(in, text); ++line_no) {
     if (text.empty()) continue;
@@ -222,6 +223,8 @@ int runNavEval(const NavEvalOptions& o) {
     const std::string head = r.string("head"), shaft = r.string("shaft");
     if (head == "green" && !true_head) ++false_green_head;
     if (shaft == "green" && !true_shaft) ++false_green_shaft;
+    if (head == "green" && t.position_mm > target.position_threshold_mm + o.margin_mm) ++unsafe_green_head;
+    if (shaft == "green" && t.angle_deg > target.angle_threshold_deg + o.margin_deg) ++unsafe_green_shaft;
     if (head == "not_tracked") continue;
     ++tracked;
     const double pos = std::abs(r.number("position_error_mm") - t.position_mm);
@@ -249,6 +252,8 @@ int runNavEval(const NavEvalOptions& o) {
                                 {"shaft_agree", shaft_agree},
                                 {"false_green_head", false_green_head},
                                 {"false_green_shaft", false_green_shaft},
+                                {"unsafe_green_head", unsafe_green_head},
+                                {"unsafe_green_shaft", unsafe_green_shaft},
                                 {"position_error_diff_mean_mm", pos_sum / n},
                                 {"position_error_diff_max_mm", pos_max},
                                 {"angle_error_diff_mean_deg", ang_sum / n},
@@ -264,7 +269,8 @@ int runNavEval(const NavEvalOptions& o) {
             << "  head state agrees in " << head_agree << " of " << head_checked << " frames whose true error is more than "
             << o.margin_mm << " mm from the threshold; shaft in " << shaft_agree << " of " << shaft_checked << " (margin "
             << o.margin_deg << " deg)\n"
-            << "  green where the truth is not: head " << false_green_head << ", shaft " << false_green_shaft << " frames\n"
+            << "  green where the truth is not: head " << false_green_head << ", shaft " << false_green_shaft << " frames ("
+            << unsafe_green_head << " and " << unsafe_green_shaft << " beyond the margin)\n"
             << "  |measured - true| position error: mean " << pos_sum / n << " mm, max " << pos_max << " mm; angle error: mean "
             << ang_sum / n << " deg, max " << ang_max << " deg\n";
   return kExitOk;
