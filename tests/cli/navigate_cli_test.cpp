@@ -57,6 +57,9 @@ void expectTheTarget(const nlohmann::json& e, double tracked_share = 0.95) {
   EXPECT_GT(e["head_checked"].get<int>(), 0.9 * e["tracked_frames"].get<int>());
   EXPECT_EQ(e["head_agree"], e["head_checked"]);
   EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]);
+  // The safety target: never green where the truth is beyond a threshold by more than the margin.
+  EXPECT_EQ(e["unsafe_green_head"], 0);
+  EXPECT_EQ(e["unsafe_green_shaft"], 0);
   EXPECT_LT(e["position_error_diff_mean_mm"].get<double>(), 0.5);
   EXPECT_LT(e["angle_error_diff_mean_deg"].get<double>(), 0.3);
 }

@@ -18,11 +18,6 @@ void readImage(ByteReader& r, sensors::ImageU16& image, const char* field) {
   for (std::size_t i = 0; i < kAhatPixels; ++i)
     image.data[i] = static_cast<std::uint16_t>(bytes[2 * i] | (bytes[2 * i + 1] << 8));
 }
-
-void readFloats(ByteReader& r, std::vector<float>& out, std::size_t n, const char* field) {
-  out.resize(n);
-  for (float& v : out) v = r.f32(field);
-}
 }  // namespace
 
 AhatFrame decodeAhatRawPayload(std::span<const std::uint8_t> payload) {
@@ -63,13 +58,13 @@ AhatCalibration decodeAhatCalibration(std::span<const std::uint8_t> reply) {
                        " expected (uv2x, uv2y, extrinsics, scale, alias, mapx, mapy, K)");
   ByteReader r(reply, "hl2ss AHAT calibration");
   AhatCalibration c;
-  readFloats(r, c.uv2x, kAhatPixels, "uv2x");
-  readFloats(r, c.uv2y, kAhatPixels, "uv2y");
+  c.uv2x = r.f32s(kAhatPixels, "uv2x");
+  c.uv2y = r.f32s(kAhatPixels, "uv2y");
   for (float& v : c.extrinsics) v = r.f32("extrinsics");
   c.scale = r.f32("scale");
   c.alias = r.f32("alias");
-  readFloats(r, c.mapx, kAhatPixels, "mapx");
-  readFloats(r, c.mapy, kAhatPixels, "mapy");
+  c.mapx = r.f32s(kAhatPixels, "mapx");
+  c.mapy = r.f32s(kAhatPixels, "mapy");
   for (float& v : c.intrinsics) v = r.f32("K");
   for (const auto* v : {&c.uv2x, &c.uv2y})
     for (float x : *v)
@@ -85,14 +80,14 @@ std::vector<std::uint8_t> encodeAhatCalibration(const AhatCalibration& c) {
     throw InvalidInput("hl2ss AHAT calibration: each map must have 512 x 512 values");
   ByteWriter w;
   w.data().reserve(4 * kAhatCalibrationFloats);
-  for (float v : c.uv2x) w.f32(v);
-  for (float v : c.uv2y) w.f32(v);
-  for (float v : c.extrinsics) w.f32(v);
+  w.f32s(c.uv2x);
+  w.f32s(c.uv2y);
+  w.f32s(c.extrinsics);
   w.f32(c.scale);
   w.f32(c.alias);
-  for (float v : c.mapx) w.f32(v);
-  for (float v : c.mapy) w.f32(v);
-  for (float v : c.intrinsics) w.f32(v);
+  w.f32s(c.mapx);
+  w.f32s(c.mapy);
+  w.f32s(c.intrinsics);
   return std::move(w.data());
 }
 

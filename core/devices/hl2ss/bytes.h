@@ -26,6 +26,13 @@ class ByteReader {
     return v;
   }
   std::span<const std::uint8_t> bytes(std::size_t n, const char* field) { return take(n, field); }
+  std::vector<float> f32s(std::size_t n, const char* field) {
+    take(4 * n, field);  // checks the length first
+    offset_ -= 4 * n;
+    std::vector<float> v(n);
+    for (float& x : v) x = f32(field);
+    return v;
+  }
   std::size_t remaining() const { return data_.size() - offset_; }
   std::size_t offset() const { return offset_; }
 
@@ -60,6 +67,9 @@ class ByteWriter {
     u32(bits);
   }
   void bytes(std::span<const std::uint8_t> b) { out_.insert(out_.end(), b.begin(), b.end()); }
+  void f32s(std::span<const float> v) {
+    for (float x : v) f32(x);
+  }
   std::vector<std::uint8_t>& data() { return out_; }
 
  private:

@@ -12,11 +12,6 @@ namespace hipnav::devices::hl2ss {
 
 namespace {
 constexpr std::size_t kVlcMetadataBytes = 24;
-
-void readFloats(ByteReader& r, std::vector<float>& out, std::size_t n, const char* field) {
-  out.resize(n);
-  for (float& v : out) v = r.f32(field);
-}
 }  // namespace
 
 VlcFrame decodeVlcRawPayload(std::span<const std::uint8_t> payload) {
@@ -54,11 +49,11 @@ VlcCalibration decodeVlcCalibration(std::span<const std::uint8_t> reply) {
                        " expected (uv2x, uv2y, extrinsics, mapx, mapy, K)");
   ByteReader r(reply, "hl2ss VLC calibration");
   VlcCalibration c;
-  readFloats(r, c.uv2x, kVlcPixels, "uv2x");
-  readFloats(r, c.uv2y, kVlcPixels, "uv2y");
+  c.uv2x = r.f32s(kVlcPixels, "uv2x");
+  c.uv2y = r.f32s(kVlcPixels, "uv2y");
   for (float& v : c.extrinsics) v = r.f32("extrinsics");
-  readFloats(r, c.mapx, kVlcPixels, "mapx");
-  readFloats(r, c.mapy, kVlcPixels, "mapy");
+  c.mapx = r.f32s(kVlcPixels, "mapx");
+  c.mapy = r.f32s(kVlcPixels, "mapy");
   for (float& v : c.intrinsics) v = r.f32("K");
   for (float v : c.intrinsics)
     if (!std::isfinite(v)) throw InvalidInput("hl2ss VLC calibration: K: not finite");
@@ -76,12 +71,12 @@ std::vector<std::uint8_t> encodeVlcCalibration(const VlcCalibration& c) {
     throw InvalidInput("hl2ss VLC calibration: each map must have 640 x 480 values");
   ByteWriter w;
   w.data().reserve(4 * kVlcCalibrationFloats);
-  for (const auto* v : {&c.uv2x, &c.uv2y})
-    for (float x : *v) w.f32(x);
-  for (float x : c.extrinsics) w.f32(x);
-  for (const auto* v : {&c.mapx, &c.mapy})
-    for (float x : *v) w.f32(x);
-  for (float x : c.intrinsics) w.f32(x);
+  w.f32s(c.uv2x);
+  w.f32s(c.uv2y);
+  w.f32s(c.extrinsics);
+  w.f32s(c.mapx);
+  w.f32s(c.mapy);
+  w.f32s(c.intrinsics);
   return std::move(w.data());
 }
 

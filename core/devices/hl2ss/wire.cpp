@@ -68,6 +68,23 @@ void expectEnd(const ByteReader& r, const char* what) {
     throw InvalidInput(std::string(what) + ": " + std::to_string(r.remaining()) + " bytes after the request's end");
 }
 
+// The video encoding that ends every stream request: profile u8, level u8, bitrate u32, the options.
+void putEncoding(ByteWriter& w, VideoProfile profile, std::uint8_t level, std::uint32_t bitrate, const std::vector<EncoderOption>& options) {
+  w.u8(static_cast<std::uint8_t>(profile));
+  w.u8(level);
+  w.u32(bitrate);
+  putOptions(w, options);
+}
+
+void readEncoding(ByteReader& r, const char* profile_field, VideoProfile& profile, std::uint8_t& level, std::uint32_t& bitrate,
+                  std::vector<EncoderOption>& options) {
+  profile = readProfile(r, profile_field);
+  level = r.u8("level");
+  bitrate = r.u32("bitrate");
+  checkNonZero(bitrate, "bitrate");
+  options = readOptions(r);
+}
+
 // The size of a request whose option count is at `count_offset`.
 std::size_t requestSize(std::span<const std::uint8_t> available, std::size_t count_offset) {
   if (available.size() <= count_offset) return 0;
@@ -82,10 +99,7 @@ std::vector<std::uint8_t> encodeRequest(const AhatRequest& r) {
   w.u8(static_cast<std::uint8_t>(r.mode));
   w.u8(r.divisor);
   w.u8(static_cast<std::uint8_t>(r.profile_z));
-  w.u8(static_cast<std::uint8_t>(r.profile_ab));
-  w.u8(r.level);
-  w.u32(r.bitrate);
-  putOptions(w, r.options);
+  putEncoding(w, r.profile_ab, r.level, r.bitrate, r.options);
   return std::move(w.data());
 }
 
@@ -93,10 +107,7 @@ std::vector<std::uint8_t> encodeRequest(const VlcRequest& r) {
   ByteWriter w;
   w.u8(static_cast<std::uint8_t>(r.mode));
   w.u8(r.divisor);
-  w.u8(static_cast<std::uint8_t>(r.profile));
-  w.u8(r.level);
-  w.u32(r.bitrate);
-  putOptions(w, r.options);
+  putEncoding(w, r.profile, r.level, r.bitrate, r.options);
   return std::move(w.data());
 }
 
@@ -107,10 +118,7 @@ std::vector<std::uint8_t> encodeRequest(const PvRequest& r) {
   w.u16(r.height);
   w.u8(r.framerate);
   w.u8(r.divisor);
-  w.u8(static_cast<std::uint8_t>(r.profile));
-  w.u8(r.level);
-  w.u32(r.bitrate);
-  putOptions(w, r.options);
+  putEncoding(w, r.profile, r.level, r.bitrate, r.options);
   return std::move(w.data());
 }
 
@@ -123,11 +131,7 @@ AhatRequest decodeAhatRequest(std::span<const std::uint8_t> bytes) {
   const std::uint8_t z = r.u8("profile_z");
   if (z > 1) throw InvalidInput("hl2ss AHAT request: profile_z: " + std::to_string(z) + " is not a depth profile (0 same, 1 Zdepth)");
   q.profile_z = static_cast<DepthProfile>(z);
-  q.profile_ab = readProfile(r, "profile_ab");
-  q.level = r.u8("level");
-  q.bitrate = r.u32("bitrate");
-  checkNonZero(q.bitrate, "bitrate");
-  q.options = readOptions(r);
+  readEncoding(r, "profile_ab", q.profile_ab, q.level, q.bitrate, q.options);
   expectEnd(r, "hl2ss AHAT request");
   return q;
 }
@@ -138,11 +142,7 @@ VlcRequest decodeVlcRequest(std::span<const std::uint8_t> bytes) {
   q.mode = readMode(r);
   q.divisor = r.u8("divisor");
   checkNonZero(q.divisor, "divisor");
-  q.profile = readProfile(r, "profile");
-  q.level = r.u8("level");
-  q.bitrate = r.u32("bitrate");
-  checkNonZero(q.bitrate, "bitrate");
-  q.options = readOptions(r);
+  readEncoding(r, "profile", q.profile, q.level, q.bitrate, q.options);
   expectEnd(r, "hl2ss VLC request");
   return q;
 }
@@ -157,11 +157,7 @@ PvRequest decodePvRequest(std::span<const std::uint8_t> bytes) {
   if (q.width == 0 || q.height == 0 || q.framerate == 0) throw InvalidInput("hl2ss PV request: width, height and framerate must be positive");
   q.divisor = r.u8("divisor");
   checkNonZero(q.divisor, "divisor");
-  q.profile = readProfile(r, "profile");
-  q.level = r.u8("level");
-  q.bitrate = r.u32("bitrate");
-  checkNonZero(q.bitrate, "bitrate");
-  q.options = readOptions(r);
+  readEncoding(r, "profile", q.profile, q.level, q.bitrate, q.options);
   expectEnd(r, "hl2ss PV request");
   return q;
 }

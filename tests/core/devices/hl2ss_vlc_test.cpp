@@ -5,17 +5,15 @@
 #include <gtest/gtest.h>
 
 #include "base/error.h"
+#include "core/devices/hl2ss_test_bytes.h"
 #include "devices/hl2ss/vlc.h"
 
 namespace hipnav::devices::hl2ss {
 namespace {
 
 using ::testing::HasSubstr;
-using Bytes = std::vector<std::uint8_t>;
-
-void le(Bytes& b, std::uint64_t v, int n) {
-  for (int i = 0; i < n; ++i) b.push_back(static_cast<std::uint8_t>((v >> (8 * i)) & 0xFF));
-}
+using test::Bytes;
+using test::le;
 
 TEST(Hl2ssVlc, RawPayloadIsTheImageThenItsMetadata) {
   Bytes b(kVlcPixels, 0);

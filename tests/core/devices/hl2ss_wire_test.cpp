@@ -9,6 +9,7 @@
 #include <random>
 
 #include "base/error.h"
+#include "core/devices/hl2ss_test_bytes.h"
 #include "devices/hl2ss/ahat.h"
 #include "devices/hl2ss/wire.h"
 
@@ -16,17 +17,9 @@ namespace hipnav::devices::hl2ss {
 namespace {
 
 using ::testing::HasSubstr;
-using Bytes = std::vector<std::uint8_t>;
-
-// Little-endian by hand, independently of ByteWriter.
-void le(Bytes& b, std::uint64_t v, int n) {
-  for (int i = 0; i < n; ++i) b.push_back(static_cast<std::uint8_t>((v >> (8 * i)) & 0xFF));
-}
-void f32(Bytes& b, float v) {
-  std::uint32_t bits;
-  std::memcpy(&bits, &v, 4);
-  le(b, bits, 4);
-}
+using test::Bytes;
+using test::f32;
+using test::le;
 
 std::string errorOf(const std::function<void()>& f) {
   try {
