@@ -214,8 +214,8 @@ TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimet
   r.cam_from_cam_rgb = room_->publishedCalibration().cam_from_cam_rgb;
   r.sigma["cam_from_cam_rgb"] = room_->publishedCalibration().sigma.at("cam_from_cam_rgb");
   Navigator nav(plan_, r, options());
-  std::vector<double> entry_error_mm;
-  int wrongly_green = 0;
+  std::vector<double> entry_error_mm, position_diff_mm;
+  int wrongly_green = 0, green = 0;
   play(nav, nullptr, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
     const sim::Truth truth = room_->truth(t_s);
     if (nav.workflow().stage() == guidance::Stage::navigate && done.stream == "depth") {
@@ -225,11 +225,16 @@ TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimet
     }
     const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
     if (u.guidance.head == guidance::Indicator::green && t.position_error_mm > plan_.position_threshold_mm + 0.5) ++wrongly_green;
+    if (u.guidance.head == guidance::Indicator::green) ++green;
+    if (u.guidance.tracked()) position_diff_mm.push_back(std::abs(u.guidance.errors->position_error_mm - t.position_error_mm));
   });
   ASSERT_GT(entry_error_mm.size(), 100u);
-  double mean = 0;
-  for (double e : entry_error_mm) mean += e / static_cast<double>(entry_error_mm.size());
-  std::cout << "with the factory's depth-to-colour transform the femur is " << mean << " mm off at the entry\n";
+  double mean = 0, max = 0, pmean = 0, pmax = 0;
+  for (double e : entry_error_mm) mean += e / static_cast<double>(entry_error_mm.size()), max = std::max(max, e);
+  for (double d : position_diff_mm) pmean += d / static_cast<double>(position_diff_mm.size()), pmax = std::max(pmax, d);
+  std::cout << "with the factory's depth-to-colour transform the femur is " << mean << " mm off at the entry (max " << max
+            << " mm); the guidance's position error off by " << pmean << " mm mean, " << pmax << " mm max over "
+            << position_diff_mm.size() << " tracked updates; head green in " << green << "\n";
   EXPECT_GT(mean, 3.0);
   EXPECT_EQ(wrongly_green, 0);
 }
