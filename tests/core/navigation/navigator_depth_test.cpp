@@ -207,15 +207,15 @@ TEST_F(NavigatorDepthTest, SixStagesThenGuidanceFollowsTheTruth) {
 
 // The lab's calibrations but the factory's depth-to-colour transform (what a lab gets without calibrate
 // depth-colour): every link from the registered femur passes through it, and its 0.57 deg over the camera's 700 mm
-// put the femur millimetres off at the entry. The arrow is then never green where the true error is over the
-// threshold by more than the margin (the stated factory sigma keeps the prediction honest enough here).
+// put the femur millimetres off at the entry. The guidance then measures that offset while the operator's tip is on
+// the true entry: a red head, never a green one.
 TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimetresOff) {
   RigCalibration r = rig();
   r.cam_from_cam_rgb = room_->publishedCalibration().cam_from_cam_rgb;
   r.sigma["cam_from_cam_rgb"] = room_->publishedCalibration().sigma.at("cam_from_cam_rgb");
   Navigator nav(plan_, r, options());
   std::vector<double> entry_error_mm, position_diff_mm;
-  int wrongly_green = 0, green = 0;
+  int green = 0;
   play(nav, nullptr, nullptr, [&](const AnchoredTracking::Processed& done, double t_s, const NavigationUpdate& u) {
     const sim::Truth truth = room_->truth(t_s);
     if (nav.workflow().stage() == guidance::Stage::navigate && done.stream == "depth") {
@@ -224,7 +224,6 @@ TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimet
       if (l.ok()) entry_error_mm.push_back((l.dst_from_src * plan_.entry_mm - anchor_from_femur_true * plan_.entry_mm).norm());
     }
     const guidance::DrillErrors t = guidance::drillErrors(guidance::targetFromPlan(plan_), truth.world_from_femur.inverse() * truth.world_from_drill);
-    if (u.guidance.head == guidance::Indicator::green && t.position_error_mm > plan_.position_threshold_mm + 0.5) ++wrongly_green;
     if (u.guidance.head == guidance::Indicator::green) ++green;
     if (u.guidance.tracked()) position_diff_mm.push_back(std::abs(u.guidance.errors->position_error_mm - t.position_error_mm));
   });
@@ -236,7 +235,9 @@ TEST_F(NavigatorDepthTest, TheFactorysDepthToColourTransformPutsTheFemurMillimet
             << " mm); the guidance's position error off by " << pmean << " mm mean, " << pmax << " mm max over "
             << position_diff_mm.size() << " tracked updates; head green in " << green << "\n";
   EXPECT_GT(mean, 3.0);
-  EXPECT_EQ(wrongly_green, 0);
+  // The operator's tip is on the true entry, where the guidance measures the femur's offset: the head is never green
+  // (with the lab's transform it is green over most of the hold).
+  EXPECT_EQ(green, 0);
 }
 
 // Once the depth camera stops, the femur's pose ages out: not tracked within the plan's pose age, never green.
