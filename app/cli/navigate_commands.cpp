@@ -180,17 +180,14 @@ int runNavigate(const NavigateOptions& o) {
   return kExitOk;
 }
 
-// nav-eval: the guidance states against the truth of the same frames.
-int runNavEval(const NavEvalOptions& o) {
-  const plan::LoadedPlan loaded =
-      plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan), {.check_model = false});
-  const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
-  const std::filesystem::path truth_file = std::filesystem::path(o.recording) / "truth.jsonl";
-  std::ifstream truth_in(truth_file);
-  if (!truth_in) throw FileError(truth_file.string(), "cannot open (nav-eval needs a simulator recording)");
+// The true errors of the drill against the plan at each simulated frame, by (stream, frame).
+std::map<std::pair<std::string, std::uint64_t>, TrueErrors> loadTrueErrors(const std::filesystem::path& truth_file,
+                                                                            const guidance::GuidanceTarget& target) {
+  std::ifstream in(truth_file);
+  if (!in) throw FileError(truth_file.string(), "cannot open (nav-eval needs a simulator recording)");
   std::map<std::pair<std::string, std::uint64_t>, TrueErrors> truth;
   std::string text;
-  for (int line_no = 1; std::getline(truth_in, text); ++line_no) {
+  for (int line_no = 1; std::getline(in, text); ++line_no) {
     if (text.empty()) continue;
     const std::string where = truth_file.string() + ":" + std::to_string(line_no);
     const nlohmann::json j = parseJsonText(text, where);
@@ -202,12 +199,122 @@ int runNavEval(const NavEvalOptions& o) {
     const guidance::DrillErrors e = guidance::drillErrors(target, femur_from_drill);
     truth[{r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))}] = {e.position_error_mm, e.angle_error_deg};
   }
-  std::ifstream in(o.guidance);
-  if (!in) throw FileError(o.guidance, "cannot open");
+  return truth;
+}
+
+// nav-eval's tallies over the navigating frames.
+struct NavEvalCounts {
   int navigating = 0, tracked = 0, head_checked = 0, head_agree = 0, shaft_checked = 0, shaft_agree = 0;
   int false_green_head = 0, false_green_shaft = 0;
   int unsafe_green_head = 0, unsafe_green_shaft = 0;  // green where the truth is beyond the threshold by the margin
   double pos_sum = 0, pos_max = 0, ang_sum = 0, ang_max = 0;
+  // The 99 % predicted bounds against the measured-minus-true difference (a lower bound of the pose's error there).
+  double predicted_tip_sum = 0, predicted_axis_sum = 0;
+  int tip_beyond_predicted = 0, axis_beyond_predicted = 0;
+  nlohmann::json unsafe = nlohmann::json::array();  // the unsafe frames, measured against true and predicted
+};
+
+void countGuidanceLine(const JsonObjectReader& r, const TrueErrors& t, const guidance::GuidanceTarget& target,
+                       const NavEvalOptions& o, NavEvalCounts& c) {
+  ++c.navigating;
+  const bool true_head = t.position_mm < target.position_threshold_mm;
+  const bool true_shaft = t.angle_deg < target.angle_threshold_deg;
+  const std::string head = r.string("head"), shaft = r.string("shaft");
+  if (head == "green" && !true_head) ++c.false_green_head;
+  if (shaft == "green" && !true_shaft) ++c.false_green_shaft;
+  const bool unsafe_head = head == "green" && t.position_mm > target.position_threshold_mm + o.margin_mm;
+  const bool unsafe_shaft = shaft == "green" && t.angle_deg > target.angle_threshold_deg + o.margin_deg;
+  c.unsafe_green_head += unsafe_head;
+  c.unsafe_green_shaft += unsafe_shaft;
+  if ((unsafe_head || unsafe_shaft) && c.unsafe.size() < 100)
+    c.unsafe.push_back({{"t_s", r.number("t_s")}, {"stream", r.string("stream")}, {"frame", r.integer("frame")},
+                        {"head", head}, {"position_error_mm", r.number("position_error_mm")}, {"true_position_error_mm", t.position_mm},
+                        {"predicted_tip_mm", r.number("predicted_tip_mm", 0)}, {"shaft", shaft},
+                        {"angle_error_deg", r.number("angle_error_deg")}, {"true_angle_error_deg", t.angle_deg},
+                        {"predicted_axis_deg", r.number("predicted_axis_deg", 0)}});
+  if (head == "not_tracked") return;
+  ++c.tracked;
+  const double pos = std::abs(r.number("position_error_mm") - t.position_mm);
+  const double ang = std::abs(r.number("angle_error_deg") - t.angle_deg);
+  c.pos_sum += pos;
+  c.ang_sum += ang;
+  c.pos_max = std::max(c.pos_max, pos);
+  c.ang_max = std::max(c.ang_max, ang);
+  const double predicted_tip = r.number("predicted_tip_mm"), predicted_axis = r.number("predicted_axis_deg");
+  c.predicted_tip_sum += predicted_tip;
+  c.predicted_axis_sum += predicted_axis;
+  c.tip_beyond_predicted += pos > predicted_tip;
+  c.axis_beyond_predicted += ang > predicted_axis;
+  if (std::abs(t.position_mm - target.position_threshold_mm) > o.margin_mm) {
+    ++c.head_checked;
+    c.head_agree += (head == "green") == true_head;
+  }
+  if (std::abs(t.angle_deg - target.angle_threshold_deg) > o.margin_deg) {
+    ++c.shaft_checked;
+    c.shaft_agree += (shaft == "green") == true_shaft;
+  }
+}
+
+void printNavEval(const NavEvalOptions& o, const std::filesystem::path& truth_file, const NavEvalCounts& c) {
+  const double n = std::max(c.tracked, 1);
+  if (o.json) {
+    std::cout << nlohmann::json{{"navigating_frames", c.navigating},
+                                {"tracked_frames", c.tracked},
+                                {"head_checked", c.head_checked},
+                                {"head_agree", c.head_agree},
+                                {"shaft_checked", c.shaft_checked},
+                                {"shaft_agree", c.shaft_agree},
+                                {"false_green_head", c.false_green_head},
+                                {"false_green_shaft", c.false_green_shaft},
+                                {"unsafe_green_head", c.unsafe_green_head},
+                                {"unsafe_green_shaft", c.unsafe_green_shaft},
+                                {"unsafe_frames", c.unsafe},
+                                {"position_error_diff_mean_mm", c.pos_sum / n},
+                                {"position_error_diff_max_mm", c.pos_max},
+                                {"angle_error_diff_mean_deg", c.ang_sum / n},
+                                {"angle_error_diff_max_deg", c.ang_max},
+                                {"predicted_tip_mean_mm", c.predicted_tip_sum / n},
+                                {"predicted_axis_mean_deg", c.predicted_axis_sum / n},
+                                {"tip_beyond_predicted", c.tip_beyond_predicted},
+                                {"axis_beyond_predicted", c.axis_beyond_predicted},
+                                {"margin_mm", o.margin_mm},
+                                {"margin_deg", o.margin_deg}}
+                     .dump(2)
+              << '\n';
+    return;
+  }
+  std::cout << std::fixed << std::setprecision(3) << "Guidance of " << o.guidance << " against " << truth_file.string() << "\n"
+            << "  frames navigating " << c.navigating << ", tracked " << c.tracked << "\n"
+            << "  head state agrees in " << c.head_agree << " of " << c.head_checked << " frames whose true error is more than "
+            << o.margin_mm << " mm from the threshold; shaft in " << c.shaft_agree << " of " << c.shaft_checked << " (margin "
+            << o.margin_deg << " deg)\n"
+            << "  green where the truth is not: head " << c.false_green_head << ", shaft " << c.false_green_shaft << " frames ("
+            << c.unsafe_green_head << " and " << c.unsafe_green_shaft << " beyond the margin)\n"
+            << "  |measured - true| position error: mean " << c.pos_sum / n << " mm, max " << c.pos_max << " mm; angle error: mean "
+            << c.ang_sum / n << " deg, max " << c.ang_max << " deg\n"
+            << "  predicted (99 %) tip error mean " << c.predicted_tip_sum / n << " mm, axis " << c.predicted_axis_sum / n
+            << " deg; the measured-minus-true difference beyond it in " << c.tip_beyond_predicted << " and "
+            << c.axis_beyond_predicted << " frames\n";
+  for (const nlohmann::json& u : c.unsafe)
+    std::cout << std::setprecision(2) << "  unsafe green at " << u["t_s"].get<double>() << " s (" << u["stream"].get<std::string>()
+              << " " << u["frame"].get<std::int64_t>() << "): head " << u["head"].get<std::string>() << " "
+              << u["position_error_mm"].get<double>() << " mm, true " << u["true_position_error_mm"].get<double>()
+              << ", predicted " << u["predicted_tip_mm"].get<double>() << "; shaft " << u["shaft"].get<std::string>() << " "
+              << u["angle_error_deg"].get<double>() << " deg, true " << u["true_angle_error_deg"].get<double>() << ", predicted "
+              << u["predicted_axis_deg"].get<double>() << "\n";
+}
+
+// nav-eval: the guidance states against the truth of the same frames.
+int runNavEval(const NavEvalOptions& o) {
+  const plan::LoadedPlan loaded =
+      plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan), {.check_model = false});
+  const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
+  const std::filesystem::path truth_file = std::filesystem::path(o.recording) / "truth.jsonl";
+  const auto truth = loadTrueErrors(truth_file, target);
+  std::ifstream in(o.guidance);
+  if (!in) throw FileError(o.guidance, "cannot open");
+  NavEvalCounts counts;
+  std::string text;
   for (int line_no = 1; std::getline(in, text); ++line_no) {
     if (text.empty()) continue;
     const std::string where = o.guidance + ":" + std::to_string(line_no);
@@ -215,64 +322,9 @@ int runNavEval(const NavEvalOptions& o) {
     const JsonObjectReader r(j, where);
     if (!r.boolean("navigating", false)) continue;
     const auto it = truth.find({r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))});
-    if (it == truth.end()) continue;
-    ++navigating;
-    const TrueErrors& t = it->second;
-    const bool true_head = t.position_mm < target.position_threshold_mm;
-    const bool true_shaft = t.angle_deg < target.angle_threshold_deg;
-    const std::string head = r.string("head"), shaft = r.string("shaft");
-    if (head == "green" && !true_head) ++false_green_head;
-    if (shaft == "green" && !true_shaft) ++false_green_shaft;
-    if (head == "green" && t.position_mm > target.position_threshold_mm + o.margin_mm) ++unsafe_green_head;
-    if (shaft == "green" && t.angle_deg > target.angle_threshold_deg + o.margin_deg) ++unsafe_green_shaft;
-    if (head == "not_tracked") continue;
-    ++tracked;
-    const double pos = std::abs(r.number("position_error_mm") - t.position_mm);
-    const double ang = std::abs(r.number("angle_error_deg") - t.angle_deg);
-    pos_sum += pos;
-    ang_sum += ang;
-    pos_max = std::max(pos_max, pos);
-    ang_max = std::max(ang_max, ang);
-    if (std::abs(t.position_mm - target.position_threshold_mm) > o.margin_mm) {
-      ++head_checked;
-      head_agree += (head == "green") == true_head;
-    }
-    if (std::abs(t.angle_deg - target.angle_threshold_deg) > o.margin_deg) {
-      ++shaft_checked;
-      shaft_agree += (shaft == "green") == true_shaft;
-    }
+    if (it != truth.end()) countGuidanceLine(r, it->second, target, o, counts);
   }
-  const double n = std::max(tracked, 1);
-  if (o.json) {
-    std::cout << nlohmann::json{{"navigating_frames", navigating},
-                                {"tracked_frames", tracked},
-                                {"head_checked", head_checked},
-                                {"head_agree", head_agree},
-                                {"shaft_checked", shaft_checked},
-                                {"shaft_agree", shaft_agree},
-                                {"false_green_head", false_green_head},
-                                {"false_green_shaft", false_green_shaft},
-                                {"unsafe_green_head", unsafe_green_head},
-                                {"unsafe_green_shaft", unsafe_green_shaft},
-                                {"position_error_diff_mean_mm", pos_sum / n},
-                                {"position_error_diff_max_mm", pos_max},
-                                {"angle_error_diff_mean_deg", ang_sum / n},
-                                {"angle_error_diff_max_deg", ang_max},
-                                {"margin_mm", o.margin_mm},
-                                {"margin_deg", o.margin_deg}}
-                     .dump(2)
-              << '\n';
-    return kExitOk;
-  }
-  std::cout << std::fixed << std::setprecision(3) << "Guidance of " << o.guidance << " against " << truth_file.string() << "\n"
-            << "  frames navigating " << navigating << ", tracked " << tracked << "\n"
-            << "  head state agrees in " << head_agree << " of " << head_checked << " frames whose true error is more than "
-            << o.margin_mm << " mm from the threshold; shaft in " << shaft_agree << " of " << shaft_checked << " (margin "
-            << o.margin_deg << " deg)\n"
-            << "  green where the truth is not: head " << false_green_head << ", shaft " << false_green_shaft << " frames ("
-            << unsafe_green_head << " and " << unsafe_green_shaft << " beyond the margin)\n"
-            << "  |measured - true| position error: mean " << pos_sum / n << " mm, max " << pos_max << " mm; angle error: mean "
-            << ang_sum / n << " deg, max " << ang_max << " deg\n";
+  printNavEval(o, truth_file, counts);
   return kExitOk;
 }
 

@@ -2,6 +2,7 @@
 #include "geometry/frame_graph.h"
 
 #include <algorithm>
+#include <cmath>
 #include <deque>
 #include <sstream>
 
@@ -19,6 +20,14 @@ std::string joinNames(const std::set<std::string>& names) {
 // A stamp from the future by more than the age limit means a clock is wrong: not fresh either.
 bool isFresh(bool is_static, TimePoint stamp, const std::optional<TimePoint>& now, Duration max_age) {
   return is_static || !now || (*now - stamp <= max_age && stamp - *now <= max_age);
+}
+
+// The rate between two poses of an edge, both dst_from_src: R' = Exp(dw) R over dt.
+std::optional<EdgeMotion> motionBetween(const Rigid3& before, TimePoint before_stamp, const Rigid3& after, TimePoint after_stamp) {
+  const double dt = toSeconds(after_stamp - before_stamp);
+  if (!(dt > 0) || dt > kMaxMotionGapS) return std::nullopt;
+  const Rigid3 turn(after.rotationMatrix() * before.rotationMatrix().transpose(), Eigen::Vector3d::Zero());
+  return EdgeMotion{turn.rotationAngle() / dt, (after.translation() - before.translation()).norm() / dt};
 }
 
 }  // namespace
@@ -51,7 +60,15 @@ void FrameGraph::insert(std::string_view dst, std::string_view src, const Rigid3
   const EdgeKey key = d < s ? EdgeKey{d, s} : EdgeKey{s, d};
   if (covariance && !covariance->allFinite())
     throw InvalidInput("frame graph: the covariance of " + d + "_from_" + s + " is not finite");
-  edges_[key] = Edge{d, s, dst_from_src, stamp, is_static, covariance};
+  std::optional<EdgeMotion> motion;
+  if (!is_static) {
+    if (const auto last = last_pose_.find(key); last != last_pose_.end()) {
+      const Rigid3 before = last->second.dst == d ? last->second.dst_from_src : last->second.dst_from_src.inverse();
+      motion = motionBetween(before, last->second.stamp, dst_from_src, stamp);
+    }
+    last_pose_[key] = {dst_from_src, d, stamp};
+  }
+  edges_[key] = Edge{d, s, dst_from_src, stamp, is_static, covariance, motion};
   neighbours_[d].insert(s);
   neighbours_[s].insert(d);
 }
@@ -73,6 +90,7 @@ bool FrameGraph::removeTransform(std::string_view a, std::string_view b) {
 void FrameGraph::clear() {
   edges_.clear();
   neighbours_.clear();
+  last_pose_.clear();
 }
 
 bool FrameGraph::hasFrame(std::string_view name) const { return neighbours_.find(name) != neighbours_.end(); }
@@ -109,7 +127,17 @@ std::vector<std::string> FrameGraph::shortestPath(const std::string& dst, const 
   return path;
 }
 
-FrameLookup FrameGraph::compose(const std::vector<std::string>& path) const {
+std::optional<PoseCovariance> FrameGraph::covarianceAt(const Edge& e, const std::optional<TimePoint>& now) const {
+  if (!e.covariance || e.is_static || !now || *now == e.stamp) return e.covariance;
+  if (!e.motion) return std::nullopt;
+  const double dt = std::abs(toSeconds(*now - e.stamp));
+  PoseCovariance c = *e.covariance;
+  c.diagonal().head<3>().array() += std::pow(e.motion->turn_rad_s * dt, 2);
+  c.diagonal().tail<3>().array() += std::pow(e.motion->speed_mm_s * dt, 2);
+  return c;
+}
+
+FrameLookup FrameGraph::compose(const std::vector<std::string>& path, const std::optional<TimePoint>& now) const {
   FrameLookup lookup;
   lookup.status = FrameStatus::ok;
   lookup.path = path;
@@ -119,9 +147,10 @@ FrameLookup FrameGraph::compose(const std::vector<std::string>& path) const {
     const Edge& e = edge(path[i], path[i + 1]);
     const bool forward = e.dst == path[i];
     const Rigid3 step = forward ? e.dst_from_src : e.dst_from_src.inverse();
-    if (lookup.covariance && e.covariance)
+    const std::optional<PoseCovariance> covariance = covarianceAt(e, now);
+    if (lookup.covariance && covariance)
       lookup.covariance = composeCovariance(lookup.dst_from_src, *lookup.covariance, step,
-                                            forward ? *e.covariance : inverseCovariance(e.dst_from_src, *e.covariance));
+                                            forward ? *covariance : inverseCovariance(e.dst_from_src, *covariance));
     else
       lookup.covariance.reset();
     lookup.dst_from_src = lookup.dst_from_src * step;
@@ -166,7 +195,7 @@ FrameLookup FrameGraph::resolve(std::string_view dst_view, std::string_view src_
   const bool check_age = max_age != Duration::max();
   const std::optional<TimePoint> age_reference = check_age ? std::optional<TimePoint>(now) : std::nullopt;
 
-  if (auto fresh = shortestPath(dst, src, age_reference, max_age); !fresh.empty()) return compose(fresh);
+  if (auto fresh = shortestPath(dst, src, age_reference, max_age); !fresh.empty()) return compose(fresh, age_reference);
 
   auto any = check_age ? shortestPath(dst, src, std::nullopt, max_age) : std::vector<std::string>{};
   if (any.empty()) {
@@ -178,7 +207,7 @@ FrameLookup FrameGraph::resolve(std::string_view dst_view, std::string_view src_
     return lookup;
   }
 
-  lookup = compose(any);
+  lookup = compose(any, age_reference);
   lookup.status = FrameStatus::stale;
   std::ostringstream os;
   os << dst << "_from_" << src << " is stale:";

@@ -30,18 +30,19 @@ using hipnav::testing::CliRun;
 // navigates with over the recording's factory calibration.
 std::string labRig() { return " --rig-calibration " + (sourceDir() / "resources/rig/lab-stereo.json").string(); }
 
-// Simulates `scenario`, calibrates the drill on its pivot (0.5-4.5 s) and spin (4.5-7.5 s), navigates with the
-// lab's rig calibration and evaluates; returns nav-eval's JSON.
-nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::string& scenario, const std::string& drill_args,
-                                   const std::string& sensor) {
+// Simulates `scenario` (a file, or a name in resources/scenarios), calibrates the drill on its pivot (0.5-4.5 s) and
+// spin (4.5-7.5 s), navigates with the lab's rig calibration and evaluates; returns nav-eval's JSON.
+nlohmann::json navigateAndEvaluate(const TempDir& dir, const std::filesystem::path& scenario, const std::string& drill_args,
+                                   const std::string& sensor, const std::string& rig = labRig()) {
   const std::string rec = (dir / "rec").string();
-  const CliRun sim = cli("sim " + (sourceDir() / "resources/scenarios" / scenario).string() + " --out " + rec);
+  const std::filesystem::path scenario_file = scenario.is_absolute() ? scenario : sourceDir() / "resources/scenarios" / scenario;
+  const CliRun sim = cli("sim " + scenario_file.string() + " --out " + rec);
   EXPECT_EQ(sim.exit_code, 0) << sim.output;
   const CliRun calibrate = cli("calibrate drill " + rec + " " + drill_args + " --sensor " + sensor +
                                " --pivot-s 0.5:4.5 --spin-s 4.5:7.5 --out " + (dir / "drill.json").string() + " --json");
   EXPECT_EQ(calibrate.exit_code, 0) << calibrate.output;
   const CliRun navigate = cli("navigate " + rec + " " + drill_args + " --sensor " + sensor + " --drill-calibration " +
-                              (dir / "drill.json").string() + labRig() + " --touch F01,F06,F09,F03 --out " + (dir / "guidance.jsonl").string());
+                              (dir / "drill.json").string() + rig + " --touch F01,F06,F09,F03 --out " + (dir / "guidance.jsonl").string());
   EXPECT_EQ(navigate.exit_code, 0) << navigate.output;
   EXPECT_THAT(navigate.output, HasSubstr("femur registered to its IR target"));
   const CliRun eval = cli("nav-eval " + rec + " --guidance " + (dir / "guidance.jsonl").string() + " --json");
@@ -79,6 +80,28 @@ TEST(NavigateCli, IrTargetsOnTheDrillAndTheFemurMeetTheStateTarget) {
                           "predicted_axis_deg"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j["stage"], 6);
+}
+
+// The cube in the pv frames and the femur's target in the AHAT ToF frames (30 and 45 Hz): the guidance at a ToF frame
+// uses the drill's pose of the pv frame up to 22 ms before. While the drill swings towards the entry (150 deg/s at
+// 16.9 s) it turned 1.5 deg in that time: without its motion in the predicted error the shaft showed green at 1.8 deg
+// measured, 3.4 deg true (the frame graph's motion term, geometry/frame_graph.h).
+TEST(NavigateCli, TheCubeWithTheFemurInTheAhatTofIsNeverGreenOnADrillPoseTheDrillHasTurnedFrom) {
+  TempDir dir;
+  nlohmann::json scenario = nlohmann::json::parse(std::ifstream(sourceDir() / "resources/scenarios/navigate-cube.json"));
+  scenario["seed"] = 7;
+  scenario["tof"] = {{"enabled", true}, {"sensor", "hololens2"}};
+  scenario["stereo"] = {{"enabled", false}};
+  scenario["rig_calibration"] = (sourceDir() / "resources/rig/lab-tof.json").string();
+  writeFile(dir / "cube-ahat.json", scenario.dump());
+  const nlohmann::json e = navigateAndEvaluate(dir, dir / "cube-ahat.json", "", "tof",
+                                               " --rig-calibration " + (sourceDir() / "resources/rig/lab-tof.json").string());
+  ASSERT_TRUE(e.is_object()) << e.dump();
+  EXPECT_EQ(e["unsafe_green_head"], 0) << e["unsafe_frames"].dump();
+  EXPECT_EQ(e["unsafe_green_shaft"], 0) << e["unsafe_frames"].dump();
+  EXPECT_EQ(e["head_agree"], e["head_checked"]);
+  EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]);
+  EXPECT_GT(e["tracked_frames"].get<int>(), 0.6 * e["navigating_frames"].get<int>());
 }
 
 // The seed's drill: the AprilTag cube in the headset's photo-video frames; the femur's IR target in stereo IR.

@@ -138,5 +138,61 @@ TEST(FrameGraph, AnEdgeFromTheFutureIsNotFresh) {
   EXPECT_EQ(g.resolve("a", "b", now, fromMilliseconds(100)).status, FrameStatus::stale);
 }
 
+// A drill turning 1 deg and moving 2 mm between two frames 20 ms apart (50 deg/s, 100 mm/s): resolved 10 ms after
+// its last pose, its covariance grows by the motion in between, 1 sigma per axis (0.5 deg and 1 mm); at the pose's
+// own time it is the measured one. The edge stored the other way round turns the same (its speed is the other
+// origin's).
+TEST(FrameGraph, AMovingEdgeResolvedAtAnotherTimeCarriesItsMotion) {
+  const PoseCovariance measured = isotropicCovariance(0.1, 0.2);
+  const double turn_rad = 1.0 * M_PI / 180;
+  const Rigid3 before(Eigen::Quaterniond::Identity(), Eigen::Vector3d(10, 0, 0));
+  const Rigid3 after(Eigen::Quaterniond(Eigen::AngleAxisd(turn_rad, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(10, 2, 0));
+  const TimePoint t0{}, t1 = t0 + 20ms;
+  for (const bool reversed : {false, true}) {
+    FrameGraph graph;
+    for (const auto& [pose, stamp] : {std::pair{before, t0}, std::pair{after, t1}}) {
+      if (reversed)
+        graph.setTransform("drill", "anchor", pose.inverse(), stamp, inverseCovariance(pose, measured));
+      else
+        graph.setTransform("anchor", "drill", pose, stamp, measured);
+    }
+    const FrameLookup at_pose = graph.resolve("anchor", "drill", t1, 100ms);
+    ASSERT_TRUE(at_pose.ok() && at_pose.covariance);
+    EXPECT_LT((*at_pose.covariance - measured).norm(), 1e-9 * measured.norm());
+    const FrameLookup later = graph.resolve("anchor", "drill", t1 + 10ms, 100ms);
+    ASSERT_TRUE(later.ok() && later.covariance);
+    const double rotation_sigma = 0.5 * M_PI / 180, motion_mm = 1.0;
+    for (int axis = 0; axis < 3; ++axis) {
+      EXPECT_NEAR((*later.covariance)(axis, axis) - measured(axis, axis), rotation_sigma * rotation_sigma, 1e-9) << reversed;
+      if (!reversed)
+        EXPECT_NEAR((*later.covariance)(3 + axis, 3 + axis) - measured(3 + axis, 3 + axis), motion_mm * motion_mm, 1e-6);
+    }
+    // Before the pose (a frame older than the drill's last pose) the same motion applies.
+    const FrameLookup earlier = graph.resolve("anchor", "drill", t1 - 10ms, 100ms);
+    ASSERT_TRUE(earlier.covariance);
+    EXPECT_NEAR((*earlier.covariance)(0, 0), (*later.covariance)(0, 0), 1e-12);
+  }
+}
+
+// The first pose after a gap has no rate: resolved at its own time its covariance is the measured one, at another
+// time unknown (so the guidance shows it as not tracked rather than guess); static edges never move.
+TEST(FrameGraph, AFirstPoseResolvedAtAnotherTimeHasAnUnknownError) {
+  const PoseCovariance measured = isotropicCovariance(0.1, 0.2);
+  const TimePoint t0{};
+  FrameGraph graph;
+  graph.setStaticTransform("drill", "tip", Rigid3(), measured);
+  graph.setTransform("anchor", "drill", Rigid3(), t0 - 1s, measured);
+  graph.removeTransform("anchor", "drill");  // lost ...
+  graph.setTransform("anchor", "drill", Rigid3(), t0, measured);  // ... and seen again 1 s later
+  EXPECT_TRUE(graph.resolve("anchor", "tip", t0, 100ms).covariance.has_value());
+  const FrameLookup later = graph.resolve("anchor", "tip", t0 + 5ms, 100ms);
+  ASSERT_TRUE(later.ok());
+  EXPECT_FALSE(later.covariance.has_value());
+  graph.setTransform("anchor", "drill", Rigid3(), t0 + 30ms, measured);  // the second pose: still, a zero rate
+  const FrameLookup still = graph.resolve("anchor", "tip", t0 + 40ms, 100ms);
+  ASSERT_TRUE(still.covariance.has_value());
+  EXPECT_NEAR((*still.covariance - 2 * measured).norm(), 0, 1e-9);
+}
+
 }  // namespace
 }  // namespace hipnav::geometry
