@@ -19,4 +19,4 @@ add_subdirectory(devices)
 add_library(hipnav_core INTERFACE)
 add_library(hipnav::core ALIAS hipnav_core)
 target_link_libraries(hipnav_core INTERFACE hipnav::base hipnav::geometry hipnav::model hipnav::plan
-  hipnav::sensors hipnav::session hipnav::sim hipnav::ir_tracking hipnav::fiducial_tracking hipnav::guidance hipnav::registration hipnav::robot hipnav::navigation hipnav::evaluation hipnav::streaming hipnav::setup)
+  hipnav::sensors hipnav::session hipnav::sim hipnav::ir_tracking hipnav::fiducial_tracking hipnav::guidance hipnav::registration hipnav::robot hipnav::navigation hipnav::evaluation hipnav::streaming hipnav::setup hipnav::hl2ss)

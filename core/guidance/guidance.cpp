@@ -83,7 +83,8 @@ GuidanceState evaluateGuidance(const GuidanceTarget& target, const geometry::Fra
     return state;
   }
   if (!femur_from_drill.covariance) {
-    state.reason = "the error of the drill in the femur frame is unknown (a pose or calibration on its path carries none)";
+    state.reason = "the error of the drill in the femur frame is unknown (a pose or calibration on its path carries none, or a "
+                   "pose's motion since it was measured is not known yet)";
     return state;
   }
   const PredictedError predicted = predictedDrillError(femur_from_drill.dst_from_src, *femur_from_drill.covariance);

@@ -741,11 +741,9 @@ sensors::EventRecord OperatingRoom::renderVoice(std::uint64_t sequence) {
   return event;
 }
 
-sensors::PoseRecord OperatingRoom::renderHeadset(std::uint64_t sequence) {
-  const HeadsetSpec& h = scenario_.headset;
-  const double t = static_cast<double>(sequence) / h.pose_rate_hz;
-  const Truth state = truth(t);
-  detail::SimRandom rng = detail::frameRng(scenario_.seed, detail::kHeadsetRandom, sequence);
+namespace {
+
+sensors::PoseRecord noisyHeadsetPose(const HeadsetSpec& h, const Truth& state, double t, std::uint64_t sequence, detail::SimRandom rng) {
   const double sigma_mm = h.pose_noise_mm / std::sqrt(3.0), sigma_rad = h.pose_noise_deg * kPi / 180 / std::sqrt(3.0);
   const Eigen::Vector3d dt(rng.gauss(), rng.gauss(), rng.gauss()), dr(rng.gauss(), rng.gauss(), rng.gauss());
   sensors::PoseRecord pose;
@@ -756,6 +754,17 @@ sensors::PoseRecord OperatingRoom::renderHeadset(std::uint64_t sequence) {
                       Rigid3::fromAxisAngle(sigma_rad * dr);
   pose.status = "ok";
   return pose;
+}
+
+}  // namespace
+
+sensors::PoseRecord OperatingRoom::renderHeadset(std::uint64_t sequence) {
+  const double t = static_cast<double>(sequence) / scenario_.headset.pose_rate_hz;
+  return noisyHeadsetPose(scenario_.headset, truth(t), t, sequence, detail::frameRng(scenario_.seed, detail::kHeadsetRandom, sequence));
+}
+
+sensors::PoseRecord OperatingRoom::headsetPoseAt(double t_s, std::uint64_t sequence) const {
+  return noisyHeadsetPose(scenario_.headset, truth(t_s), t_s, sequence, detail::frameRng(scenario_.seed, detail::kFramePoseRandom, sequence));
 }
 
 }  // namespace hipnav::sim

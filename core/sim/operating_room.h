@@ -98,6 +98,9 @@ class OperatingRoom {
   sensors::ColorFrame renderColor(std::uint64_t sequence);  // cam_rgb
   sensors::ColorFrame renderPv(std::uint64_t sequence);     // the headset's photo-video camera
   sensors::RobotState renderRobot(std::uint64_t sequence);
+  // The headset's own pose (anchor_from_holo, with its tracking noise) at any instant: what a HoloLens 2 sends with
+  // each of its frames (hl2ss mode 1); `sequence` is the frame's, and draws its noise apart from the pose stream's.
+  sensors::PoseRecord headsetPoseAt(double t_s, std::uint64_t sequence) const;
   // The headset's own pose (anchor_from_holo) as its inside-out tracking reports it, with jitter.
   sensors::PoseRecord renderHeadset(std::uint64_t sequence);
   // The operator's voice commands (events of type "command") in time order: with a pivot and a spin in the drill's

@@ -13,7 +13,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Random stream ids: each stream and frame draws from its own generator, so frames are reproducible in any order.
 enum RandomStream : std::uint64_t { kTofRandom = 1, kStereoRandom = 3, kDigitizerRandom = 4, kColorRandom = 5,
-                                    kPvRandom = 6, kDrillRandom = 7, kHeadsetRandom = 8, kDepthRowRandom = 16 };
+                                    kPvRandom = 6, kDrillRandom = 7, kHeadsetRandom = 8, kFramePoseRandom = 9, kDepthRowRandom = 16 };
 
 // xoshiro256** (Blackman & Vigna) with the Ziggurat method for normal deviates (Marsaglia & Tsang, J. Stat. Softw.
 // 2000, 128 layers; the layer index and the value take separate bits, as Doornik 2005 advises). Several times

@@ -1,3 +1,3 @@
 hipnav_add_module(NAME hl2ss
-  SOURCES wire.cpp ahat.cpp vlc.cpp
+  SOURCES wire.cpp ahat.cpp vlc.cpp emulator.cpp source.cpp
   PUBLIC_DEPS hipnav::sensors hipnav::geometry hipnav::base)

@@ -165,4 +165,12 @@ sensors::TofFrame tofFrameOf(AhatFrame frame, std::shared_ptr<const sensors::Unp
   return f;
 }
 
+AhatFrame ahatFrameOf(const sensors::TofFrame& frame) {
+  for (const auto* image : {&frame.depth_mm, &frame.reflectivity})
+    if (image->width != kAhatWidth || image->height != kAhatHeight || image->channels != 1)
+      throw InvalidInput("hl2ss: an AHAT frame is 512 x 512 x 1, not " + std::to_string(image->width) + " x " +
+                         std::to_string(image->height) + " x " + std::to_string(image->channels));
+  return {frame.depth_mm, frame.reflectivity, static_cast<std::uint64_t>(frame.header.device_time_ns / 100)};
+}
+
 }  // namespace hipnav::devices::hl2ss

@@ -58,5 +58,7 @@ AhatCalibration ahatCalibrationOf(const sensors::UnprojectionMap& map, const geo
 
 // An AHAT frame as our ToF frame (sensor model hololens2Ahat, 16-bit active brightness).
 sensors::TofFrame tofFrameOf(AhatFrame frame, std::shared_ptr<const sensors::UnprojectionMap> map, const sensors::FrameHeader& header);
+// The other way (the emulator): a 512 x 512 ToF frame of the AHAT model; throws InvalidInput for any other.
+AhatFrame ahatFrameOf(const sensors::TofFrame& frame);
 
 }  // namespace hipnav::devices::hl2ss

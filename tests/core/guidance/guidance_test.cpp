@@ -84,8 +84,11 @@ TEST(Guidance, LostStaleOrBrokenPosesAreNotTrackedNeverTheLastGreen) {
   const TimePoint t0{};
   const Rigid3 aligned = drillAt(t, Eigen::Vector3d::Zero(), 0, t.u);
   graph.setStaticTransform("drill", "cube", Rigid3::translation({0, 0, 150}), kGoodCovariance);  // drill_from_cube
-  graph.setTransform("anchor", "femur", Rigid3(), t0, kGoodCovariance);
-  graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), t0, kGoodCovariance);
+  // Each pose seen twice, still: resolved later, its motion since is known (none).
+  for (const TimePoint stamp : {t0 - fromMilliseconds(20), t0}) {
+    graph.setTransform("anchor", "femur", Rigid3(), stamp, kGoodCovariance);
+    graph.setTransform("anchor", "cube", aligned * Rigid3::translation({0, 0, 150}), stamp, kGoodCovariance);
+  }
   GuidanceState s = evaluateGuidance(t, graph, t0 + fromMilliseconds(50));
   ASSERT_TRUE(s.tracked()) << s.reason;
   EXPECT_EQ(s.head, Indicator::green);

@@ -1,0 +1,289 @@
+// Emulator: one accept thread per port, one sender thread per frame client with a short latest-wins queue (the
+// published server drops frames a slow client cannot take the same way: its buffers are bounded).
+#include "devices/hl2ss/emulator.h"
+
+#include <algorithm>
+#include <deque>
+#include <limits>
+
+#include "base/log.h"
+#include "devices/hl2ss/bytes.h"
+
+namespace hipnav::devices::hl2ss {
+namespace {
+
+constexpr double kPollS = 0.05;        // how often the loops look at their stop token
+constexpr double kSendTimeoutS = 2.0;  // a client that takes no bytes for this long is dropped
+constexpr std::size_t kClientQueue = 4;
+
+// Remote configuration commands (viewer/hl2ss.py ipc_rc, lines 2317-2341).
+constexpr std::uint8_t kGetApplicationVersion = 0x00, kGetUtcOffset = 0x01, kGetCurrentTime = 0x18;
+
+bool isVlc(Port p) { return p == Port::vlc_left_front || p == Port::vlc_left_left || p == Port::vlc_right_front || p == Port::vlc_right_right; }
+
+}  // namespace
+
+struct Emulator::Client {
+  net::TcpStream connection;
+  bool with_pose = false;
+  std::uint8_t divisor = 1;
+  std::uint64_t offered = 0;  // frames offered, for the divisor
+  std::mutex mutex;
+  std::condition_variable ready;
+  struct Item {
+    std::shared_ptr<const std::vector<std::uint8_t>> bytes;
+    bool close_after = false;  // a broken packet: the link ends after it
+  };
+  std::deque<Item> queue;
+  bool closed = false;
+  void close() {
+    {
+      std::lock_guard lock(mutex);
+      closed = true;
+    }
+    connection.shutdown();  // wakes a send in progress
+    ready.notify_all();
+  }
+  std::jthread sender;
+};
+
+struct Emulator::Stream {
+  Port port;
+  std::vector<std::uint8_t> calibration;
+  std::unique_ptr<net::TcpListener> listener;
+  std::vector<std::shared_ptr<Client>> clients;  // under the emulator's mutex
+  std::size_t accepted = 0;
+  StreamFault fault;
+};
+
+Emulator::Emulator(EmulatorOptions options) : options_(std::move(options)) {}
+
+Emulator::~Emulator() { stop(); }
+
+void Emulator::addAhat(const AhatCalibration& calibration) {
+  auto s = std::make_unique<Stream>();
+  s->port = Port::ahat;
+  s->calibration = encodeAhatCalibration(calibration);
+  streams_[Port::ahat] = std::move(s);
+}
+
+void Emulator::addVlc(Port camera, const VlcCalibration& calibration) {
+  if (!isVlc(camera)) throw InvalidInput("hl2ss emulator: port " + std::to_string(static_cast<int>(camera)) + " is not a VLC camera's");
+  auto s = std::make_unique<Stream>();
+  s->port = camera;
+  s->calibration = encodeVlcCalibration(calibration);
+  streams_[camera] = std::move(s);
+}
+
+std::uint16_t Emulator::port(Port stream_port) const {
+  if (stream_port == Port::remote_configuration) return rc_listener_ ? rc_listener_->port() : 0;
+  return stream(stream_port).listener ? stream(stream_port).listener->port() : 0;
+}
+
+Emulator::Stream& Emulator::stream(Port port) const {
+  const auto it = streams_.find(port);
+  if (it == streams_.end()) throw InvalidInput("hl2ss emulator: no stream on port " + std::to_string(static_cast<int>(port)));
+  return *it->second;
+}
+
+void Emulator::start() {
+  if (started_) return;
+  const auto portOf = [&](Port p) -> std::uint16_t { return options_.port_base == 0 ? 0 : portNumber(p, options_.port_base); };
+  for (auto& [port, s] : streams_) s->listener = std::make_unique<net::TcpListener>(options_.bind_address, portOf(port));
+  rc_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::remote_configuration));
+  started_ = true;
+  for (auto& [port, s] : streams_) threads_.emplace_back([this, st = s.get()](std::stop_token stop) { acceptLoop(*st, stop); });
+  threads_.emplace_back([this](std::stop_token stop) {
+    std::vector<std::jthread> sessions;
+    while (!stop.stop_requested())
+      if (auto c = rc_listener_->accept(kPollS))
+        sessions.emplace_back([this, conn = std::make_shared<net::TcpStream>(std::move(*c))](std::stop_token s) {
+          serveRemoteConfiguration(std::move(*conn), s);
+        });
+  });
+}
+
+void Emulator::stop() {
+  if (!started_) return;
+  for (auto& t : threads_) t.request_stop();
+  threads_.clear();  // joins the accept loops (and the remote configuration sessions with them)
+  std::lock_guard lock(mutex_);
+  for (auto& [port, s] : streams_) {
+    for (auto& c : s->clients) c->close();
+    s->clients.clear();  // each sender thread joins when its client goes
+  }
+  started_ = false;
+}
+
+void Emulator::acceptLoop(Stream& s, std::stop_token stop) {
+  while (!stop.stop_requested())
+    if (auto connection = s.listener->accept(kPollS)) {
+      try {
+        serveConnection(s, std::move(*connection));
+      } catch (const std::exception& e) {
+        log::warning("hl2ss emulator: port " + std::to_string(static_cast<int>(s.port)) + ": " + e.what());
+      }
+    }
+}
+
+void Emulator::serveConnection(Stream& s, net::TcpStream connection) {
+  // The request: one mode byte for a calibration, else its size is known once its fixed part (with the option
+  // count) is in.
+  const auto sizeOf = [&](std::span<const std::uint8_t> r) { return s.port == Port::ahat ? ahatRequestSize(r) : vlcRequestSize(r); };
+  std::vector<std::uint8_t> request = connection.receiveExactly(1, kSendTimeoutS);
+  if ((request[0] & 3) != static_cast<std::uint8_t>(StreamMode::calibration)) {
+    for (std::size_t need = 0; (need = sizeOf(request)) == 0 || request.size() < need;) {
+      const auto more = connection.receiveExactly(need == 0 ? 1 : need - request.size(), kSendTimeoutS);
+      request.insert(request.end(), more.begin(), more.end());
+    }
+  }
+  const StreamMode mode = static_cast<StreamMode>(request[0] & 3);
+  if (mode == StreamMode::calibration) {
+    std::vector<std::uint8_t> reply = s.calibration;
+    if (s.fault.short_calibration) reply.resize(reply.size() - 4);
+    connection.sendAll(reply, kSendTimeoutS);
+    return;  // the client closes
+  }
+  auto client = std::make_shared<Client>();
+  if (s.port == Port::ahat) {
+    const AhatRequest r = decodeAhatRequest(request);
+    if (r.profile_z != DepthProfile::same || r.profile_ab != VideoProfile::raw)
+      throw InvalidInput("the emulator serves AHAT's raw profile only (asked for " + profileName(r.profile_ab) + ")");
+    client->divisor = r.divisor;
+  } else {
+    const VlcRequest r = decodeVlcRequest(request);
+    if (r.profile != VideoProfile::raw) throw InvalidInput("the emulator serves VLC's raw profile only (asked for " + profileName(r.profile) + ")");
+    client->divisor = r.divisor;
+  }
+  client->with_pose = mode == StreamMode::data_with_pose;
+  client->connection = std::move(connection);
+  client->sender = std::jthread([c = client.get()] {
+    for (;;) {
+      Client::Item item;
+      {
+        std::unique_lock lock(c->mutex);
+        c->ready.wait(lock, [&] { return c->closed || !c->queue.empty(); });
+        if (c->closed) return;
+        item = c->queue.front();
+        c->queue.pop_front();
+      }
+      try {
+        c->connection.sendAll(*item.bytes, kSendTimeoutS);
+        if (item.close_after) c->close();
+      } catch (const std::exception&) {
+        c->close();
+      }
+    }
+  });
+  {
+    std::lock_guard lock(mutex_);
+    s.clients.push_back(std::move(client));
+    ++s.accepted;
+  }
+  changed_.notify_all();
+}
+
+void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop) {
+  std::uint8_t command = 0;
+  while (!stop.stop_requested()) {
+    try {
+      if (connection.receiveSome(std::span(&command, 1), kPollS) == 0) continue;
+      ByteWriter reply;
+      if (command == kGetApplicationVersion) {
+        for (std::uint16_t v : options_.version) reply.u16(v);
+      } else if (command == kGetUtcOffset) {
+        reply.u64(options_.utc_offset_ticks);
+      } else if (command == kGetCurrentTime) {
+        const std::uint32_t source = ByteReader(connection.receiveExactly(4, kSendTimeoutS), "time source").u32("source");
+        const auto now = std::chrono::system_clock::now().time_since_epoch();
+        const std::uint64_t unix_ticks = static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(now).count() / 100);
+        const std::uint64_t utc = unix_ticks + 116444736000000000ull;  // FILETIME
+        reply.u64(source == 0 ? utc - options_.utc_offset_ticks : utc);
+      } else {
+        log::warning("hl2ss emulator: remote configuration command " + std::to_string(command) + " is not emulated; closing");
+        return;
+      }
+      connection.sendAll(reply.data(), kSendTimeoutS);
+    } catch (const std::exception&) {
+      return;  // the client went
+    }
+  }
+}
+
+void Emulator::sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {
+  send(Port::ahat, encodeAhatRawPayload(frame), timestamp_ticks, world_from_rig);
+}
+
+void Emulator::sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {
+  send(camera, encodeVlcRawPayload(frame), timestamp_ticks, world_from_rig);
+}
+
+void Emulator::send(Port port, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose) {
+  Stream& s = stream(port);
+  std::lock_guard lock(mutex_);
+  if (s.fault.stall) return;
+  StreamPacket packet;
+  packet.timestamp_ticks = timestamp_ticks;
+  packet.payload = std::move(payload);
+  std::array<float, 16> sent{};  // all zeros: not located
+  if (s.fault.nan_pose) sent.fill(std::numeric_limits<float>::quiet_NaN());
+  else if (pose && !s.fault.invalid_pose) sent = encodePose(*pose);
+  const bool broken = s.fault.truncate || s.fault.corrupt;
+  std::shared_ptr<const std::vector<std::uint8_t>> with_pose, without_pose;
+  dropClosed(s);
+  for (auto& c : s.clients) {
+    if (c->offered++ % c->divisor != 0) continue;
+    auto& bytes = c->with_pose ? with_pose : without_pose;
+    if (!bytes) {
+      packet.pose = c->with_pose ? std::optional(sent) : std::nullopt;
+      std::vector<std::uint8_t> encoded = encodePacket(packet);
+      if (s.fault.corrupt)  // the payload size field (bytes 8-11) says 1 GiB
+        for (int k = 0; k < 4; ++k) encoded[8 + static_cast<std::size_t>(k)] = static_cast<std::uint8_t>((1u << 30) >> (8 * k));
+      if (s.fault.truncate) encoded.resize(encoded.size() / 2);
+      bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(encoded));
+    }
+    {
+      std::lock_guard client_lock(c->mutex);
+      c->queue.push_back({bytes, broken});
+      if (c->queue.size() > kClientQueue) c->queue.pop_front();
+    }
+    c->ready.notify_one();
+  }
+  if (broken) s.fault.truncate = s.fault.corrupt = false;  // once; the client reconnects to a sound stream
+}
+
+void Emulator::disconnectClients(Port port) {
+  Stream& s = stream(port);
+  std::lock_guard lock(mutex_);
+  for (auto& c : s.clients) c->close();
+  s.clients.clear();
+}
+
+void Emulator::setFault(Port port, const StreamFault& fault) {
+  Stream& s = stream(port);
+  std::lock_guard lock(mutex_);
+  s.fault = fault;
+}
+
+std::size_t Emulator::clients(Port port) const {
+  Stream& s = stream(port);
+  std::lock_guard lock(mutex_);
+  dropClosed(s);
+  return s.clients.size();
+}
+
+bool Emulator::waitForAccepted(Port port, std::size_t n, double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  const Stream& s = stream(port);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return s.accepted >= n; });
+}
+
+void Emulator::dropClosed(Stream& s) {
+  std::erase_if(s.clients, [](const auto& c) {
+    if (c->connection.peerClosed()) c->close();
+    std::lock_guard l(c->mutex);
+    return c->closed;
+  });
+}
+
+}  // namespace hipnav::devices::hl2ss

@@ -1,0 +1,91 @@
+// A HoloLens 2 running hl2ss, emulated on the hl2ss ports (offset by port_base - 3800): each stream answers the
+// requests the published server answers (modes 0, 1 and 2, profile raw), the remote configuration channel
+// answers its version and clock queries, and frames pushed in are sent to every client of their stream, each with
+// the pose in mode 1. What feeds it (the simulator: `hipnav-cli hl2ss-emulate`) is the caller's; faults can be
+// injected per stream for the tests. Requests it cannot serve (H.26x, Zdepth) close the connection, logged.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "base/tcp.h"
+#include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/vlc.h"
+#include "devices/hl2ss/wire.h"
+
+namespace hipnav::devices::hl2ss {
+
+struct EmulatorOptions {
+  std::string bind_address = "127.0.0.1";
+  std::uint16_t port_base = kDefaultPortBase;  // 0: every port chosen by the system (tests)
+  std::uint64_t utc_offset_ticks = 0;          // what the remote configuration reports: QPC to FILETIME, 100 ns
+  std::array<std::uint16_t, 4> version = {1, 0, 34, 0};  // the application version it reports (hl2ss 1.0.34.0)
+};
+
+// What a stream does wrong on purpose, from the next frame on.
+struct StreamFault {
+  bool stall = false;            // sends nothing (the connection stays open)
+  bool truncate = false;         // the next packet loses its last half, then the connection closes
+  bool corrupt = false;          // the next packet's payload size field says 1 GiB
+  bool nan_pose = false;         // poses are NaN
+  bool invalid_pose = false;     // poses are all zeros (the headset lost its tracking)
+  bool short_calibration = false;  // calibration replies lose their last 4 bytes
+};
+
+class Emulator {
+ public:
+  explicit Emulator(EmulatorOptions options);
+  ~Emulator();
+  Emulator(const Emulator&) = delete;
+  Emulator& operator=(const Emulator&) = delete;
+
+  // Before start(): the sensors served, with what their calibration request answers.
+  void addAhat(const AhatCalibration& calibration);
+  void addVlc(Port camera, const VlcCalibration& calibration);
+  // Listens on every added stream's port and the remote configuration's; throws net::NetworkError.
+  void start();
+  void stop();
+  std::uint16_t port(Port stream) const;  // as bound
+
+  // To every client of the stream (every divisor-th frame), with the pose in mode 1 (nothing: the all-zero pose of
+  // an unlocated frame). A client whose socket does not take the frame within 2 s is dropped.
+  void sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
+  void sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
+
+  // Closes every client connection of a stream (a dropped stream; the client reconnects).
+  void disconnectClients(Port stream);
+  void setFault(Port stream, const StreamFault& fault);
+  // Frame clients connected now (a client that closed its end no longer counts).
+  std::size_t clients(Port stream) const;
+  // Blocks until the stream has accepted its n-th frame client since start() (reconnections count), or timeout_s
+  // passes; false on timeout.
+  bool waitForAccepted(Port stream, std::size_t n, double timeout_s) const;
+
+ private:
+  struct Client;
+  struct Stream;
+  void acceptLoop(Stream& stream, std::stop_token stop);
+  void serveConnection(Stream& stream, net::TcpStream connection);
+  void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
+  void send(Port stream, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose);
+  Stream& stream(Port port) const;
+  static void dropClosed(Stream& stream);  // under mutex_
+
+  EmulatorOptions options_;
+  std::map<Port, std::unique_ptr<Stream>> streams_;
+  std::unique_ptr<net::TcpListener> rc_listener_;
+  std::vector<std::jthread> threads_;
+  mutable std::mutex mutex_;
+  mutable std::condition_variable changed_;
+  bool started_ = false;
+};
+
+}  // namespace hipnav::devices::hl2ss

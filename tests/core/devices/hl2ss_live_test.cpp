@@ -1,0 +1,221 @@
+// The hl2ss client against the emulator on loopback: the simulator's AHAT frames served as a HoloLens 2 serves them
+// and received by Hl2ssSource arrive bit for bit, with the device's calibration, clock and per-frame pose, and give
+// the ToF tracker the same output frame for frame as the simulator's own frames; stalls, drops, broken packets,
+// a short calibration and bad poses each end in a named status, never in a pose reported as good. The stall test
+// steps the source's clock; the others wait on the frames themselves, never on a sleep.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <map>
+#include <thread>
+
+#include "devices/hl2ss/emulator.h"
+#include "devices/hl2ss/source.h"
+#include "model/ir_target.h"
+#include "sim/operating_room.h"
+#include "sim/scenario.h"
+#include "support/temp_dir.h"
+#include "tracking/ir/tof_tracker.h"
+
+namespace hipnav::devices::hl2ss {
+namespace {
+
+using hipnav::testing::sourceDir;
+using ::testing::HasSubstr;
+
+constexpr auto kWait = std::chrono::seconds(10);  // a bound on a hang, never a pace
+constexpr std::uint64_t kUtcOffsetTicks = 133'000'000'000'000'000ull;  // QPC 0 is late 2022 in FILETIME
+
+// A scenario whose headset has a HoloLens 2 AHAT, and an emulator serving that sensor with the simulator's calibration.
+struct Rig {
+  sim::Scenario scenario = sim::loadScenario(sourceDir() / "resources/scenarios/pv-calibration.json", sourceDir() / "resources").scenario;
+  sim::OperatingRoom room{scenario};
+  std::atomic<std::int64_t> clock_ns{1'000'000'000};
+  std::unique_ptr<Emulator> emulator;
+  std::unique_ptr<Hl2ssSource> source;
+
+  explicit Rig(bool stepped_clock = false) {
+    emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
+    const sensors::TofFrame first = room.renderTof(0);
+    emulator->addAhat(ahatCalibrationOf(*first.unprojection, room.publishedCalibration().holo_from_tof.inverse()));
+    emulator->start();
+    Hl2ssSourceOptions o;
+    o.ports = {{Port::ahat, emulator->port(Port::ahat)}, {Port::remote_configuration, emulator->port(Port::remote_configuration)}};
+    if (stepped_clock) o.clock_ns = [this] { return clock_ns.load(); };
+    source = std::make_unique<Hl2ssSource>(o);
+  }
+  // Frame k of the simulator's AHAT, sent with the headset's pose at its instant.
+  sensors::TofFrame send(std::uint64_t k) {
+    sensors::TofFrame f = room.renderTof(k);
+    const sensors::PoseRecord pose = room.headsetPoseAt(static_cast<double>(f.header.device_time_ns) * 1e-9, k);
+    emulator->sendAhat(ahatFrameOf(f), static_cast<std::uint64_t>(f.header.device_time_ns / 100), pose.dst_from_src);
+    return f;
+  }
+  // Starts the source and waits for its stream connection (not for any time to pass).
+  std::shared_ptr<sensors::FrameQueue> start(const std::string& stream = "tof") {
+    auto queue = source->subscribe(stream, 1000, sensors::Overflow::block);
+    source->start();
+    EXPECT_TRUE(emulator->waitForAccepted(Port::ahat, 1, 10.0)) << source->statuses()[0].reason;
+    return queue;
+  }
+  // Sends frames from `first` on until one arrives (a reconnecting source misses those sent meanwhile); returns the
+  // received frame after checking that it is one of those sent, whole.
+  sensors::TofFrame sendUntilReceived(sensors::FrameQueue& queue, std::uint64_t first) {
+    std::map<std::int64_t, sensors::TofFrame> sent;
+    for (std::uint64_t k = first; k < first + 500; ++k) {
+      sensors::TofFrame f = send(k);
+      sent.emplace(f.header.device_time_ns / 100, std::move(f));
+      if (auto got = queue.pop(std::chrono::milliseconds(20))) {
+        auto frame = std::get<sensors::TofFrame>(*got->frame);
+        const auto it = sent.find(frame.header.device_time_ns / 100);
+        EXPECT_TRUE(it != sent.end()) << "a frame that was not sent whole, at " << frame.header.device_time_ns << " ns";
+        if (it != sent.end()) EXPECT_TRUE(frame.depth_mm.data == it->second.depth_mm.data);
+        return frame;
+      }
+    }
+    ADD_FAILURE() << "no frame arrived: " << source->statuses()[0].status << ": " << source->statuses()[0].reason;
+    return {};
+  }
+};
+
+// The map is what the calibration carries: the same rays wherever the device has one (outside the valid circle
+// the device sends 0 and the map has nothing to use).
+bool sameRaysWhereValid(const sensors::UnprojectionMap& a, const sensors::UnprojectionMap& b) {
+  if (a.valid_centre_col != b.valid_centre_col || a.valid_centre_row != b.valid_centre_row || a.valid_radius_px != b.valid_radius_px ||
+      a.depth_along_ray != b.depth_along_ray)
+    return false;
+  for (int r = 0; r < a.u.height; ++r)
+    for (int c = 0; c < a.u.width; ++c)
+      if (a.isValidPixel(r, c) && (a.u.at(r, c) != b.u.at(r, c) || a.v.at(r, c) != b.v.at(r, c))) return false;
+  return true;
+}
+
+const Hl2ssStreamStatus& ahatStatus(const std::vector<Hl2ssStreamStatus>& all) { return all.at(0); }
+
+TEST(Hl2ssLive, TheEmulatedAhatArrivesBitForBitAndTracksAsTheSimulatorsFrames) {
+  Rig rig;
+  auto tof = rig.start();
+  auto poses = rig.source->subscribe("headset", 1000, sensors::Overflow::block);
+  std::vector<model::IrTargetDefinition> targets;
+  for (const auto& t : rig.scenario.ir_targets) targets.push_back(t.definition);
+  tracking::ir::TofTargetTracker offline(targets), live(targets);
+  int tracked = 0;
+  for (std::uint64_t k = 0; k < 30; ++k) {
+    const sensors::TofFrame sent = rig.send(k);
+    const auto got = tof->pop(kWait);
+    ASSERT_TRUE(got) << ahatStatus(rig.source->statuses()).reason;
+    const auto& frame = std::get<sensors::TofFrame>(*got->frame);
+    EXPECT_EQ(frame.header.sequence, k);
+    EXPECT_EQ(frame.header.device_time_ns, sent.header.device_time_ns / 100 * 100);  // ticks are 100 ns
+    EXPECT_TRUE(frame.depth_mm.data == sent.depth_mm.data) << "frame " << k;
+    EXPECT_TRUE(frame.reflectivity.data == sent.reflectivity.data) << "frame " << k;
+    EXPECT_EQ(frame.sensor, sent.sensor);
+    ASSERT_TRUE(frame.unprojection);
+    if (k == 0) EXPECT_TRUE(sameRaysWhereValid(*frame.unprojection, *sent.unprojection));
+    const auto a = offline.track(sent), b = live.track(frame);
+    ASSERT_EQ(a.targets.size(), b.targets.size());
+    for (std::size_t i = 0; i < a.targets.size(); ++i) {
+      EXPECT_EQ(a.targets[i].status, b.targets[i].status) << k;
+      EXPECT_TRUE(a.targets[i].sensor_from_target.matrix() == b.targets[i].sensor_from_target.matrix()) << "frame " << k;
+      tracked += a.targets[i].status == tracking::ir::TargetStatus::ok;
+    }
+    // The frame's pose, as the headset's, at the frame's own instant.
+    const auto pose = poses->pop(kWait);
+    ASSERT_TRUE(pose);
+    const auto& record = std::get<sensors::PoseRecord>(*pose->frame);
+    EXPECT_EQ(record.status, "ok");
+    EXPECT_EQ(record.header.device_time_ns, frame.header.device_time_ns);
+    const sensors::PoseRecord truth = rig.room.headsetPoseAt(static_cast<double>(sent.header.device_time_ns) * 1e-9, k);
+    EXPECT_LT(geometry::translationDistance(record.dst_from_src, truth.dst_from_src), 1e-3);  // float on the wire
+  }
+  EXPECT_GT(tracked, 30) << "the femur's and the plate's targets are seen";
+  EXPECT_EQ(rig.source->utcOffsetTicks(), kUtcOffsetTicks);
+  ASSERT_TRUE(rig.source->holoFromTof());
+  EXPECT_LT(geometry::translationDistance(*rig.source->holoFromTof(), rig.room.publishedCalibration().holo_from_tof), 1e-3);
+  const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
+  EXPECT_EQ(s.status, "ok");
+  EXPECT_EQ(s.frames, 30u);
+  ASSERT_TRUE(s.clock_offset_ms);  // arrival against capture: the frames were rendered long after their sim time
+}
+
+// Stepped clock: a stream without a packet for 200 ms is lost at that instant, not a moment later.
+TEST(Hl2ssLive, AStalledStreamIsLostWhenTwoHundredMillisecondsHavePassed) {
+  Rig rig(/*stepped_clock=*/true);
+  auto tof = rig.start();
+  rig.send(0);
+  ASSERT_TRUE(tof->pop(kWait));
+  EXPECT_EQ(ahatStatus(rig.source->statuses()).status, "ok");
+  rig.emulator->setFault(Port::ahat, {.stall = true});
+  rig.send(1);  // not sent
+  rig.clock_ns += 199'000'000;
+  EXPECT_EQ(ahatStatus(rig.source->statuses()).status, "ok");
+  rig.clock_ns += 2'000'000;
+  const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
+  EXPECT_EQ(s.status, "lost");
+  EXPECT_THAT(s.reason, HasSubstr("no frame for 201 ms"));
+}
+
+// The emulator drops the connection: the source reconnects by itself and the next frames flow again.
+TEST(Hl2ssLive, ADroppedStreamReconnectsAndResumes) {
+  Rig rig;
+  auto tof = rig.start();
+  rig.sendUntilReceived(*tof, 0);
+  rig.emulator->disconnectClients(Port::ahat);
+  ASSERT_TRUE(rig.emulator->waitForAccepted(Port::ahat, 2, 10.0)) << ahatStatus(rig.source->statuses()).reason;
+  rig.sendUntilReceived(*tof, 1);
+  const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
+  EXPECT_GE(s.connections, 2u);
+  EXPECT_EQ(s.status, "ok");
+}
+
+// A truncated packet, then one whose size field says 1 GiB: each ends the connection; the stream comes back on a
+// fresh connection, and no frame is made of the broken bytes (every frame that arrives is one sent whole).
+TEST(Hl2ssLive, TruncatedAndCorruptedPacketsEndTheConnectionAndTheStreamComesBack) {
+  for (const StreamFault fault : {StreamFault{.truncate = true}, StreamFault{.corrupt = true}}) {
+    Rig rig;
+    auto tof = rig.start();
+    rig.sendUntilReceived(*tof, 0);
+    rig.emulator->setFault(Port::ahat, fault);
+    rig.send(1);  // broken
+    ASSERT_TRUE(rig.emulator->waitForAccepted(Port::ahat, 2, 10.0)) << ahatStatus(rig.source->statuses()).reason;
+    const sensors::TofFrame after = rig.sendUntilReceived(*tof, 2);
+    EXPECT_GT(after.header.device_time_ns / 100, rig.room.renderTof(1).header.device_time_ns / 100);
+    EXPECT_GE(ahatStatus(rig.source->statuses()).connections, 2u);
+  }
+}
+
+// NaN and all-zero poses: the frame comes, its pose record is not ok (the trackers then hold the frame unanchored).
+TEST(Hl2ssLive, BadAndMissingPosesAreNeverOk) {
+  Rig rig;
+  auto poses = rig.start("headset");
+  rig.emulator->setFault(Port::ahat, {.nan_pose = true});
+  rig.send(0);
+  rig.emulator->setFault(Port::ahat, {.invalid_pose = true});
+  rig.send(1);
+  rig.emulator->setFault(Port::ahat, {});
+  rig.send(2);
+  std::vector<std::string> statuses;
+  for (int i = 0; i < 3; ++i) {
+    const auto got = poses->pop(kWait);
+    ASSERT_TRUE(got);
+    statuses.push_back(std::get<sensors::PoseRecord>(*got->frame).status);
+  }
+  EXPECT_THAT(statuses, ::testing::ElementsAre("bad_frame", "not_located", "ok"));
+  EXPECT_EQ(ahatStatus(rig.source->statuses()).not_located, 2u);
+}
+
+// A calibration reply 4 bytes short: bad_calibration, with how many bytes came.
+TEST(Hl2ssLive, AShortCalibrationIsNamed) {
+  Rig rig;
+  rig.emulator->setFault(Port::ahat, {.short_calibration = true});
+  rig.source->start();
+  for (int i = 0; i < 1000 && ahatStatus(rig.source->statuses()).status == "connecting"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));  // polls a condition, within 10 s
+  const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
+  EXPECT_EQ(s.status, "lost");
+  EXPECT_THAT(s.reason, HasSubstr("after 4194388 of 4194392 bytes"));
+}
+
+}  // namespace
+}  // namespace hipnav::devices::hl2ss
