@@ -258,6 +258,7 @@ std::optional<geometry::Rigid3> firstTruth(const std::filesystem::path& recordin
 int runHandEyeFromViews(const HandEyeCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.file);
   const navigation::RigCalibration rig = recordingRig(reader, o.file, o.rig_calibration);
+  navigation::requireRigFields(rig, {"cam_from_cam_rgb"}, "calibrate hand-eye --views");
   const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker1.json" : std::filesystem::path(o.marker));
   navigation::HandEyeViewCollector collector(board);
   bool robot_seen = false;
@@ -300,6 +301,7 @@ struct Marker2CliOptions {
 int runMarker2Calibration(const Marker2CliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
   const navigation::RigCalibration rig = recordingRig(reader, o.recording, o.rig_calibration);
+  navigation::requireRigFields(rig, {"cam_from_cam_rgb"}, "calibrate marker2");
   const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker2.json" : std::filesystem::path(o.marker));
   const geometry::Rigid3 ee_from_cam = robot::loadHandEyeCalibration(o.hand_eye);
   // The colour camera's mount as the views calibrated it; for a hand-eye from elsewhere, its error and the factory
@@ -364,6 +366,7 @@ struct DepthColourCliOptions {
 int runDepthColourCalibration(const DepthColourCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
   const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  navigation::requireRigFields(rig, {"cam_from_cam_rgb"}, "calibrate depth-colour");
   const model::MarkerDefinition board = model::loadMarker(o.marker.empty() ? resourceDir() / "tools/marker1.json" : std::filesystem::path(o.marker));
   navigation::HandEyeViewCollector collector(board);
   std::vector<sensors::DepthFrame> depth;
@@ -469,6 +472,7 @@ int printPvCalibration(const PvCliOptions& o, const navigation::PvCalibrationRes
 int runPvCalibration(const PvCliOptions& o) {
   session::RecordingReader reader = session::RecordingReader::open(o.recording);
   const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  navigation::requireRigFields(rig, {o.sensor == "tof" ? "holo_from_tof" : "holo_from_stereo_left", "holo_from_pv"}, "calibrate pv");
   const geometry::Rigid3& holo_from_ir = o.sensor == "tof" ? rig.holo_from_tof : rig.holo_from_stereo_left;
   const std::filesystem::path marker_file = o.marker.empty() ? resourceDir() / "tools/pv_calibration_plate.json" : std::filesystem::path(o.marker);
   const std::filesystem::path target_file = o.target.empty() ? resourceDir() / "tools/ir_target_pv_plate.json" : std::filesystem::path(o.target);
@@ -540,7 +544,10 @@ int runDrillCalibration(const DrillCalibrationOptions& o) {
     options.ir_sensor = o.sensor == "stereo" ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
     marker_name = options.ir_targets.back().name;
   }
-  navigation::AnchoredTracking tracking(navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording), options);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
+  navigation::requireRigFields(rig, {o.drill == "cube" ? "holo_from_pv" : o.sensor == "stereo" ? "holo_from_stereo_left" : "holo_from_tof"},
+                               "calibrate drill");
+  navigation::AnchoredTracking tracking(rig, options);
   std::vector<geometry::Rigid3> pivot_poses, spin_poses;
   int seen = 0, tracked = 0;
   auto take = [&](const navigation::AnchoredTracking::Processed& processed) {

@@ -3,8 +3,21 @@
 
 #include <CLI/CLI.hpp>
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <map>
+#include <memory>
 #include <ostream>
+
+#include "sensors/source.h"
+
+namespace hipnav::session {
+class RecordingWriter;
+}
+namespace hipnav::sim {
+class SimSource;
+struct Scenario;
+}
 
 namespace hipnav::cli {
 
@@ -27,10 +40,29 @@ void addNavigateCommands(CLI::App& app, Action& action);
 void addReviewCommands(CLI::App& app, Action& action);
 void addRegisterCommands(CLI::App& app, Action& action);
 void addServeCommand(CLI::App& app, Action& action);
+void addHl2ssCommands(CLI::App& app, Action& action);
 
 // The folders the product ships (the source tree's, unless HIPNAV_RESOURCE_DIR / HIPNAV_PLAN_DIR say otherwise).
 std::filesystem::path resourceDir();
 std::filesystem::path planDir();
+
+// A simulator's frames into a recording with its truth.jsonl, as `sim` writes them (also `hl2ss-emulate --out`).
+class SimRecorder {
+ public:
+  SimRecorder(const sim::SimSource& source, const sim::Scenario& scenario, const std::string& scenario_file,
+              const std::string& out_dir, const std::string& made_by);
+  ~SimRecorder();
+  double append(const sensors::StreamFrame& item);  // returns the frame's simulated time
+  void close();
+  std::string summary() const;  // frames per stream
+
+ private:
+  const sim::SimSource& source_;
+  std::string out_dir_;
+  std::unique_ptr<session::RecordingWriter> writer_;
+  std::ofstream truth_;
+  std::map<std::string, std::uint64_t> counts_;
+};
 
 // Shared by the demo.
 int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override);

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   cli::addReviewCommands(app, action);
   cli::addRegisterCommands(app, action);
   cli::addServeCommand(app, action);
+  cli::addHl2ssCommands(app, action);
   cli::addDemoCommand(app, action);
 
   try {

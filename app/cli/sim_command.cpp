@@ -65,32 +65,59 @@ nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std
 
 }  // namespace
 
-int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override) {
-  sim::LoadedScenario loaded = sim::loadScenario(scenario_file, resourceDir());
-  for (const auto& w : loaded.warnings) std::cerr << "warning: " << w << '\n';
-  sim::Scenario& scenario = loaded.scenario;
-  if (duration_override > 0) scenario.duration_s = duration_override;
-  sim::SimSource source(scenario, {/*realtime=*/false, scenario.duration_s});
-
+SimRecorder::SimRecorder(const sim::SimSource& source, const sim::Scenario& scenario, const std::string& scenario_file,
+                         const std::string& out_dir, const std::string& made_by)
+    : source_(source), out_dir_(out_dir) {
   session::RecordingOptions options;
-  options.metadata_json = nlohmann::json{{"source", "hipnav-cli sim"},
+  options.metadata_json = nlohmann::json{{"source", made_by},
                                          {"scenario", scenario.name},
                                          {"scenario_file", scenario_file},
                                          {"seed", scenario.seed},
                                          {"duration_s", scenario.duration_s},
                                          {"calibration", navigation::rigCalibrationJson(setup::navigationRig(source.calibration()))}}
                               .dump();
-  session::RecordingWriter writer(out_dir, options);
-  std::ofstream truth_file(std::filesystem::path(out_dir) / "truth.jsonl");
-  if (!truth_file) throw FileError(out_dir + "/truth.jsonl", "cannot open for writing");
-  for (const auto& stream : source.streams()) writer.addStream(stream);
+  writer_ = std::make_unique<session::RecordingWriter>(out_dir, options);
+  truth_.open(std::filesystem::path(out_dir) / "truth.jsonl");
+  if (!truth_) throw FileError(out_dir + "/truth.jsonl", "cannot open for writing");
+  for (const auto& stream : source.streams()) writer_->addStream(stream);
+}
+
+SimRecorder::~SimRecorder() = default;
+
+double SimRecorder::append(const sensors::StreamFrame& item) {
+  writer_->append(item.stream, *item.frame);
+  const std::uint64_t sequence = sensors::headerOf(*item.frame).sequence;
+  const double t = source_.frameTime(item.stream, sequence);
+  truth_ << truthLine(source_.truth(t), item.stream, sequence).dump() << '\n';
+  ++counts_[item.stream];
+  return t;
+}
+
+void SimRecorder::close() {
+  writer_->close();
+  truth_.flush();
+  if (!truth_) throw FileError(out_dir_ + "/truth.jsonl", "write failed");
+}
+
+std::string SimRecorder::summary() const {
+  std::string text;
+  for (const auto& [stream, count] : counts_) text += (text.empty() ? "" : ", ") + std::to_string(count) + " " + stream;
+  return text;
+}
+
+int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override) {
+  sim::LoadedScenario loaded = sim::loadScenario(scenario_file, resourceDir());
+  for (const auto& w : loaded.warnings) std::cerr << "warning: " << w << '\n';
+  sim::Scenario& scenario = loaded.scenario;
+  if (duration_override > 0) scenario.duration_s = duration_override;
+  sim::SimSource source(scenario, {/*realtime=*/false, scenario.duration_s});
+  SimRecorder recorder(source, scenario, scenario_file, out_dir, "hipnav-cli sim");
 
   const bool progress = ::isatty(STDERR_FILENO) != 0;
   const auto start = std::chrono::steady_clock::now();
   // Lossless and in time order: the source renders as fast as the recording takes the frames.
   auto queue = source.subscribeAll(8, sensors::Overflow::block);
   source.start();
-  std::map<std::string, std::uint64_t> counts;
   std::uint64_t frames = 0;
   while (true) {
     auto item = queue->pop(std::chrono::seconds(1));
@@ -98,11 +125,7 @@ int runSim(const std::string& scenario_file, const std::string& out_dir, double 
       if (queue->closed() && queue->size() == 0) break;  // the source finished (or failed: checked below)
       continue;  // rendering is slow, not over
     }
-    writer.append(item->stream, *item->frame);
-    const std::uint64_t sequence = sensors::headerOf(*item->frame).sequence;
-    const double t = source.frameTime(item->stream, sequence);
-    truth_file << truthLine(source.truth(t), item->stream, sequence).dump() << '\n';
-    ++counts[item->stream];
+    const double t = recorder.append(*item);
     if (++frames % 50 == 0 && progress)
       std::cerr << "\rsim: " << std::fixed << std::setprecision(1) << t << " / " << scenario.duration_s << " s"
                 << std::flush;
@@ -110,14 +133,10 @@ int runSim(const std::string& scenario_file, const std::string& out_dir, double 
   source.stop();
   if (source.state() != sensors::SourceState::finished)
     throw Error("simulator " + std::string(sensors::sourceStateName(source.state())) + ": " + source.failureMessage());
-  writer.close();
-  truth_file.flush();
-  if (!truth_file) throw FileError(out_dir + "/truth.jsonl", "write failed");
+  recorder.close();
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (progress) std::cerr << "\r\033[K";
-  std::string summary;
-  for (const auto& [stream, count] : counts) summary += (summary.empty() ? "" : ", ") + std::to_string(count) + " " + stream;
-  std::cout << "sim: " << scenario.name << ": " << summary << " frames, "
+  std::cout << "sim: " << scenario.name << ": " << recorder.summary() << " frames, "
             << std::fixed << std::setprecision(1) << scenario.duration_s << " s simulated in " << elapsed << " s, into " << out_dir
             << " (session.hnrec, truth.jsonl)\n";
   return kExitOk;

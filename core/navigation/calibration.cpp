@@ -51,7 +51,11 @@ nlohmann::json sigmaJson(const geometry::CalibrationSigma& value) {
 RigCalibration parseRigCalibration(const nlohmann::json& value, const std::string& source) {
   const JsonObjectReader r(value, source, "calibration");
   RigCalibration c;
-  auto pose = [&](const char* key) { return readRowMajorPose(r.array(key), source, r.fieldPath(key)); };
+  auto pose = [&](const char* key) {
+    if (r.has(key)) return readRowMajorPose(r.array(key), source, r.fieldPath(key));
+    c.missing.insert(key);
+    return geometry::Rigid3();
+  };
   c.holo_from_tof = pose("holo_from_tof");
   c.holo_from_pv = pose("holo_from_pv");
   c.holo_from_stereo_left = pose("holo_from_stereo_left");
@@ -66,6 +70,15 @@ RigCalibration parseRigCalibration(const nlohmann::json& value, const std::strin
   return c;
 }
 
+void requireRigFields(const RigCalibration& rig, const std::vector<std::string>& fields, const std::string& who) {
+  std::string lacking;
+  for (const std::string& f : fields)
+    if (rig.missing.count(f)) lacking += (lacking.empty() ? "" : ", ") + f;
+  if (!lacking.empty())
+    throw InvalidInput(who + " needs the rig's " + lacking + ", which its calibration does not give (a device that does not report " +
+                       "it: give it with --rig-calibration)");
+}
+
 std::optional<geometry::CalibrationSigma> RigCalibration::sigmaOf(const std::string& field) const {
   const auto it = sigma.find(field);
   if (it == sigma.end()) return std::nullopt;
@@ -73,11 +86,11 @@ std::optional<geometry::CalibrationSigma> RigCalibration::sigmaOf(const std::str
 }
 
 nlohmann::json rigCalibrationJson(const RigCalibration& c) {
-  nlohmann::json j = {{"holo_from_tof", geometry::rowMajorJson(c.holo_from_tof)},
-                      {"holo_from_pv", geometry::rowMajorJson(c.holo_from_pv)},
-                      {"holo_from_stereo_left", geometry::rowMajorJson(c.holo_from_stereo_left)},
-                      {"cam_from_cam_rgb", geometry::rowMajorJson(c.cam_from_cam_rgb)},
-                      {"base_from_marker2", geometry::rowMajorJson(c.base_from_marker2)}};
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [field, pose] : {std::pair{"holo_from_tof", &c.holo_from_tof}, {"holo_from_pv", &c.holo_from_pv},
+                                    {"holo_from_stereo_left", &c.holo_from_stereo_left}, {"cam_from_cam_rgb", &c.cam_from_cam_rgb},
+                                    {"base_from_marker2", &c.base_from_marker2}})
+    if (!c.missing.count(field)) j[field] = geometry::rowMajorJson(*pose);
   if (c.ee_from_cam) j["ee_from_cam"] = geometry::rowMajorJson(*c.ee_from_cam);
   for (const auto& [field, value] : c.sigma) j["sigma"][field] = sigmaJson(value);
   return j;
@@ -146,6 +159,7 @@ void applyRigCalibrationUpdate(RigCalibration& rig, const RigCalibrationUpdate& 
     else if (key == "base_from_marker2") rig.base_from_marker2 = pose;
     else if (key == "ee_from_cam") rig.ee_from_cam = pose;
     else throw InvalidInput("rig calibration: '" + key + "' is not a rig transform");
+    rig.missing.erase(key);
     // The update's own figure, or none (the factory's sigma was for the factory's transform).
     if (const auto it = u.sigma.find(key); it != u.sigma.end()) rig.sigma[key] = it->second;
     else rig.sigma.erase(key);

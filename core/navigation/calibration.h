@@ -6,6 +6,7 @@
 #include <map>
 #include <nlohmann/json_fwd.hpp>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -27,9 +28,15 @@ struct RigCalibration {
   // Each transform's error (1 sigma) as its calibration reported it or its device's specification states it, by
   // field name ("sigma" in the JSON); where absent the navigation's defaults (estimates) apply.
   std::map<std::string, geometry::CalibrationSigma> sigma;
+  // Transforms the source did not give (a HoloLens 2 capture knows only its own sensors): left the identity, never
+  // to be used; whatever reads the rig calls requireRigFields for the transforms its chain goes through.
+  std::set<std::string> missing;
   std::optional<geometry::CalibrationSigma> sigmaOf(const std::string& field) const;
 };
-// From a JSON object of row-major 4x4 poses named as the fields; `source` names it in errors (FormatError).
+// Throws InvalidInput naming `who` and each needed transform the rig lacks.
+void requireRigFields(const RigCalibration& rig, const std::vector<std::string>& fields, const std::string& who);
+// From a JSON object of row-major 4x4 poses named as the fields (absent ones are `missing`); `source` names it in
+// errors (FormatError).
 RigCalibration parseRigCalibration(const nlohmann::json& value, const std::string& source);
 // The same object (what parseRigCalibration reads), for a recording's metadata.
 nlohmann::json rigCalibrationJson(const RigCalibration& rig);

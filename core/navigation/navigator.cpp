@@ -81,11 +81,26 @@ void NavigatorOptions::validate() const {
   tag_regions.validate();
 }
 
+namespace {
+
+// The rig transforms a configuration's chain goes through.
+std::vector<std::string> rigFieldsUsed(const NavigatorOptions& o) {
+  const bool depth = o.femur_source == guidance::FemurSource::depth_camera;
+  std::vector<std::string> fields;
+  if (!depth || o.drill_target) fields.push_back(o.ir_sensor == IrSensor::stereo ? "holo_from_stereo_left" : "holo_from_tof");
+  if (!o.drill_target || depth) fields.push_back("holo_from_pv");  // the cube, or marker2 aligning the robot's frame
+  if (depth) fields.insert(fields.end(), {"cam_from_cam_rgb", "base_from_marker2"});
+  return fields;
+}
+
+}  // namespace
+
 Navigator::Navigator(const plan::Plan& plan, RigCalibration rig, NavigatorOptions options)
     : plan_(plan), target_(guidance::targetFromPlan(plan)), options_(std::move(options)),
       tracking_(std::move(rig), trackingOptions(options_)), workflow_(options_.femur_source),
       drill_calibrator_(drillMarkerName(), options_.drill_target ? markerGeometry(*options_.drill_target) : markerGeometry(options_.cube),
                         options_.drill_fit) {
+  requireRigFields(tracking_.rig(), rigFieldsUsed(options_), "navigation");
   if (options_.drill_calibration)
     useDrillCalibration(*options_.drill_calibration);
   else

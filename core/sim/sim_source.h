@@ -38,6 +38,9 @@ class SimSource : public sensors::Source {
   // for evaluation only.
   const RigCalibration& calibration() const { return room_.publishedCalibration(); }
   const RigCalibration& trueCalibration() const { return room_.trueCalibration(); }
+  // What the headset would say of itself (the hl2ss emulator): its pose with any frame, its ToF's rays.
+  sensors::PoseRecord headsetPoseAt(double t_s, std::uint64_t sequence) const { return room_.headsetPoseAt(t_s, sequence); }
+  std::shared_ptr<const sensors::UnprojectionMap> tofUnprojection() const { return room_.tofUnprojection(); }
   // The arm the workstation commands (scenario robot.control "workstation"), else nothing.
   std::shared_ptr<robot::RobotArm> liveArm() const { return room_.liveArm(); }
   std::uint64_t skippedFrames() const { return skipped_.load(); }

@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "support/cli_run.h"
+#include "support/process.h"
 #include "support/temp_dir.h"
 
 namespace hipnav {
@@ -30,64 +31,10 @@ namespace {
 
 using hipnav::testing::cli;
 using hipnav::testing::CliRun;
+using hipnav::testing::Process;
 using hipnav::testing::sourceDir;
 using hipnav::testing::TempDir;
 using ::testing::HasSubstr;
-
-// A child process (through sh -c 'exec ...') whose stdout and stderr come back through one pipe.
-class Process {
- public:
-  explicit Process(const std::string& command) {
-    int fds[2];
-    if (pipe(fds) != 0) return;
-    pid_ = fork();
-    if (pid_ == 0) {
-      dup2(fds[1], 1);
-      dup2(fds[1], 2);
-      close(fds[0]);
-      close(fds[1]);
-      execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
-      _exit(127);
-    }
-    close(fds[1]);
-    out_ = fdopen(fds[0], "r");
-  }
-  ~Process() {
-    if (pid_ > 0 && !waited_) {
-      kill(pid_, SIGKILL);
-      wait();
-    }
-    if (out_) fclose(out_);
-  }
-  // The next line of output (without the newline), or nullopt at the end.
-  std::optional<std::string> line() {
-    char buffer[8192];
-    if (!out_ || !fgets(buffer, sizeof buffer, out_)) return std::nullopt;
-    std::string s(buffer);
-    if (!s.empty() && s.back() == '\n') s.pop_back();
-    output_ += s + "\n";
-    return s;
-  }
-  std::string rest() {
-    while (line()) {
-    }
-    return output_;
-  }
-  int wait() {
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    waited_ = true;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-  void signal(int sig) { kill(pid_, sig); }
-  const std::string& output() const { return output_; }
-
- private:
-  pid_t pid_ = -1;
-  FILE* out_ = nullptr;
-  std::string output_;
-  bool waited_ = false;
-};
 
 // Reads serve's output up to its "OpenIGTLink on ADDR:PORT" line; returns the port (0 if it never came).
 int servePort(Process& serve) {

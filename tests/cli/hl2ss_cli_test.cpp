@@ -1,0 +1,122 @@
+// hipnav-cli hl2ss-emulate and rec capture end to end: a simulated HoloLens 2 on the hl2ss ports, captured through
+// the hl2ss client, tracks frame for frame as the emulator's own simulator recording of the same run, and the
+// capture replays deterministically through navigate. The emulator runs in real time; the test waits on its output
+// and on the processes, never on a sleep.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <vector>
+#include <nlohmann/json.hpp>
+
+#include "support/cli_run.h"
+#include "support/process.h"
+#include "support/temp_dir.h"
+
+namespace hipnav {
+namespace {
+
+using hipnav::testing::cli;
+using hipnav::testing::CliRun;
+using hipnav::testing::Process;
+using hipnav::testing::sourceDir;
+using hipnav::testing::TempDir;
+using ::testing::HasSubstr;
+
+// Ports away from the system's ephemeral range, apart for concurrent test processes.
+int portBase() { return 10000 + static_cast<int>(getpid() % 900) * 22; }
+
+// track-ir's poses by (device time in 100 ns ticks, target): the live frames' stamps are the device's ticks.
+std::map<std::pair<std::int64_t, std::string>, nlohmann::json> trackedPoses(const std::filesystem::path& file) {
+  std::map<std::pair<std::int64_t, std::string>, nlohmann::json> poses;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    nlohmann::json j = nlohmann::json::parse(line);
+    const auto ticks = static_cast<std::int64_t>(std::floor(j["t_s"].get<double>() * 1e7 + 1e-3));
+    const std::string target = j["target"];
+    j.erase("times_ms");  // wall-clock figures
+    j.erase("frame");     // the capture counts from its first frame
+    j.erase("t_s");
+    poses[{ticks, target}] = j;
+  }
+  return poses;
+}
+
+// navigate's guidance lines without their wall-clock latency.
+std::vector<nlohmann::json> guidanceLines(const std::filesystem::path& file) {
+  std::vector<nlohmann::json> lines;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    nlohmann::json j = nlohmann::json::parse(line);
+    j.erase("latency_ms");
+    lines.push_back(std::move(j));
+  }
+  return lines;
+}
+
+TEST(Hl2ssCli, ACaptureOfTheEmulatorTracksAsItsSimulatorRecordingAndReplaysDeterministically) {
+  TempDir dir;
+  const std::string base = std::to_string(portBase());
+  Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-ahat.json").string() +
+                   " --port-base " + base + " --duration 6 --out " + (dir / "sim").string());
+  const auto banner = emulator.line();
+  ASSERT_TRUE(banner) << emulator.rest();
+  EXPECT_THAT(*banner, HasSubstr("AHAT on port " + std::to_string(portBase() + 4)));
+  const CliRun capture = cli("rec capture --source hl2ss:127.0.0.1:" + base + " --duration 3 --out " + (dir / "live").string());
+  ASSERT_EQ(capture.exit_code, 0) << capture.output;
+  EXPECT_THAT(capture.output, HasSubstr("1 connection, 0 not located, 0 bad packets; status ok"));
+  EXPECT_EQ(emulator.wait(), 0) << emulator.rest();
+
+  for (const char* rec : {"sim", "live"}) {
+    const CliRun track = cli("track-ir " + (dir / rec).string() + " --out " + (dir / (std::string(rec) + ".jsonl")).string());
+    ASSERT_EQ(track.exit_code, 0) << track.output;
+  }
+  const auto offline = trackedPoses(dir / "sim.jsonl"), live = trackedPoses(dir / "live.jsonl");
+  int compared = 0, ok = 0;
+  for (const auto& [key, pose] : live) {
+    const auto it = offline.find(key);
+    ASSERT_NE(it, offline.end()) << "a captured frame at " << key.first << " ticks the simulator did not render";
+    EXPECT_EQ(pose, it->second) << key.first;
+    ++compared;
+    ok += pose["status"] == "ok";
+  }
+  EXPECT_GT(compared, 200) << "3 s of two targets at 45 Hz";
+  EXPECT_GT(ok, compared / 2);
+
+  // The capture carries the device's calibration and replays as any recording, the same every time.
+  const std::string navigate = "navigate " + (dir / "live").string() + " --sensor tof --drill " +
+                               (sourceDir() / "resources/tools/ir_target_drill.json").string() + " --touch F01,F06,F09,F03 --out ";
+  for (const char* out : {"g1.jsonl", "g2.jsonl"}) {
+    const CliRun run = cli(navigate + (dir / out).string());
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  const auto first = guidanceLines(dir / "g1.jsonl"), second = guidanceLines(dir / "g2.jsonl");
+  EXPECT_GT(first.size(), 100u);
+  EXPECT_TRUE(first == second) << "the capture's guidance differs between two runs";
+  // The cube needs the pv's extrinsic, which an AHAT capture does not have: refused by name, not taken as identity.
+  const CliRun cube = cli("navigate " + (dir / "live").string() + " --sensor tof --out " + (dir / "g3.jsonl").string());
+  EXPECT_EQ(cube.exit_code, 2) << cube.output;
+  EXPECT_THAT(cube.output, HasSubstr("needs the rig's holo_from_pv, which its calibration does not give"));
+}
+
+TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sToF) {
+  const CliRun run = cli("hl2ss-emulate " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_THAT(run.output, HasSubstr("tof: the emulator serves a HoloLens 2's AHAT; the scenario's ToF is off"));
+}
+
+TEST(Hl2ssCli, ABadSourceIsNamed) {
+  TempDir dir;
+  for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"openni2", "is not hl2ss:HOST[:PORT_BASE]"},
+                                      {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"}}) {
+    const CliRun run = cli(std::string("rec capture --source ") + spec + " --duration 1 --out " + (dir / "rec").string());
+    EXPECT_EQ(run.exit_code, 2) << spec;
+    EXPECT_THAT(run.output, HasSubstr(message)) << spec;
+  }
+}
+
+}  // namespace
+}  // namespace hipnav
