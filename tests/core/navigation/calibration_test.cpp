@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
@@ -98,13 +99,29 @@ TEST(RigCalibration, ReadsTheRecordingMetadata) {
   EXPECT_FALSE(rig.ee_from_cam);
   EXPECT_THROW(rigCalibrationFromMetadata("{}", "rec"), FormatError);
   EXPECT_THROW(rigCalibrationFromMetadata("not json", "rec"), FormatError);
-  calibration.erase("holo_from_pv");
+  EXPECT_TRUE(rig.missing.empty());
+}
+
+// A headset capture knows its own sensors only: the others are missing, said so by whatever needs them, left out
+// when written, and given back by a lab's file.
+TEST(RigCalibration, ATransformTheSourceDoesNotGiveIsMissingAndNamedWhereNeeded) {
+  const nlohmann::json calibration = {{"holo_from_tof", geometry::rowMajorJson(Rigid3::translation({1, 2, 3}))}};
+  RigCalibration rig = rigCalibrationFromMetadata(nlohmann::json{{"calibration", calibration}}.dump(), "rec");
+  EXPECT_EQ(rig.missing, (std::set<std::string>{"holo_from_pv", "holo_from_stereo_left", "cam_from_cam_rgb", "base_from_marker2"}));
+  EXPECT_NO_THROW(requireRigFields(rig, {"holo_from_tof"}, "navigation"));
   try {
-    rigCalibrationFromMetadata(nlohmann::json{{"calibration", calibration}}.dump(), "rec");
+    requireRigFields(rig, {"holo_from_tof", "holo_from_pv", "cam_from_cam_rgb"}, "navigation");
     ADD_FAILURE();
-  } catch (const FormatError& e) {
-    EXPECT_NE(std::string(e.what()).find("holo_from_pv"), std::string::npos) << e.what();
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("navigation needs the rig's holo_from_pv, cam_from_cam_rgb, which its calibration does not give"),
+              std::string::npos) << e.what();
   }
+  EXPECT_EQ(rigCalibrationJson(rig), calibration);
+  RigCalibrationUpdate lab;
+  lab.poses["holo_from_pv"] = Rigid3::translation({4, 5, 6});
+  applyRigCalibrationUpdate(rig, lab);
+  EXPECT_FALSE(rig.missing.count("holo_from_pv"));
+  EXPECT_NO_THROW(requireRigFields(rig, {"holo_from_pv"}, "navigation"));
 }
 
 TEST(HeadPoseHistory, InterpolatesBetweenSamplesAndNeverExtrapolates) {
