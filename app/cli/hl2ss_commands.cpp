@@ -85,28 +85,8 @@ struct CaptureOptions {
   double duration = 10;
 };
 
-// "hl2ss:HOST[:PORT_BASE]"
-hl2ss::Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
-  const std::string prefix = "hl2ss:";
-  if (spec.rfind(prefix, 0) != 0 || spec.size() == prefix.size())
-    throw InvalidInput("--source: '" + spec + "' is not hl2ss:HOST[:PORT_BASE]");
-  hl2ss::Hl2ssSourceOptions o;
-  const std::string rest = spec.substr(prefix.size());
-  const auto colon = rest.find(':');
-  o.host = rest.substr(0, colon);
-  if (colon != std::string::npos) {
-    const std::string base = rest.substr(colon + 1);
-    char* end = nullptr;
-    const long value = std::strtol(base.c_str(), &end, 10);
-    if (base.empty() || *end != '\0' || value < 1 || value > 65535 - 21)
-      throw InvalidInput("--source: the port base '" + base + "' is not a number from 1 to 65514");
-    o.port_base = static_cast<std::uint16_t>(value);
-  }
-  return o;
-}
-
 int runCapture(const CaptureOptions& o) {
-  hl2ss::Hl2ssSource source(parseHl2ssSpec(o.source));
+  hl2ss::Hl2ssSource source(hl2ss::parseHl2ssSpec(o.source));
   auto queue = source.subscribeAll(256, sensors::Overflow::drop_oldest);
   source.start();
   // The recording opens once the device has given its calibration and clock: the metadata carries them.

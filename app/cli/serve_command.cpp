@@ -15,6 +15,7 @@
 #include "base/error.h"
 #include "base/time.h"
 #include "commands.h"
+#include "devices/hl2ss/source.h"
 #include "geometry/pose_json.h"
 #include "guidance/guidance.h"
 #include "navigation/live_session.h"
@@ -82,6 +83,7 @@ void printServeSummary(long published, const streaming::ServerStats& st) {
 struct ServeOptions {
   NavigateOptions nav;
   std::string sim_scenario;
+  std::string live_source;  // hl2ss:HOST[:PORT_BASE]
   int port = 18944;
   std::string bind = "127.0.0.1";
   std::string allow, udp;
@@ -119,7 +121,7 @@ int runServe(ServeOptions o) {
       plan::loadPlan(o.nav.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.nav.plan));
   const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
   const Duration max_age = fromMilliseconds(target.max_pose_age_ms);
-  if (!o.sim_scenario.empty()) return runServeLive(o, loaded);
+  if (!o.sim_scenario.empty() || !o.live_source.empty()) return runServeLive(o, loaded);
   session::RecordingReader reader = session::RecordingReader::open(o.nav.recording);
   const std::unique_ptr<navigation::Navigator> owned = makeNavigator(o.nav, loaded.plan, reader);
   navigation::Navigator& navigator = *owned;
@@ -228,7 +230,7 @@ int runServe(ServeOptions o) {
 int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
   const guidance::GuidanceTarget target = guidance::targetFromPlan(loaded.plan);
   setup::SessionRequest request;
-  request.source = o.sim_scenario;
+  request.source = o.sim_scenario.empty() ? o.live_source : o.sim_scenario;
   request.drill_calibration = o.nav.drill_calibration;
   request.rig_calibration = o.nav.rig_calibration;
   request.auto_operate = o.auto_operate;
@@ -308,6 +310,7 @@ void addServeCommand(CLI::App& app, Action& action) {
   CLI::App* c = app.add_subcommand("serve", "Run the navigation on a recording and stream it to headsets (OpenIGTLink, UDP) until SIGINT/SIGTERM");
   c->add_option("DIR", s.nav.recording, "Recording folder (or its session.hnrec)");
   c->add_option("--sim", s.sim_scenario, "Run this simulator scenario live (its sensors and drill calibration as the window takes them)");
+  c->add_option("--source", s.live_source, "A live headset: hl2ss:HOST[:PORT_BASE] (a HoloLens 2 running hl2ss; docs/hl2ss.md)");
   c->add_option("--plan", s.nav.plan, "Plan (default: plans/demo.plan.json)");
   c->add_option("--drill-calibration", s.nav.drill_calibration,
                 "Drill calibration file (default: calibrated in the session by pivot, spin, calibrated)");
@@ -336,13 +339,15 @@ void addServeCommand(CLI::App& app, Action& action) {
               "published in the simulated time (tests and demos on a loaded machine)");
   c->add_option("--duration", s.duration_s, "Stop after this many seconds")->check(CLI::PositiveNumber);
   c->callback([&action, c] {
-    if (s.nav.recording.empty() == s.sim_scenario.empty())
-      throw CLI::ValidationError("serve", "give a recording DIR or --sim SCENARIO (one of them)");
+    if (!s.nav.recording.empty() + !s.sim_scenario.empty() + !s.live_source.empty() != 1)
+      throw CLI::ValidationError("serve", "give a recording DIR, --sim SCENARIO or --source hl2ss:HOST (one of them)");
+    if (!s.live_source.empty() && !devices::hl2ss::isHl2ssSpec(s.live_source))
+      throw CLI::ValidationError("serve", "--source: '" + s.live_source + "' is not hl2ss:HOST[:PORT_BASE]");
     // Live, the sensors, targets and touches come from the scenario; the recorded pace does not apply.
     if (s.lockstep && s.sim_scenario.empty()) throw CLI::ValidationError("serve", "--lockstep applies to --sim only");
     for (const char* option : {"--drill", "--sensor", "--femur-target", "--touch", "--speed"})
-      if (!s.sim_scenario.empty() && c->count(option) > 0)
-        throw CLI::ValidationError("serve", std::string(option) + " does not apply to --sim (the scenario sets it)");
+      if ((!s.sim_scenario.empty() || !s.live_source.empty()) && c->count(option) > 0)
+        throw CLI::ValidationError("serve", std::string(option) + " does not apply to --sim or --source (the source sets it)");
     action = [] { return runServe(s); };
   });
 }

@@ -4,6 +4,9 @@
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
+#include "base/tcp.h"
+#include "devices/hl2ss/source.h"
+#include "geometry/pose_json.h"
 #include "model/marker.h"
 #include "navigation/calibration.h"
 #include "plan/femur_anatomy.h"
@@ -53,57 +56,125 @@ void applyHandEyeCalibration(navigation::RigCalibration& rig, const std::filesys
   if (const auto sigma = robot::loadHandEyePredictedError(file)) rig.sigma["ee_from_cam"] = *sigma;
 }
 
-OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan) {
-  const std::filesystem::path source = request.source.empty() ? resourceDir() / "scenarios/navigate-ir.json" : std::filesystem::path(request.source);
-  navigation::NavigatorOptions options;
-  options.femur_target = model::loadIrTarget(resourceDir() / "tools/ir_target_femur.json");
-  options.cube = model::loadMarker(resourceDir() / "tools/drill_cube.json");
-  options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
-  OpenedSession opened;
-  std::unique_ptr<sensors::Source> src;
+namespace {
+
+// What a source brings to the session: its frames, its rig, and what the setup infers from it.
+struct SourceSetup {
+  std::unique_ptr<sensors::Source> source;
   navigation::RigCalibration rig;
-  const bool simulated = source.extension() == ".json";
+  std::string name;  // the scenario's or recording's path, or the headset's spec, for messages
+  std::string description;
   bool depth_possible = false, ir_sensor = false;  // for FemurTracking::automatic
   bool drill_pivots = false;                        // the simulated operator calibrates the drill in the session
   std::filesystem::path scenario_hand_eye;          // the scenario's hand-eye calibration of its camera mount
   std::filesystem::path scenario_rig;               // and its lab's rig calibration file
   std::shared_ptr<robot::RobotArm> live_arm;       // an arm the workstation commands
-  if (simulated) {
-    const sim::LoadedScenario loaded = sim::loadScenario(source, resourceDir());
-    const sim::Scenario& scenario = loaded.scenario;
-    depth_possible = scenario.depth_camera.enabled && scenario.robot.enabled;
-    ir_sensor = scenario.tof.enabled || scenario.stereo.enabled;
-    options.ir_sensor = scenario.stereo.enabled ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
-    for (const sim::IrTargetPlacement& t : scenario.ir_targets)
-      if (t.on_drill) options.drill_target = t.definition;
-    options.touch_fiducials = scenario.drill.touch_fiducials;
-    drill_pivots = scenario.drill.enabled && scenario.drill.pivot_s > 0 && scenario.drill.spin_s > 0;
-    scenario_hand_eye = scenario.robot.hand_eye_calibration;
-    scenario_rig = scenario.rig_calibration;
-    auto sim_source = std::make_unique<sim::SimSource>(
-        scenario, sim::SimSourceOptions{.realtime = !request.lockstep, .duration_s = 0, .paced = request.lockstep});
-    live_arm = sim_source->liveArm();
-    if (auto arm = std::dynamic_pointer_cast<sim::LiveArm>(live_arm)) {
-      const geometry::Rigid3 ee_from_cam = scenario.robot.ee_from_cam;  // the true camera mount: the hand pushes it
-      opened.push_camera = [arm, ee_from_cam](const Eigen::Vector3d& force, const Eigen::Vector3d& torque) {
-        const Eigen::Matrix3d base_from_cam = (arm->model().forward(arm->state().position_rad) * ee_from_cam).rotationMatrix();
-        arm->setExternalWrench({base_from_cam * force, base_from_cam * torque});
-      };
-    }
-    rig = navigationRig(sim_source->calibration());
-    src = std::move(sim_source);
-    opened.description = "simulator: " + scenario.name;
-  } else {
-    if (request.lockstep) throw InvalidInput(source.string() + ": lockstep is for a simulator scenario, not a recording");
-    const session::RecordingReader reader = session::RecordingReader::open(source);
-    rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), source.string());
-    options.ir_sensor = hasStream(reader, "tof") ? navigation::IrSensor::tof : navigation::IrSensor::stereo;
-    depth_possible = hasStream(reader, "depth") && hasStream(reader, "robot");
-    ir_sensor = hasStream(reader, "tof") || hasStream(reader, "stereo_ir");
-    options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
-    src = std::make_unique<session::ReplaySource>(source, session::ReplayOptions{session::ReplayPacing::recorded, request.speed});
-    opened.description = "recording: " + source.string();
+  std::function<void(const Eigen::Vector3d&, const Eigen::Vector3d&)> push_camera;
+};
+
+SourceSetup openScenario(const std::filesystem::path& file, const SessionRequest& request, navigation::NavigatorOptions& options) {
+  const sim::LoadedScenario loaded = sim::loadScenario(file, resourceDir());
+  const sim::Scenario& scenario = loaded.scenario;
+  SourceSetup s;
+  s.name = file.string();
+  s.depth_possible = scenario.depth_camera.enabled && scenario.robot.enabled;
+  s.ir_sensor = scenario.tof.enabled || scenario.stereo.enabled;
+  options.ir_sensor = scenario.stereo.enabled ? navigation::IrSensor::stereo : navigation::IrSensor::tof;
+  for (const sim::IrTargetPlacement& t : scenario.ir_targets)
+    if (t.on_drill) options.drill_target = t.definition;
+  options.touch_fiducials = scenario.drill.touch_fiducials;
+  s.drill_pivots = scenario.drill.enabled && scenario.drill.pivot_s > 0 && scenario.drill.spin_s > 0;
+  s.scenario_hand_eye = scenario.robot.hand_eye_calibration;
+  s.scenario_rig = scenario.rig_calibration;
+  auto sim_source = std::make_unique<sim::SimSource>(
+      scenario, sim::SimSourceOptions{.realtime = !request.lockstep, .duration_s = 0, .paced = request.lockstep});
+  s.live_arm = sim_source->liveArm();
+  if (auto arm = std::dynamic_pointer_cast<sim::LiveArm>(s.live_arm)) {
+    const geometry::Rigid3 ee_from_cam = scenario.robot.ee_from_cam;  // the true camera mount: the hand pushes it
+    s.push_camera = [arm, ee_from_cam](const Eigen::Vector3d& force, const Eigen::Vector3d& torque) {
+      const Eigen::Matrix3d base_from_cam = (arm->model().forward(arm->state().position_rad) * ee_from_cam).rotationMatrix();
+      arm->setExternalWrench({base_from_cam * force, base_from_cam * torque});
+    };
   }
+  s.rig = navigationRig(sim_source->calibration());
+  s.source = std::move(sim_source);
+  s.description = "simulator: " + scenario.name;
+  return s;
+}
+
+SourceSetup openRecording(const std::filesystem::path& path, const SessionRequest& request, navigation::NavigatorOptions& options) {
+  if (request.lockstep) throw InvalidInput(path.string() + ": lockstep is for a simulator scenario, not a recording");
+  const session::RecordingReader reader = session::RecordingReader::open(path);
+  SourceSetup s;
+  s.name = path.string();
+  s.rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), path.string());
+  options.ir_sensor = hasStream(reader, "tof") ? navigation::IrSensor::tof : navigation::IrSensor::stereo;
+  s.depth_possible = hasStream(reader, "depth") && hasStream(reader, "robot");
+  s.ir_sensor = hasStream(reader, "tof") || hasStream(reader, "stereo_ir");
+  options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
+  s.source = std::make_unique<session::ReplaySource>(path, session::ReplayOptions{session::ReplayPacing::recorded, request.speed});
+  s.description = "recording: " + path.string();
+  return s;
+}
+
+// A HoloLens 2 through hl2ss: its AHAT tracks the IR targets; the rig is what the headset says of itself.
+SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, navigation::NavigatorOptions& options) {
+  if (request.lockstep) throw InvalidInput(spec + ": lockstep is for a simulator scenario, not a live headset");
+  const devices::hl2ss::Hl2ssSourceOptions o = devices::hl2ss::parseHl2ssSpec(spec);
+  devices::hl2ss::Hl2ssDeviceInfo info;
+  try {
+    info = devices::hl2ss::fetchHl2ssDeviceInfo(o);
+  } catch (const net::NetworkError& e) {
+    throw InvalidInput(spec + ": the headset did not give its calibration (" + e.what() + "; is hl2ss running on it?)");
+  }
+  SourceSetup s;
+  s.name = spec;
+  s.rig = navigation::parseRigCalibration(nlohmann::json{{"holo_from_tof", geometry::rowMajorJson(info.holo_from_tof)}}, spec);
+  s.ir_sensor = true;
+  options.ir_sensor = navigation::IrSensor::tof;
+  options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
+  s.source = std::make_unique<devices::hl2ss::Hl2ssSource>(o);
+  s.description = "HoloLens 2: " + spec;
+  return s;
+}
+
+SourceSetup openSource(const std::string& source, const SessionRequest& request, navigation::NavigatorOptions& options) {
+  if (devices::hl2ss::isHl2ssSpec(source)) return openHeadset(source, request, options);
+  const std::filesystem::path path = source.empty() ? resourceDir() / "scenarios/navigate-ir.json" : std::filesystem::path(source);
+  return path.extension() == ".json" ? openScenario(path, request, options) : openRecording(path, request, options);
+}
+
+// The depth path: the hand-eye calibration, the femur model prepared for registration, marker1.
+void setUpDepthPath(const SessionRequest& request, const plan::Plan& plan, const SourceSetup& s, navigation::RigCalibration& rig,
+                    navigation::NavigatorOptions& options, std::string& description) {
+  if (!s.depth_possible) throw InvalidInput(s.name + ": the depth camera's femur tracking needs depth and robot streams");
+  options.femur_source = guidance::FemurSource::depth_camera;
+  // Given, or the scenario's own (made for its camera mount); a recording may carry one in its metadata.
+  const std::filesystem::path hand_eye = !request.hand_eye.empty() ? request.hand_eye : s.scenario_hand_eye;
+  if (!hand_eye.empty()) applyHandEyeCalibration(rig, hand_eye);
+  if (!rig.ee_from_cam)
+    throw InvalidInput(s.name + ": the depth path needs a hand-eye calibration of this camera mount (--hand-eye FILE, "
+                       "from hipnav-cli calibrate hand-eye --views; the source names none)");
+  const model::TriangleMesh mesh = model::loadMesh(plan.model_path, plan::toMillimetres(plan.model_units));
+  options.femur_model = prepareFemurForDepth(mesh, plan.side, kDefaultRoiRadiusMm, registration::defaultRegistrationCache());
+  // In lockstep the session is the same however loaded the machine is, the registration's search included.
+  options.femur_tracker.global.budget_on_thread_cpu = request.lockstep;
+  options.marker1 = model::loadMarker(resourceDir() / "tools/marker1.json");
+  description += " (femur: depth camera)";
+}
+
+}  // namespace
+
+OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan) {
+  navigation::NavigatorOptions options;
+  options.femur_target = model::loadIrTarget(resourceDir() / "tools/ir_target_femur.json");
+  options.cube = model::loadMarker(resourceDir() / "tools/drill_cube.json");
+  options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
+  SourceSetup s = openSource(request.source, request, options);
+  OpenedSession opened;
+  opened.description = s.description;
+  opened.push_camera = s.push_camera;
+  navigation::RigCalibration& rig = s.rig;
   // The drill is calibrated in the session (the operator's pivot, spin and calibrated) unless a file is given; the
   // navigator refuses a file made with another marker. No demo file: a scenario may mount its drill otherwise.
   if (!request.drill_calibration.empty()) {
@@ -111,34 +182,20 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     // A cube's calibration where the drill also carries an IR target: the cube tracks it.
     if (options.drill_target && options.drill_calibration->marker != options.drill_target->name) options.drill_target.reset();
   } else {
-    opened.description += drill_pivots ? " (drill: calibrated in the session)"
+    opened.description += s.drill_pivots ? " (drill: calibrated in the session)"
                                        : " (drill not calibrated: say pivot, spin, calibrated, or give a calibration file)";
   }
-  const bool depth = request.femur == FemurTracking::depth_camera || (request.femur == FemurTracking::automatic && depth_possible && !ir_sensor);
-  if (depth) {
-    if (!depth_possible) throw InvalidInput(source.string() + ": the depth camera's femur tracking needs depth and robot streams");
-    options.femur_source = guidance::FemurSource::depth_camera;
-    // Given, or the scenario's own (made for its camera mount); a recording may carry one in its metadata.
-    const std::filesystem::path hand_eye = !request.hand_eye.empty() ? request.hand_eye : scenario_hand_eye;
-    if (!hand_eye.empty()) applyHandEyeCalibration(rig, hand_eye);
-    if (!rig.ee_from_cam)
-      throw InvalidInput(source.string() + ": the depth path needs a hand-eye calibration of this camera mount (--hand-eye FILE, "
-                         "from hipnav-cli calibrate hand-eye --views; the source names none)");
-    const model::TriangleMesh mesh = model::loadMesh(plan.model_path, plan::toMillimetres(plan.model_units));
-    options.femur_model = prepareFemurForDepth(mesh, plan.side, kDefaultRoiRadiusMm, registration::defaultRegistrationCache());
-    // In lockstep the session is the same however loaded the machine is, the registration's search included.
-    options.femur_tracker.global.budget_on_thread_cpu = request.lockstep;
-    options.marker1 = model::loadMarker(resourceDir() / "tools/marker1.json");
-    opened.description += " (femur: depth camera)";
-  }
+  const bool depth = request.femur == FemurTracking::depth_camera ||
+                     (request.femur == FemurTracking::automatic && s.depth_possible && !s.ir_sensor);
+  if (depth) setUpDepthPath(request, plan, s, rig, options, opened.description);
   // The lab's own calibrations (calibrate marker2, pv, ...) over the source's: given, or the scenario's.
-  const std::filesystem::path rig_file = !request.rig_calibration.empty() ? request.rig_calibration : scenario_rig;
+  const std::filesystem::path rig_file = !request.rig_calibration.empty() ? request.rig_calibration : s.scenario_rig;
   if (!rig_file.empty()) {
     navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(rig_file));
     opened.description += " (rig: " + rig_file.filename().string() + ")";
   }
   opened.femur_source = options.femur_source;
-  opened.arm = live_arm;
+  opened.arm = s.live_arm;
   if (!depth) opened.ir_targets.push_back(options.femur_target);
   if (options.drill_target) opened.ir_targets.push_back(*options.drill_target);
   opened.recording_metadata_json =
@@ -151,15 +208,15 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
     session_options.lossless = true;
     session_options.queue_capacity = 1;
   }
-  auto* lockstep_sim = request.lockstep ? dynamic_cast<sim::SimSource*>(src.get()) : nullptr;
-  opened.session = std::make_unique<navigation::LiveSession>(std::move(src), std::move(navigator), session_options);
+  auto* lockstep_sim = request.lockstep ? dynamic_cast<sim::SimSource*>(s.source.get()) : nullptr;
+  opened.session = std::make_unique<navigation::LiveSession>(std::move(s.source), std::move(navigator), session_options);
   if (lockstep_sim) {
     // One frame in flight: the next is rendered once the navigator is done with the last (and the arm has its reply).
     navigation::LiveSession* session = opened.session.get();
     lockstep_sim->setFrameGate([session](std::uint64_t published, std::stop_token stop) { return session->waitProcessed(published, stop); });
   }
-  if (depth && live_arm) {
-    opened.session->setViewKeeper(std::make_unique<navigation::ViewKeeper>(live_arm, *rig.ee_from_cam, options.femur_model->bounds()));
+  if (depth && s.live_arm) {
+    opened.session->setViewKeeper(std::make_unique<navigation::ViewKeeper>(s.live_arm, *rig.ee_from_cam, options.femur_model->bounds()));
     opened.description += " (the arm keeps the view free)";
   }
   return opened;

@@ -4,6 +4,7 @@
 // and on the processes, never on a sleep.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -100,6 +101,28 @@ TEST(Hl2ssCli, ACaptureOfTheEmulatorTracksAsItsSimulatorRecordingAndReplaysDeter
   const CliRun cube = cli("navigate " + (dir / "live").string() + " --sensor tof --out " + (dir / "g3.jsonl").string());
   EXPECT_EQ(cube.exit_code, 2) << cube.output;
   EXPECT_THAT(cube.output, HasSubstr("needs the rig's holo_from_pv, which its calibration does not give"));
+}
+
+// serve with the headset as its live source: the session opens with the headset's calibration and publishes
+// states (never green: its AHAT alone does not register the femur); without a headset it says so.
+TEST(Hl2ssCli, ServeTakesTheHeadsetAsItsLiveSource) {
+  TempDir dir;
+  const std::string base = std::to_string(portBase() + 11);  // apart from the capture test's ports
+  Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-ahat.json").string() +
+                   " --port-base " + base + " --duration 8");
+  ASSERT_TRUE(emulator.line()) << emulator.rest();
+  const CliRun serve = cli("serve --source hl2ss:127.0.0.1:" + base + " --port 0 --duration 3 --out " + (dir / "updates.jsonl").string());
+  ASSERT_EQ(serve.exit_code, 0) << serve.output;
+  EXPECT_THAT(serve.output, HasSubstr("serve: HoloLens 2: hl2ss:127.0.0.1:" + base));
+  std::ifstream in(dir / "updates.jsonl");
+  int updates = 0;
+  for (std::string line; std::getline(in, line); ++updates) EXPECT_EQ(line.find("\"green\""), std::string::npos) << line;
+  EXPECT_GT(updates, 10);
+  emulator.signal(SIGINT);
+  EXPECT_EQ(emulator.wait(), 0);
+  const CliRun none = cli("serve --source hl2ss:127.0.0.1:" + base + " --port 0 --duration 1");
+  EXPECT_EQ(none.exit_code, 2) << none.output;
+  EXPECT_THAT(none.output, HasSubstr("the headset did not give its calibration"));
 }
 
 TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sToF) {

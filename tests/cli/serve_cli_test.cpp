@@ -303,7 +303,7 @@ TEST_F(ServeCli, SigtermEndsItCleanly) {
 TEST(ServeCliOptions, BadOptionsAreRefusedWithTheReason) {
   CliRun r = cli("serve --plan x.json");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.output, HasSubstr("give a recording DIR or --sim SCENARIO"));
+  EXPECT_THAT(r.output, HasSubstr("give a recording DIR, --sim SCENARIO or --source hl2ss:HOST"));
   r = cli("serve --sim " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --sensor tof --duration 1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr("--sensor does not apply to --sim"));

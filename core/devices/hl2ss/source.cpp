@@ -3,6 +3,7 @@
 #include "devices/hl2ss/source.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -25,7 +26,44 @@ std::int64_t unixNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
+std::uint16_t portOf(const Hl2ssSourceOptions& o, Port port) {
+  const auto it = o.ports.find(port);
+  return it != o.ports.end() ? it->second : portNumber(port, o.port_base);
+}
+
 }  // namespace
+
+bool isHl2ssSpec(const std::string& spec) { return spec.rfind("hl2ss:", 0) == 0; }
+
+Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
+  const std::string prefix = "hl2ss:";
+  if (!isHl2ssSpec(spec) || spec.size() == prefix.size()) throw InvalidInput("'" + spec + "' is not hl2ss:HOST[:PORT_BASE]");
+  Hl2ssSourceOptions o;
+  const std::string rest = spec.substr(prefix.size());
+  const auto colon = rest.find(':');
+  o.host = rest.substr(0, colon);
+  if (colon != std::string::npos) {
+    const std::string base = rest.substr(colon + 1);
+    char* end = nullptr;
+    const long value = std::strtol(base.c_str(), &end, 10);
+    if (base.empty() || *end != '\0' || value < 1 || value > 65535 - 21)
+      throw InvalidInput(spec + ": the port base '" + base + "' is not a number from 1 to 65514");
+    o.port_base = static_cast<std::uint16_t>(value);
+  }
+  return o;
+}
+
+Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options) {
+  Hl2ssDeviceInfo info;
+  net::TcpStream rc = net::TcpStream::connect(options.host, portOf(options, Port::remote_configuration), options.connect_timeout_s);
+  rc.sendAll(std::vector<std::uint8_t>{kGetUtcOffset}, kCalibrationTimeoutS);
+  info.utc_offset_ticks = ByteReader(rc.receiveExactly(8, kCalibrationTimeoutS), "remote configuration UTC offset").u64("offset");
+  net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, Port::ahat), options.connect_timeout_s);
+  calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
+  info.ahat = decodeAhatCalibration(calibration.receiveExactly(kAhatCalibrationFloats * 4, kCalibrationTimeoutS));
+  info.holo_from_tof = cameraFromRig(info.ahat).inverse();
+  return info;
+}
 
 struct Hl2ssSource::Channel {
   std::string name;
@@ -54,11 +92,6 @@ Hl2ssSource::~Hl2ssSource() { stopAndJoin(); }
 
 std::vector<sensors::StreamInfo> Hl2ssSource::streams() const {
   return {{"tof", sensors::StreamKind::tof, 45.0}, {"headset", sensors::StreamKind::pose, 45.0}};
-}
-
-std::uint16_t Hl2ssSource::portOf(Port port) const {
-  const auto it = options_.ports.find(port);
-  return it != options_.ports.end() ? it->second : portNumber(port, options_.port_base);
 }
 
 std::int64_t Hl2ssSource::now() const { return options_.clock_ns(); }
@@ -90,26 +123,18 @@ void Hl2ssSource::setStatus(Channel& c, const std::string& status, const std::st
   c.status.reason = reason;
 }
 
-// The clock offset from the remote configuration, then the AHAT calibration (mode 2 on its own connection).
 void Hl2ssSource::configure() {
-  net::TcpStream rc = net::TcpStream::connect(options_.host, portOf(Port::remote_configuration), options_.connect_timeout_s);
-  rc.sendAll(std::vector<std::uint8_t>{kGetUtcOffset}, kCalibrationTimeoutS);
-  const std::uint64_t offset = ByteReader(rc.receiveExactly(8, kCalibrationTimeoutS), "remote configuration UTC offset").u64("offset");
-  net::TcpStream calibration = net::TcpStream::connect(options_.host, portOf(Port::ahat), options_.connect_timeout_s);
-  calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
-  const std::vector<std::uint8_t> reply = calibration.receiveExactly(kAhatCalibrationFloats * 4, kCalibrationTimeoutS);
-  const AhatCalibration cal = decodeAhatCalibration(reply);
-  auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(cal));
-  const geometry::Rigid3 holo_from_tof = cameraFromRig(cal).inverse();
+  Hl2ssDeviceInfo info = fetchHl2ssDeviceInfo(options_);
+  auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(info.ahat));
   std::lock_guard lock(mutex_);
-  utc_offset_ticks_ = offset;
+  utc_offset_ticks_ = info.utc_offset_ticks;
   ahat_map_ = std::move(map);
-  holo_from_tof_ = holo_from_tof;
+  holo_from_tof_ = info.holo_from_tof;
   steady_minus_unix_ns_ = steadyNs() - unixNs();
 }
 
 void Hl2ssSource::open(Channel& c) {
-  c.connection = net::TcpStream::connect(options_.host, portOf(c.port), options_.connect_timeout_s);
+  c.connection = net::TcpStream::connect(options_.host, portOf(options_, c.port), options_.connect_timeout_s);
   c.connection.sendAll(c.request, options_.connect_timeout_s);
   c.assembler = std::make_unique<PacketAssembler>(true, "hl2ss " + c.name);
   std::lock_guard lock(mutex_);
@@ -148,21 +173,23 @@ void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
   }
   const sensors::FrameHeader header{c.sequence++, static_cast<std::int64_t>(packet.timestamp_ticks) * 100,
                                     unixNanosecondsOfTicks(packet.timestamp_ticks, offset) + steady_minus_unix};
-  auto pose = std::make_shared<sensors::Frame>(sensors::PoseRecord{header, "anchor", "holo", world_from_rig.value_or(geometry::Rigid3()), pose_status, 0});
+  {
+    // The status first: whoever has the frame sees the stream's state as of it.
+    std::lock_guard lock(mutex_);
+    ++c.status.frames;
+    c.status.status = "ok";
+    c.status.reason.clear();
+    if (pose_status != "ok") ++c.status.not_located;
+    c.status.last_packet_ns = now();
+    c.offsets_ms.push_back(static_cast<double>(*c.status.last_packet_ns - header.host_time_ns) * 1e-6);
+    if (c.offsets_ms.size() > kOffsetWindow) c.offsets_ms.pop_front();
+    c.status.clock_offset_ms = *std::min_element(c.offsets_ms.begin(), c.offsets_ms.end());
+    c.backoff_s = options_.first_backoff_s;  // a working stream resets the backoff
+  }
   // The pose first: the trackers anchor the frame with the head pose at its instant, which is this one.
-  publish("headset", std::move(pose));
+  publish("headset", std::make_shared<sensors::Frame>(
+                         sensors::PoseRecord{header, "anchor", "holo", world_from_rig.value_or(geometry::Rigid3()), pose_status, 0}));
   publish("tof", std::make_shared<sensors::Frame>(tofFrameOf(std::move(frame), map, header)));
-  const double offset_ms = static_cast<double>(now() - header.host_time_ns) * 1e-6;
-  std::lock_guard lock(mutex_);
-  ++c.status.frames;
-  c.status.status = "ok";
-  c.status.reason.clear();
-  if (pose_status != "ok") ++c.status.not_located;
-  c.status.last_packet_ns = now();
-  c.offsets_ms.push_back(offset_ms);
-  if (c.offsets_ms.size() > kOffsetWindow) c.offsets_ms.pop_front();
-  c.status.clock_offset_ms = *std::min_element(c.offsets_ms.begin(), c.offsets_ms.end());
-  c.backoff_s = options_.first_backoff_s;  // a working stream resets the backoff
 }
 
 void Hl2ssSource::receive(Channel& c, std::stop_token stop) {

@@ -30,6 +30,20 @@ struct Hl2ssSourceOptions {
   std::function<std::int64_t()> clock_ns;
 };
 
+// "hl2ss:HOST[:PORT_BASE]" (the sources' command-line spelling); throws InvalidInput naming what is wrong.
+bool isHl2ssSpec(const std::string& spec);
+Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec);
+
+// What the headset says of itself before any frame: the AHAT's calibration and the clock's offset.
+struct Hl2ssDeviceInfo {
+  std::uint64_t utc_offset_ticks = 0;
+  AhatCalibration ahat;
+  geometry::Rigid3 holo_from_tof;  // the AHAT extrinsics' inverse, mm
+};
+// Asks the headset (the remote configuration, then the AHAT calibration); throws net::NetworkError when it does
+// not answer in time, InvalidInput when the calibration is malformed.
+Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options);
+
 // One hl2ss stream as the workstation sees it.
 struct Hl2ssStreamStatus {
   std::string name;          // "ahat"
@@ -58,7 +72,6 @@ class Hl2ssSource final : public sensors::Source {
 
  private:
   struct Channel;
-  std::uint16_t portOf(Port port) const;
   std::int64_t now() const;
   void configure();
   void open(Channel& channel);
