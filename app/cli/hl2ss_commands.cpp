@@ -44,11 +44,14 @@ int runEmulate(const EmulateOptions& o) {
     throw InvalidInput(o.scenario + ": tof: the emulator serves a HoloLens 2's AHAT; the scenario's ToF is " +
                        (scenario.tof.enabled ? "a " + scenario.tof.sensor : std::string("off")) + " (set \"sensor\": \"hololens2\")");
   sim::SimSource source(scenario, {/*realtime=*/true, scenario.duration_s});
-  hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utcOffsetNow()});
+  const std::uint64_t utc_offset = utcOffsetNow();
+  hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
   emulator.addAhat(hl2ss::ahatCalibrationOf(*source.tofUnprojection(), source.calibration().holo_from_tof.inverse()));
+  emulator.addVoice();
   emulator.start();
   std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": AHAT on port "
             << emulator.port(hl2ss::Port::ahat) << ", remote configuration on " << emulator.port(hl2ss::Port::remote_configuration)
+            << ", voice input on " << emulator.port(hl2ss::Port::voice_input)
             << "; " << scenario.duration_s << " s (Ctrl-C ends it)" << std::endl;
   std::unique_ptr<SimRecorder> recorder;
   if (!o.out.empty()) recorder = std::make_unique<SimRecorder>(source, scenario, o.scenario, o.out, "hipnav-cli hl2ss-emulate");
@@ -56,7 +59,7 @@ int runEmulate(const EmulateOptions& o) {
   std::signal(SIGINT, [](int) { interrupted = true; });
   auto queue = source.subscribeAll(64, sensors::Overflow::block);
   source.start();
-  std::uint64_t sent = 0;
+  std::uint64_t sent = 0, said = 0;
   while (!interrupted) {
     auto item = queue->pop(std::chrono::milliseconds(200));
     if (!item) {
@@ -68,6 +71,13 @@ int runEmulate(const EmulateOptions& o) {
       emulator.sendAhat(hl2ss::ahatFrameOf(*tof), static_cast<std::uint64_t>(tof->header.device_time_ns / 100),
                         source.headsetPoseAt(t, tof->header.sequence).dst_from_src);
       ++sent;
+    } else if (const auto* event = std::get_if<sensors::EventRecord>(item->frame.get()); event && event->type == "command") {
+      // The operator's spoken command, heard when the simulator says it.
+      const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
+      if (j.is_object() && j.contains("command") && j["command"].is_string()) {
+        emulator.say(j["command"].get<std::string>(), utc_offset + static_cast<std::uint64_t>(event->header.device_time_ns / 100));
+        ++said;
+      }
     }
     if (recorder) recorder->append(*item);
   }
@@ -76,7 +86,7 @@ int runEmulate(const EmulateOptions& o) {
   emulator.stop();
   if (recorder) recorder->close();
   if (source.state() == sensors::SourceState::failed) throw Error("simulator failed: " + source.failureMessage());
-  std::cout << "hl2ss-emulate: " << sent << " AHAT frames served" << (recorder ? "; " + recorder->summary() + " recorded into " + o.out : "") << '\n';
+  std::cout << "hl2ss-emulate: " << sent << " AHAT frames served, " << said << " phrases said" << (recorder ? "; " + recorder->summary() + " recorded into " + o.out : "") << '\n';
   return kExitOk;
 }
 
@@ -115,10 +125,13 @@ int runCapture(const CaptureOptions& o) {
   std::signal(SIGINT, SIG_DFL);
   source.stop();
   writer.close();
-  const auto s = source.statuses().at(0);
+  const auto statuses = source.statuses();
+  const auto& s = statuses.at(0);
   std::cout << "rec capture: " << frames << " frames from " << o.source << " into " << o.out << " (AHAT " << s.frames << " frames, "
             << s.connections << " connection" << (s.connections == 1 ? "" : "s") << ", " << s.not_located << " not located, "
-            << s.bad_packets << " bad packets; status " << s.status << ")\n";
+            << s.bad_packets << " bad packets; status " << s.status << ")";
+  if (statuses.size() > 1) std::cout << "; voice commands heard: " << statuses[1].frames << " (" << statuses[1].status << ")";
+  std::cout << '\n';
   return kExitOk;
 }
 

@@ -298,6 +298,9 @@ int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
     ended = o.exit_at_end && session.finished() && newest_frame_age_ms > target.max_pose_age_ms + toMilliseconds(period);
     if (Clock::now() > next + 10 * period) next = Clock::now();  // far behind (a stalled machine): do not catch up in a burst
   }
+  // A live device's connections as they ended (a headset: its stream's state and clock offset).
+  for (const sensors::DeviceStatus& d : session.snapshot().devices)
+    std::cout << "serve: " << d.name << ": " << d.status << (d.reason.empty() ? "" : " (" + d.reason + ")") << '\n';
   session.stop();
   server.stop();
   printServeSummary(published, server.stats());

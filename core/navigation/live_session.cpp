@@ -128,6 +128,7 @@ SessionSnapshot LiveSession::snapshot() {
   }
   s.source_state = source_->state();
   s.source_failure = source_->failureMessage();
+  s.devices = source_->deviceStatuses();
   s.dropped = queue_->dropped();
   return s;
 }

@@ -67,6 +67,7 @@ struct SessionSnapshot {
   std::vector<StreamRate> rates;
   sensors::SourceState source_state = sensors::SourceState::stopped;
   std::string source_failure;
+  std::vector<sensors::DeviceStatus> devices;  // a live device's connections (judged when the snapshot is read)
   double newest_frame_age_ms = 0;          // wall time since the newest frame arrived
   std::uint64_t frames = 0, dropped = 0;  // processed; dropped by the queue because the navigator was behind
   sensors::FramePtr latest_depth;          // the depth camera's newest frame (its cam frame), for display

@@ -33,6 +33,13 @@ struct StreamFrame {
 };
 using FrameQueue = LatestQueue<StreamFrame>;
 
+// A device connection's own state (a live headset's stream: connected, lost, ...), beside the frames it gives.
+struct DeviceStatus {
+  std::string name;    // e.g. "hl2ss ahat"
+  std::string status;  // ok, connecting, lost, bad_calibration, ...
+  std::string reason;  // why not ok, or what is worth knowing (the clock offset)
+};
+
 struct StreamStatistics {
   std::uint64_t published = 0;
   std::uint64_t dropped = 0;  // summed over the stream's subscribers
@@ -59,6 +66,8 @@ class Source {
   SourceState state() const { return state_.load(); }
   std::string failureMessage() const;
   StreamStatistics statistics(const std::string& stream) const;
+  // The device's connections as of now (thread-safe); none for simulated and replayed sources.
+  virtual std::vector<DeviceStatus> deviceStatuses() const { return {}; }
 
  protected:
   Source() = default;

@@ -62,13 +62,15 @@ TEST(Hl2ssCli, ACaptureOfTheEmulatorTracksAsItsSimulatorRecordingAndReplaysDeter
   TempDir dir;
   const std::string base = std::to_string(portBase());
   Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-ahat.json").string() +
-                   " --port-base " + base + " --duration 6 --out " + (dir / "sim").string());
+                   " --port-base " + base + " --duration 7 --out " + (dir / "sim").string());
   const auto banner = emulator.line();
   ASSERT_TRUE(banner) << emulator.rest();
   EXPECT_THAT(*banner, HasSubstr("AHAT on port " + std::to_string(portBase() + 4)));
-  const CliRun capture = cli("rec capture --source hl2ss:127.0.0.1:" + base + " --duration 3 --out " + (dir / "live").string());
+  // The capture spans the operator's "spin" at 4.5 s (and his "pivot" at 0.5 s if it starts that early).
+  const CliRun capture = cli("rec capture --source hl2ss:127.0.0.1:" + base + " --duration 5 --out " + (dir / "live").string());
   ASSERT_EQ(capture.exit_code, 0) << capture.output;
   EXPECT_THAT(capture.output, HasSubstr("1 connection, 0 not located, 0 bad packets; status ok"));
+  EXPECT_THAT(capture.output, ::testing::ContainsRegex("voice commands heard: [12] \\(ok\\)"));
   EXPECT_EQ(emulator.wait(), 0) << emulator.rest();
 
   for (const char* rec : {"sim", "live"}) {
@@ -84,7 +86,7 @@ TEST(Hl2ssCli, ACaptureOfTheEmulatorTracksAsItsSimulatorRecordingAndReplaysDeter
     ++compared;
     ok += pose["status"] == "ok";
   }
-  EXPECT_GT(compared, 200) << "3 s of two targets at 45 Hz";
+  EXPECT_GT(compared, 300) << "5 s of two targets at 45 Hz";
   EXPECT_GT(ok, compared / 2);
 
   // The capture carries the device's calibration and replays as any recording, the same every time.
@@ -114,6 +116,7 @@ TEST(Hl2ssCli, ServeTakesTheHeadsetAsItsLiveSource) {
   const CliRun serve = cli("serve --source hl2ss:127.0.0.1:" + base + " --port 0 --duration 3 --out " + (dir / "updates.jsonl").string());
   ASSERT_EQ(serve.exit_code, 0) << serve.output;
   EXPECT_THAT(serve.output, HasSubstr("serve: HoloLens 2: hl2ss:127.0.0.1:" + base));
+  EXPECT_THAT(serve.output, HasSubstr("serve: hl2ss ahat: ok (clock offset "));
   std::ifstream in(dir / "updates.jsonl");
   int updates = 0;
   for (std::string line; std::getline(in, line); ++updates) EXPECT_EQ(line.find("\"green\""), std::string::npos) << line;

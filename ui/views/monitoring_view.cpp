@@ -477,8 +477,11 @@ void MonitoringView::showSnapshot(const navigation::SessionSnapshot& s, bool pan
   }
   latency_chart_->append(latency_series_, t, s.update.processing_ms);
   double fit = NAN;
-  // The trackers, then the drill's calibration (the operator's pivot, spin and calibrated, or the file's).
-  std::vector<navigation::SourceStatus> rows = s.update.sources;
+  // A live device's connections, the trackers, then the drill's calibration (the operator's pivot, spin and
+  // calibrated, or the file's).
+  std::vector<navigation::SourceStatus> rows;
+  for (const sensors::DeviceStatus& d : s.devices) rows.push_back({d.name, d.status, d.reason});
+  rows.insert(rows.end(), s.update.sources.begin(), s.update.sources.end());
   rows.push_back({"drill calibration", s.update.drill_calibrated ? "ok" : "not calibrated", s.update.drill_calibration});
   sources_->setRowCount(static_cast<int>(rows.size()));
   int row = 0;

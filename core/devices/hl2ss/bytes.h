@@ -25,6 +25,12 @@ class ByteReader {
     std::memcpy(&v, &bits, sizeof v);
     return v;
   }
+  double f64(const char* field) {
+    const std::uint64_t bits = u64(field);
+    double v;
+    std::memcpy(&v, &bits, sizeof v);
+    return v;
+  }
   std::span<const std::uint8_t> bytes(std::size_t n, const char* field) { return take(n, field); }
   std::vector<float> f32s(std::size_t n, const char* field) {
     take(4 * n, field);  // checks the length first
@@ -65,6 +71,11 @@ class ByteWriter {
     std::uint32_t bits;
     std::memcpy(&bits, &v, sizeof bits);
     u32(bits);
+  }
+  void f64(double v) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    u64(bits);
   }
   void bytes(std::span<const std::uint8_t> b) { out_.insert(out_.end(), b.begin(), b.end()); }
   void f32s(std::span<const float> v) {

@@ -75,8 +75,11 @@ void Emulator::addVlc(Port camera, const VlcCalibration& calibration) {
   streams_[camera] = std::move(s);
 }
 
+void Emulator::addVoice() { voice_ = true; }
+
 std::uint16_t Emulator::port(Port stream_port) const {
   if (stream_port == Port::remote_configuration) return rc_listener_ ? rc_listener_->port() : 0;
+  if (stream_port == Port::voice_input) return voice_listener_ ? voice_listener_->port() : 0;
   return stream(stream_port).listener ? stream(stream_port).listener->port() : 0;
 }
 
@@ -91,6 +94,7 @@ void Emulator::start() {
   const auto portOf = [&](Port p) -> std::uint16_t { return options_.port_base == 0 ? 0 : portNumber(p, options_.port_base); };
   for (auto& [port, s] : streams_) s->listener = std::make_unique<net::TcpListener>(options_.bind_address, portOf(port));
   rc_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::remote_configuration));
+  if (voice_) voice_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::voice_input));
   started_ = true;
   for (auto& [port, s] : streams_) threads_.emplace_back([this, st = s.get()](std::stop_token stop) { acceptLoop(*st, stop); });
   threads_.emplace_back([this](std::stop_token stop) {
@@ -101,6 +105,15 @@ void Emulator::start() {
           serveRemoteConfiguration(std::move(*conn), s);
         });
   });
+  if (voice_)
+    threads_.emplace_back([this](std::stop_token stop) {
+      std::vector<std::jthread> sessions;
+      while (!stop.stop_requested())
+        if (auto c = voice_listener_->accept(kPollS))
+          sessions.emplace_back([this, conn = std::make_shared<net::TcpStream>(std::move(*c))](std::stop_token s) {
+            serveVoice(std::move(*conn), s);
+          });
+    });
 }
 
 void Emulator::stop() {
@@ -208,6 +221,60 @@ void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_tok
       return;  // the client went
     }
   }
+}
+
+// Registration, then polls until 0x00 or the client goes (srv/ipc_vi.cpp Dispatch).
+void Emulator::serveVoice(net::TcpStream connection, std::stop_token stop) {
+  auto client = std::make_shared<VoiceClient>();
+  try {
+    std::vector<std::uint8_t> request;
+    for (std::size_t need = 0; (need = voiceRegistrationSize(request)) == 0 || request.size() < need;) {
+      const auto more = connection.receiveExactly(need == 0 ? 1 : need - request.size(), kSendTimeoutS);
+      request.insert(request.end(), more.begin(), more.end());
+    }
+    client->phrases = decodeVoiceRegistration(request);
+    if (client->phrases.empty()) return;  // the server refuses an empty list
+    {
+      std::lock_guard lock(mutex_);
+      voice_clients_.push_back(client);
+    }
+    changed_.notify_all();
+    std::uint8_t command = 0;
+    while (!stop.stop_requested()) {
+      if (connection.receiveSome(std::span(&command, 1), kPollS) == 0) continue;
+      if (command == kVoiceStop) break;
+      std::vector<VoiceResult> results;
+      {
+        std::lock_guard lock(mutex_);
+        results.swap(client->pending);
+      }
+      connection.sendAll(encodeVoiceResults(results), kSendTimeoutS);
+    }
+  } catch (const std::exception& e) {
+    log::info(std::string("hl2ss emulator: voice client gone: ") + e.what());
+  }
+  std::lock_guard lock(mutex_);
+  std::erase(voice_clients_, client);
+}
+
+void Emulator::say(const std::string& phrase, std::uint64_t start_ticks) {
+  std::lock_guard lock(mutex_);
+  for (auto& c : voice_clients_) {
+    const auto it = std::find(c->phrases.begin(), c->phrases.end(), phrase);
+    if (it == c->phrases.end()) continue;
+    // High confidence, half a second long (a short command word).
+    c->pending.push_back({static_cast<std::uint32_t>(it - c->phrases.begin()), 0, 5'000'000, start_ticks, 0.9});
+  }
+}
+
+std::size_t Emulator::voiceClients() const {
+  std::lock_guard lock(mutex_);
+  return voice_clients_.size();
+}
+
+bool Emulator::waitForVoiceClients(std::size_t n, double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return voice_clients_.size() >= n; });
 }
 
 void Emulator::sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {

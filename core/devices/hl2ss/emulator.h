@@ -19,6 +19,7 @@
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
 #include "devices/hl2ss/vlc.h"
+#include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
 
 namespace hipnav::devices::hl2ss {
@@ -50,6 +51,8 @@ class Emulator {
   // Before start(): the sensors served, with what their calibration request answers.
   void addAhat(const AhatCalibration& calibration);
   void addVlc(Port camera, const VlcCalibration& calibration);
+  // Voice input (port 3815): say() recognises a phrase for every client that registered it.
+  void addVoice();
   // Listens on every added stream's port and the remote configuration's; throws net::NetworkError.
   void start();
   void stop();
@@ -59,6 +62,12 @@ class Emulator {
   // an unlocated frame). A client whose socket does not take the frame within 2 s is dropped.
   void sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
   void sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
+
+  // A phrase heard at `start_ticks` (UTC FILETIME, 100 ns), answered at each voice client's next poll with its
+  // index in that client's list; ignored by clients that did not register it.
+  void say(const std::string& phrase, std::uint64_t start_ticks);
+  std::size_t voiceClients() const;
+  bool waitForVoiceClients(std::size_t n, double timeout_s) const;
 
   // Closes every client connection of a stream (a dropped stream; the client reconnects).
   void disconnectClients(Port stream);
@@ -75,6 +84,7 @@ class Emulator {
   void acceptLoop(Stream& stream, std::stop_token stop);
   void serveConnection(Stream& stream, net::TcpStream connection);
   void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
+  void serveVoice(net::TcpStream connection, std::stop_token stop);
   void send(Port stream, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose);
   Stream& stream(Port port) const;
   static void dropClosed(Stream& stream);  // under mutex_
@@ -82,6 +92,13 @@ class Emulator {
   EmulatorOptions options_;
   std::map<Port, std::unique_ptr<Stream>> streams_;
   std::unique_ptr<net::TcpListener> rc_listener_;
+  std::unique_ptr<net::TcpListener> voice_listener_;
+  bool voice_ = false;
+  struct VoiceClient {
+    std::vector<std::string> phrases;
+    std::vector<VoiceResult> pending;
+  };
+  std::vector<std::shared_ptr<VoiceClient>> voice_clients_;  // under mutex_
   std::vector<std::jthread> threads_;
   mutable std::mutex mutex_;
   mutable std::condition_variable changed_;

@@ -7,6 +7,10 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <iomanip>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "base/tcp.h"
 #include "devices/hl2ss/bytes.h"
@@ -86,12 +90,19 @@ Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(option
   ahat_->request = encodeRequest(AhatRequest{});  // data with pose, every frame, raw
   ahat_->status = {"ahat", "connecting", "", 0, 0, 0, 0, std::nullopt, std::nullopt};
   ahat_->backoff_s = options_.first_backoff_s;
+  voice_ = std::make_unique<Channel>();
+  voice_->name = "voice";
+  voice_->port = Port::voice_input;
+  voice_->status = {"voice", options_.voice ? "connecting" : "off", "", 0, 0, 0, 0, std::nullopt, std::nullopt};
+  voice_->backoff_s = options_.first_backoff_s;
 }
 
 Hl2ssSource::~Hl2ssSource() { stopAndJoin(); }
 
 std::vector<sensors::StreamInfo> Hl2ssSource::streams() const {
-  return {{"tof", sensors::StreamKind::tof, 45.0}, {"headset", sensors::StreamKind::pose, 45.0}};
+  std::vector<sensors::StreamInfo> streams = {{"tof", sensors::StreamKind::tof, 45.0}, {"headset", sensors::StreamKind::pose, 45.0}};
+  if (options_.voice) streams.push_back({"voice", sensors::StreamKind::event, 0.0});
+  return streams;
 }
 
 std::int64_t Hl2ssSource::now() const { return options_.clock_ns(); }
@@ -104,7 +115,22 @@ std::vector<Hl2ssStreamStatus> Hl2ssSource::statuses() const {
     s.status = "lost";
     s.reason = "no frame for " + std::to_string((now() - *s.last_packet_ns) / 1'000'000) + " ms";
   }
-  return {s};
+  if (!options_.voice) return {s};
+  return {s, voice_->status};
+}
+
+std::vector<sensors::DeviceStatus> Hl2ssSource::deviceStatuses() const {
+  std::vector<sensors::DeviceStatus> out;
+  for (const Hl2ssStreamStatus& s : statuses()) {
+    std::string reason = s.reason;
+    if (s.status == "ok" && s.clock_offset_ms) {
+      std::ostringstream os;
+      os << std::fixed << std::setprecision(1) << "clock offset " << *s.clock_offset_ms << " ms";
+      reason = os.str();
+    }
+    out.push_back({"hl2ss " + s.name, s.status, reason});
+  }
+  return out;
 }
 
 std::optional<geometry::Rigid3> Hl2ssSource::holoFromTof() const {
@@ -218,7 +244,77 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
   }
 }
 
+// The voice channel, on its own thread: register the phrases, then poll until stopped; reconnect as the AHAT does.
+void Hl2ssSource::runVoice(std::stop_token stop) {
+  while (!stop.stop_requested()) {
+    try {
+      net::TcpStream connection = net::TcpStream::connect(options_.host, portOf(options_, Port::voice_input), options_.connect_timeout_s);
+      connection.sendAll(encodeVoiceRegistration(workflowPhrases()), options_.connect_timeout_s);
+      {
+        std::lock_guard lock(mutex_);
+        ++voice_->status.connections;
+        voice_->status.status = "ok";
+        voice_->status.reason = "listening for " + std::to_string(workflowPhrases().size()) + " phrases";
+      }
+      pollVoice(connection, stop);  // until stopped
+      connection.sendAll(std::vector<std::uint8_t>{kVoiceStop}, options_.connect_timeout_s);
+      return;
+    } catch (const InvalidInput& e) {
+      setStatus(*voice_, "bad_packet", e.what());
+    } catch (const net::NetworkError& e) {
+      setStatus(*voice_, "lost", e.what());
+    }
+    waitBackoff(*voice_, stop);
+  }
+}
+
+void Hl2ssSource::pollVoice(net::TcpStream& connection, std::stop_token stop) {
+  std::mutex m;
+  std::condition_variable_any cv;
+  while (!stop.stop_requested()) {
+    {
+      std::unique_lock lock(m);
+      cv.wait_for(lock, stop, std::chrono::duration<double>(options_.voice_poll_s), [] { return false; });
+    }
+    if (stop.stop_requested()) return;
+    connection.sendAll(std::vector<std::uint8_t>{kVoicePoll}, kCalibrationTimeoutS);
+    const std::uint32_t count = ByteReader(connection.receiveExactly(4, kCalibrationTimeoutS), "hl2ss voice poll").u32("count");
+    if (count > kMaxVoiceResults) throw InvalidInput("hl2ss voice poll: " + std::to_string(count) + " results at once (at most 4096)");
+    const std::vector<std::uint8_t> bytes = connection.receiveExactly(count * kVoiceResultBytes, kCalibrationTimeoutS);
+    for (std::uint32_t i = 0; i < count; ++i)
+      publishVoice(decodeVoiceResult(std::span(bytes).subspan(i * kVoiceResultBytes, kVoiceResultBytes)));
+    voice_->backoff_s = options_.first_backoff_s;
+  }
+}
+
+void Hl2ssSource::publishVoice(const VoiceResult& result) {
+  const std::vector<std::string>& phrases = workflowPhrases();
+  std::uint64_t offset = 0;
+  std::int64_t steady_minus_unix = 0;
+  {
+    std::lock_guard lock(mutex_);
+    if (result.index >= phrases.size()) {
+      ++voice_->status.bad_packets;
+      voice_->status.reason = "a result for phrase " + std::to_string(result.index) + " of " + std::to_string(phrases.size());
+      return;
+    }
+    if (result.confidence > options_.max_voice_confidence) return;  // not sure enough to act on
+    ++voice_->status.frames;
+    voice_->status.last_packet_ns = now();
+    offset = utc_offset_ticks_.value_or(0);
+    steady_minus_unix = steady_minus_unix_ns_;
+  }
+  // Its start is UTC (FILETIME): on the device's clock, that less the offset; on the host's, Unix time moved.
+  const std::int64_t qpc_ticks = result.start_ticks >= offset ? static_cast<std::int64_t>(result.start_ticks - offset) : 0;
+  const sensors::FrameHeader header{voice_->sequence++, qpc_ticks * 100, unixNanosecondsOfTicks(static_cast<std::uint64_t>(qpc_ticks), offset) + steady_minus_unix};
+  const nlohmann::json event = {{"command", phrases[result.index]}, {"source", "voice"}, {"confidence", result.confidence}};
+  publish("voice", std::make_shared<sensors::Frame>(sensors::EventRecord{header, "command", event.dump()}));
+}
+
 void Hl2ssSource::run(std::stop_token stop) {
+  std::jthread voice;
+  if (options_.voice) voice = std::jthread([this](std::stop_token s) { runVoice(s); });
+  const std::stop_callback stop_voice(stop, [&voice] { voice.request_stop(); });
   bool configured = false;
   while (!stop.stop_requested()) {
     try {

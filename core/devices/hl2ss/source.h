@@ -1,6 +1,6 @@
 // A HoloLens 2 running hl2ss as a Source: the AHAT depth and active brightness as our ToF frames ("tof"), each
 // frame's rig-to-world pose as the headset's pose ("headset", anchor_from_holo: hl2ss's world is our anchor, its rig
-// our holo frame), with the device's calibration and clock. Every stream reconnects by itself with backoff; one
+// our holo frame), with the device's calibration and clock, and the wearer's spoken commands ("voice"). Every stream reconnects by itself with backoff; one
 // silent for stall_s is `lost` at once (statuses() judges the age when asked, on the options' clock) and reopened.
 #pragma once
 
@@ -13,7 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
 #include "sensors/source.h"
 
@@ -26,6 +28,12 @@ struct Hl2ssSourceOptions {
   double stall_s = 0.2;                 // a stream without a packet this long is lost
   double connect_timeout_s = 1.0;
   double first_backoff_s = 0.1, max_backoff_s = 2.0;  // between reconnection attempts, doubling
+  // Voice input (port 3815): the workflow's phrases registered, what is recognised published on "voice" as the
+  // command events the window and the recordings take; results less sure than max_voice_confidence (0 high, 1
+  // medium, 2 low) are dropped.
+  bool voice = true;
+  double voice_poll_s = 0.1;
+  std::uint32_t max_voice_confidence = 1;
   // The workstation's steady clock (ns) that stamps arrivals and judges stalls; tests step their own.
   std::function<std::int64_t()> clock_ns;
 };
@@ -63,6 +71,7 @@ class Hl2ssSource final : public sensors::Source {
 
   std::vector<sensors::StreamInfo> streams() const override;
   std::vector<Hl2ssStreamStatus> statuses() const;
+  std::vector<sensors::DeviceStatus> deviceStatuses() const override;
   // From the device once its calibration came: holo_from_tof (the AHAT extrinsics' inverse) and the map.
   std::optional<geometry::Rigid3> holoFromTof() const;
   std::optional<std::uint64_t> utcOffsetTicks() const;
@@ -79,9 +88,12 @@ class Hl2ssSource final : public sensors::Source {
   void handleAhat(Channel& channel, const StreamPacket& packet);
   void setStatus(Channel& channel, const std::string& status, const std::string& reason);
   void waitBackoff(Channel& channel, std::stop_token stop);
+  void runVoice(std::stop_token stop);
+  void pollVoice(net::TcpStream& connection, std::stop_token stop);
+  void publishVoice(const VoiceResult& result);
 
   Hl2ssSourceOptions options_;
-  std::unique_ptr<Channel> ahat_;
+  std::unique_ptr<Channel> ahat_, voice_;
   mutable std::mutex mutex_;  // statuses, calibration
   std::optional<std::uint64_t> utc_offset_ticks_;
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;

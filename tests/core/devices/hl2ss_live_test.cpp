@@ -10,6 +10,8 @@
 #include <map>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "devices/hl2ss/emulator.h"
 #include "devices/hl2ss/source.h"
 #include "model/ir_target.h"
@@ -35,14 +37,20 @@ struct Rig {
   std::unique_ptr<Emulator> emulator;
   std::unique_ptr<Hl2ssSource> source;
 
-  explicit Rig(bool stepped_clock = false) {
+  explicit Rig(bool stepped_clock = false, bool voice = false) {
     emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
     const sensors::TofFrame first = room.renderTof(0);
     emulator->addAhat(ahatCalibrationOf(*first.unprojection, room.publishedCalibration().holo_from_tof.inverse()));
+    if (voice) emulator->addVoice();
     emulator->start();
     Hl2ssSourceOptions o;
     o.ports = {{Port::ahat, emulator->port(Port::ahat)}, {Port::remote_configuration, emulator->port(Port::remote_configuration)}};
-    if (stepped_clock) o.clock_ns = [this] { return clock_ns.load(); };
+    o.voice = voice;
+    if (voice) o.ports[Port::voice_input] = emulator->port(Port::voice_input);
+    if (stepped_clock) {
+      o.clock_ns = [this] { return clock_ns.load(); };
+      o.first_backoff_s = 30;  // a lost stream stays lost while the test looks (stop() ends the wait)
+    }
     source = std::make_unique<Hl2ssSource>(o);
   }
   // Frame k of the simulator's AHAT, sent with the headset's pose at its instant.
@@ -154,6 +162,11 @@ TEST(Hl2ssLive, AStalledStreamIsLostWhenTwoHundredMillisecondsHavePassed) {
   const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
   EXPECT_EQ(s.status, "lost");
   EXPECT_THAT(s.reason, HasSubstr("no frame for 201 ms"));
+  // As the window's Sources table shows it.
+  const std::vector<sensors::DeviceStatus> shown = rig.source->deviceStatuses();
+  ASSERT_EQ(shown.size(), 1u);  // voice off here
+  EXPECT_EQ(shown[0].name, "hl2ss ahat");
+  EXPECT_EQ(shown[0].status, "lost");
 }
 
 // The emulator drops the connection: the source reconnects by itself and the next frames flow again.
@@ -183,6 +196,26 @@ TEST(Hl2ssLive, TruncatedAndCorruptedPacketsEndTheConnectionAndTheStreamComesBac
     EXPECT_GT(after.header.device_time_ns / 100, rig.room.renderTof(1).header.device_time_ns / 100);
     EXPECT_GE(ahatStatus(rig.source->statuses()).connections, 2u);
   }
+}
+
+// The wearer says a workflow phrase: it comes out on "voice" as the command event the window and recordings take,
+// stamped with its start on the device's clock; a phrase the workstation did not register is not heard.
+TEST(Hl2ssLive, ASpokenWorkflowPhraseBecomesACommandEvent) {
+  Rig rig(/*stepped_clock=*/false, /*voice=*/true);
+  auto voice = rig.start("voice");
+  ASSERT_TRUE(rig.emulator->waitForVoiceClients(1, 10.0)) << rig.source->statuses().at(1).reason;
+  const std::uint64_t at_12_s = kUtcOffsetTicks + 120'000'000;  // 12 s on the device's clock, in UTC
+  rig.emulator->say("hello", at_12_s);
+  rig.emulator->say("touch", at_12_s);
+  const auto got = voice->pop(kWait);
+  ASSERT_TRUE(got) << rig.source->statuses().at(1).status << ": " << rig.source->statuses().at(1).reason;
+  const auto& event = std::get<sensors::EventRecord>(*got->frame);
+  EXPECT_EQ(event.type, "command");
+  EXPECT_EQ(nlohmann::json::parse(event.json)["command"], "touch");
+  EXPECT_EQ(nlohmann::json::parse(event.json)["source"], "voice");
+  EXPECT_EQ(event.header.device_time_ns, 12'000'000'000);
+  EXPECT_EQ(rig.source->statuses().at(1).name, "voice");
+  EXPECT_EQ(rig.source->statuses().at(1).frames, 1u);
 }
 
 // NaN and all-zero poses: the frame comes, its pose record is not ok (the trackers then hold the frame unanchored).
