@@ -97,23 +97,17 @@ void Emulator::start() {
   if (voice_) voice_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::voice_input));
   started_ = true;
   for (auto& [port, s] : streams_) threads_.emplace_back([this, st = s.get()](std::stop_token stop) { acceptLoop(*st, stop); });
-  threads_.emplace_back([this](std::stop_token stop) {
-    std::vector<std::jthread> sessions;
-    while (!stop.stop_requested())
-      if (auto c = rc_listener_->accept(kPollS))
-        sessions.emplace_back([this, conn = std::make_shared<net::TcpStream>(std::move(*c))](std::stop_token s) {
-          serveRemoteConfiguration(std::move(*conn), s);
-        });
-  });
-  if (voice_)
-    threads_.emplace_back([this](std::stop_token stop) {
-      std::vector<std::jthread> sessions;
-      while (!stop.stop_requested())
-        if (auto c = voice_listener_->accept(kPollS))
-          sessions.emplace_back([this, conn = std::make_shared<net::TcpStream>(std::move(*c))](std::stop_token s) {
-            serveVoice(std::move(*conn), s);
-          });
-    });
+  threads_.emplace_back([this](std::stop_token stop) { acceptSessions(*rc_listener_, &Emulator::serveRemoteConfiguration, stop); });
+  if (voice_) threads_.emplace_back([this](std::stop_token stop) { acceptSessions(*voice_listener_, &Emulator::serveVoice, stop); });
+}
+
+void Emulator::acceptSessions(net::TcpListener& listener, void (Emulator::*serve)(net::TcpStream, std::stop_token), std::stop_token stop) {
+  std::vector<std::jthread> sessions;  // joined (each told to stop) when this loop ends
+  while (!stop.stop_requested())
+    if (auto c = listener.accept(kPollS))
+      sessions.emplace_back([this, serve, conn = std::make_shared<net::TcpStream>(std::move(*c))](std::stop_token s) {
+        (this->*serve)(std::move(*conn), s);
+      });
 }
 
 void Emulator::stop() {

@@ -82,6 +82,8 @@ class Emulator {
   struct Client;
   struct Stream;
   void acceptLoop(Stream& stream, std::stop_token stop);
+  // A session channel (remote configuration, voice): each connection served on its own thread until stopped.
+  void acceptSessions(net::TcpListener& listener, void (Emulator::*serve)(net::TcpStream, std::stop_token), std::stop_token stop);
   void serveConnection(Stream& stream, net::TcpStream connection);
   void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
   void serveVoice(net::TcpStream connection, std::stop_token stop);

@@ -30,6 +30,14 @@ std::int64_t unixNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
+// Waits `seconds` or until stopped, whichever comes first.
+void pause(std::stop_token stop, double seconds) {
+  std::mutex m;
+  std::condition_variable_any cv;
+  std::unique_lock lock(m);
+  cv.wait_for(lock, stop, std::chrono::duration<double>(seconds), [] { return false; });
+}
+
 std::uint16_t portOf(const Hl2ssSourceOptions& o, Port port) {
   const auto it = o.ports.find(port);
   return it != o.ports.end() ? it->second : portNumber(port, o.port_base);
@@ -171,10 +179,7 @@ void Hl2ssSource::open(Channel& c) {
 }
 
 void Hl2ssSource::waitBackoff(Channel& c, std::stop_token stop) {
-  std::mutex m;
-  std::condition_variable_any cv;
-  std::unique_lock lock(m);
-  cv.wait_for(lock, stop, std::chrono::duration<double>(c.backoff_s), [] { return false; });
+  pause(stop, c.backoff_s);
   c.backoff_s = std::min(c.backoff_s * 2, options_.max_backoff_s);
 }
 
@@ -269,13 +274,8 @@ void Hl2ssSource::runVoice(std::stop_token stop) {
 }
 
 void Hl2ssSource::pollVoice(net::TcpStream& connection, std::stop_token stop) {
-  std::mutex m;
-  std::condition_variable_any cv;
   while (!stop.stop_requested()) {
-    {
-      std::unique_lock lock(m);
-      cv.wait_for(lock, stop, std::chrono::duration<double>(options_.voice_poll_s), [] { return false; });
-    }
+    pause(stop, options_.voice_poll_s);
     if (stop.stop_requested()) return;
     connection.sendAll(std::vector<std::uint8_t>{kVoicePoll}, kCalibrationTimeoutS);
     const std::uint32_t count = ByteReader(connection.receiveExactly(4, kCalibrationTimeoutS), "hl2ss voice poll").u32("count");
