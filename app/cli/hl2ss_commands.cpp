@@ -100,9 +100,8 @@ int runCapture(const CaptureOptions& o) {
   auto queue = source.subscribeAll(256, sensors::Overflow::drop_oldest);
   source.start();
   // The recording opens once the device has given its calibration and clock: the metadata carries them.
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (!source.holoFromTof() && std::chrono::steady_clock::now() < give_up && !interrupted)
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // A stream opens only once the calibration is in.
+  source.waitForStatuses([](const auto& all) { return all.at(0).connections > 0; }, 10.0);
   if (!source.holoFromTof()) {
     const auto s = source.statuses().at(0);
     std::cerr << "error: " << o.source << ": no calibration from the headset within 10 s (" << s.status << ": " << s.reason << ")\n";

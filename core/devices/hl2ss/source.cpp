@@ -77,6 +77,17 @@ Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options) {
   return info;
 }
 
+// Holds the status lock for a change and wakes waitForStatuses once it is made.
+struct Hl2ssSource::StatusChange {
+  explicit StatusChange(const Hl2ssSource& s) : source(s), lock(s.mutex_) {}
+  ~StatusChange() {
+    lock.unlock();
+    source.changed_.notify_all();
+  }
+  const Hl2ssSource& source;
+  std::unique_lock<std::mutex> lock;
+};
+
 struct Hl2ssSource::Channel {
   std::string name;
   Port port;
@@ -117,6 +128,15 @@ std::int64_t Hl2ssSource::now() const { return options_.clock_ns(); }
 
 std::vector<Hl2ssStreamStatus> Hl2ssSource::statuses() const {
   std::lock_guard lock(mutex_);
+  return statusesLocked();
+}
+
+bool Hl2ssSource::waitForStatuses(const std::function<bool(const std::vector<Hl2ssStreamStatus>&)>& done, double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return done(statusesLocked()); });
+}
+
+std::vector<Hl2ssStreamStatus> Hl2ssSource::statusesLocked() const {
   Hl2ssStreamStatus s = ahat_->status;
   // Judged now, not when the loop last looked: a stalled stream is lost the moment stall_s has passed.
   if (s.status == "ok" && s.last_packet_ns && now() - *s.last_packet_ns > static_cast<std::int64_t>(options_.stall_s * 1e9)) {
@@ -152,7 +172,7 @@ std::optional<std::uint64_t> Hl2ssSource::utcOffsetTicks() const {
 }
 
 void Hl2ssSource::setStatus(Channel& c, const std::string& status, const std::string& reason) {
-  std::lock_guard lock(mutex_);
+  const StatusChange change(*this);
   c.status.status = status;
   c.status.reason = reason;
 }
@@ -160,7 +180,7 @@ void Hl2ssSource::setStatus(Channel& c, const std::string& status, const std::st
 void Hl2ssSource::configure() {
   Hl2ssDeviceInfo info = fetchHl2ssDeviceInfo(options_);
   auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(info.ahat));
-  std::lock_guard lock(mutex_);
+  const StatusChange change(*this);
   utc_offset_ticks_ = info.utc_offset_ticks;
   ahat_map_ = std::move(map);
   holo_from_tof_ = info.holo_from_tof;
@@ -171,7 +191,7 @@ void Hl2ssSource::open(Channel& c) {
   c.connection = net::TcpStream::connect(options_.host, portOf(options_, c.port), options_.connect_timeout_s);
   c.connection.sendAll(c.request, options_.connect_timeout_s);
   c.assembler = std::make_unique<PacketAssembler>(true, "hl2ss " + c.name);
-  std::lock_guard lock(mutex_);
+  const StatusChange change(*this);
   ++c.status.connections;
   c.status.status = "connecting";
   c.status.reason = "connected, waiting for a frame";
@@ -206,7 +226,7 @@ void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
                                     unixNanosecondsOfTicks(packet.timestamp_ticks, offset) + steady_minus_unix};
   {
     // The status first: whoever has the frame sees the stream's state as of it.
-    std::lock_guard lock(mutex_);
+    const StatusChange change(*this);
     ++c.status.frames;
     c.status.status = "ok";
     c.status.reason.clear();
@@ -233,7 +253,7 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
         try {
           handleAhat(c, *packet);
         } catch (const InvalidInput& e) {
-          std::lock_guard lock(mutex_);
+          const StatusChange change(*this);
           ++c.status.bad_packets;
           c.status.reason = e.what();
         }
@@ -256,7 +276,7 @@ void Hl2ssSource::runVoice(std::stop_token stop) {
       net::TcpStream connection = net::TcpStream::connect(options_.host, portOf(options_, Port::voice_input), options_.connect_timeout_s);
       connection.sendAll(encodeVoiceRegistration(workflowPhrases()), options_.connect_timeout_s);
       {
-        std::lock_guard lock(mutex_);
+        const StatusChange change(*this);
         ++voice_->status.connections;
         voice_->status.status = "ok";
         voice_->status.reason = "listening for " + std::to_string(workflowPhrases().size()) + " phrases";
@@ -292,7 +312,7 @@ void Hl2ssSource::publishVoice(const VoiceResult& result) {
   std::uint64_t offset = 0;
   std::int64_t steady_minus_unix = 0;
   {
-    std::lock_guard lock(mutex_);
+    const StatusChange change(*this);
     if (result.index >= phrases.size()) {
       ++voice_->status.bad_packets;
       voice_->status.reason = "a result for phrase " + std::to_string(result.index) + " of " + std::to_string(phrases.size());

@@ -8,6 +8,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <condition_variable>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -71,6 +72,9 @@ class Hl2ssSource final : public sensors::Source {
 
   std::vector<sensors::StreamInfo> streams() const override;
   std::vector<Hl2ssStreamStatus> statuses() const;
+  // Blocks until `done` holds for the statuses (checked at every change of them) or timeout_s passes; false on
+  // timeout. For callers that wait on the device (the capture, tests), never on a pace.
+  bool waitForStatuses(const std::function<bool(const std::vector<Hl2ssStreamStatus>&)>& done, double timeout_s) const;
   std::vector<sensors::DeviceStatus> deviceStatuses() const override;
   // From the device once its calibration came: holo_from_tof (the AHAT extrinsics' inverse) and the map.
   std::optional<geometry::Rigid3> holoFromTof() const;
@@ -81,7 +85,9 @@ class Hl2ssSource final : public sensors::Source {
 
  private:
   struct Channel;
+  struct StatusChange;
   std::int64_t now() const;
+  std::vector<Hl2ssStreamStatus> statusesLocked() const;  // under mutex_
   void configure();
   void open(Channel& channel);
   void receive(Channel& channel, std::stop_token stop);
@@ -95,6 +101,7 @@ class Hl2ssSource final : public sensors::Source {
   Hl2ssSourceOptions options_;
   std::unique_ptr<Channel> ahat_, voice_;
   mutable std::mutex mutex_;  // statuses, calibration
+  mutable std::condition_variable changed_;  // notified when a status or the calibration changes
   std::optional<std::uint64_t> utc_offset_ticks_;
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;
   std::optional<geometry::Rigid3> holo_from_tof_;

@@ -8,7 +8,6 @@
 
 #include <atomic>
 #include <map>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -243,8 +242,7 @@ TEST(Hl2ssLive, AShortCalibrationIsNamed) {
   Rig rig;
   rig.emulator->setFault(Port::ahat, {.short_calibration = true});
   rig.source->start();
-  for (int i = 0; i < 1000 && ahatStatus(rig.source->statuses()).status == "connecting"; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));  // polls a condition, within 10 s
+  ASSERT_TRUE(rig.source->waitForStatuses([](const auto& all) { return all.at(0).status != "connecting"; }, 10.0));
   const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
   EXPECT_EQ(s.status, "lost");
   EXPECT_THAT(s.reason, HasSubstr("after 4194388 of 4194392 bytes"));
