@@ -35,50 +35,95 @@ std::uint64_t utcOffsetNow() {
   return static_cast<std::uint64_t>(unix_ns / 100) + kFiletimeOfUnixEpoch;
 }
 
+// What the scenario's headset has that a HoloLens 2 running hl2ss serves: its AHAT, its front VLC pair.
+struct EmulatedSensors {
+  bool ahat = false, vlc = false;
+};
+
+EmulatedSensors emulatedSensors(const sim::Scenario& scenario, const std::string& file) {
+  EmulatedSensors e{scenario.tof.enabled && scenario.tof.sensor == "hololens2", scenario.stereo.enabled && scenario.stereo.sensor == "hololens2"};
+  if (!e.ahat && !e.vlc)
+    throw InvalidInput(file + ": the emulator serves a HoloLens 2's AHAT (tof.sensor hololens2) or its front VLC pair (stereo.sensor "
+                       "hololens2); the scenario's ToF is " + (scenario.tof.enabled ? "a " + scenario.tof.sensor : std::string("off")) +
+                       ", its stereo pair " + (scenario.stereo.enabled ? "a " + scenario.stereo.sensor : std::string("off")));
+  return e;
+}
+
+void addSensors(hl2ss::Emulator& emulator, const sim::SimSource& source, const sim::Scenario& scenario, const EmulatedSensors& sensors) {
+  const auto& calibration = source.calibration();
+  if (sensors.ahat) emulator.addAhat(hl2ss::ahatCalibrationOf(*source.tofUnprojection(), calibration.holo_from_tof.inverse()));
+  if (sensors.vlc) {
+    const geometry::Rigid3 left_from_holo = calibration.holo_from_stereo_left.inverse();
+    // The simulator's right camera: the baseline along the left's +x.
+    const geometry::Rigid3 right_from_holo = geometry::Rigid3::translation({-scenario.stereo.baseline_mm, 0, 0}) * left_from_holo;
+    emulator.addVlc(hl2ss::Port::vlc_left_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), left_from_holo, hl2ss::Port::vlc_left_front));
+    emulator.addVlc(hl2ss::Port::vlc_right_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), right_from_holo, hl2ss::Port::vlc_right_front));
+  }
+  emulator.addVoice();
+}
+
+std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& sensors) {
+  std::ostringstream os;
+  if (sensors.ahat) os << "AHAT on port " << emulator.port(hl2ss::Port::ahat) << ", ";
+  if (sensors.vlc) os << "VLC left-front on " << emulator.port(hl2ss::Port::vlc_left_front) << " and right-front on "
+                      << emulator.port(hl2ss::Port::vlc_right_front) << ", ";
+  os << "remote configuration on " << emulator.port(hl2ss::Port::remote_configuration) << ", voice input on "
+     << emulator.port(hl2ss::Port::voice_input);
+  return os.str();
+}
+
+// Sends one simulator frame the headset would stream; the operator's spoken command is heard when the simulator
+// says it. Counts what went out.
+struct EmulatedCounts {
+  std::uint64_t ahat = 0, vlc = 0, said = 0;
+};
+void serveFrame(hl2ss::Emulator& emulator, const sim::SimSource& source, std::uint64_t utc_offset, const sensors::Frame& frame, EmulatedCounts& counts) {
+  auto ticksOf = [](const sensors::FrameHeader& h) { return static_cast<std::uint64_t>(h.device_time_ns / 100); };
+  auto poseOf = [&](const sensors::FrameHeader& h) { return source.headsetPoseAt(static_cast<double>(h.device_time_ns) * 1e-9, h.sequence).dst_from_src; };
+  if (const auto* tof = std::get_if<sensors::TofFrame>(&frame); tof && emulator.serves(hl2ss::Port::ahat)) {
+    emulator.sendAhat(hl2ss::ahatFrameOf(*tof), ticksOf(tof->header), poseOf(tof->header));
+    ++counts.ahat;
+  } else if (const auto* stereo = std::get_if<sensors::StereoIrFrame>(&frame); stereo && emulator.serves(hl2ss::Port::vlc_left_front)) {
+    const auto pose = poseOf(stereo->header);
+    for (const auto& [port, image] : {std::pair{hl2ss::Port::vlc_left_front, &stereo->left}, {hl2ss::Port::vlc_right_front, &stereo->right}})
+      emulator.sendVlc(port, {hl2ss::sidewaysImage(*image, port), ticksOf(stereo->header), 0, 0}, ticksOf(stereo->header), pose);
+    ++counts.vlc;
+  } else if (const auto* event = std::get_if<sensors::EventRecord>(&frame); event && event->type == "command") {
+    const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
+    if (j.is_object() && j.contains("command") && j["command"].is_string()) {
+      emulator.say(j["command"].get<std::string>(), utc_offset + ticksOf(event->header));
+      ++counts.said;
+    }
+  }
+}
+
 int runEmulate(const EmulateOptions& o) {
   sim::LoadedScenario loaded = sim::loadScenario(o.scenario, resourceDir());
   for (const auto& w : loaded.warnings) std::cerr << "warning: " << w << '\n';
   sim::Scenario& scenario = loaded.scenario;
   if (o.duration > 0) scenario.duration_s = o.duration;
-  if (!scenario.tof.enabled || scenario.tof.sensor != "hololens2")
-    throw InvalidInput(o.scenario + ": tof: the emulator serves a HoloLens 2's AHAT; the scenario's ToF is " +
-                       (scenario.tof.enabled ? "a " + scenario.tof.sensor : std::string("off")) + " (set \"sensor\": \"hololens2\")");
+  const EmulatedSensors sensors = emulatedSensors(scenario, o.scenario);
   sim::SimSource source(scenario, {/*realtime=*/true, scenario.duration_s});
   const std::uint64_t utc_offset = utcOffsetNow();
   hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
-  emulator.addAhat(hl2ss::ahatCalibrationOf(*source.tofUnprojection(), source.calibration().holo_from_tof.inverse()));
-  emulator.addVoice();
+  addSensors(emulator, source, scenario, sensors);
   emulator.start();
-  std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": AHAT on port "
-            << emulator.port(hl2ss::Port::ahat) << ", remote configuration on " << emulator.port(hl2ss::Port::remote_configuration)
-            << ", voice input on " << emulator.port(hl2ss::Port::voice_input)
-            << "; " << scenario.duration_s << " s (Ctrl-C ends it)" << std::endl;
+  std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": " << banner(emulator, sensors) << "; "
+            << scenario.duration_s << " s (Ctrl-C ends it)" << std::endl;
   std::unique_ptr<SimRecorder> recorder;
   if (!o.out.empty()) recorder = std::make_unique<SimRecorder>(source, scenario, o.scenario, o.out, "hipnav-cli hl2ss-emulate");
   interrupted = false;
   std::signal(SIGINT, [](int) { interrupted = true; });
   auto queue = source.subscribeAll(64, sensors::Overflow::block);
   source.start();
-  std::uint64_t sent = 0, said = 0;
+  EmulatedCounts counts;
   while (!interrupted) {
     auto item = queue->pop(std::chrono::milliseconds(200));
     if (!item) {
       if (queue->closed() && queue->size() == 0) break;
       continue;
     }
-    if (const auto* tof = std::get_if<sensors::TofFrame>(item->frame.get())) {
-      const double t = static_cast<double>(tof->header.device_time_ns) * 1e-9;
-      emulator.sendAhat(hl2ss::ahatFrameOf(*tof), static_cast<std::uint64_t>(tof->header.device_time_ns / 100),
-                        source.headsetPoseAt(t, tof->header.sequence).dst_from_src);
-      ++sent;
-    } else if (const auto* event = std::get_if<sensors::EventRecord>(item->frame.get()); event && event->type == "command") {
-      // The operator's spoken command, heard when the simulator says it.
-      const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
-      if (j.is_object() && j.contains("command") && j["command"].is_string()) {
-        emulator.say(j["command"].get<std::string>(), utc_offset + static_cast<std::uint64_t>(event->header.device_time_ns / 100));
-        ++said;
-      }
-    }
+    serveFrame(emulator, source, utc_offset, *item->frame, counts);
     if (recorder) recorder->append(*item);
   }
   std::signal(SIGINT, SIG_DFL);
@@ -86,7 +131,8 @@ int runEmulate(const EmulateOptions& o) {
   emulator.stop();
   if (recorder) recorder->close();
   if (source.state() == sensors::SourceState::failed) throw Error("simulator failed: " + source.failureMessage());
-  std::cout << "hl2ss-emulate: " << sent << " AHAT frames served, " << said << " phrases said" << (recorder ? "; " + recorder->summary() + " recorded into " + o.out : "") << '\n';
+  std::cout << "hl2ss-emulate: " << counts.ahat << " AHAT frames and " << counts.vlc << " VLC pairs served, " << counts.said << " phrases said"
+            << (recorder ? "; " + recorder->summary() + " recorded into " + o.out : "") << '\n';
   return kExitOk;
 }
 
@@ -95,25 +141,41 @@ struct CaptureOptions {
   double duration = 10;
 };
 
+// "ahat 300 frames, 1 connection, 0 not located, 0 bad packets; status ok"
+std::string streamSummary(const hl2ss::Hl2ssStreamStatus& s) {
+  std::ostringstream os;
+  os << s.name << ' ' << s.frames << " frames, " << s.connections << " connection" << (s.connections == 1 ? "" : "s") << ", "
+     << s.not_located << " not located, " << s.bad_packets << " bad packets; status " << s.status;
+  return os.str();
+}
+
 int runCapture(const CaptureOptions& o) {
-  hl2ss::Hl2ssSource source(hl2ss::parseHl2ssSpec(o.source));
+  const hl2ss::Hl2ssSourceOptions options = hl2ss::parseHl2ssSpec(o.source);
+  hl2ss::Hl2ssSource source(options);
   auto queue = source.subscribeAll(256, sensors::Overflow::drop_oldest);
   source.start();
-  // The recording opens once the device has given its calibration and clock: the metadata carries them.
-  // A stream opens only once the calibration is in.
-  source.waitForStatuses([](const auto& all) { return all.at(0).connections > 0; }, 10.0);
-  if (!source.holoFromTof()) {
-    const auto s = source.statuses().at(0);
-    std::cerr << "error: " << o.source << ": no calibration from the headset within 10 s (" << s.status << ": " << s.reason << ")\n";
+  // The recording opens once the device has given its calibration and clock: the metadata carries them. A stream
+  // opens only once its calibration is in.
+  const std::size_t sensor_streams = (options.ahat ? 1 : 0) + (options.vlc ? 2 : 0);
+  source.waitForStatuses([&](const auto& all) {
+    for (std::size_t i = 0; i < sensor_streams; ++i)
+      if (all[i].connections == 0) return false;
+    return true;
+  }, 10.0);
+  const hl2ss::Hl2ssRig rig = source.rig();
+  if ((options.ahat && !rig.holo_from_tof) || (options.vlc && !rig.holo_from_stereo_left)) {
+    for (const auto& s : source.statuses())
+      if (s.connections == 0 && s.name != "voice")
+        std::cerr << "error: " << o.source << ": no calibration of the " << s.name << " from the headset within 10 s (" << s.status << ": " << s.reason << ")\n";
     return kExitFailure;
   }
-  session::RecordingOptions options;
-  options.metadata_json = nlohmann::json{{"source", "hipnav-cli rec capture"},
-                                         {"device", o.source},
-                                         {"utc_offset_ticks", *source.utcOffsetTicks()},
-                                         {"calibration", {{"holo_from_tof", geometry::rowMajorJson(*source.holoFromTof())}}}}
-                              .dump();
-  session::RecordingWriter writer(o.out, options);
+  session::RecordingOptions recording;
+  recording.metadata_json = nlohmann::json{{"source", "hipnav-cli rec capture"},
+                                           {"device", o.source},
+                                           {"utc_offset_ticks", *source.utcOffsetTicks()},
+                                           {"calibration", nlohmann::json::parse(hl2ss::rigCalibrationJson(rig))}}
+                                .dump();
+  session::RecordingWriter writer(o.out, recording);
   for (const auto& stream : source.streams()) writer.addStream(stream);
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.duration);
   std::uint64_t frames = 0;
@@ -124,12 +186,12 @@ int runCapture(const CaptureOptions& o) {
   std::signal(SIGINT, SIG_DFL);
   source.stop();
   writer.close();
+  std::cout << "rec capture: " << frames << " frames from " << o.source << " into " << o.out << " (";
   const auto statuses = source.statuses();
-  const auto& s = statuses.at(0);
-  std::cout << "rec capture: " << frames << " frames from " << o.source << " into " << o.out << " (AHAT " << s.frames << " frames, "
-            << s.connections << " connection" << (s.connections == 1 ? "" : "s") << ", " << s.not_located << " not located, "
-            << s.bad_packets << " bad packets; status " << s.status << ")";
-  if (statuses.size() > 1) std::cout << "; voice commands heard: " << statuses[1].frames << " (" << statuses[1].status << ")";
+  for (std::size_t i = 0; i < sensor_streams; ++i) std::cout << (i ? "; " : "") << streamSummary(statuses[i]);
+  std::cout << ")";
+  if (options.vlc) std::cout << "; VLC frames without a partner: " << source.unpairedVlcFrames();
+  if (statuses.size() > sensor_streams) std::cout << "; voice commands heard: " << statuses.back().frames << " (" << statuses.back().status << ")";
   std::cout << '\n';
   return kExitOk;
 }
@@ -139,7 +201,7 @@ int runCapture(const CaptureOptions& o) {
 void addHl2ssCommands(CLI::App& app, Action& action) {
   static EmulateOptions emulate;
   CLI::App* e = app.add_subcommand("hl2ss-emulate", "Serve a scenario's HoloLens 2 sensors on the hl2ss ports, as the headset's hl2ss server does");
-  e->add_option("SCENARIO", emulate.scenario, "Scenario with a HoloLens 2 ToF (tof.sensor hololens2)")->required();
+  e->add_option("SCENARIO", emulate.scenario, "Scenario with a HoloLens 2 ToF (tof.sensor hololens2) or front VLC pair (stereo.sensor hololens2)")->required();
   e->add_option("--bind", emulate.bind, "IPv4 address to listen on")->capture_default_str();
   e->add_option("--port-base", emulate.port_base, "The first port (hl2ss: 3800); every port moves with it")->capture_default_str()->check(CLI::Range(1, 65535 - 21));
   e->add_option("--out", emulate.out, "Also write the simulator's recording and truth.jsonl of the run here");
@@ -148,8 +210,8 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
 
   static CaptureOptions capture;
   CLI::App* rec = app.get_subcommand("rec");
-  CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE]) for a while");
-  c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE] (port base 3800 unless given)")->required();
+  CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE][/ahat,vlc]) for a while");
+  c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE][/ahat,vlc] (port base 3800, the AHAT, unless given)")->required();
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
   c->callback([&action] { action = [] { return runCapture(capture); }; });

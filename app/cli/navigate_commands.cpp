@@ -180,12 +180,13 @@ int runNavigate(const NavigateOptions& o) {
   return kExitOk;
 }
 
-// The true errors of the drill against the plan at each simulated frame, by (stream, frame).
-std::map<std::pair<std::string, std::uint64_t>, TrueErrors> loadTrueErrors(const std::filesystem::path& truth_file,
-                                                                            const guidance::GuidanceTarget& target) {
+// The true errors of the drill against the plan at each simulated frame, by stream and the frame's time: a capture of
+// the hl2ss emulator numbers its frames from its own start but stamps them with the simulator's time (to 100 ns).
+using TruthByTime = std::map<std::string, std::map<double, TrueErrors>>;
+TruthByTime loadTrueErrors(const std::filesystem::path& truth_file, const guidance::GuidanceTarget& target) {
   std::ifstream in(truth_file);
   if (!in) throw FileError(truth_file.string(), "cannot open (nav-eval needs a simulator recording)");
-  std::map<std::pair<std::string, std::uint64_t>, TrueErrors> truth;
+  TruthByTime truth;
   std::string text;
   for (int line_no = 1; std::getline(in, text); ++line_no) {
     if (text.empty()) continue;
@@ -197,9 +198,18 @@ std::map<std::pair<std::string, std::uint64_t>, TrueErrors> loadTrueErrors(const
         geometry::readRowMajorPose(r.array("world_from_femur"), where, "world_from_femur").inverse() *
         geometry::readRowMajorPose(r.array("world_from_drill"), where, "world_from_drill");
     const guidance::DrillErrors e = guidance::drillErrors(target, femur_from_drill);
-    truth[{r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))}] = {e.position_error_mm, e.angle_error_deg};
+    truth[r.string("stream")][r.number("t_s")] = {e.position_error_mm, e.angle_error_deg};
   }
   return truth;
+}
+
+// The truth of the frame at t_s: its stream's frame within 0.5 ms (frames are 11 ms or more apart).
+const TrueErrors* trueErrorsAt(const TruthByTime& truth, const std::string& stream, double t_s) {
+  const auto frames = truth.find(stream);
+  if (frames == truth.end()) return nullptr;
+  constexpr double kToleranceS = 0.5e-3;
+  const auto it = frames->second.lower_bound(t_s - kToleranceS);
+  return it != frames->second.end() && it->first <= t_s + kToleranceS ? &it->second : nullptr;
 }
 
 // nav-eval's tallies over the navigating frames.
@@ -321,8 +331,7 @@ int runNavEval(const NavEvalOptions& o) {
     const nlohmann::json j = parseJsonText(text, where);
     const JsonObjectReader r(j, where);
     if (!r.boolean("navigating", false)) continue;
-    const auto it = truth.find({r.string("stream"), static_cast<std::uint64_t>(r.integer("frame"))});
-    if (it != truth.end()) countGuidanceLine(r, it->second, target, o, counts);
+    if (const TrueErrors* t = trueErrorsAt(truth, r.string("stream"), r.number("t_s"))) countGuidanceLine(r, *t, target, o, counts);
   }
   printNavEval(o, truth_file, counts);
   return kExitOk;

@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
   parser.addVersionOption();
   const QCommandLineOption plan({"p", "plan"}, "Plan to open (default: plans/demo.plan.json).", "FILE");
   const QCommandLineOption source({"s", "source"}, "Simulator scenario (.json), recording (folder or .hnrec) or a HoloLens 2 "
-                                                   "running hl2ss (hl2ss:HOST[:PORT_BASE]) to monitor (default: the built-in navigate-ir scenario, live).", "SOURCE");
+                                                   "running hl2ss (hl2ss:HOST[:PORT_BASE][/ahat,vlc]) to monitor (default: the built-in navigate-ir scenario, live).", "SOURCE");
   const QCommandLineOption drill(QStringLiteral("drill-calibration"), "Drill calibration file (default: calibrated in the "
                                  "session by the operator's pivot, spin, calibrated).", "FILE");
   const QCommandLineOption rig(QStringLiteral("rig-calibration"), "Rig calibration file (hipnav-cli calibrate marker2 ...) "

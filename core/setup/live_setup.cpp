@@ -117,7 +117,8 @@ SourceSetup openRecording(const std::filesystem::path& path, const SessionReques
   return s;
 }
 
-// A HoloLens 2 through hl2ss: its AHAT tracks the IR targets; the rig is what the headset says of itself.
+// A HoloLens 2 through hl2ss: its AHAT (or, asked for alone, its front VLC pair) tracks the IR targets; the rig is
+// what the headset says of itself.
 SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, navigation::NavigatorOptions& options) {
   if (request.lockstep) throw InvalidInput(spec + ": lockstep is for a simulator scenario, not a live headset");
   const devices::hl2ss::Hl2ssSourceOptions o = devices::hl2ss::parseHl2ssSpec(spec);
@@ -129,9 +130,9 @@ SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, 
   }
   SourceSetup s;
   s.name = spec;
-  s.rig = navigation::parseRigCalibration(nlohmann::json{{"holo_from_tof", geometry::rowMajorJson(info.holo_from_tof)}}, spec);
+  s.rig = navigation::parseRigCalibration(nlohmann::json::parse(devices::hl2ss::rigCalibrationJson(info.rig)), spec);
   s.ir_sensor = true;
-  options.ir_sensor = navigation::IrSensor::tof;
+  options.ir_sensor = o.ahat ? navigation::IrSensor::tof : navigation::IrSensor::stereo;
   options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
   s.source = std::make_unique<devices::hl2ss::Hl2ssSource>(o);
   s.description = "HoloLens 2: " + spec;

@@ -192,7 +192,9 @@ OperatingRoom::OperatingRoom(Scenario scenario) : scenario_(std::move(scenario))
   // The digitizer's base stands on the table beside the femur, turned to face it.
   world_from_digitizer_ = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ())),
                                  Eigen::Vector3d(250, 0, table_height_mm_));
-  stereo_intrinsics_ = {640, 480, s.stereo.focal_px, s.stereo.focal_px, 319.5, 239.5, {}};
+  // The HoloLens 2's pair upright (480 x 640) as hl2ss's client turns it; its values exact in the f32 calibration.
+  stereo_intrinsics_ = s.stereo.sensor == "hololens2" ? sensors::PinholeIntrinsics{480, 640, float(s.stereo.focal_px), float(s.stereo.focal_px), 239.5, 319.5, {}}
+                                                      : sensors::PinholeIntrinsics{640, 480, s.stereo.focal_px, s.stereo.focal_px, 319.5, 239.5, {}};
 
   tof_sensor_ = s.tof.sensor == "hololens2" ? sensors::hololens2Ahat() : sensors::hololens1ShortThrow();
   // Modelled as a pinhole with a central valid circle (the real sensor's maps come from the device).

@@ -79,6 +79,7 @@ class OperatingRoom {
 
   const sensors::TofSensorModel& tofSensor() const { return tof_sensor_; }
   std::shared_ptr<const sensors::UnprojectionMap> tofUnprojection() const { return tof_map_; }
+  const sensors::PinholeIntrinsics& stereoIntrinsics() const { return stereo_intrinsics_; }  // each camera's
   const sensors::PinholeIntrinsics& depthIntrinsics() const { return depth_intrinsics_; }
   const sensors::PinholeIntrinsics& colorIntrinsics() const { return color_intrinsics_; }
   const sensors::PinholeIntrinsics& pvIntrinsics() const { return pv_intrinsics_; }

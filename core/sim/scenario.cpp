@@ -191,6 +191,8 @@ void readStereo(const JsonObjectReader& root, Scenario& s, std::vector<std::stri
   if (auto stereo = root.optionalObject("stereo")) {
     StereoSpec& st = s.stereo;
     st.enabled = stereo->boolean("enabled", st.enabled);
+    st.sensor = stereo->string("sensor", st.sensor);
+    if (st.sensor != "pinhole" && st.sensor != "hololens2") stereo->fail("sensor", "use pinhole or hololens2");
     st.baseline_mm = positive(*stereo, "baseline_mm", st.baseline_mm, 1000);
     st.focal_px = positive(*stereo, "focal_px", st.focal_px, 5000);
     st.rate_hz = positive(*stereo, "rate_hz", st.rate_hz, 120);

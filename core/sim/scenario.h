@@ -61,8 +61,11 @@ struct TofSpec {
 // The headset's two front cameras as an IR stereo pair, the spheres lit by an IR emitter beside them.
 struct StereoSpec {
   bool enabled = false;
+  // "pinhole": two 640 x 480 landscape pinholes; "hololens2": its front VLC pair as hl2ss's client turns them
+  // upright, 480 x 640 each (the hl2ss emulator serves them sideways, as the headset does).
+  std::string sensor = "pinhole";
   double baseline_mm = 100;   // right camera along the left camera's +x
-  double focal_px = 450;      // 640x480 pinhole each
+  double focal_px = 450;      // each camera's, in pixels
   double rate_hz = 30;
   double noise = 2.0;         // grey-level noise (8-bit) of the dark background
   int spurious_reflections = 2;  // per camera and frame

@@ -41,6 +41,7 @@ class SimSource : public sensors::Source {
   // What the headset would say of itself (the hl2ss emulator): its pose with any frame, its ToF's rays.
   sensors::PoseRecord headsetPoseAt(double t_s, std::uint64_t sequence) const { return room_.headsetPoseAt(t_s, sequence); }
   std::shared_ptr<const sensors::UnprojectionMap> tofUnprojection() const { return room_.tofUnprojection(); }
+  const sensors::PinholeIntrinsics& stereoIntrinsics() const { return room_.stereoIntrinsics(); }
   // The arm the workstation commands (scenario robot.control "workstation"), else nothing.
   std::shared_ptr<robot::RobotArm> liveArm() const { return room_.liveArm(); }
   std::uint64_t skippedFrames() const { return skipped_.load(); }

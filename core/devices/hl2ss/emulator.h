@@ -57,6 +57,7 @@ class Emulator {
   void start();
   void stop();
   std::uint16_t port(Port stream) const;  // as bound
+  bool serves(Port stream) const { return streams_.count(stream) > 0; }
 
   // To every client of the stream (every divisor-th frame), with the pose in mode 1 (nothing: the all-zero pose of
   // an unlocated frame). A client whose socket does not take the frame within 2 s is dropped.

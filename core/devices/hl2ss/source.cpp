@@ -14,6 +14,7 @@
 
 #include "base/tcp.h"
 #include "devices/hl2ss/bytes.h"
+#include "geometry/pose_json.h"
 
 namespace hipnav::devices::hl2ss {
 namespace {
@@ -49,9 +50,21 @@ bool isHl2ssSpec(const std::string& spec) { return spec.rfind("hl2ss:", 0) == 0;
 
 Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
   const std::string prefix = "hl2ss:";
-  if (!isHl2ssSpec(spec) || spec.size() == prefix.size()) throw InvalidInput("'" + spec + "' is not hl2ss:HOST[:PORT_BASE]");
+  if (!isHl2ssSpec(spec) || spec.size() == prefix.size() || spec[prefix.size()] == ':' || spec[prefix.size()] == '/')
+    throw InvalidInput("'" + spec + "' is not " + kHl2ssSpecForm);
   Hl2ssSourceOptions o;
-  const std::string rest = spec.substr(prefix.size());
+  std::string rest = spec.substr(prefix.size());
+  if (const auto slash = rest.find('/'); slash != std::string::npos) {
+    o.ahat = o.vlc = false;
+    std::stringstream list(rest.substr(slash + 1));
+    for (std::string sensor; std::getline(list, sensor, ',');) {
+      if (sensor == "ahat") o.ahat = true;
+      else if (sensor == "vlc") o.vlc = true;
+      else throw InvalidInput(spec + ": the sensor '" + sensor + "' is not ahat or vlc");
+    }
+    if (!o.ahat && !o.vlc) throw InvalidInput(spec + ": no sensor after '/' (ahat, vlc or both)");
+    rest.resize(slash);
+  }
   const auto colon = rest.find(':');
   o.host = rest.substr(0, colon);
   if (colon != std::string::npos) {
@@ -65,15 +78,50 @@ Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
   return o;
 }
 
-Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options) {
-  Hl2ssDeviceInfo info;
+std::string rigCalibrationJson(const Hl2ssRig& rig) {
+  nlohmann::json j = nlohmann::json::object();
+  if (rig.holo_from_tof) j["holo_from_tof"] = geometry::rowMajorJson(*rig.holo_from_tof);
+  if (rig.holo_from_stereo_left) j["holo_from_stereo_left"] = geometry::rowMajorJson(*rig.holo_from_stereo_left);
+  return j.dump();
+}
+
+namespace {
+
+std::uint64_t fetchUtcOffset(const Hl2ssSourceOptions& options) {
   net::TcpStream rc = net::TcpStream::connect(options.host, portOf(options, Port::remote_configuration), options.connect_timeout_s);
   rc.sendAll(std::vector<std::uint8_t>{kGetUtcOffset}, kCalibrationTimeoutS);
-  info.utc_offset_ticks = ByteReader(rc.receiveExactly(8, kCalibrationTimeoutS), "remote configuration UTC offset").u64("offset");
-  net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, Port::ahat), options.connect_timeout_s);
+  return ByteReader(rc.receiveExactly(8, kCalibrationTimeoutS), "remote configuration UTC offset").u64("offset");
+}
+
+std::vector<std::uint8_t> fetchCalibration(const Hl2ssSourceOptions& options, Port port, std::size_t floats) {
+  net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, port), options.connect_timeout_s);
   calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
-  info.ahat = decodeAhatCalibration(calibration.receiveExactly(kAhatCalibrationFloats * 4, kCalibrationTimeoutS));
-  info.holo_from_tof = cameraFromRig(info.ahat).inverse();
+  return calibration.receiveExactly(floats * 4, kCalibrationTimeoutS);
+}
+
+VlcUprightCamera fetchVlcCamera(const Hl2ssSourceOptions& options, Port port) {
+  return uprightCamera(decodeVlcCalibration(fetchCalibration(options, port, kVlcCalibrationFloats)), port);
+}
+
+void setVlcRig(Hl2ssRig& rig, const VlcUprightCamera& left, const VlcUprightCamera& right) {
+  rig.holo_from_stereo_left = left.camera_from_rig.inverse();
+  rig.right_from_left = right.camera_from_rig * left.camera_from_rig.inverse();
+}
+
+}  // namespace
+
+Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options) {
+  Hl2ssDeviceInfo info;
+  info.utc_offset_ticks = fetchUtcOffset(options);
+  if (options.ahat) {
+    info.ahat = decodeAhatCalibration(fetchCalibration(options, Port::ahat, kAhatCalibrationFloats));
+    info.rig.holo_from_tof = cameraFromRig(*info.ahat).inverse();
+  }
+  if (options.vlc) {
+    info.vlc_left = fetchVlcCamera(options, Port::vlc_left_front);
+    info.vlc_right = fetchVlcCamera(options, Port::vlc_right_front);
+    setVlcRig(info.rig, *info.vlc_left, *info.vlc_right);
+  }
   return info;
 }
 
@@ -89,42 +137,58 @@ struct Hl2ssSource::StatusChange {
 };
 
 struct Hl2ssSource::Channel {
+  Channel(std::string n, Port p, std::vector<std::uint8_t> r, bool on, double backoff)
+      : name(n), port(p), request(std::move(r)), status{n, on ? "connecting" : "off", "", 0, 0, 0, 0, std::nullopt, std::nullopt}, backoff_s(backoff) {}
   std::string name;
   Port port;
-  net::TcpStream connection;
-  std::unique_ptr<PacketAssembler> assembler;
   std::vector<std::uint8_t> request;
   Hl2ssStreamStatus status;
   double backoff_s = 0;
+  bool calibrated = false;
+  net::TcpStream connection;
+  std::unique_ptr<PacketAssembler> assembler;
   std::uint64_t sequence = 0;
   std::deque<double> offsets_ms;
+};
+
+struct Hl2ssSource::VlcHalf {
+  sensors::FrameHeader header;
+  std::uint64_t ticks = 0;
+  sensors::ImageU8 image;  // upright
+  FramePose pose;
 };
 
 Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(options)) {
   if (!options_.clock_ns) options_.clock_ns = steadyNs;
   if (!(options_.stall_s > 0)) throw InvalidInput("hl2ss: stall_s must be positive");
-  ahat_ = std::make_unique<Channel>();
-  ahat_->name = "ahat";
-  ahat_->port = Port::ahat;
-  ahat_->request = encodeRequest(AhatRequest{});  // data with pose, every frame, raw
-  ahat_->status = {"ahat", "connecting", "", 0, 0, 0, 0, std::nullopt, std::nullopt};
-  ahat_->backoff_s = options_.first_backoff_s;
-  voice_ = std::make_unique<Channel>();
-  voice_->name = "voice";
-  voice_->port = Port::voice_input;
-  voice_->status = {"voice", options_.voice ? "connecting" : "off", "", 0, 0, 0, 0, std::nullopt, std::nullopt};
-  voice_->backoff_s = options_.first_backoff_s;
+  if (!options_.ahat && !options_.vlc) throw InvalidInput("hl2ss: no sensor asked for (ahat, vlc or both)");
+  if (!(options_.vlc_pair_tolerance_s >= 0)) throw InvalidInput("hl2ss: vlc_pair_tolerance_s must not be negative");
+  const double b = options_.first_backoff_s;
+  ahat_ = std::make_unique<Channel>("ahat", Port::ahat, encodeRequest(AhatRequest{}), options_.ahat, b);  // data with pose, raw
+  vlc_left_ = std::make_unique<Channel>("vlc left-front", Port::vlc_left_front, encodeRequest(VlcRequest{}), options_.vlc, b);
+  vlc_right_ = std::make_unique<Channel>("vlc right-front", Port::vlc_right_front, encodeRequest(VlcRequest{}), options_.vlc, b);
+  voice_ = std::make_unique<Channel>("voice", Port::voice_input, std::vector<std::uint8_t>{}, options_.voice, b);
 }
 
 Hl2ssSource::~Hl2ssSource() { stopAndJoin(); }
 
 std::vector<sensors::StreamInfo> Hl2ssSource::streams() const {
-  std::vector<sensors::StreamInfo> streams = {{"tof", sensors::StreamKind::tof, 45.0}, {"headset", sensors::StreamKind::pose, 45.0}};
+  std::vector<sensors::StreamInfo> streams;
+  if (options_.ahat) streams.push_back({"tof", sensors::StreamKind::tof, 45.0});
+  if (options_.vlc) streams.push_back({"stereo_ir", sensors::StreamKind::stereo_ir, 30.0});
+  streams.push_back({"headset", sensors::StreamKind::pose, options_.ahat ? 45.0 : 30.0});
   if (options_.voice) streams.push_back({"voice", sensors::StreamKind::event, 0.0});
   return streams;
 }
 
 std::int64_t Hl2ssSource::now() const { return options_.clock_ns(); }
+
+std::vector<Hl2ssSource::Channel*> Hl2ssSource::sensorChannels() const {
+  std::vector<Channel*> channels;
+  if (options_.ahat) channels.push_back(ahat_.get());
+  if (options_.vlc) channels.insert(channels.end(), {vlc_left_.get(), vlc_right_.get()});
+  return channels;
+}
 
 std::vector<Hl2ssStreamStatus> Hl2ssSource::statuses() const {
   std::lock_guard lock(mutex_);
@@ -137,14 +201,18 @@ bool Hl2ssSource::waitForStatuses(const std::function<bool(const std::vector<Hl2
 }
 
 std::vector<Hl2ssStreamStatus> Hl2ssSource::statusesLocked() const {
-  Hl2ssStreamStatus s = ahat_->status;
-  // Judged now, not when the loop last looked: a stalled stream is lost the moment stall_s has passed.
-  if (s.status == "ok" && s.last_packet_ns && now() - *s.last_packet_ns > static_cast<std::int64_t>(options_.stall_s * 1e9)) {
-    s.status = "lost";
-    s.reason = "no frame for " + std::to_string((now() - *s.last_packet_ns) / 1'000'000) + " ms";
+  std::vector<Hl2ssStreamStatus> out;
+  for (const Channel* c : sensorChannels()) {
+    Hl2ssStreamStatus s = c->status;
+    // Judged now, not when the loop last looked: a stalled stream is lost the moment stall_s has passed.
+    if (s.status == "ok" && s.last_packet_ns && now() - *s.last_packet_ns > static_cast<std::int64_t>(options_.stall_s * 1e9)) {
+      s.status = "lost";
+      s.reason = "no frame for " + std::to_string((now() - *s.last_packet_ns) / 1'000'000) + " ms";
+    }
+    out.push_back(std::move(s));
   }
-  if (!options_.voice) return {s};
-  return {s, voice_->status};
+  if (options_.voice) out.push_back(voice_->status);
+  return out;
 }
 
 std::vector<sensors::DeviceStatus> Hl2ssSource::deviceStatuses() const {
@@ -161,14 +229,19 @@ std::vector<sensors::DeviceStatus> Hl2ssSource::deviceStatuses() const {
   return out;
 }
 
-std::optional<geometry::Rigid3> Hl2ssSource::holoFromTof() const {
+Hl2ssRig Hl2ssSource::rig() const {
   std::lock_guard lock(mutex_);
-  return holo_from_tof_;
+  return rig_;
 }
 
 std::optional<std::uint64_t> Hl2ssSource::utcOffsetTicks() const {
   std::lock_guard lock(mutex_);
   return utc_offset_ticks_;
+}
+
+std::uint64_t Hl2ssSource::unpairedVlcFrames() const {
+  std::lock_guard lock(const_cast<std::mutex&>(pair_mutex_));
+  return unpaired_;
 }
 
 void Hl2ssSource::setStatus(Channel& c, const std::string& status, const std::string& reason) {
@@ -177,14 +250,33 @@ void Hl2ssSource::setStatus(Channel& c, const std::string& status, const std::st
   c.status.reason = reason;
 }
 
-void Hl2ssSource::configure() {
-  Hl2ssDeviceInfo info = fetchHl2ssDeviceInfo(options_);
-  auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(info.ahat));
+void Hl2ssSource::configureClock() {
+  const std::lock_guard once(clock_mutex_);
+  {
+    std::lock_guard lock(mutex_);
+    if (utc_offset_ticks_) return;
+  }
+  const std::uint64_t offset = fetchUtcOffset(options_);
   const StatusChange change(*this);
-  utc_offset_ticks_ = info.utc_offset_ticks;
-  ahat_map_ = std::move(map);
-  holo_from_tof_ = info.holo_from_tof;
+  utc_offset_ticks_ = offset;
   steady_minus_unix_ns_ = steadyNs() - unixNs();
+}
+
+void Hl2ssSource::calibrate(Channel& c) {
+  configureClock();
+  if (c.port == Port::ahat) {
+    const AhatCalibration calibration = decodeAhatCalibration(fetchCalibration(options_, Port::ahat, kAhatCalibrationFloats));
+    auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(calibration));
+    const StatusChange change(*this);
+    ahat_map_ = std::move(map);
+    rig_.holo_from_tof = cameraFromRig(calibration).inverse();
+    return;
+  }
+  VlcUprightCamera camera = fetchVlcCamera(options_, c.port);
+  const StatusChange change(*this);
+  const std::size_t side = c.port == Port::vlc_left_front ? 0 : 1;
+  vlc_camera_[side] = std::move(camera);
+  if (vlc_camera_[0] && vlc_camera_[1]) setVlcRig(rig_, *vlc_camera_[0], *vlc_camera_[1]);
 }
 
 void Hl2ssSource::open(Channel& c) {
@@ -203,44 +295,104 @@ void Hl2ssSource::waitBackoff(Channel& c, std::stop_token stop) {
   c.backoff_s = std::min(c.backoff_s * 2, options_.max_backoff_s);
 }
 
+
+Hl2ssSource::FramePose Hl2ssSource::framePose(const StreamPacket& packet) {
+  FramePose pose{std::nullopt, "ok"};
+  try {
+    if (packet.pose) pose.world_from_rig = worldFromRig(*packet.pose);
+    if (!pose.world_from_rig) pose.status = "not_located";
+  } catch (const InvalidInput&) {
+    pose.status = "bad_frame";
+  }
+  return pose;
+}
+
+sensors::FrameHeader Hl2ssSource::noteFrame(Channel& c, std::uint64_t timestamp_ticks, const FramePose& pose) {
+  // The status first: whoever has the frame sees the stream's state as of it.
+  const StatusChange change(*this);
+  const sensors::FrameHeader header{c.sequence++, static_cast<std::int64_t>(timestamp_ticks) * 100,
+                                    unixNanosecondsOfTicks(timestamp_ticks, *utc_offset_ticks_) + steady_minus_unix_ns_};
+  ++c.status.frames;
+  c.status.status = "ok";
+  c.status.reason.clear();
+  if (pose.status != "ok") ++c.status.not_located;
+  c.status.last_packet_ns = now();
+  c.offsets_ms.push_back(static_cast<double>(*c.status.last_packet_ns - header.host_time_ns) * 1e-6);
+  if (c.offsets_ms.size() > kOffsetWindow) c.offsets_ms.pop_front();
+  c.status.clock_offset_ms = *std::min_element(c.offsets_ms.begin(), c.offsets_ms.end());
+  c.backoff_s = options_.first_backoff_s;  // a working stream resets the backoff
+  return header;
+}
+
 void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
+  AhatFrame frame = decodeAhatRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  const FramePose pose = framePose(packet);
+  const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
   std::shared_ptr<const sensors::UnprojectionMap> map;
-  std::uint64_t offset = 0;
-  std::int64_t steady_minus_unix = 0;
   {
     std::lock_guard lock(mutex_);
     map = ahat_map_;
-    offset = *utc_offset_ticks_;
-    steady_minus_unix = steady_minus_unix_ns_;
-  }
-  AhatFrame frame = decodeAhatRawPayload(packet.payload);  // throws InvalidInput: a bad packet
-  std::optional<geometry::Rigid3> world_from_rig;
-  std::string pose_status = "ok";
-  try {
-    if (packet.pose) world_from_rig = worldFromRig(*packet.pose);
-    if (!world_from_rig) pose_status = "not_located";
-  } catch (const InvalidInput&) {
-    pose_status = "bad_frame";
-  }
-  const sensors::FrameHeader header{c.sequence++, static_cast<std::int64_t>(packet.timestamp_ticks) * 100,
-                                    unixNanosecondsOfTicks(packet.timestamp_ticks, offset) + steady_minus_unix};
-  {
-    // The status first: whoever has the frame sees the stream's state as of it.
-    const StatusChange change(*this);
-    ++c.status.frames;
-    c.status.status = "ok";
-    c.status.reason.clear();
-    if (pose_status != "ok") ++c.status.not_located;
-    c.status.last_packet_ns = now();
-    c.offsets_ms.push_back(static_cast<double>(*c.status.last_packet_ns - header.host_time_ns) * 1e-6);
-    if (c.offsets_ms.size() > kOffsetWindow) c.offsets_ms.pop_front();
-    c.status.clock_offset_ms = *std::min_element(c.offsets_ms.begin(), c.offsets_ms.end());
-    c.backoff_s = options_.first_backoff_s;  // a working stream resets the backoff
   }
   // The pose first: the trackers anchor the frame with the head pose at its instant, which is this one.
   publish("headset", std::make_shared<sensors::Frame>(
-                         sensors::PoseRecord{header, "anchor", "holo", world_from_rig.value_or(geometry::Rigid3()), pose_status, 0}));
+                         sensors::PoseRecord{header, "anchor", "holo", pose.world_from_rig.value_or(geometry::Rigid3()), pose.status, 0}));
   publish("tof", std::make_shared<sensors::Frame>(tofFrameOf(std::move(frame), map, header)));
+}
+
+void Hl2ssSource::handleVlc(Channel& c, const StreamPacket& packet) {
+  const VlcFrame frame = decodeVlcRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  const std::size_t side = c.port == Port::vlc_left_front ? 0 : 1;
+  VlcUprightCamera camera;
+  {
+    std::lock_guard lock(mutex_);
+    camera = *vlc_camera_[side];
+  }
+  VlcHalf half;
+  half.image = uprightImage(frame.image, camera);
+  half.pose = framePose(packet);
+  half.ticks = packet.timestamp_ticks;
+  half.header = noteFrame(c, packet.timestamp_ticks, half.pose);
+  pairVlc(side, std::move(half));
+}
+
+// Each side keeps its latest frame; a partner within the tolerance makes a pair, an older frame that cannot pair any
+// more (timestamps only grow) is dropped.
+void Hl2ssSource::pairVlc(std::size_t side, VlcHalf half) {
+  const std::lock_guard lock(pair_mutex_);
+  pending_[side] = std::make_unique<VlcHalf>(std::move(half));
+  const std::unique_ptr<VlcHalf>& other = pending_[1 - side];
+  if (!other) return;
+  const std::uint64_t a = pending_[0]->ticks, b = pending_[1]->ticks;
+  const auto gap_ticks = static_cast<double>(a > b ? a - b : b - a);
+  if (gap_ticks > options_.vlc_pair_tolerance_s * kTicksPerSecond) {
+    pending_[a < b ? 0 : 1].reset();
+    ++unpaired_;
+    return;
+  }
+  VlcHalf left = std::move(*pending_[0]), right = std::move(*pending_[1]);
+  pending_[0].reset();
+  pending_[1].reset();
+  std::optional<VlcUprightCamera> left_camera, right_camera;
+  Hl2ssRig rig;
+  {
+    std::lock_guard status_lock(mutex_);
+    left_camera = vlc_camera_[0];
+    right_camera = vlc_camera_[1];
+    rig = rig_;
+  }
+  sensors::StereoIrFrame stereo;
+  stereo.header = left.header;
+  stereo.header.sequence = pair_sequence_++;
+  stereo.left = std::move(left.image);
+  stereo.right = std::move(right.image);
+  stereo.left_intrinsics = left_camera->intrinsics;
+  stereo.right_intrinsics = right_camera->intrinsics;
+  stereo.right_from_left = *rig.right_from_left;
+  // Without the AHAT the left camera's frames carry the headset's pose, published first as the AHAT's are.
+  if (!options_.ahat)
+    publish("headset", std::make_shared<sensors::Frame>(sensors::PoseRecord{
+                           stereo.header, "anchor", "holo", left.pose.world_from_rig.value_or(geometry::Rigid3()), left.pose.status, 0}));
+  publish("stereo_ir", std::make_shared<sensors::Frame>(std::move(stereo)));
 }
 
 void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
@@ -251,7 +403,8 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
       c.assembler->append(std::span(buffer).first(n));  // throws InvalidInput: out of step
       while (auto packet = c.assembler->next()) {
         try {
-          handleAhat(c, *packet);
+          if (c.port == Port::ahat) handleAhat(c, *packet);
+          else handleVlc(c, *packet);
         } catch (const InvalidInput& e) {
           const StatusChange change(*this);
           ++c.status.bad_packets;
@@ -266,6 +419,26 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
     }
     if (now() - last > static_cast<std::int64_t>(options_.stall_s * 1e9))
       throw net::NetworkError("no frame for " + std::to_string((now() - last) / 1'000'000) + " ms");
+  }
+}
+
+// One sensor stream: calibrated once, then opened and read until stopped, reopened with backoff when it fails.
+void Hl2ssSource::runStream(Channel& c, std::stop_token stop) {
+  while (!stop.stop_requested()) {
+    try {
+      if (!c.calibrated) {
+        calibrate(c);
+        c.calibrated = true;
+      }
+      open(c);
+      receive(c, stop);
+    } catch (const InvalidInput& e) {  // a calibration or a stream out of step
+      setStatus(c, c.calibrated ? "bad_packet" : "bad_calibration", e.what());
+    } catch (const net::NetworkError& e) {
+      setStatus(c, "lost", e.what());
+    }
+    c.connection.close();
+    if (!stop.stop_requested()) waitBackoff(c, stop);
   }
 }
 
@@ -332,26 +505,10 @@ void Hl2ssSource::publishVoice(const VoiceResult& result) {
 }
 
 void Hl2ssSource::run(std::stop_token stop) {
-  std::jthread voice;
-  if (options_.voice) voice = std::jthread([this](std::stop_token s) { runVoice(s); });
-  const std::stop_callback stop_voice(stop, [&voice] { voice.request_stop(); });
-  bool configured = false;
-  while (!stop.stop_requested()) {
-    try {
-      if (!configured) {
-        configure();
-        configured = true;
-      }
-      open(*ahat_);
-      receive(*ahat_, stop);
-    } catch (const InvalidInput& e) {  // a calibration or a stream out of step
-      setStatus(*ahat_, configured ? "bad_packet" : "bad_calibration", e.what());
-    } catch (const net::NetworkError& e) {
-      setStatus(*ahat_, "lost", e.what());
-    }
-    ahat_->connection.close();
-    if (!stop.stop_requested()) waitBackoff(*ahat_, stop);
-  }
+  std::vector<std::jthread> threads;  // stopped and joined as run returns
+  for (Channel* c : sensorChannels()) threads.emplace_back([this, c](std::stop_token s) { runStream(*c, s); });
+  if (options_.voice) threads.emplace_back([this](std::stop_token s) { runVoice(s); });
+  while (!stop.stop_requested()) pause(stop, 3600);
 }
 
 }  // namespace hipnav::devices::hl2ss

@@ -1,7 +1,9 @@
-// A HoloLens 2 running hl2ss as a Source: the AHAT depth and active brightness as our ToF frames ("tof"), each
-// frame's rig-to-world pose as the headset's pose ("headset", anchor_from_holo: hl2ss's world is our anchor, its rig
-// our holo frame), with the device's calibration and clock, and the wearer's spoken commands ("voice"). Every stream reconnects by itself with backoff; one
-// silent for stall_s is `lost` at once (statuses() judges the age when asked, on the options' clock) and reopened.
+// A HoloLens 2 running hl2ss as a Source: the AHAT depth and active brightness as our ToF frames ("tof"), the front
+// VLC pair turned upright as our IR stereo frames ("stereo_ir"), each frame's rig-to-world pose as the headset's
+// pose ("headset", anchor_from_holo: hl2ss's world is our anchor, its rig our holo frame), with the device's
+// calibration and clock, and the wearer's spoken commands ("voice"). Each stream runs on its own thread and
+// reconnects by itself with backoff; one silent for stall_s is `lost` at once (statuses() judges the age when asked,
+// on the options' clock) and reopened.
 #pragma once
 
 #include <cstdint>
@@ -16,6 +18,7 @@
 
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
 #include "sensors/source.h"
@@ -26,6 +29,11 @@ struct Hl2ssSourceOptions {
   std::string host = "127.0.0.1";
   std::uint16_t port_base = kDefaultPortBase;
   std::map<Port, std::uint16_t> ports;  // overrides of port_base's (an emulator on ports the system chose)
+  bool ahat = true;   // the AHAT: ToF frames
+  bool vlc = false;   // the front VLC pair: IR stereo frames
+  // A left and a right frame further apart than this are not a pair (the front pair is exposed together; a frame
+  // whose partner was lost waits for none).
+  double vlc_pair_tolerance_s = 0.004;
   double stall_s = 0.2;                 // a stream without a packet this long is lost
   double connect_timeout_s = 1.0;
   double first_backoff_s = 0.1, max_backoff_s = 2.0;  // between reconnection attempts, doubling
@@ -39,23 +47,35 @@ struct Hl2ssSourceOptions {
   std::function<std::int64_t()> clock_ns;
 };
 
-// "hl2ss:HOST[:PORT_BASE]" (the sources' command-line spelling); throws InvalidInput naming what is wrong.
+// "hl2ss:HOST[:PORT_BASE][/SENSORS]" (the sources' command-line spelling), SENSORS a comma-separated list of ahat
+// and vlc (default ahat); throws InvalidInput naming what is wrong.
 bool isHl2ssSpec(const std::string& spec);
 Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec);
+constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc]";
 
-// What the headset says of itself before any frame: the AHAT's calibration and the clock's offset.
+// The rig as the headset gives it: each streamed sensor's pose in the rig's frame (our holo), mm.
+struct Hl2ssRig {
+  std::optional<geometry::Rigid3> holo_from_tof;          // the AHAT extrinsics' inverse
+  std::optional<geometry::Rigid3> holo_from_stereo_left;  // the left-front VLC camera's, upright
+  std::optional<geometry::Rigid3> right_from_left;        // the front pair's, upright
+};
+// As the fields of a rig calibration file (docs/navigation.md): JSON text.
+std::string rigCalibrationJson(const Hl2ssRig& rig);
+
+// What the headset says of itself before any frame: the clock's offset and the calibration of each sensor asked for.
 struct Hl2ssDeviceInfo {
   std::uint64_t utc_offset_ticks = 0;
-  AhatCalibration ahat;
-  geometry::Rigid3 holo_from_tof;  // the AHAT extrinsics' inverse, mm
+  std::optional<AhatCalibration> ahat;
+  std::optional<VlcUprightCamera> vlc_left, vlc_right;
+  Hl2ssRig rig;
 };
-// Asks the headset (the remote configuration, then the AHAT calibration); throws net::NetworkError when it does
-// not answer in time, InvalidInput when the calibration is malformed.
+// Asks the headset (the remote configuration, then each sensor's calibration); throws net::NetworkError when it does
+// not answer in time, InvalidInput when a calibration is malformed.
 Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options);
 
 // One hl2ss stream as the workstation sees it.
 struct Hl2ssStreamStatus {
-  std::string name;          // "ahat"
+  std::string name;          // "ahat", "vlc left-front", "vlc right-front", "voice"
   std::string status;        // connecting, ok, lost, bad_calibration, bad_packet
   std::string reason;
   std::uint64_t frames = 0, not_located = 0, bad_packets = 0, connections = 0;
@@ -76,9 +96,11 @@ class Hl2ssSource final : public sensors::Source {
   // timeout. For callers that wait on the device (the capture, tests), never on a pace.
   bool waitForStatuses(const std::function<bool(const std::vector<Hl2ssStreamStatus>&)>& done, double timeout_s) const;
   std::vector<sensors::DeviceStatus> deviceStatuses() const override;
-  // From the device once its calibration came: holo_from_tof (the AHAT extrinsics' inverse) and the map.
-  std::optional<geometry::Rigid3> holoFromTof() const;
+  // From the device once each calibration came (the fields of the sensors not yet calibrated are absent).
+  Hl2ssRig rig() const;
+  std::optional<geometry::Rigid3> holoFromTof() const { return rig().holo_from_tof; }
   std::optional<std::uint64_t> utcOffsetTicks() const;
+  std::uint64_t unpairedVlcFrames() const;  // a left or right frame dropped without its partner
 
  protected:
   void run(std::stop_token stop) override;
@@ -86,12 +108,25 @@ class Hl2ssSource final : public sensors::Source {
  private:
   struct Channel;
   struct StatusChange;
+  struct VlcHalf;  // one camera's frame waiting for its partner
+  struct FramePose {
+    std::optional<geometry::Rigid3> world_from_rig;
+    std::string status;  // ok, not_located, bad_frame
+  };
+  // A frame's pose: none when the headset could not locate itself (all zeros), never the last one reused.
+  static FramePose framePose(const StreamPacket& packet);
   std::int64_t now() const;
   std::vector<Hl2ssStreamStatus> statusesLocked() const;  // under mutex_
-  void configure();
+  std::vector<Channel*> sensorChannels() const;
+  void runStream(Channel& channel, std::stop_token stop);
+  void configureClock();
+  void calibrate(Channel& channel);
   void open(Channel& channel);
   void receive(Channel& channel, std::stop_token stop);
+  sensors::FrameHeader noteFrame(Channel& channel, std::uint64_t timestamp_ticks, const FramePose& pose);
   void handleAhat(Channel& channel, const StreamPacket& packet);
+  void handleVlc(Channel& channel, const StreamPacket& packet);
+  void pairVlc(std::size_t side, VlcHalf half);
   void setStatus(Channel& channel, const std::string& status, const std::string& reason);
   void waitBackoff(Channel& channel, std::stop_token stop);
   void runVoice(std::stop_token stop);
@@ -99,13 +134,19 @@ class Hl2ssSource final : public sensors::Source {
   void publishVoice(const VoiceResult& result);
 
   Hl2ssSourceOptions options_;
-  std::unique_ptr<Channel> ahat_, voice_;
+  std::unique_ptr<Channel> ahat_, vlc_left_, vlc_right_, voice_;
   mutable std::mutex mutex_;  // statuses, calibration
   mutable std::condition_variable changed_;  // notified when a status or the calibration changes
+  std::mutex clock_mutex_;                   // the first stream to open asks the remote configuration
   std::optional<std::uint64_t> utc_offset_ticks_;
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;
-  std::optional<geometry::Rigid3> holo_from_tof_;
+  std::optional<VlcUprightCamera> vlc_camera_[2];  // left-front, right-front
+  Hl2ssRig rig_;
   std::int64_t steady_minus_unix_ns_ = 0;  // host steady clock minus Unix time, at configuration
+  // The front pair: each side's latest frame until its partner comes; published under the lock, in order.
+  std::mutex pair_mutex_;
+  std::unique_ptr<VlcHalf> pending_[2];
+  std::uint64_t pair_sequence_ = 0, unpaired_ = 0;
 };
 
 }  // namespace hipnav::devices::hl2ss

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "base/error.h"
 #include "devices/hl2ss/bytes.h"
@@ -120,6 +121,88 @@ geometry::Rigid3 turnedFromCamera(QuarterTurn turn) {
   if (turn == QuarterTurn::clockwise) r << 0, -1, 0, 1, 0, 0, 0, 0, 1;  // x' = -y, y' = x
   else r << 0, 1, 0, -1, 0, 0, 0, 0, 1;                                  // x' = y, y' = -x
   return geometry::Rigid3(r, Eigen::Vector3d::Zero());
+}
+
+QuarterTurn opposite(QuarterTurn turn) { return turn == QuarterTurn::clockwise ? QuarterTurn::anticlockwise : QuarterTurn::clockwise; }
+
+namespace {
+
+geometry::Rigid3 sentCameraFromRig(const VlcCalibration& c) {
+  const std::optional<geometry::Rigid3> t = worldFromRig(c.extrinsics);  // the same float4x4 convention as a pose
+  if (!t) throw InvalidInput("hl2ss VLC calibration: extrinsics: all zeros");
+  return *t;
+}
+
+bool identityMaps(const VlcCalibration& c) {
+  for (int row = 0; row < kVlcHeight; ++row)
+    for (int col = 0; col < kVlcWidth; ++col) {
+      const std::size_t i = static_cast<std::size_t>(row) * kVlcWidth + static_cast<std::size_t>(col);
+      if (c.mapx[i] != static_cast<float>(col) || c.mapy[i] != static_cast<float>(row)) return false;
+    }
+  return true;
+}
+
+}  // namespace
+
+VlcUprightCamera uprightCamera(const VlcCalibration& c, Port camera) {
+  const QuarterTurn turn = uprightTurn(camera);
+  VlcUprightCamera u;
+  u.port = camera;
+  const sensors::PinholeIntrinsics sent{kVlcWidth, kVlcHeight, c.intrinsics[0], c.intrinsics[1], c.intrinsics[2], c.intrinsics[3], {}};
+  u.intrinsics = turnIntrinsics(sent, turn);
+  u.camera_from_rig = turnedFromCamera(turn) * sentCameraFromRig(c);
+  u.undistort = !identityMaps(c);
+  if (u.undistort) {
+    for (const auto* map : {&c.mapx, &c.mapy})
+      for (float v : *map)
+        if (!(std::abs(v) < 1e4))  // beyond the image is allowed (those pixels stay black); NaN and far out are not
+          throw InvalidInput("hl2ss VLC calibration: mapx/mapy: a value far outside the image (" + std::to_string(v) + ")");
+    u.mapx = c.mapx;
+    u.mapy = c.mapy;
+  }
+  return u;
+}
+
+sensors::ImageU8 uprightImage(const sensors::ImageU8& sent, const VlcUprightCamera& camera) {
+  if (sent.width != kVlcWidth || sent.height != kVlcHeight || sent.channels != 1)
+    throw InvalidInput("hl2ss VLC: an image is 640 x 480, one channel");
+  if (!camera.undistort) return turnImage(sent, uprightTurn(camera.port));
+  sensors::ImageU8 undistorted(kVlcWidth, kVlcHeight);
+  const cv::Mat in(kVlcHeight, kVlcWidth, CV_8UC1, const_cast<std::uint8_t*>(sent.data.data()));
+  const cv::Mat mapx(kVlcHeight, kVlcWidth, CV_32FC1, const_cast<float*>(camera.mapx.data()));
+  const cv::Mat mapy(kVlcHeight, kVlcWidth, CV_32FC1, const_cast<float*>(camera.mapy.data()));
+  cv::Mat out(kVlcHeight, kVlcWidth, CV_8UC1, undistorted.data.data());
+  cv::remap(in, out, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  return turnImage(undistorted, uprightTurn(camera.port));
+}
+
+VlcCalibration vlcCalibrationOf(const sensors::PinholeIntrinsics& upright, const geometry::Rigid3& upright_from_rig, Port camera) {
+  if (upright.width != kVlcHeight || upright.height != kVlcWidth)
+    throw InvalidInput("hl2ss VLC: an upright camera is 480 x 640, not " + std::to_string(upright.width) + " x " + std::to_string(upright.height));
+  const QuarterTurn back = opposite(uprightTurn(camera));
+  const sensors::PinholeIntrinsics k = turnIntrinsics(upright, back);  // throws for distortion
+  VlcCalibration c;
+  c.uv2x.resize(kVlcPixels);
+  c.uv2y.resize(kVlcPixels);
+  c.mapx.resize(kVlcPixels);
+  c.mapy.resize(kVlcPixels);
+  for (int row = 0; row < kVlcHeight; ++row)
+    for (int col = 0; col < kVlcWidth; ++col) {
+      const std::size_t i = static_cast<std::size_t>(row) * kVlcWidth + static_cast<std::size_t>(col);
+      c.uv2x[i] = static_cast<float>((col - k.cx) / k.fx);
+      c.uv2y[i] = static_cast<float>((row - k.cy) / k.fy);
+      c.mapx[i] = static_cast<float>(col);
+      c.mapy[i] = static_cast<float>(row);
+    }
+  c.intrinsics = {static_cast<float>(k.fx), static_cast<float>(k.fy), static_cast<float>(k.cx), static_cast<float>(k.cy)};
+  c.extrinsics = encodePose(turnedFromCamera(back) * upright_from_rig);  // the sideways camera's
+  return c;
+}
+
+sensors::ImageU8 sidewaysImage(const sensors::ImageU8& upright, Port camera) {
+  if (upright.width != kVlcHeight || upright.height != kVlcWidth || upright.channels != 1)
+    throw InvalidInput("hl2ss VLC: an upright image is 480 x 640, one channel");
+  return turnImage(upright, opposite(uprightTurn(camera)));
 }
 
 }  // namespace hipnav::devices::hl2ss

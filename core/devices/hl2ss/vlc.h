@@ -49,5 +49,27 @@ sensors::ImageU8 turnImage(const sensors::ImageU8& image, QuarterTurn turn);
 // turned_from_camera (its x is the old -y for a clockwise turn, +y anticlockwise).
 sensors::PinholeIntrinsics turnIntrinsics(const sensors::PinholeIntrinsics& sent, QuarterTurn turn);
 geometry::Rigid3 turnedFromCamera(QuarterTurn turn);
+QuarterTurn opposite(QuarterTurn turn);
+
+// A front camera as the IR tracker takes it: K of the calibration's virtual pinhole turned upright (480 x 640),
+// the upright camera's pose against the rig, and the maps that undistort the sent image to K first (hl2ss
+// viewer/hl2ss_3dcv.py rm_vlc_undistort then rm_vlc_rotate_*). Throws InvalidInput for a calibration whose maps
+// are not finite or point far outside the image.
+struct VlcUprightCamera {
+  Port port = Port::vlc_left_front;
+  sensors::PinholeIntrinsics intrinsics;  // upright
+  geometry::Rigid3 camera_from_rig;       // the upright camera's, mm
+  bool undistort = false;                 // the maps are not the identity
+  std::vector<float> mapx, mapy;          // kept when undistort: K's pixel (row, col) is the sent (mapy, mapx)
+};
+VlcUprightCamera uprightCamera(const VlcCalibration& calibration, Port camera);
+// A sent image (640 x 480) as the tracker takes it: remapped to K (bilinear) when the maps say so, turned upright.
+sensors::ImageU8 uprightImage(const sensors::ImageU8& sent, const VlcUprightCamera& camera);
+
+// The other way (the emulator): what a headset sends for an upright pinhole camera (480 x 640) at upright_from_rig
+// (mm): K and uv2x/uv2y of that pinhole turned sideways, the maps the identity, the extrinsics of the sideways
+// camera; and its image as sent. Throws InvalidInput for a pinhole that is not 480 x 640 or has distortion.
+VlcCalibration vlcCalibrationOf(const sensors::PinholeIntrinsics& upright, const geometry::Rigid3& upright_from_rig, Port camera);
+sensors::ImageU8 sidewaysImage(const sensors::ImageU8& upright, Port camera);
 
 }  // namespace hipnav::devices::hl2ss
