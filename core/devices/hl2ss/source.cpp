@@ -359,6 +359,7 @@ void Hl2ssSource::handleVlc(Channel& c, const StreamPacket& packet) {
 // more (timestamps only grow) is dropped.
 void Hl2ssSource::pairVlc(std::size_t side, VlcHalf half) {
   const std::lock_guard lock(pair_mutex_);
+  if (pending_[side]) ++unpaired_;  // its partner never came
   pending_[side] = std::make_unique<VlcHalf>(std::move(half));
   const std::unique_ptr<VlcHalf>& other = pending_[1 - side];
   if (!other) return;

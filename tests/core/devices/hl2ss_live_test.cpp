@@ -17,6 +17,7 @@
 #include "sim/operating_room.h"
 #include "sim/scenario.h"
 #include "support/temp_dir.h"
+#include "tracking/ir/stereo_tracker.h"
 #include "tracking/ir/tof_tracker.h"
 
 namespace hipnav::devices::hl2ss {
@@ -246,6 +247,127 @@ TEST(Hl2ssLive, AShortCalibrationIsNamed) {
   const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
   EXPECT_EQ(s.status, "lost");
   EXPECT_THAT(s.reason, HasSubstr("after 4194388 of 4194392 bytes"));
+}
+
+// A scenario whose headset has a HoloLens 2's front pair (upright, as the client turns it), served by the emulator
+// with the published calibration as the headset's VLC calibrations; the source asks for the pair alone.
+struct VlcRig {
+  sim::Scenario scenario = sim::loadScenario(sourceDir() / "resources/scenarios/hl2ss-vlc.json", sourceDir() / "resources").scenario;
+  sim::OperatingRoom room{scenario};
+  std::unique_ptr<Emulator> emulator;
+  std::unique_ptr<Hl2ssSource> source;
+
+  VlcRig() {
+    emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
+    const geometry::Rigid3 left_from_holo = room.publishedCalibration().holo_from_stereo_left.inverse();
+    emulator->addVlc(Port::vlc_left_front, vlcCalibrationOf(room.stereoIntrinsics(), left_from_holo, Port::vlc_left_front));
+    emulator->addVlc(Port::vlc_right_front, vlcCalibrationOf(room.stereoIntrinsics(), rightFromLeft() * left_from_holo, Port::vlc_right_front));
+    emulator->start();
+    Hl2ssSourceOptions o;
+    o.ahat = false;
+    o.vlc = true;
+    o.voice = false;
+    for (const Port p : {Port::vlc_left_front, Port::vlc_right_front, Port::remote_configuration}) o.ports[p] = emulator->port(p);
+    source = std::make_unique<Hl2ssSource>(o);
+  }
+  geometry::Rigid3 rightFromLeft() const { return geometry::Rigid3::translation({-scenario.stereo.baseline_mm, 0, 0}); }
+  // Frame k of the simulator's pair, each camera's image sent sideways with the headset's pose (by default both).
+  sensors::StereoIrFrame send(std::uint64_t k, std::vector<Port> cameras = {Port::vlc_left_front, Port::vlc_right_front}) {
+    sensors::StereoIrFrame f = room.renderStereo(k);
+    const auto ticks = static_cast<std::uint64_t>(f.header.device_time_ns / 100);
+    const sensors::PoseRecord pose = room.headsetPoseAt(static_cast<double>(f.header.device_time_ns) * 1e-9, k);
+    for (const Port p : cameras)
+      emulator->sendVlc(p, {sidewaysImage(p == Port::vlc_left_front ? f.left : f.right, p), ticks, 0, 0}, ticks, pose.dst_from_src);
+    return f;
+  }
+  // Blocks until the camera's stream has received n frames.
+  void waitForFrames(std::size_t camera, std::uint64_t n) {
+    EXPECT_TRUE(source->waitForStatuses([&](const auto& all) { return all.at(camera).frames >= n; }, 10.0)) << source->statuses().at(camera).reason;
+  }
+  std::shared_ptr<sensors::FrameQueue> start(const std::string& stream = "stereo_ir") {
+    auto queue = source->subscribe(stream, 1000, sensors::Overflow::block);
+    source->start();
+    for (const Port p : {Port::vlc_left_front, Port::vlc_right_front})
+      EXPECT_TRUE(emulator->waitForAccepted(p, 1, 10.0)) << source->statuses().at(0).reason;
+    return queue;
+  }
+};
+
+bool nearPose(const geometry::Rigid3& a, const geometry::Rigid3& b, double mm) {
+  return geometry::translationDistance(a, b) < mm && geometry::rotationDistance(a, b) < 1e-6;
+}
+
+TEST(Hl2ssLive, TheEmulatedFrontPairArrivesUprightAndTracksAsTheSimulatorsPair) {
+  VlcRig rig;
+  auto stereo = rig.start();
+  auto poses = rig.source->subscribe("headset", 1000, sensors::Overflow::block);
+  std::vector<model::IrTargetDefinition> targets;
+  for (const auto& t : rig.scenario.ir_targets) targets.push_back(t.definition);
+  tracking::ir::StereoTargetTracker offline(targets), live(targets);
+  int tracked = 0;
+  for (std::uint64_t k = 30; k < 60; ++k) {  // the drill is in view from 1 s on
+    const sensors::StereoIrFrame sent = rig.send(k);
+    const auto got = stereo->pop(kWait);
+    ASSERT_TRUE(got) << rig.source->statuses().at(0).reason;
+    const auto& frame = std::get<sensors::StereoIrFrame>(*got->frame);
+    EXPECT_EQ(frame.header.sequence, k - 30);
+    EXPECT_EQ(frame.header.device_time_ns, sent.header.device_time_ns / 100 * 100);
+    EXPECT_TRUE(frame.left.data == sent.left.data) << "frame " << k;
+    EXPECT_TRUE(frame.right.data == sent.right.data) << "frame " << k;
+    EXPECT_EQ(frame.left_intrinsics, sent.left_intrinsics);
+    EXPECT_EQ(frame.right_intrinsics, sent.right_intrinsics);
+    EXPECT_TRUE(nearPose(frame.right_from_left, sent.right_from_left, 1e-4));  // f32 metres on the wire
+    const auto a = offline.track(sent), b = live.track(frame);
+    ASSERT_EQ(a.targets.size(), b.targets.size());
+    for (std::size_t i = 0; i < a.targets.size(); ++i) {
+      EXPECT_EQ(a.targets[i].status, b.targets[i].status) << k;
+      EXPECT_LT(geometry::translationDistance(a.targets[i].sensor_from_target, b.targets[i].sensor_from_target), 1e-3) << "frame " << k;
+      tracked += a.targets[i].status == tracking::ir::TargetStatus::ok;
+    }
+    const auto pose = poses->pop(kWait);  // the left camera's pose, the headset's without the AHAT
+    ASSERT_TRUE(pose);
+    const auto& record = std::get<sensors::PoseRecord>(*pose->frame);
+    EXPECT_EQ(record.status, "ok");
+    EXPECT_EQ(record.header.device_time_ns, frame.header.device_time_ns);
+  }
+  EXPECT_GT(tracked, 30) << "the femur's target in every frame, the drill's in some";
+  const Hl2ssRig r = rig.source->rig();
+  ASSERT_TRUE(r.holo_from_stereo_left);
+  EXPECT_FALSE(r.holo_from_tof);
+  EXPECT_TRUE(nearPose(*r.holo_from_stereo_left, rig.room.publishedCalibration().holo_from_stereo_left, 1e-3));
+  const auto statuses = rig.source->statuses();
+  ASSERT_EQ(statuses.size(), 2u);
+  EXPECT_EQ(statuses[0].name, "vlc left-front");
+  EXPECT_EQ(statuses[1].name, "vlc right-front");
+  EXPECT_EQ(statuses[1].frames, 30u);
+  EXPECT_EQ(rig.source->unpairedVlcFrames(), 0u);
+}
+
+// The right camera's frame is lost once: the left one is dropped (counted) when the right camera's next frame shows
+// it can no longer pair, and the next pair comes whole. Then a left frame is replaced by the next left frame before
+// its partner came: dropped too.
+TEST(Hl2ssLive, AFrontFrameWithoutItsPartnerIsDroppedAndTheNextPairComes) {
+  VlcRig rig;
+  auto stereo = rig.start();
+  rig.send(30, {Port::vlc_left_front});
+  rig.waitForFrames(0, 1);
+  rig.send(31, {Port::vlc_right_front});
+  rig.waitForFrames(1, 1);
+  EXPECT_EQ(rig.source->unpairedVlcFrames(), 1u);
+  const sensors::StereoIrFrame sent = rig.send(31, {Port::vlc_left_front});
+  const auto got = stereo->pop(kWait);
+  ASSERT_TRUE(got) << rig.source->statuses().at(0).reason;
+  const auto& frame = std::get<sensors::StereoIrFrame>(*got->frame);
+  EXPECT_EQ(frame.header.device_time_ns, sent.header.device_time_ns / 100 * 100);
+  EXPECT_TRUE(frame.left.data == sent.left.data);
+  EXPECT_TRUE(frame.right.data == sent.right.data);
+  rig.send(32, {Port::vlc_left_front});
+  rig.waitForFrames(0, 3);
+  const sensors::StereoIrFrame next = rig.send(33);
+  const auto second = stereo->pop(kWait);
+  ASSERT_TRUE(second);
+  EXPECT_TRUE(std::get<sensors::StereoIrFrame>(*second->frame).left.data == next.left.data);
+  EXPECT_EQ(rig.source->unpairedVlcFrames(), 2u);
 }
 
 }  // namespace
