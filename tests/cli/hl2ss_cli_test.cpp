@@ -128,16 +128,53 @@ TEST(Hl2ssCli, ServeTakesTheHeadsetAsItsLiveSource) {
   EXPECT_THAT(none.output, HasSubstr("the headset did not give its calibration"));
 }
 
-TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sToF) {
+// The whole run of the front-pair scenario captured through hl2ss navigates as the simulator's own recording does:
+// against the emulator's truth, never green where the truth is beyond the threshold, the states agreeing wherever
+// the truth is clear of it, and green guidance reached. (Frames are matched by the simulator's time: the capture
+// numbers its frames from its own start.)
+TEST(Hl2ssCli, ACaptureOfTheFrontPairNavigatesAsTheSimulatorsRecordingAgainstTheEmulatorsTruth) {
+  TempDir dir;
+  const std::string base = std::to_string(portBase() + 6);  // apart from the other tests' ports
+  Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-vlc.json").string() +
+                   " --port-base " + base + " --out " + (dir / "sim").string());
+  const auto banner = emulator.line();
+  ASSERT_TRUE(banner) << emulator.rest();
+  EXPECT_THAT(*banner, HasSubstr("VLC left-front on " + base + " and right-front on " + std::to_string(portBase() + 6 + 2)));
+  const CliRun capture = cli("rec capture --source hl2ss:127.0.0.1:" + base + "/vlc --duration 30 --out " + (dir / "live").string());
+  ASSERT_EQ(capture.exit_code, 0) << capture.output;
+  EXPECT_THAT(capture.output, HasSubstr("vlc left-front "));
+  // Only while the second camera's stream opens can a frame miss its partner.
+  EXPECT_THAT(capture.output, ::testing::ContainsRegex("VLC frames without a partner: [0-9]( |;|$)")) << capture.output;
+  EXPECT_EQ(emulator.wait(), 0) << emulator.rest();
+  const CliRun navigate = cli("navigate " + (dir / "live").string() + " --sensor stereo --drill " +
+                              (sourceDir() / "resources/tools/ir_target_drill.json").string() + " --touch F01,F06,F09,F03 --out " +
+                              (dir / "g.jsonl").string());
+  ASSERT_EQ(navigate.exit_code, 0) << navigate.output;
+  const CliRun eval = cli("nav-eval " + (dir / "sim").string() + " --guidance " + (dir / "g.jsonl").string() + " --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.output;
+  const nlohmann::json e = nlohmann::json::parse(eval.output.substr(eval.output.find('{')));
+  EXPECT_GT(e["navigating_frames"].get<int>(), 300) << eval.output;
+  EXPECT_EQ(e["unsafe_green_head"], 0) << eval.output;
+  EXPECT_EQ(e["unsafe_green_shaft"], 0) << eval.output;
+  EXPECT_EQ(e["head_agree"], e["head_checked"]) << eval.output;
+  EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]) << eval.output;
+  EXPECT_LT(e["position_error_diff_mean_mm"].get<double>(), 0.3) << eval.output;
+  EXPECT_THAT(navigate.output, ::testing::ContainsRegex("head and shaft green in [1-9][0-9]+")) << navigate.output;
+}
+
+TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sSensors) {
   const CliRun run = cli("hl2ss-emulate " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1");
   EXPECT_EQ(run.exit_code, 2);
-  EXPECT_THAT(run.output, HasSubstr("tof: the emulator serves a HoloLens 2's AHAT; the scenario's ToF is off"));
+  EXPECT_THAT(run.output, HasSubstr("the emulator serves a HoloLens 2's AHAT (tof.sensor hololens2) or its front VLC pair (stereo.sensor "
+                                    "hololens2); the scenario's ToF is off, its stereo pair a pinhole"));
 }
 
 TEST(Hl2ssCli, ABadSourceIsNamed) {
   TempDir dir;
   for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"openni2", "is not hl2ss:HOST[:PORT_BASE]"},
-                                      {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"}}) {
+                                      {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"},
+                                      {"hl2ss:127.0.0.1/pv", "the sensor 'pv' is not ahat or vlc"},
+                                      {"hl2ss:127.0.0.1:3800/", "no sensor after '/' (ahat, vlc or both)"}}) {
     const CliRun run = cli(std::string("rec capture --source ") + spec + " --duration 1 --out " + (dir / "rec").string());
     EXPECT_EQ(run.exit_code, 2) << spec;
     EXPECT_THAT(run.output, HasSubstr(message)) << spec;
