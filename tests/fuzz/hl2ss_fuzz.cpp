@@ -1,6 +1,7 @@
-// Fuzz target for the hl2ss wire decoders (core/devices/hl2ss): the first byte picks one (modulo 13), the rest is its input.
+// Fuzz target for the hl2ss wire decoders (core/devices/hl2ss): the first byte picks one (modulo 14), the rest is its input.
 // Stream requests (the emulator's side), the packet assembler fed in pieces, poses, AHAT and VLC raw payloads and
-// calibration replies; each must refuse with InvalidInput or decode, never crash or read out of bounds.
+// calibration replies, a VLC calibration whose K, extrinsics and maps the input overwrites turned upright and applied
+// to an image; each must refuse with InvalidInput or decode, never crash or read out of bounds.
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -25,13 +26,28 @@ void assemble(std::span<const std::uint8_t> in, bool with_pose) {
       if (p->pose) (void)hl2ss::worldFromRig(*p->pose);
   }
 }
+// A well-formed VLC calibration reply with its K, extrinsics and the start of mapx overwritten by the input, then
+// the camera turned upright and its undistortion applied.
+void uprightVlc(std::span<const std::uint8_t> in) {
+  static const std::vector<std::uint8_t> reply = hl2ss::encodeVlcCalibration(
+      hl2ss::vlcCalibrationOf({480, 640, 450, 450, 239.5, 319.5, {}}, hipnav::geometry::Rigid3(), hl2ss::Port::vlc_left_front));
+  std::vector<std::uint8_t> bytes = reply;
+  const std::size_t extrinsics = 2 * hl2ss::kVlcPixels * 4, mapx = extrinsics + 64, k = bytes.size() - 16;
+  const std::size_t n = in.size();
+  std::memcpy(bytes.data() + k, in.data(), std::min<std::size_t>(n, 16));
+  if (n > 16) std::memcpy(bytes.data() + extrinsics, in.data() + 16, std::min<std::size_t>(n - 16, 64));
+  if (n > 80) std::memcpy(bytes.data() + mapx, in.data() + 80, std::min<std::size_t>(n - 80, 4096));
+  const hl2ss::Port port = n % 2 ? hl2ss::Port::vlc_left_front : hl2ss::Port::vlc_right_front;
+  const hl2ss::VlcUprightCamera camera = hl2ss::uprightCamera(hl2ss::decodeVlcCalibration(bytes), port);
+  (void)hl2ss::uprightImage(hipnav::sensors::ImageU8(hl2ss::kVlcWidth, hl2ss::kVlcHeight, 1, 77), camera);
+}
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 13) {
+    switch (data[0] % 14) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -60,6 +76,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         (void)hl2ss::utf8OfUtf16(units);
         break;
       }
+      case 13: uprightVlc(in); break;
     }
   } catch (const hipnav::Error&) {
   }
