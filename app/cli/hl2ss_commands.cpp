@@ -35,9 +35,9 @@ std::uint64_t utcOffsetNow() {
   return static_cast<std::uint64_t>(unix_ns / 100) + kFiletimeOfUnixEpoch;
 }
 
-// What the scenario's headset has that a HoloLens 2 running hl2ss serves: its AHAT, its front VLC pair.
+// What the scenario's headset has that a HoloLens 2 running hl2ss serves: its AHAT, its front VLC pair, its PV.
 struct EmulatedSensors {
-  bool ahat = false, vlc = false;
+  bool ahat = false, vlc = false, pv = false;
 };
 
 EmulatedSensors emulatedSensors(const sim::Scenario& scenario, const std::string& file) {
@@ -46,6 +46,7 @@ EmulatedSensors emulatedSensors(const sim::Scenario& scenario, const std::string
     throw InvalidInput(file + ": the emulator serves a HoloLens 2's AHAT (tof.sensor hololens2) or its front VLC pair (stereo.sensor "
                        "hololens2); the scenario's ToF is " + (scenario.tof.enabled ? "a " + scenario.tof.sensor : std::string("off")) +
                        ", its stereo pair " + (scenario.stereo.enabled ? "a " + scenario.stereo.sensor : std::string("off")));
+  e.pv = scenario.pv_camera.enabled;
   return e;
 }
 
@@ -59,6 +60,7 @@ void addSensors(hl2ss::Emulator& emulator, const sim::SimSource& source, const s
     emulator.addVlc(hl2ss::Port::vlc_left_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), left_from_holo, hl2ss::Port::vlc_left_front));
     emulator.addVlc(hl2ss::Port::vlc_right_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), right_from_holo, hl2ss::Port::vlc_right_front));
   }
+  if (sensors.pv) emulator.addPv(scenario.pv_camera.width, scenario.pv_camera.height);
   emulator.addVoice();
 }
 
@@ -67,6 +69,7 @@ std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& senso
   if (sensors.ahat) os << "AHAT on port " << emulator.port(hl2ss::Port::ahat) << ", ";
   if (sensors.vlc) os << "VLC left-front on " << emulator.port(hl2ss::Port::vlc_left_front) << " and right-front on "
                       << emulator.port(hl2ss::Port::vlc_right_front) << ", ";
+  if (sensors.pv) os << "PV on " << emulator.port(hl2ss::Port::pv) << ", ";
   os << "remote configuration on " << emulator.port(hl2ss::Port::remote_configuration) << ", voice input on "
      << emulator.port(hl2ss::Port::voice_input);
   return os.str();
@@ -75,9 +78,10 @@ std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& senso
 // Sends one simulator frame the headset would stream; the operator's spoken command is heard when the simulator
 // says it. Counts what went out.
 struct EmulatedCounts {
-  std::uint64_t ahat = 0, vlc = 0, said = 0;
+  std::uint64_t ahat = 0, vlc = 0, pv = 0, said = 0;
 };
-void serveFrame(hl2ss::Emulator& emulator, const sim::SimSource& source, std::uint64_t utc_offset, const sensors::Frame& frame, EmulatedCounts& counts) {
+void serveFrame(hl2ss::Emulator& emulator, const sim::SimSource& source, std::uint64_t utc_offset, const std::string& stream,
+                const sensors::Frame& frame, EmulatedCounts& counts) {
   auto ticksOf = [](const sensors::FrameHeader& h) { return static_cast<std::uint64_t>(h.device_time_ns / 100); };
   auto poseOf = [&](const sensors::FrameHeader& h) { return source.headsetPoseAt(static_cast<double>(h.device_time_ns) * 1e-9, h.sequence).dst_from_src; };
   if (const auto* tof = std::get_if<sensors::TofFrame>(&frame); tof && emulator.serves(hl2ss::Port::ahat)) {
@@ -88,6 +92,10 @@ void serveFrame(hl2ss::Emulator& emulator, const sim::SimSource& source, std::ui
     for (const auto& [port, image] : {std::pair{hl2ss::Port::vlc_left_front, &stereo->left}, {hl2ss::Port::vlc_right_front, &stereo->right}})
       emulator.sendVlc(port, {hl2ss::sidewaysImage(*image, port), ticksOf(stereo->header), 0, 0}, ticksOf(stereo->header), pose);
     ++counts.vlc;
+  } else if (const auto* pv = std::get_if<sensors::ColorFrame>(&frame); pv && stream == "pv" && emulator.serves(hl2ss::Port::pv)) {
+    // The PV's own pose, as the headset's tracker places it: the head's pose and the device's (factory) placement.
+    emulator.sendPv(pv->rgb, hl2ss::pvMetadataOf(pv->intrinsics), ticksOf(pv->header), poseOf(pv->header) * source.calibration().holo_from_pv);
+    ++counts.pv;
   } else if (const auto* event = std::get_if<sensors::EventRecord>(&frame); event && event->type == "command") {
     const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
     if (j.is_object() && j.contains("command") && j["command"].is_string()) {
@@ -123,7 +131,7 @@ int runEmulate(const EmulateOptions& o) {
       if (queue->closed() && queue->size() == 0) break;
       continue;
     }
-    serveFrame(emulator, source, utc_offset, *item->frame, counts);
+    serveFrame(emulator, source, utc_offset, item->stream, *item->frame, counts);
     if (recorder) recorder->append(*item);
   }
   std::signal(SIGINT, SIG_DFL);
@@ -131,7 +139,8 @@ int runEmulate(const EmulateOptions& o) {
   emulator.stop();
   if (recorder) recorder->close();
   if (source.state() == sensors::SourceState::failed) throw Error("simulator failed: " + source.failureMessage());
-  std::cout << "hl2ss-emulate: " << counts.ahat << " AHAT frames and " << counts.vlc << " VLC pairs served, " << counts.said << " phrases said"
+  std::cout << "hl2ss-emulate: " << counts.ahat << " AHAT frames, " << counts.vlc << " VLC pairs and " << counts.pv << " PV frames served, "
+            << counts.said << " phrases said"
             << (recorder ? "; " + recorder->summary() + " recorded into " + o.out : "") << '\n';
   return kExitOk;
 }
@@ -156,13 +165,19 @@ int runCapture(const CaptureOptions& o) {
   source.start();
   // The recording opens once the device has given its calibration and clock: the metadata carries them. A stream
   // opens only once its calibration is in.
-  const std::size_t sensor_streams = (options.ahat ? 1 : 0) + (options.vlc ? 2 : 0);
+  const std::size_t sensor_streams = (options.ahat ? 1 : 0) + (options.vlc ? 2 : 0) + (options.pv ? 1 : 0);
   source.waitForStatuses([&](const auto& all) {
     for (std::size_t i = 0; i < sensor_streams; ++i)
       if (all[i].connections == 0) return false;
     return true;
   }, 10.0);
+  // The PV's placement needs its first frames and the rig's poses around them.
+  if (options.pv) source.waitForRig([](const hl2ss::Hl2ssRig& r) { return r.holo_from_pv.has_value(); }, 10.0);
   const hl2ss::Hl2ssRig rig = source.rig();
+  if (options.pv && !rig.holo_from_pv) {
+    std::cerr << "error: " << o.source << ": the PV camera was not placed on the rig within 10 s (no PV frames with located rig poses around them)\n";
+    return kExitFailure;
+  }
   if ((options.ahat && !rig.holo_from_tof) || (options.vlc && !rig.holo_from_stereo_left)) {
     for (const auto& s : source.statuses())
       if (s.connections == 0 && s.name != "voice")
@@ -210,8 +225,8 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
 
   static CaptureOptions capture;
   CLI::App* rec = app.get_subcommand("rec");
-  CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE][/ahat,vlc]) for a while");
-  c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE][/ahat,vlc] (port base 3800, the AHAT, unless given)")->required();
+  CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]) for a while");
+  c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv] (port base 3800, the AHAT, unless given)")->required();
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
   c->callback([&action] { action = [] { return runCapture(capture); }; });

@@ -54,6 +54,8 @@ struct Emulator::Stream {
   std::vector<std::shared_ptr<Client>> clients;  // under the emulator's mutex
   std::size_t accepted = 0;
   StreamFault fault;
+  int width = 0, height = 0;      // PV: the resolution served
+  bool pv_subsystem = false;      // PV: started by a client (under the emulator's mutex)
 };
 
 Emulator::Emulator(EmulatorOptions options) : options_(std::move(options)) {}
@@ -73,6 +75,14 @@ void Emulator::addVlc(Port camera, const VlcCalibration& calibration) {
   s->port = camera;
   s->calibration = encodeVlcCalibration(calibration);
   streams_[camera] = std::move(s);
+}
+
+void Emulator::addPv(int width, int height) {
+  auto s = std::make_unique<Stream>();
+  s->port = Port::pv;
+  s->width = width;
+  s->height = height;
+  streams_[Port::pv] = std::move(s);
 }
 
 void Emulator::addVoice() { voice_ = true; }
@@ -136,8 +146,11 @@ void Emulator::acceptLoop(Stream& s, std::stop_token stop) {
 void Emulator::serveConnection(Stream& s, net::TcpStream connection) {
   // The request: one mode byte for a calibration, else its size is known once its fixed part (with the option
   // count) is in.
-  const auto sizeOf = [&](std::span<const std::uint8_t> r) { return s.port == Port::ahat ? ahatRequestSize(r) : vlcRequestSize(r); };
+  const auto sizeOf = [&](std::span<const std::uint8_t> r) {
+    return s.port == Port::ahat ? ahatRequestSize(r) : s.port == Port::pv ? pvRequestSize(r) : vlcRequestSize(r);
+  };
   std::vector<std::uint8_t> request = connection.receiveExactly(1, kSendTimeoutS);
+  if (s.port == Port::pv && servePvControl(s, connection, request[0])) return;
   if ((request[0] & 3) != static_cast<std::uint8_t>(StreamMode::calibration)) {
     for (std::size_t need = 0; (need = sizeOf(request)) == 0 || request.size() < need;) {
       const auto more = connection.receiveExactly(need == 0 ? 1 : need - request.size(), kSendTimeoutS);
@@ -156,6 +169,13 @@ void Emulator::serveConnection(Stream& s, net::TcpStream connection) {
     const AhatRequest r = decodeAhatRequest(request);
     if (r.profile_z != DepthProfile::same || r.profile_ab != VideoProfile::raw)
       throw InvalidInput("the emulator serves AHAT's raw profile only (asked for " + profileName(r.profile_ab) + ")");
+    client->divisor = r.divisor;
+  } else if (s.port == Port::pv) {
+    const PvRequest r = decodePvRequest(request);
+    if (r.profile != VideoProfile::raw) throw InvalidInput("the emulator serves PV's raw profile only (asked for " + profileName(r.profile) + ")");
+    if (r.width != s.width || r.height != s.height)
+      throw InvalidInput("the emulator serves PV at " + std::to_string(s.width) + " x " + std::to_string(s.height) + " only (asked for " +
+                         std::to_string(r.width) + " x " + std::to_string(r.height) + ")");
     client->divisor = r.divisor;
   } else {
     const VlcRequest r = decodeVlcRequest(request);
@@ -188,6 +208,21 @@ void Emulator::serveConnection(Stream& s, net::TcpStream connection) {
     ++s.accepted;
   }
   changed_.notify_all();
+}
+
+bool Emulator::servePvControl(Stream& s, net::TcpStream& connection, std::uint8_t first) {
+  if ((first & 3) == 3) {  // the subsystem: start (with its capture options) or stop; the client closes
+    if (first & 0x04) (void)connection.receiveExactly(kPvSubsystemOptionsBytes, kSendTimeoutS);
+    std::lock_guard lock(mutex_);
+    s.pv_subsystem = (first & 0x04) != 0;
+    return true;
+  }
+  if ((first & 3) == static_cast<std::uint8_t>(StreamMode::calibration)) {
+    log::warning("hl2ss emulator: the PV calibration (mode 2) is not served; clients take each frame's intrinsics");
+    return true;
+  }
+  std::lock_guard lock(mutex_);
+  return !s.pv_subsystem;  // the server closes a stream asked for before the subsystem runs, without a word
 }
 
 void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop) {
@@ -277,6 +312,12 @@ void Emulator::sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, c
 
 void Emulator::sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {
   send(camera, encodeVlcRawPayload(frame), timestamp_ticks, world_from_rig);
+}
+
+void Emulator::sendPv(const sensors::ImageU8& rgb, const PvMetadata& metadata, std::uint64_t timestamp_ticks,
+                      const std::optional<geometry::Rigid3>& world_from_pv) {
+  send(Port::pv, encodePvRawPayload(rgb, metadata), timestamp_ticks,
+       world_from_pv ? std::optional(*world_from_pv * windowsCameraFromCamera()) : std::nullopt);
 }
 
 void Emulator::send(Port port, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose) {

@@ -18,6 +18,7 @@
 
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/pv.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
@@ -51,6 +52,9 @@ class Emulator {
   // Before start(): the sensors served, with what their calibration request answers.
   void addAhat(const AhatCalibration& calibration);
   void addVlc(Port camera, const VlcCalibration& calibration);
+  // The PV camera at this resolution: its stream opens once a client has started the PV subsystem (as the server's
+  // does); its calibration request (mode 2) is not served (closed, logged): clients take each frame's intrinsics.
+  void addPv(int width, int height);
   // Voice input (port 3815): say() recognises a phrase for every client that registered it.
   void addVoice();
   // Listens on every added stream's port and the remote configuration's; throws net::NetworkError.
@@ -63,6 +67,8 @@ class Emulator {
   // an unlocated frame). A client whose socket does not take the frame within 2 s is dropped.
   void sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
   void sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
+  // world_from_pv in our camera convention; sent as the Windows camera's pose, as the headset sends it.
+  void sendPv(const sensors::ImageU8& rgb, const PvMetadata& metadata, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_pv);
 
   // A phrase heard at `start_ticks` (UTC FILETIME, 100 ns), answered at each voice client's next poll with its
   // index in that client's list; ignored by clients that did not register it.
@@ -86,6 +92,7 @@ class Emulator {
   // A session channel (remote configuration, voice): each connection served on its own thread until stopped.
   void acceptSessions(net::TcpListener& listener, void (Emulator::*serve)(net::TcpStream, std::stop_token), std::stop_token stop);
   void serveConnection(Stream& stream, net::TcpStream connection);
+  bool servePvControl(Stream& stream, net::TcpStream& connection, std::uint8_t first);  // true: handled (subsystem, calibration)
   void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
   void serveVoice(net::TcpStream connection, std::stop_token stop);
   void send(Port stream, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose);

@@ -60,9 +60,10 @@ Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
     for (std::string sensor; std::getline(list, sensor, ',');) {
       if (sensor == "ahat") o.ahat = true;
       else if (sensor == "vlc") o.vlc = true;
-      else throw InvalidInput(spec + ": the sensor '" + sensor + "' is not ahat or vlc");
+      else if (sensor == "pv") o.pv = true;
+      else throw InvalidInput(spec + ": the sensor '" + sensor + "' is not ahat, vlc or pv");
     }
-    if (!o.ahat && !o.vlc) throw InvalidInput(spec + ": no sensor after '/' (ahat, vlc or both)");
+    if (!o.ahat && !o.vlc) throw InvalidInput(spec + ": no ahat or vlc after '/' (the PV camera is placed on the rig by their poses)");
     rest.resize(slash);
   }
   const auto colon = rest.find(':');
@@ -82,6 +83,7 @@ std::string rigCalibrationJson(const Hl2ssRig& rig) {
   nlohmann::json j = nlohmann::json::object();
   if (rig.holo_from_tof) j["holo_from_tof"] = geometry::rowMajorJson(*rig.holo_from_tof);
   if (rig.holo_from_stereo_left) j["holo_from_stereo_left"] = geometry::rowMajorJson(*rig.holo_from_stereo_left);
+  if (rig.holo_from_pv) j["holo_from_pv"] = geometry::rowMajorJson(*rig.holo_from_pv);
   return j.dump();
 }
 
@@ -167,6 +169,11 @@ Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(option
   ahat_ = std::make_unique<Channel>("ahat", Port::ahat, encodeRequest(AhatRequest{}), options_.ahat, b);  // data with pose, raw
   vlc_left_ = std::make_unique<Channel>("vlc left-front", Port::vlc_left_front, encodeRequest(VlcRequest{}), options_.vlc, b);
   vlc_right_ = std::make_unique<Channel>("vlc right-front", Port::vlc_right_front, encodeRequest(VlcRequest{}), options_.vlc, b);
+  PvRequest pv;
+  pv.width = options_.pv_width;
+  pv.height = options_.pv_height;
+  pv.framerate = options_.pv_framerate;
+  pv_ = std::make_unique<Channel>("pv", Port::pv, encodeRequest(pv), options_.pv, b);
   voice_ = std::make_unique<Channel>("voice", Port::voice_input, std::vector<std::uint8_t>{}, options_.voice, b);
 }
 
@@ -176,6 +183,7 @@ std::vector<sensors::StreamInfo> Hl2ssSource::streams() const {
   std::vector<sensors::StreamInfo> streams;
   if (options_.ahat) streams.push_back({"tof", sensors::StreamKind::tof, 45.0});
   if (options_.vlc) streams.push_back({"stereo_ir", sensors::StreamKind::stereo_ir, 30.0});
+  if (options_.pv) streams.push_back({"pv", sensors::StreamKind::color, static_cast<double>(options_.pv_framerate)});
   streams.push_back({"headset", sensors::StreamKind::pose, options_.ahat ? 45.0 : 30.0});
   if (options_.voice) streams.push_back({"voice", sensors::StreamKind::event, 0.0});
   return streams;
@@ -187,6 +195,7 @@ std::vector<Hl2ssSource::Channel*> Hl2ssSource::sensorChannels() const {
   std::vector<Channel*> channels;
   if (options_.ahat) channels.push_back(ahat_.get());
   if (options_.vlc) channels.insert(channels.end(), {vlc_left_.get(), vlc_right_.get()});
+  if (options_.pv) channels.push_back(pv_.get());
   return channels;
 }
 
@@ -198,6 +207,11 @@ std::vector<Hl2ssStreamStatus> Hl2ssSource::statuses() const {
 bool Hl2ssSource::waitForStatuses(const std::function<bool(const std::vector<Hl2ssStreamStatus>&)>& done, double timeout_s) const {
   std::unique_lock lock(mutex_);
   return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return done(statusesLocked()); });
+}
+
+bool Hl2ssSource::waitForRig(const std::function<bool(const Hl2ssRig&)>& done, double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return done(rig_); });
 }
 
 std::vector<Hl2ssStreamStatus> Hl2ssSource::statusesLocked() const {
@@ -264,6 +278,7 @@ void Hl2ssSource::configureClock() {
 
 void Hl2ssSource::calibrate(Channel& c) {
   configureClock();
+  if (c.port == Port::pv) return;  // each frame carries its intrinsics
   if (c.port == Port::ahat) {
     const AhatCalibration calibration = decodeAhatCalibration(fetchCalibration(options_, Port::ahat, kAhatCalibrationFloats));
     auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(calibration));
@@ -280,6 +295,10 @@ void Hl2ssSource::calibrate(Channel& c) {
 }
 
 void Hl2ssSource::open(Channel& c) {
+  if (c.port == Port::pv) {  // the PV stream answers only once the subsystem runs (the server processes one connection at a time)
+    net::TcpStream control = net::TcpStream::connect(options_.host, portOf(options_, Port::pv), options_.connect_timeout_s);
+    control.sendAll(startPvSubsystemRequest(), options_.connect_timeout_s);
+  }
   c.connection = net::TcpStream::connect(options_.host, portOf(options_, c.port), options_.connect_timeout_s);
   c.connection.sendAll(c.request, options_.connect_timeout_s);
   c.assembler = std::make_unique<PacketAssembler>(true, "hl2ss " + c.name);
@@ -328,6 +347,7 @@ void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
   AhatFrame frame = decodeAhatRawPayload(packet.payload);  // throws InvalidInput: a bad packet
   const FramePose pose = framePose(packet);
   const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
+  noteRigPose(packet.timestamp_ticks, pose);
   std::shared_ptr<const sensors::UnprojectionMap> map;
   {
     std::lock_guard lock(mutex_);
@@ -390,10 +410,54 @@ void Hl2ssSource::pairVlc(std::size_t side, VlcHalf half) {
   stereo.right_intrinsics = right_camera->intrinsics;
   stereo.right_from_left = *rig.right_from_left;
   // Without the AHAT the left camera's frames carry the headset's pose, published first as the AHAT's are.
+  if (!options_.ahat) noteRigPose(left.ticks, left.pose);
   if (!options_.ahat)
     publish("headset", std::make_shared<sensors::Frame>(sensors::PoseRecord{
                            stereo.header, "anchor", "holo", left.pose.world_from_rig.value_or(geometry::Rigid3()), left.pose.status, 0}));
   publish("stereo_ir", std::make_shared<sensors::Frame>(std::move(stereo)));
+}
+
+void Hl2ssSource::handlePv(Channel& c, const StreamPacket& packet) {
+  PvFrame frame = decodePvRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  FramePose pose{std::nullopt, "ok"};
+  try {
+    if (packet.pose) pose.world_from_rig = worldFromPv(*packet.pose);  // the PV camera's own, not the rig's
+    if (!pose.world_from_rig) pose.status = "not_located";
+  } catch (const InvalidInput&) {
+    pose.status = "bad_frame";
+  }
+  const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
+  if (pose.world_from_rig) placePv(packet.timestamp_ticks, *pose.world_from_rig);
+  publish("pv", std::make_shared<sensors::Frame>(colorFrameOf(std::move(frame), header)));
+}
+
+namespace {
+constexpr std::uint64_t kRigPoseHistoryTicks = kTicksPerSecond;
+constexpr std::uint64_t kMaxBracketTicks = kTicksPerSecond / 20;  // the rig's poses around a PV frame: 50 ms apart at most
+constexpr std::size_t kPvPlacementFrames = 10;
+
+}  // namespace
+
+void Hl2ssSource::noteRigPose(std::uint64_t ticks, const FramePose& pose) {
+  if (!options_.pv || !pose.world_from_rig) return;
+  std::lock_guard lock(mutex_);
+  rig_poses_.emplace_back(ticks, *pose.world_from_rig);
+  while (!rig_poses_.empty() && rig_poses_.front().first + kRigPoseHistoryTicks < ticks) rig_poses_.pop_front();
+}
+
+// One frame's placement of the PV camera on the rig: the rig's pose interpolated to the frame's time between the two
+// located poses around it; the mean of the first frames' is the rig's holo_from_pv.
+void Hl2ssSource::placePv(std::uint64_t ticks, const geometry::Rigid3& world_from_pv) {
+  const StatusChange change(*this);
+  if (rig_.holo_from_pv) return;
+  const auto after = std::find_if(rig_poses_.begin(), rig_poses_.end(), [&](const auto& p) { return p.first >= ticks; });
+  if (after == rig_poses_.end() || after == rig_poses_.begin()) return;  // the rig's pose after it has not come yet
+  const auto before = std::prev(after);
+  if (after->first - before->first > kMaxBracketTicks) return;
+  const double f = after->first == before->first ? 0.0 : static_cast<double>(ticks - before->first) / static_cast<double>(after->first - before->first);
+  const geometry::Rigid3 world_from_rig = geometry::interpolate(before->second, after->second, f);
+  pv_placements_.push_back(world_from_rig.inverse() * world_from_pv);
+  if (pv_placements_.size() == kPvPlacementFrames) rig_.holo_from_pv = geometry::meanPose(pv_placements_);
 }
 
 void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
@@ -405,6 +469,7 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
       while (auto packet = c.assembler->next()) {
         try {
           if (c.port == Port::ahat) handleAhat(c, *packet);
+          else if (c.port == Port::pv) handlePv(c, *packet);
           else handleVlc(c, *packet);
         } catch (const InvalidInput& e) {
           const StatusChange change(*this);

@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <condition_variable>
+#include <deque>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -18,6 +19,7 @@
 
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/pv.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
@@ -31,6 +33,9 @@ struct Hl2ssSourceOptions {
   std::map<Port, std::uint16_t> ports;  // overrides of port_base's (an emulator on ports the system chose)
   bool ahat = true;   // the AHAT: ToF frames
   bool vlc = false;   // the front VLC pair: IR stereo frames
+  bool pv = false;    // the PV colour camera: colour frames "pv" (needs ahat or vlc: their poses place it on the rig)
+  std::uint16_t pv_width = 960, pv_height = 540;
+  std::uint8_t pv_framerate = 30;
   // A left and a right frame further apart than this are not a pair (the front pair is exposed together; a frame
   // whose partner was lost waits for none).
   double vlc_pair_tolerance_s = 0.004;
@@ -47,17 +52,21 @@ struct Hl2ssSourceOptions {
   std::function<std::int64_t()> clock_ns;
 };
 
-// "hl2ss:HOST[:PORT_BASE][/SENSORS]" (the sources' command-line spelling), SENSORS a comma-separated list of ahat
-// and vlc (default ahat); throws InvalidInput naming what is wrong.
+// "hl2ss:HOST[:PORT_BASE][/SENSORS]" (the sources' command-line spelling), SENSORS a comma-separated list of ahat,
+// vlc and pv (default ahat); throws InvalidInput naming what is wrong.
 bool isHl2ssSpec(const std::string& spec);
 Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec);
-constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc]";
+constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]";
 
 // The rig as the headset gives it: each streamed sensor's pose in the rig's frame (our holo), mm.
 struct Hl2ssRig {
   std::optional<geometry::Rigid3> holo_from_tof;          // the AHAT extrinsics' inverse
   std::optional<geometry::Rigid3> holo_from_stereo_left;  // the left-front VLC camera's, upright
   std::optional<geometry::Rigid3> right_from_left;        // the front pair's, upright
+  // The PV camera's: the mean over its first frames of the rig's pose (interpolated to the frame's time) to the
+  // frame's own pose, both from the headset's tracker. The device's placement of it, which a lab refines
+  // (calibrate pv).
+  std::optional<geometry::Rigid3> holo_from_pv;
 };
 // As the fields of a rig calibration file (docs/navigation.md): JSON text.
 std::string rigCalibrationJson(const Hl2ssRig& rig);
@@ -75,7 +84,7 @@ Hl2ssDeviceInfo fetchHl2ssDeviceInfo(const Hl2ssSourceOptions& options);
 
 // One hl2ss stream as the workstation sees it.
 struct Hl2ssStreamStatus {
-  std::string name;          // "ahat", "vlc left-front", "vlc right-front", "voice"
+  std::string name;          // "ahat", "vlc left-front", "vlc right-front", "pv", "voice"
   std::string status;        // connecting, ok, lost, bad_calibration, bad_packet
   std::string reason;
   std::uint64_t frames = 0, not_located = 0, bad_packets = 0, connections = 0;
@@ -95,6 +104,8 @@ class Hl2ssSource final : public sensors::Source {
   // Blocks until `done` holds for the statuses (checked at every change of them) or timeout_s passes; false on
   // timeout. For callers that wait on the device (the capture, tests), never on a pace.
   bool waitForStatuses(const std::function<bool(const std::vector<Hl2ssStreamStatus>&)>& done, double timeout_s) const;
+  // The same for the rig as far as the device has given it (the PV's placement comes with its first frames).
+  bool waitForRig(const std::function<bool(const Hl2ssRig&)>& done, double timeout_s) const;
   std::vector<sensors::DeviceStatus> deviceStatuses() const override;
   // From the device once each calibration came (the fields of the sensors not yet calibrated are absent).
   Hl2ssRig rig() const;
@@ -126,6 +137,9 @@ class Hl2ssSource final : public sensors::Source {
   sensors::FrameHeader noteFrame(Channel& channel, std::uint64_t timestamp_ticks, const FramePose& pose);
   void handleAhat(Channel& channel, const StreamPacket& packet);
   void handleVlc(Channel& channel, const StreamPacket& packet);
+  void handlePv(Channel& channel, const StreamPacket& packet);
+  void noteRigPose(std::uint64_t ticks, const FramePose& pose);
+  void placePv(std::uint64_t ticks, const geometry::Rigid3& world_from_pv);
   void pairVlc(std::size_t side, VlcHalf half);
   void setStatus(Channel& channel, const std::string& status, const std::string& reason);
   void waitBackoff(Channel& channel, std::stop_token stop);
@@ -134,7 +148,7 @@ class Hl2ssSource final : public sensors::Source {
   void publishVoice(const VoiceResult& result);
 
   Hl2ssSourceOptions options_;
-  std::unique_ptr<Channel> ahat_, vlc_left_, vlc_right_, voice_;
+  std::unique_ptr<Channel> ahat_, vlc_left_, vlc_right_, pv_, voice_;
   mutable std::mutex mutex_;  // statuses, calibration
   mutable std::condition_variable changed_;  // notified when a status or the calibration changes
   std::mutex clock_mutex_;                   // the first stream to open asks the remote configuration
@@ -142,6 +156,8 @@ class Hl2ssSource final : public sensors::Source {
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;
   std::optional<VlcUprightCamera> vlc_camera_[2];  // left-front, right-front
   Hl2ssRig rig_;
+  std::deque<std::pair<std::uint64_t, geometry::Rigid3>> rig_poses_;  // the last second's located rig poses
+  std::vector<geometry::Rigid3> pv_placements_;                       // holo_from_pv of each frame until enough
   std::int64_t steady_minus_unix_ns_ = 0;  // host steady clock minus Unix time, at configuration
   // The front pair: each side's latest frame until its partner comes; published under the lock, in order.
   std::mutex pair_mutex_;

@@ -1,0 +1,140 @@
+// PV payloads (layouts: docs/notes/hl2ss-protocol.md; hl2ss 9a70fad2 stream_pv.cpp OnFrameArrived_Mode0 and
+// OnEncodingComplete, personal_video.cpp PersonalVideo_GetStride, viewer/hl2ss.py decode_pv and start_subsystem_pv).
+#include "devices/hl2ss/pv.h"
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "base/error.h"
+#include "devices/hl2ss/bytes.h"
+
+namespace hipnav::devices::hl2ss {
+
+// Ours (+y down, +z forward) to the Windows camera frame (+y up, -z forward): the flip about x, its own inverse.
+geometry::Rigid3 windowsCameraFromCamera() {
+  return geometry::Rigid3(Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix(), Eigen::Vector3d::Zero());
+}
+
+namespace {
+
+PvMetadata readMetadata(ByteReader& r) {
+  PvMetadata m;
+  m.fx = r.f32("focal length");
+  m.fy = r.f32("focal length");
+  m.cx = r.f32("principal point");
+  m.cy = r.f32("principal point");
+  m.exposure_time = r.u64("exposure time");
+  for (auto& v : m.exposure_compensation) v = r.u64("exposure compensation");
+  m.lens_position = r.u32("lens position");
+  m.focus_state = r.u32("focus state");
+  m.iso_speed = r.u32("ISO speed");
+  m.white_balance = r.u32("white balance");
+  for (auto& v : m.iso_gains) v = r.f32("ISO gains");
+  for (auto& v : m.white_balance_gains) v = r.f32("white balance gains");
+  m.width = r.u16("width");
+  m.height = r.u16("height");
+  return m;
+}
+
+void writeMetadata(ByteWriter& w, const PvMetadata& m) {
+  for (float v : {m.fx, m.fy, m.cx, m.cy}) w.f32(v);
+  w.u64(m.exposure_time);
+  for (auto v : m.exposure_compensation) w.u64(v);
+  for (auto v : {m.lens_position, m.focus_state, m.iso_speed, m.white_balance}) w.u32(v);
+  for (float v : m.iso_gains) w.f32(v);
+  for (float v : m.white_balance_gains) w.f32(v);
+  w.u16(m.width);
+  w.u16(m.height);
+}
+
+}  // namespace
+
+std::size_t pvStride(int width) { return (static_cast<std::size_t>(width) + 63) & ~static_cast<std::size_t>(63); }
+
+PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload) {
+  if (payload.size() < kPvMetadataBytes)
+    throw InvalidInput("hl2ss PV payload: " + std::to_string(payload.size()) + " bytes, shorter than its 80 bytes of metadata");
+  ByteReader meta(payload.subspan(payload.size() - kPvMetadataBytes), "hl2ss PV metadata");
+  PvFrame f;
+  f.metadata = readMetadata(meta);
+  const PvMetadata& m = f.metadata;
+  if (m.width == 0 || m.height == 0 || m.width % 2 || m.height % 2)
+    throw InvalidInput("hl2ss PV metadata: resolution: " + std::to_string(m.width) + " x " + std::to_string(m.height) + " is not an even, non-zero size");
+  const std::size_t stride = pvStride(m.width), image_bytes = stride * m.height * 3 / 2;
+  if (payload.size() - kPvMetadataBytes != image_bytes)
+    throw InvalidInput("hl2ss PV payload: " + std::to_string(payload.size() - kPvMetadataBytes) + " bytes of image, " + std::to_string(image_bytes) +
+                       " expected for raw NV12 at " + std::to_string(m.width) + " x " + std::to_string(m.height) + " (an H.26x stream?)");
+  for (float v : {m.fx, m.fy})
+    if (!(v > 0) || !std::isfinite(v)) throw InvalidInput("hl2ss PV metadata: focal length: must be positive and finite");
+  for (float v : {m.cx, m.cy})
+    if (!std::isfinite(v)) throw InvalidInput("hl2ss PV metadata: principal point: not finite");
+  f.rgb = sensors::ImageU8(m.width, m.height, 3);
+  auto* data = const_cast<std::uint8_t*>(payload.data());
+  const cv::Mat y(m.height, m.width, CV_8UC1, data, stride);
+  const cv::Mat uv(m.height / 2, m.width / 2, CV_8UC2, data + stride * m.height, stride);
+  cv::Mat rgb(m.height, m.width, CV_8UC3, f.rgb.data.data());
+  cv::cvtColorTwoPlane(y, uv, rgb, cv::COLOR_YUV2RGB_NV12);
+  return f;
+}
+
+std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata) {
+  if (rgb.channels != 3 || rgb.width != metadata.width || rgb.height != metadata.height || rgb.width % 2 || rgb.height % 2)
+    throw InvalidInput("hl2ss PV payload: the image must be RGB with the metadata's even resolution");
+  const int w = rgb.width, h = rgb.height;
+  cv::Mat i420;
+  cv::cvtColor(cv::Mat(h, w, CV_8UC3, const_cast<std::uint8_t*>(rgb.data.data())), i420, cv::COLOR_RGB2YUV_I420);
+  const std::size_t stride = pvStride(w);
+  std::vector<std::uint8_t> nv12(stride * h * 3 / 2, 0);
+  const std::uint8_t* planes = i420.ptr<std::uint8_t>();
+  const std::uint8_t* u = planes + static_cast<std::size_t>(w) * h;
+  const std::uint8_t* v = u + static_cast<std::size_t>(w / 2) * (h / 2);
+  for (int row = 0; row < h; ++row) std::copy_n(planes + static_cast<std::size_t>(row) * w, w, nv12.begin() + static_cast<std::ptrdiff_t>(row * stride));
+  for (int row = 0; row < h / 2; ++row)
+    for (int col = 0; col < w / 2; ++col) {
+      const std::size_t at = stride * h + row * stride + 2 * static_cast<std::size_t>(col);
+      nv12[at] = u[row * (w / 2) + col];
+      nv12[at + 1] = v[row * (w / 2) + col];
+    }
+  ByteWriter out;
+  out.data().reserve(nv12.size() + kPvMetadataBytes);
+  out.bytes(nv12);
+  writeMetadata(out, metadata);
+  return std::move(out.data());
+}
+
+sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header) {
+  const PvMetadata& m = frame.metadata;
+  return {header, std::move(frame.rgb), {m.width, m.height, m.fx, m.fy, m.cx, m.cy, {}}};
+}
+
+PvMetadata pvMetadataOf(const sensors::PinholeIntrinsics& k) {
+  PvMetadata m;
+  m.fx = static_cast<float>(k.fx);
+  m.fy = static_cast<float>(k.fy);
+  m.cx = static_cast<float>(k.cx);
+  m.cy = static_cast<float>(k.cy);
+  m.width = static_cast<std::uint16_t>(k.width);
+  m.height = static_cast<std::uint16_t>(k.height);
+  return m;
+}
+
+std::optional<geometry::Rigid3> worldFromPv(const std::array<float, 16>& pose) {
+  const std::optional<geometry::Rigid3> world_from_windows_camera = worldFromRig(pose);
+  if (!world_from_windows_camera) return std::nullopt;
+  return *world_from_windows_camera * windowsCameraFromCamera();
+}
+
+std::vector<std::uint8_t> startPvSubsystemRequest() {
+  ByteWriter w;
+  w.u8(kPvStartSubsystem);
+  // enable MRC, hologram composition, recording indicator, video stabilization, blank protected, show mesh, shared
+  for (int flag : {0, 1, 0, 0, 0, 0, 0}) w.u8(static_cast<std::uint8_t>(flag));
+  w.f32(0.9f);  // global opacity
+  w.f32(0.0f);  // output width
+  w.f32(0.0f);  // output height
+  w.u32(0);     // video stabilization length
+  w.u32(1);     // hologram perspective: PV
+  return std::move(w.data());
+}
+
+}  // namespace hipnav::devices::hl2ss

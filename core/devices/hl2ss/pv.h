@@ -1,0 +1,59 @@
+// The HoloLens 2 photo-video (PV) colour camera as hl2ss streams it (port 3810): the raw profile's NV12 image (rows
+// of (width + 63) & ~63 bytes) then 80 bytes of metadata with the frame's own focal length and principal point
+// (autofocus moves them), and the frame's pose: the PV camera's to world, in the Windows camera convention (+y up,
+// looking along -z). The stream needs the PV subsystem started first (startPvSubsystemRequest on the same port).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "devices/hl2ss/wire.h"
+#include "sensors/frames.h"
+#include "sensors/image.h"
+
+namespace hipnav::devices::hl2ss {
+
+constexpr std::size_t kPvMetadataBytes = 80;
+
+struct PvMetadata {
+  float fx = 0, fy = 0, cx = 0, cy = 0;  // pixels
+  std::uint64_t exposure_time = 0;       // 100 ns
+  std::array<std::uint64_t, 2> exposure_compensation{};
+  std::uint32_t lens_position = 0, focus_state = 0, iso_speed = 0, white_balance = 0;
+  std::array<float, 2> iso_gains{};
+  std::array<float, 3> white_balance_gains{};
+  std::uint16_t width = 0, height = 0;
+};
+
+struct PvFrame {
+  sensors::ImageU8 rgb;  // 3 channels, converted from NV12
+  PvMetadata metadata;
+};
+
+// Bytes per row of the NV12 image the server sends.
+std::size_t pvStride(int width);
+// The raw payload: the NV12 image then the metadata; throws InvalidInput naming the field (a size that does not fit
+// the metadata's resolution, an odd or zero resolution, a focal length that is not positive).
+PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload);
+// The server's encoding of an RGB image (the emulator): to NV12 (BT.601, as OpenCV converts), then the metadata.
+std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata);
+// Our colour frame of a PV frame: the image and the pinhole of its metadata (undistorted, as the stream gives no
+// distortion with its frames).
+sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header);
+PvMetadata pvMetadataOf(const sensors::PinholeIntrinsics& intrinsics);  // the emulator's
+
+// The PV frame pose: world_from_pv in our camera convention (+y down, looking along +z), from the Windows camera's
+// pose as sent (hl2ss viewer/hl2ss_3dcv.py pv_fix_calibration: the camera frame flipped about x). Nothing for an
+// all-zero pose; throws InvalidInput as worldFromRig does.
+std::optional<geometry::Rigid3> worldFromPv(const std::array<float, 16>& pose);
+geometry::Rigid3 windowsCameraFromCamera();  // the flip about x (its own inverse)
+
+// Starting the PV subsystem (mode 3 with the start bit, then the capture options: mixed-reality capture off,
+// hl2ss's sample defaults otherwise; hl2ss viewer/hl2ss.py start_subsystem_pv), and stopping it.
+constexpr std::uint8_t kPvStartSubsystem = 0x04 | 3, kPvStopSubsystem = 0x08 | 3;
+constexpr std::size_t kPvSubsystemOptionsBytes = 27;
+std::vector<std::uint8_t> startPvSubsystemRequest();
+
+}  // namespace hipnav::devices::hl2ss
