@@ -27,6 +27,7 @@ struct EmulateOptions {
   std::string scenario, bind = "127.0.0.1", out;
   int port_base = hl2ss::kDefaultPortBase;
   double duration = 0;
+  bool lockstep = false;
 };
 
 // The device's QPC clock starts at the simulation's t = 0, which is now: the offset makes its ticks today's UTC.
@@ -111,7 +112,10 @@ int runEmulate(const EmulateOptions& o) {
   sim::Scenario& scenario = loaded.scenario;
   if (o.duration > 0) scenario.duration_s = o.duration;
   const EmulatedSensors sensors = emulatedSensors(scenario, o.scenario);
-  sim::SimSource source(scenario, {/*realtime=*/true, scenario.duration_s});
+  // Live, a sensor that falls behind loses frames, as a real one does; in lockstep every frame is served, in
+  // simulated-time order, never before its time: behind real time when rendering cannot keep up (the frames' own
+  // clock does not see it), so a capture is the same on a loaded machine.
+  sim::SimSource source(scenario, {.realtime = !o.lockstep, .duration_s = scenario.duration_s, .paced = o.lockstep});
   const std::uint64_t utc_offset = utcOffsetNow();
   hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
   addSensors(emulator, source, scenario, sensors);
@@ -221,6 +225,7 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
   e->add_option("--port-base", emulate.port_base, "The first port (hl2ss: 3800); every port moves with it")->capture_default_str()->check(CLI::Range(1, 65535 - 21));
   e->add_option("--out", emulate.out, "Also write the simulator's recording and truth.jsonl of the run here");
   e->add_option("--duration", emulate.duration, "Seconds to serve (default: the scenario's)")->check(CLI::PositiveNumber);
+  e->add_flag("--lockstep", emulate.lockstep, "Serve every frame in order, behind real time if rendering cannot keep up (default: frames a slow renderer misses are lost)");
   e->callback([&action] { action = [] { return runEmulate(emulate); }; });
 
   static CaptureOptions capture;

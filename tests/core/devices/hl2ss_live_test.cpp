@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <iostream>
 #include <map>
 
 #include <nlohmann/json.hpp>
@@ -37,16 +38,20 @@ struct Rig {
   std::unique_ptr<Emulator> emulator;
   std::unique_ptr<Hl2ssSource> source;
 
-  explicit Rig(bool stepped_clock = false, bool voice = false) {
+  explicit Rig(bool stepped_clock = false, bool voice = false, bool pv = false, double stall_s = 0.2) {
     emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
     const sensors::TofFrame first = room.renderTof(0);
     emulator->addAhat(ahatCalibrationOf(*first.unprojection, room.publishedCalibration().holo_from_tof.inverse()));
     if (voice) emulator->addVoice();
+    if (pv) emulator->addPv(scenario.pv_camera.width, scenario.pv_camera.height);
     emulator->start();
     Hl2ssSourceOptions o;
     o.ports = {{Port::ahat, emulator->port(Port::ahat)}, {Port::remote_configuration, emulator->port(Port::remote_configuration)}};
     o.voice = voice;
     if (voice) o.ports[Port::voice_input] = emulator->port(Port::voice_input);
+    o.pv = pv;
+    if (pv) o.ports[Port::pv] = emulator->port(Port::pv);
+    o.stall_s = stall_s;
     if (stepped_clock) {
       o.clock_ns = [this] { return clock_ns.load(); };
       o.first_backoff_s = 30;  // a lost stream stays lost while the test looks (stop() ends the wait)
@@ -86,6 +91,16 @@ struct Rig {
     return {};
   }
 };
+
+// PV frame j as the headset sends it: the image, its intrinsics in the metadata, and its own pose (the head's and
+// the device's placement of the PV on it).
+sensors::ColorFrame sendPv(Rig& rig, std::uint64_t j) {
+  sensors::ColorFrame f = rig.room.renderPv(j);
+  const double t = static_cast<double>(f.header.device_time_ns) * 1e-9;
+  const geometry::Rigid3 world_from_pv = rig.room.headsetPoseAt(t, 1000 + j).dst_from_src * rig.room.publishedCalibration().holo_from_pv;
+  rig.emulator->sendPv(f.rgb, pvMetadataOf(f.intrinsics), static_cast<std::uint64_t>(f.header.device_time_ns / 100), world_from_pv);
+  return f;
+}
 
 // The map is what the calibration carries: the same rays wherever the device has one (outside the valid circle
 // the device sends 0 and the map has nothing to use).
@@ -247,6 +262,42 @@ TEST(Hl2ssLive, AShortCalibrationIsNamed) {
   const Hl2ssStreamStatus s = ahatStatus(rig.source->statuses());
   EXPECT_EQ(s.status, "lost");
   EXPECT_THAT(s.reason, HasSubstr("after 4194388 of 4194392 bytes"));
+}
+
+// The PV stream with the AHAT beside it: each PV frame arrives as a colour frame with the intrinsics of its own
+// metadata and the image through NV12 (within the chroma's loss), and from the frames' own poses against the rig's
+// (interpolated to the PV frame's time) the source places the PV camera on the rig as the device does.
+TEST(Hl2ssLive, PvFramesArriveWithTheirIntrinsicsAndThePvIsPlacedOnTheRig) {
+  // The test feeds the streams by turns, so neither is a steady 30 or 45 Hz: no stall is judged.
+  Rig rig(/*stepped_clock=*/false, /*voice=*/false, /*pv=*/true, /*stall_s=*/60);
+  auto pv = rig.source->subscribe("pv", 100, sensors::Overflow::block);
+  rig.start();
+  ASSERT_TRUE(rig.emulator->waitForAccepted(Port::pv, 1, 10.0)) << rig.source->statuses().at(1).reason;
+  std::uint64_t ahat = 0;
+  double ahat_t = -1;
+  for (std::uint64_t j = 0; j < 12; ++j) {
+    // The AHAT's frames up to past the PV frame's time first, received, so its placement has the rig's poses around it.
+    const double t_pv = static_cast<double>(j) / rig.room.pvRateHz();
+    while (ahat_t <= t_pv) ahat_t = static_cast<double>(rig.send(ahat++).header.device_time_ns) * 1e-9;
+    ASSERT_TRUE(rig.source->waitForStatuses([&](const auto& all) { return all.at(0).frames >= ahat; }, 10.0));
+    const sensors::ColorFrame sent = sendPv(rig, j);
+    const auto got = pv->pop(kWait);
+    ASSERT_TRUE(got) << rig.source->statuses().at(1).reason;
+    const auto& frame = std::get<sensors::ColorFrame>(*got->frame);
+    EXPECT_EQ(frame.intrinsics, sent.intrinsics);
+    EXPECT_EQ(frame.header.device_time_ns, sent.header.device_time_ns / 100 * 100);
+    double diff = 0;
+    for (std::size_t i = 0; i < sent.rgb.data.size(); ++i) diff += std::abs(int(sent.rgb.data[i]) - int(frame.rgb.data[i]));
+    EXPECT_LT(diff / static_cast<double>(sent.rgb.data.size()), 2.0) << "mean grey-level difference, frame " << j;
+  }
+  const Hl2ssRig r = rig.source->rig();
+  ASSERT_TRUE(r.holo_from_pv) << "10 frames place the PV";
+  const geometry::Rigid3& published = rig.room.publishedCalibration().holo_from_pv;
+  const double mm = geometry::translationDistance(*r.holo_from_pv, published), deg = geometry::rotationDistance(*r.holo_from_pv, published) * 180 / M_PI;
+  EXPECT_LT(mm, 0.1) << "the head pose's 0.1 mm noise, averaged";
+  EXPECT_LT(deg, 0.02);
+  std::cout << "PV placed on the rig " << mm << " mm, " << deg << " deg from the device's own placement\n";
+  EXPECT_THAT(rigCalibrationJson(r), HasSubstr("\"holo_from_pv\""));
 }
 
 // A scenario whose headset has a HoloLens 2's front pair (upright, as the client turns it), served by the emulator
