@@ -37,6 +37,8 @@ struct Rig {
   std::atomic<std::int64_t> clock_ns{1'000'000'000};
   std::unique_ptr<Emulator> emulator;
   std::unique_ptr<Hl2ssSource> source;
+  // Where the headset's world is against our anchor (arbitrary: where the app started); the poses sent carry it.
+  geometry::Rigid3 world_from_anchor;
 
   explicit Rig(bool stepped_clock = false, bool voice = false, bool pv = false, double stall_s = 0.2) {
     emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
@@ -62,7 +64,7 @@ struct Rig {
   sensors::TofFrame send(std::uint64_t k) {
     sensors::TofFrame f = room.renderTof(k);
     const sensors::PoseRecord pose = room.headsetPoseAt(static_cast<double>(f.header.device_time_ns) * 1e-9, k);
-    emulator->sendAhat(ahatFrameOf(f), static_cast<std::uint64_t>(f.header.device_time_ns / 100), pose.dst_from_src);
+    emulator->sendAhat(ahatFrameOf(f), static_cast<std::uint64_t>(f.header.device_time_ns / 100), world_from_anchor * pose.dst_from_src);
     return f;
   }
   // Starts the source and waits for its stream connection (not for any time to pass).
@@ -97,7 +99,8 @@ struct Rig {
 sensors::ColorFrame sendPv(Rig& rig, std::uint64_t j) {
   sensors::ColorFrame f = rig.room.renderPv(j);
   const double t = static_cast<double>(f.header.device_time_ns) * 1e-9;
-  const geometry::Rigid3 world_from_pv = rig.room.headsetPoseAt(t, 1000 + j).dst_from_src * rig.room.publishedCalibration().holo_from_pv;
+  const geometry::Rigid3 world_from_pv =
+      rig.world_from_anchor * rig.room.headsetPoseAt(t, 1000 + j).dst_from_src * rig.room.publishedCalibration().holo_from_pv;
   rig.emulator->sendPv(f.rgb, pvMetadataOf(f.intrinsics), static_cast<std::uint64_t>(f.header.device_time_ns / 100), world_from_pv);
   return f;
 }
@@ -270,6 +273,7 @@ TEST(Hl2ssLive, AShortCalibrationIsNamed) {
 TEST(Hl2ssLive, PvFramesArriveWithTheirIntrinsicsAndThePvIsPlacedOnTheRig) {
   // The test feeds the streams by turns, so neither is a steady 30 or 45 Hz: no stall is judged.
   Rig rig(/*stepped_clock=*/false, /*voice=*/false, /*pv=*/true, /*stall_s=*/60);
+  rig.world_from_anchor = geometry::Rigid3(Eigen::AngleAxisd(2.0, Eigen::Vector3d(0.2, 1, -0.4).normalized()).toRotationMatrix(), {1500, -300, 800});
   auto pv = rig.source->subscribe("pv", 100, sensors::Overflow::block);
   rig.start();
   ASSERT_TRUE(rig.emulator->waitForAccepted(Port::pv, 1, 10.0)) << rig.source->statuses().at(1).reason;
