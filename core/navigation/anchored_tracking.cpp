@@ -103,12 +103,12 @@ AnchoredTracking::~AnchoredTracking() = default;
 // measures in one frame its own error cancels. Each calibrated on its own (the factory's), both errors count; the
 // pv calibrated against that sensor (calibrate pv), only that calibration's; against another, that one's as well.
 geometry::PoseCovariance AnchoredTracking::pvRelativeCovariance() const {
-  const geometry::CalibrationSigma pv = rig_.sigmaOf("holo_from_pv").value_or(geometry::CalibrationSigma{});
+  const geometry::CalibrationSigma pv = rig_.sigmaOrFactory("holo_from_pv");
   geometry::PoseCovariance c = pv.covariance(rig_.holo_from_pv);
   if (options_.ir_targets.empty()) return c;
   const std::string reference = options_.ir_sensor == IrSensor::tof ? "holo_from_tof" : "holo_from_stereo_left";
   auto isotropic = [&](const std::string& field) {
-    return rig_.sigmaOf(field).value_or(geometry::CalibrationSigma{}).covariance(Rigid3());
+    return rig_.sigmaOrFactory(field).covariance(Rigid3());
   };
   if (pv.relative_to != reference) {
     c += isotropic(reference);

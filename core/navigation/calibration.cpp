@@ -85,6 +85,19 @@ std::optional<geometry::CalibrationSigma> RigCalibration::sigmaOf(const std::str
   return it->second;
 }
 
+geometry::CalibrationSigma factorySigma(const std::string& field) {
+  static const std::map<std::string, geometry::CalibrationSigma> figures = {
+      {"holo_from_tof", {1.0, 0.2}}, {"holo_from_stereo_left", {0.5, 0.1}}, {"holo_from_pv", {2.0, 0.25}},
+      {"cam_from_cam_rgb", {1.5, 0.25}}};
+  const auto it = figures.find(field);
+  if (it == figures.end()) throw InvalidInput("no factory error is known for the rig's " + field);
+  return it->second;
+}
+
+geometry::CalibrationSigma RigCalibration::sigmaOrFactory(const std::string& field) const {
+  return sigmaOf(field).value_or(factorySigma(field));
+}
+
 nlohmann::json rigCalibrationJson(const RigCalibration& c) {
   nlohmann::json j = nlohmann::json::object();
   for (const auto& [field, pose] : {std::pair{"holo_from_tof", &c.holo_from_tof}, {"holo_from_pv", &c.holo_from_pv},

@@ -26,13 +26,19 @@ struct RigCalibration {
   geometry::Rigid3 base_from_marker2;
   std::optional<geometry::Rigid3> ee_from_cam;  // hand-eye calibration, when done
   // Each transform's error (1 sigma) as its calibration reported it or its device's specification states it, by
-  // field name ("sigma" in the JSON); where absent the navigation's defaults (estimates) apply.
+  // field name ("sigma" in the JSON); where absent the factory's figures apply (factorySigma), never none.
   std::map<std::string, geometry::CalibrationSigma> sigma;
   // Transforms the source did not give (a HoloLens 2 capture knows only its own sensors): left the identity, never
   // to be used; whatever reads the rig calls requireRigFields for the transforms its chain goes through.
   std::set<std::string> missing;
   std::optional<geometry::CalibrationSigma> sigmaOf(const std::string& field) const;
+  // The stated error, or the factory's when none is stated (a HoloLens 2 capture, a perfect simulated rig).
+  geometry::CalibrationSigma sigmaOrFactory(const std::string& field) const;
 };
+// The error a transform straight from its device has (1 sigma per axis): a HoloLens 2's and a depth camera's
+// factory figures. Estimates, as no vendor publishes them (their sources: docs/scenario-format.md, "Calibration
+// errors"; the simulator draws its factory errors from the same figures). Throws InvalidInput for a field with none.
+geometry::CalibrationSigma factorySigma(const std::string& field);
 // Throws InvalidInput naming `who` and each needed transform the rig lacks.
 void requireRigFields(const RigCalibration& rig, const std::vector<std::string>& fields, const std::string& who);
 // From a JSON object of row-major 4x4 poses named as the fields (absent ones are `missing`); `source` names it in

@@ -243,7 +243,7 @@ struct SphereOccluderSpec {
 // (OperatingRoom::publishedCalibration, a recording's metadata) with an error drawn once from these magnitudes, 1
 // sigma per axis, seeded; the truth stays in truth.jsonl. Scenario key "calibration_errors"; docs/scenario-format.md
 // gives the sources (most are estimates: no vendor publishes them). scale 0: a perfect rig, which states no figures
-// (the navigation then assumes its own). With factory errors the cube drill against an IR-tracked femur and the
+// (the navigation then assumes the factory's: navigation::factorySigma, the same figures). With factory errors the cube drill against an IR-tracked femur and the
 // depth path need the lab's calibrations (calibrate pv, marker2, hand-eye): the shipped scenarios name them.
 struct CalibrationErrorSpec {
   double scale = 1;

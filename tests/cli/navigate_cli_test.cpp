@@ -102,6 +102,19 @@ TEST(NavigateCli, TheCubeWithTheFemurInTheAhatTofIsNeverGreenOnADrillPoseTheDril
   EXPECT_EQ(e["head_agree"], e["head_checked"]);
   EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]);
   EXPECT_GT(e["tracked_frames"].get<int>(), 0.6 * e["navigating_frames"].get<int>());
+  // The same transforms (the pv's and the ToF's the recording publishes) with their errors left unstated, as a
+  // HoloLens 2 capture leaves them: the factory's (2 mm and 0.25 deg, 1 mm and 0.2 deg), never none. The cube's
+  // predicted error at the tip is then over the plan's budget in every frame, and nothing is green.
+  nlohmann::json unstated = nlohmann::json::parse(std::ifstream(sourceDir() / "resources/rig/lab-tof.json"));
+  unstated.erase("sigma");
+  const CliRun info = cli("rec info --json " + (dir / "rec").string());
+  unstated["holo_from_tof"] = nlohmann::json::parse(info.output)["metadata"]["calibration"]["holo_from_tof"];
+  writeFile(dir / "lab-tof-unstated.json", unstated.dump());
+  const CliRun navigate = cli("navigate " + (dir / "rec").string() + " --sensor tof --drill-calibration " + (dir / "drill.json").string() +
+                              " --rig-calibration " + (dir / "lab-tof-unstated.json").string() + " --touch F01,F06,F09,F03 --out " +
+                              (dir / "unstated.jsonl").string());
+  ASSERT_EQ(navigate.exit_code, 0) << navigate.output;
+  EXPECT_THAT(navigate.output, HasSubstr("tracked in 0, head and shaft green in 0"));
 }
 
 // The seed's drill: the AprilTag cube in the headset's photo-video frames; the femur's IR target in stereo IR.
