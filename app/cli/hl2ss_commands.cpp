@@ -152,6 +152,7 @@ int runEmulate(const EmulateOptions& o) {
 struct CaptureOptions {
   std::string source, out;
   double duration = 10;
+  double stall_ms = 200;
 };
 
 // "ahat 300 frames, 1 connection, 0 not located, 0 bad packets; status ok"
@@ -163,7 +164,8 @@ std::string streamSummary(const hl2ss::Hl2ssStreamStatus& s) {
 }
 
 int runCapture(const CaptureOptions& o) {
-  const hl2ss::Hl2ssSourceOptions options = hl2ss::parseHl2ssSpec(o.source);
+  hl2ss::Hl2ssSourceOptions options = hl2ss::parseHl2ssSpec(o.source);
+  options.stall_s = o.stall_ms * 1e-3;
   hl2ss::Hl2ssSource source(options);
   auto queue = source.subscribeAll(256, sensors::Overflow::drop_oldest);
   source.start();
@@ -234,6 +236,8 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
   c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv] (port base 3800, the AHAT, unless given)")->required();
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
+  c->add_option("--stall-ms", capture.stall_ms, "A stream without a frame this long is lost and reopened (more for an emulator in lockstep on a loaded machine)")
+      ->capture_default_str()->check(CLI::Range(10.0, 60000.0));
   c->callback([&action] { action = [] { return runCapture(capture); }; });
 }
 

@@ -13,6 +13,7 @@
 #include <vector>
 #include <nlohmann/json.hpp>
 
+#include "geometry/pose_json.h"
 #include "support/cli_run.h"
 #include "support/process.h"
 #include "support/temp_dir.h"
@@ -162,6 +163,31 @@ TEST(Hl2ssCli, ACaptureOfTheFrontPairNavigatesAsTheSimulatorsRecordingAgainstThe
   EXPECT_THAT(navigate.output, ::testing::ContainsRegex("head and shaft green in [1-9][0-9]+")) << navigate.output;
 }
 
+// The AHAT and the PV: the capture records the PV's frames with their own intrinsics and places the PV on the rig
+// as the device does (the emulator's headset places it where the simulator's published calibration says; the
+// frames' poses carry it). The emulator in lockstep serves every frame however slowly the machine renders them.
+TEST(Hl2ssCli, ACaptureWithThePvCarriesItsFramesAndItsPlacementOnTheRig) {
+  TempDir dir;
+  const std::string base = std::to_string(portBase() + 3);
+  Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-cube.json").string() +
+                   " --lockstep --duration 1.5 --port-base " + base + " --out " + (dir / "sim").string());
+  const auto banner = emulator.line();
+  ASSERT_TRUE(banner) << emulator.rest();
+  EXPECT_THAT(*banner, HasSubstr("PV on " + std::to_string(portBase() + 3 + 10)));
+  const CliRun capture = cli("rec capture --source hl2ss:127.0.0.1:" + base + "/ahat,pv --stall-ms 5000 --duration 4 --out " + (dir / "live").string());
+  ASSERT_EQ(capture.exit_code, 0) << capture.output;
+  EXPECT_THAT(capture.output, ::testing::ContainsRegex("pv [1-9][0-9]* frames, [0-9]+ connections?, 0 not located, 0 bad packets")) << capture.output;
+  EXPECT_EQ(emulator.wait(), 0) << emulator.rest();
+  auto metadata = [&](const char* rec) { return nlohmann::json::parse(cli(std::string("rec info --json ") + (dir / rec).string()).output)["metadata"]; };
+  const nlohmann::json live = metadata("live"), sim = metadata("sim");
+  auto pose = [](const nlohmann::json& j) { return geometry::readRowMajorPose(j, "test", "pose"); };
+  const geometry::Rigid3 placed = pose(live["calibration"]["holo_from_pv"]), published = pose(sim["calibration"]["holo_from_pv"]);
+  EXPECT_LT(geometry::translationDistance(placed, published), 0.1) << "the head pose's noise (0.1 mm), averaged";
+  EXPECT_LT(geometry::rotationDistance(placed, published) * 180 / M_PI, 0.02);
+  const CliRun info = cli("rec info " + (dir / "live").string());
+  EXPECT_THAT(info.output, ::testing::ContainsRegex("pv +color +[1-9]")) << info.output;
+}
+
 TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sSensors) {
   const CliRun run = cli("hl2ss-emulate " + (sourceDir() / "resources/scenarios/navigate-ir.json").string() + " --duration 1");
   EXPECT_EQ(run.exit_code, 2);
@@ -173,8 +199,8 @@ TEST(Hl2ssCli, ABadSourceIsNamed) {
   TempDir dir;
   for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"openni2", "is not hl2ss:HOST[:PORT_BASE]"},
                                       {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"},
-                                      {"hl2ss:127.0.0.1/pv", "the sensor 'pv' is not ahat or vlc"},
-                                      {"hl2ss:127.0.0.1:3800/", "no sensor after '/' (ahat, vlc or both)"}}) {
+                                      {"hl2ss:127.0.0.1/lt", "the sensor 'lt' is not ahat, vlc or pv"},
+                                      {"hl2ss:127.0.0.1:3800/pv", "no ahat or vlc after '/' (the PV camera is placed on the rig by their poses)"}}) {
     const CliRun run = cli(std::string("rec capture --source ") + spec + " --duration 1 --out " + (dir / "rec").string());
     EXPECT_EQ(run.exit_code, 2) << spec;
     EXPECT_THAT(run.output, HasSubstr(message)) << spec;
