@@ -1,7 +1,8 @@
-// Fuzz target for the hl2ss wire decoders (core/devices/hl2ss): the first byte picks one (modulo 14), the rest is its input.
+// Fuzz target for the hl2ss wire decoders (core/devices/hl2ss): the first byte picks one (modulo 15), the rest is its input.
 // Stream requests (the emulator's side), the packet assembler fed in pieces, poses, AHAT and VLC raw payloads and
 // calibration replies, a VLC calibration whose K, extrinsics and maps the input overwrites turned upright and applied
-// to an image; each must refuse with InvalidInput or decode, never crash or read out of bounds.
+// to an image, PV raw payloads (NV12 and metadata) and PV poses; each must refuse with InvalidInput or decode, never
+// crash or read out of bounds.
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -10,6 +11,7 @@
 
 #include "base/error.h"
 #include "devices/hl2ss/ahat.h"
+#include "devices/hl2ss/pv.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
@@ -47,7 +49,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 14) {
+    switch (data[0] % 15) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -77,6 +79,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       }
       case 13: uprightVlc(in); break;
+      case 14: {
+        const hl2ss::PvFrame f = hl2ss::decodePvRawPayload(in);
+        (void)hl2ss::colorFrameOf(f, {});
+        std::array<float, 16> m{};
+        std::memcpy(m.data(), in.data(), std::min(in.size(), sizeof m));
+        (void)hl2ss::worldFromPv(m);
+        break;
+      }
     }
   } catch (const hipnav::Error&) {
   }
