@@ -254,7 +254,7 @@ std::optional<std::uint64_t> Hl2ssSource::utcOffsetTicks() const {
 }
 
 std::uint64_t Hl2ssSource::unpairedVlcFrames() const {
-  std::lock_guard lock(const_cast<std::mutex&>(pair_mutex_));
+  std::lock_guard lock(pair_mutex_);
   return unpaired_;
 }
 
@@ -287,7 +287,7 @@ void Hl2ssSource::calibrate(Channel& c) {
     rig_.holo_from_tof = cameraFromRig(calibration).inverse();
     return;
   }
-  VlcUprightCamera camera = fetchVlcCamera(options_, c.port);
+  auto camera = std::make_shared<const VlcUprightCamera>(fetchVlcCamera(options_, c.port));
   const StatusChange change(*this);
   const std::size_t side = c.port == Port::vlc_left_front ? 0 : 1;
   vlc_camera_[side] = std::move(camera);
@@ -313,7 +313,6 @@ void Hl2ssSource::waitBackoff(Channel& c, std::stop_token stop) {
   pause(stop, c.backoff_s);
   c.backoff_s = std::min(c.backoff_s * 2, options_.max_backoff_s);
 }
-
 
 Hl2ssSource::FramePose Hl2ssSource::framePose(const StreamPacket& packet) {
   FramePose pose{std::nullopt, "ok"};
@@ -362,13 +361,13 @@ void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
 void Hl2ssSource::handleVlc(Channel& c, const StreamPacket& packet) {
   const VlcFrame frame = decodeVlcRawPayload(packet.payload);  // throws InvalidInput: a bad packet
   const std::size_t side = c.port == Port::vlc_left_front ? 0 : 1;
-  VlcUprightCamera camera;
+  std::shared_ptr<const VlcUprightCamera> camera;
   {
     std::lock_guard lock(mutex_);
-    camera = *vlc_camera_[side];
+    camera = vlc_camera_[side];
   }
   VlcHalf half;
-  half.image = uprightImage(frame.image, camera);
+  half.image = uprightImage(frame.image, *camera);
   half.pose = framePose(packet);
   half.ticks = packet.timestamp_ticks;
   half.header = noteFrame(c, packet.timestamp_ticks, half.pose);
@@ -393,7 +392,7 @@ void Hl2ssSource::pairVlc(std::size_t side, VlcHalf half) {
   VlcHalf left = std::move(*pending_[0]), right = std::move(*pending_[1]);
   pending_[0].reset();
   pending_[1].reset();
-  std::optional<VlcUprightCamera> left_camera, right_camera;
+  std::shared_ptr<const VlcUprightCamera> left_camera, right_camera;
   Hl2ssRig rig;
   {
     std::lock_guard status_lock(mutex_);

@@ -154,13 +154,13 @@ class Hl2ssSource final : public sensors::Source {
   std::mutex clock_mutex_;                   // the first stream to open asks the remote configuration
   std::optional<std::uint64_t> utc_offset_ticks_;
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;
-  std::optional<VlcUprightCamera> vlc_camera_[2];  // left-front, right-front
+  std::shared_ptr<const VlcUprightCamera> vlc_camera_[2];  // left-front, right-front (with their maps: shared, not copied per frame)
   Hl2ssRig rig_;
   std::deque<std::pair<std::uint64_t, geometry::Rigid3>> rig_poses_;  // the last second's located rig poses
   std::vector<geometry::Rigid3> pv_placements_;                       // holo_from_pv of each frame until enough
   std::int64_t steady_minus_unix_ns_ = 0;  // host steady clock minus Unix time, at configuration
   // The front pair: each side's latest frame until its partner comes; published under the lock, in order.
-  std::mutex pair_mutex_;
+  mutable std::mutex pair_mutex_;
   std::unique_ptr<VlcHalf> pending_[2];
   std::uint64_t pair_sequence_ = 0, unpaired_ = 0;
 };
