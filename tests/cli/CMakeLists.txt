@@ -22,6 +22,8 @@ hipnav_add_test(NAME serve_cli SOURCES serve_cli_test.cpp DEPS nlohmann_json::nl
 target_compile_definitions(serve_cli_test PRIVATE HIPNAV_CLI="$<TARGET_FILE:hipnav-cli>"
   HIPNAV_HEADSET="$<TARGET_FILE:hipnav-headset>" HIPNAV_IGTL_RECEIVE_CLIENT="${receive_client}")
 add_dependencies(serve_cli_test hipnav-cli hipnav-headset)
+target_link_libraries(serve_cli_test PRIVATE opencv_core opencv_imgcodecs)  # reads the headset's screenshot
+target_include_directories(serve_cli_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 if(TARGET igtl_receive_client)
   add_dependencies(serve_cli_test igtl_receive_client)
 endif()

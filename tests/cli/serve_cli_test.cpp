@@ -3,6 +3,7 @@
 // datagrams, bad options, and SIGTERM.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -236,15 +237,35 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   EXPECT_THAT(paired_output, HasSubstr("2 models"));
 }
 
-// The window mode under a virtual display: it renders what the stream carries and writes the view.
+// Pixels of the headset's view by what they show: the femur's bone colour (warm: red over blue), the arrow's green.
+struct ViewPixels {
+  int bone = 0, green = 0;
+};
+ViewPixels countViewPixels(const std::filesystem::path& png) {
+  const cv::Mat image = cv::imread(png.string(), cv::IMREAD_COLOR);  // B G R
+  ViewPixels n;
+  for (int r = 0; r < image.rows; ++r)
+    for (int c = 0; c < image.cols; ++c) {
+      const cv::Vec3b p = image.at<cv::Vec3b>(r, c);
+      const int b = p[0], g = p[1], red = p[2];
+      n.bone += red > 60 && red - b > 15 && std::abs(red - g) < 40;
+      n.green += g > red + 40 && g > b + 40;
+    }
+  return n;
+}
+
+// The window mode under a virtual display: it renders what the stream carries and writes the view as the wearer has
+// it (not framed again for the picture): once the femur is registered and the drill navigates, the femur and the
+// arrow are in view.
 TEST_F(ServeCli, TheHeadsetWindowRendersTheStream) {
   TempDir work;
   const std::filesystem::path png = work / "view.png";
   Process serve(serveArgs() + " --auto-operate --speed 3 --wait-clients 1 --duration 60");
   const int port = servePort(serve);
   ASSERT_GT(port, 0) << serve.rest();
+  // 260 updates at 3x: the recording's 25th second, the drill at the entry (registered at 15.7 s).
   Process viewer("xvfb-run -a " + std::string(HIPNAV_HEADSET) + " --screenshot " + png.string() +
-                 " --count 120 127.0.0.1:" + std::to_string(port));
+                 " --count 260 127.0.0.1:" + std::to_string(port));
   const std::string output = viewer.rest();
   EXPECT_EQ(viewer.wait(), 0) << output;
   serve.signal(SIGTERM);
@@ -255,6 +276,10 @@ TEST_F(ServeCli, TheHeadsetWindowRendersTheStream) {
   ASSERT_GT(bytes.size(), 8u);
   EXPECT_EQ(bytes.substr(1, 3), "PNG");
   EXPECT_GT(bytes.size(), 5000u);  // a rendered 960x720 frame (its content is not compared with a baseline)
+  const ViewPixels seen = countViewPixels(png);
+  EXPECT_GT(seen.bone, 2000) << "the femur in view";
+  EXPECT_GT(seen.green, 30) << "the arrow at the entry, green";
+  std::cout << "headset view: " << seen.bone << " bone and " << seen.green << " green pixels\n";
 }
 
 TEST_F(ServeCli, DatagramsReachTheirDestination) {

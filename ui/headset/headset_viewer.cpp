@@ -4,6 +4,7 @@
 #include "headset/headset_viewer.h"
 
 #include <vtkActor.h>
+#include <vtkCamera.h>
 #include <vtkCallbackCommand.h>
 #include <vtkInteractorStyleTrackballCamera.h>
 #include <vtkNew.h>
@@ -76,6 +77,9 @@ struct Viewer {
   vtkNew<vtkTextActor> text;
   vtkSmartPointer<vtkActor> femur, head, shaft, drill;
   bool have_femur = false, have_arrow = false;
+  // What the view was last framed on: it is framed again whenever the femur or the arrow first shows (the stream
+  // carries no head pose to view from), so a femur registered after the first update is not left out of view.
+  bool framed_femur = false, framed_arrow = false, framed_any = false;
   std::optional<streaming::HeadsetUpdate> last;
   TimePoint last_at{};
   std::deque<TimePoint> arrivals;  // the last second's, for the rate
@@ -155,9 +159,23 @@ struct Viewer {
     if (!last_reply.empty()) t << "\n" << last_reply.substr(0, 110);
     t << "\nkeys: p pair, n next, b back, g register, o touch, v navigate, u status, q quit";
     text->SetInput(t.str().c_str());
-    if (updates == 1 && have_femur) renderer->ResetCamera();
+    frameNewParts();
     window->Render();
     if (!options.screenshot.empty() && (updates >= options.count || !client.connected())) finish();
+  }
+
+  void frameNewParts() {
+    const bool femur_shown = femur && femur->GetVisibility(), arrow_shown = head && head->GetVisibility();
+    const bool drill_shown = drill->GetVisibility();
+    if ((femur_shown && !framed_femur) || (arrow_shown && !framed_arrow) || (drill_shown && !framed_any)) {
+      renderer->ResetCamera();  // the visible parts' bounds
+      // With room around them: the drill moves in and out, and before the femur shows it is all there is to frame.
+      renderer->GetActiveCamera()->Zoom(femur_shown ? 0.8 : 0.35);
+      renderer->ResetCameraClippingRange();
+      framed_femur = framed_femur || femur_shown;
+      framed_arrow = framed_arrow || arrow_shown;
+      framed_any = true;
+    }
   }
 
   void finish() {
@@ -168,8 +186,7 @@ struct Viewer {
         std::cerr << "headset: " << updates << " of " << options.count << " updates before the connection ended\n";
         exit_code = 1;
       }
-      renderer->ResetCamera();
-      window->Render();
+      window->Render();  // the view as the wearer has it, not framed again for the picture
       vtkNew<vtkWindowToImageFilter> grab;
       grab->SetInput(window);
       grab->Update();
