@@ -278,7 +278,10 @@ void LiveSession::processLocked(const sensors::StreamFrame& item) {
   if (options_.auto_operate) {
     if (std::optional<std::string> next = automaticCommand(*navigator_)) {
       const guidance::CommandReply reply = navigator_->command(*next);
-      logLocked("auto " + *next + ": " + (reply.accepted ? "accepted" : "refused") + " (" + reply.message + ")");
+      const std::string line = "auto " + *next + ": " + (reply.accepted ? "accepted" : "refused") + " (" + reply.message + ")";
+      // A refusal comes again at every frame until the stage allows the command: once in the log is enough.
+      if (reply.accepted || line != last_auto_refusal_) logLocked(line);
+      last_auto_refusal_ = reply.accepted ? "" : line;
     }
   }
 }

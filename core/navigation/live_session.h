@@ -152,6 +152,7 @@ class LiveSession {
   std::map<std::string, std::uint64_t> frame_counts_;
   std::uint64_t frames_ = 0;
   std::string last_registration_message_, last_drill_calibration_message_;
+  std::string last_auto_refusal_;  // an automatic command refused, logged once until something else happens
   std::deque<LogLine> log_;
 
   mutable std::mutex snapshot_mutex_;

@@ -29,7 +29,7 @@ struct SimSession {
 
 // The navigate-ir scenario, shortened, rendered as fast as it goes; the drill calibrated from the truth (the
 // calibration itself is tested elsewhere).
-SimSession makeSession(double duration_s) {
+SimSession makeSession(double duration_s, bool drill_calibrated = true) {
   SimSession s;
   s.scenario = sim::loadScenario(sourceDir() / "resources/scenarios/navigate-ir.json", sourceDir() / "resources").scenario;
   s.source = std::make_unique<sim::SimSource>(s.scenario, sim::SimSourceOptions{.realtime = false, .duration_s = duration_s});
@@ -42,7 +42,7 @@ SimSession makeSession(double duration_s) {
   calibration.marker = "ir_target_drill";
   calibration.marker_from_drill = t.world_from_ir_target.at("ir_target_drill").inverse() * t.world_from_drill;
   calibration.marker_geometry = markerGeometry(*o.drill_target);
-  o.drill_calibration = calibration;
+  if (drill_calibrated) o.drill_calibration = calibration;
   o.touch_fiducials = s.scenario.drill.touch_fiducials;
   const RigCalibration rig = setup::navigationRig(s.source->calibration());
   s.navigator = std::make_unique<Navigator>(plan::loadPlan(sourceDir() / "plans/demo.plan.json", {.check_model = false}).plan, rig, o);
@@ -87,6 +87,19 @@ TEST(LiveSession, OperatedAutomaticallyItRegistersNavigatesAndThenTurnsNotTracke
   const SessionSnapshot after_command = session.snapshot();
   EXPECT_EQ(after_command.update.guidance.head, guidance::Indicator::not_tracked);
   EXPECT_FALSE(after_command.femurFromDrill());
+}
+
+// Without a drill calibration the automatic "register" is refused at every frame: the log says so once, not at
+// every frame.
+TEST(LiveSession, AnAutomaticCommandRefusedAtEveryFrameIsLoggedOnce) {
+  SimSession s = makeSession(2, /*drill_calibrated=*/false);
+  LiveSession session(std::move(s.source), std::move(s.navigator), {.auto_operate = true, .queue_capacity = 1'000'000, .frame_clock = true});
+  session.start();
+  waitFinished(session);
+  int refusals = 0;
+  for (const LogLine& l : session.takeLog()) refusals += l.text.rfind("auto register: refused", 0) == 0;
+  EXPECT_EQ(refusals, 1);
+  EXPECT_GT(session.snapshot().frames, 50u) << "a refusal at each of them";
 }
 
 double simulatedSeconds(TimePoint t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
