@@ -16,6 +16,7 @@
 #include "navigation/navigator.h"
 #include "navigation_setup.h"
 #include "session/recording.h"
+#include "setup/live_setup.h"
 
 namespace hipnav::cli {
 
@@ -103,7 +104,8 @@ std::unique_ptr<navigation::Navigator> makeNavigator(const NavigateOptions& o, c
   if (o.drill != "cube") options.drill_target = model::loadIrTarget(o.drill);
   options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
   if (!o.drill_calibration.empty()) options.drill_calibration = navigation::loadDrillCalibration(o.drill_calibration);
-  options.touch_fiducials = splitNames(o.touch);
+  // Given, or the recorded operator's order (a simulator recording's), or the plan's.
+  options.touch_fiducials = o.touch.empty() ? setup::recordedTouchOrder(reader.metadataJson()) : splitNames(o.touch);
   options.tag_decimate = o.decimate;
   navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(reader.metadataJson(), o.recording);
   if (!o.rig_calibration.empty()) navigation::applyRigCalibrationUpdate(rig, navigation::loadRigCalibrationUpdate(o.rig_calibration));
@@ -348,7 +350,7 @@ void addNavigateCommands(CLI::App& app, Action& action) {
   n->add_option("--drill", nav.drill, "The drill's marker: cube (default, in the pv frames) or an IR target definition file");
   n->add_option("--sensor", nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   n->add_option("--femur-target", nav.femur_target, "The femur's IR target definition (default: resources/tools/ir_target_femur.json)");
-  n->add_option("--touch", nav.touch, "Fiducials to touch for the registration, in order, comma-separated (default: all the plan's)");
+  n->add_option("--touch", nav.touch, "Fiducials to touch for the registration, in order, comma-separated (default: the recorded operator's order, else all the plan's)");
   n->add_option("--commands", nav.commands, "Workflow commands, one 'T_S COMMAND' per line (default: each stage's command as soon as it can succeed)");
   n->add_option("--decimate", nav.decimate, "AprilTag quad decimation in the pv frames (default 2)")->check(CLI::Range(1.0, 8.0));
   n->callback([&action] { action = [] { return runNavigate(nav); }; });

@@ -321,7 +321,7 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("--drill", s.nav.drill, "The drill's marker: cube (default) or an IR target definition file");
   c->add_option("--sensor", s.nav.sensor, "IR sensor for the targets: tof (default) or stereo")->check(CLI::IsMember({"tof", "stereo"}));
   c->add_option("--femur-target", s.nav.femur_target, "The femur's IR target definition");
-  c->add_option("--touch", s.nav.touch, "Fiducials to touch, in order, comma-separated (default: all the plan's)");
+  c->add_option("--touch", s.nav.touch, "Fiducials to touch, in order, comma-separated (default: the recorded operator's order, else all the plan's)");
   c->add_option("--commands", s.nav.commands, "Workflow commands, one 'T_S COMMAND' per line");
   c->add_flag("--auto-operate", s.auto_operate, "Give each stage's command as soon as it can succeed (as navigate does without a script)");
   c->add_option("--out", s.nav.out, "Also write each published update (seq, states, poses) as a JSON line");

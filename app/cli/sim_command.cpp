@@ -74,6 +74,7 @@ SimRecorder::SimRecorder(const sim::SimSource& source, const sim::Scenario& scen
                                          {"scenario_file", scenario_file},
                                          {"seed", scenario.seed},
                                          {"duration_s", scenario.duration_s},
+                                         {"touch_fiducials", scenario.drill.enabled ? scenario.drill.touch_fiducials : std::vector<std::string>{}},
                                          {"calibration", navigation::rigCalibrationJson(setup::navigationRig(source.calibration()))}}
                               .dump();
   writer_ = std::make_unique<session::RecordingWriter>(out_dir, options);

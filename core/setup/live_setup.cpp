@@ -112,6 +112,7 @@ SourceSetup openRecording(const std::filesystem::path& path, const SessionReques
   s.depth_possible = hasStream(reader, "depth") && hasStream(reader, "robot");
   s.ir_sensor = hasStream(reader, "tof") || hasStream(reader, "stereo_ir");
   options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
+  options.touch_fiducials = recordedTouchOrder(reader.metadataJson());  // the recorded operator's order
   s.source = std::make_unique<session::ReplaySource>(path, session::ReplayOptions{session::ReplayPacing::recorded, request.speed});
   s.description = "recording: " + path.string();
   return s;
@@ -165,6 +166,16 @@ void setUpDepthPath(const SessionRequest& request, const plan::Plan& plan, const
 }
 
 }  // namespace
+
+std::vector<std::string> recordedTouchOrder(const std::string& metadata_json) {
+  const nlohmann::json j = nlohmann::json::parse(metadata_json, nullptr, false);
+  std::vector<std::string> order;
+  if (!j.is_object() || !j.contains("touch_fiducials") || !j["touch_fiducials"].is_array()) return order;
+  for (const nlohmann::json& name : j["touch_fiducials"])
+    if (name.is_string()) order.push_back(name.get<std::string>());
+  return order;
+}
+
 
 OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan) {
   navigation::NavigatorOptions options;

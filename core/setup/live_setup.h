@@ -26,6 +26,9 @@ namespace hipnav::setup {
 navigation::RigCalibration navigationRig(const sim::RigCalibration& published);
 // A hand-eye calibration file (calibrate hand-eye) into the rig: ee_from_cam and its predicted error.
 void applyHandEyeCalibration(navigation::RigCalibration& rig, const std::filesystem::path& file);
+// The fiducials a recorded session's operator touched, in order ("touch_fiducials" in a simulator recording's
+// metadata): the navigator's order for its replay. Empty when the metadata has none (then the plan's order).
+std::vector<std::string> recordedTouchOrder(const std::string& metadata_json);
 
 std::filesystem::path resourceDir();  // HIPNAV_RESOURCE_DIR or the source tree's resources/
 std::filesystem::path planDir();      // HIPNAV_PLAN_DIR or the source tree's plans/

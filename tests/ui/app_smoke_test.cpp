@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "support/temp_dir.h"
@@ -49,6 +50,19 @@ TEST(AppSmoke, TheDemoNavigatesAndShowsTheFemurAndTheArrow) {
     }
   EXPECT_GT(bone, 2000) << "the femur is drawn";
   EXPECT_GT(green, 100) << "the arrow is drawn, green on the plan";
+}
+
+// A recording of the demo scenario (as `make demo` records it) replays to navigation in the window: the recording
+// carries the operator's touch order, and the window gives the rest of the workflow's commands itself.
+TEST(AppSmoke, ARecordingOfTheDemoReplaysToNavigation) {
+  hipnav::testing::TempDir dir;
+  const std::string rec = (dir / "rec").string();
+  const std::string sim = std::string(HIPNAV_CLI) + " sim " + HIPNAV_SOURCE_DIR + "/resources/scenarios/navigate-ir.json --duration 21 --out " + rec +
+                          " > /dev/null 2>&1";
+  ASSERT_EQ(std::system(sim.c_str()), 0);
+  const AppRun r = runApp("--source " + rec + " --quit-after 21");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("stage 6 navigate"), std::string::npos) << r.output;
 }
 
 TEST(AppSmoke, BadArgumentsAreRefusedWithTheReason) {
