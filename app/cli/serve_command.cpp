@@ -94,7 +94,8 @@ struct ServeOptions {
   int wait_clients = 0;
   long exit_after_updates = 0;
   double duration_s = 0;
-  bool auto_operate = false;
+  bool auto_operate = false;  // resolved at parse: the default unless --manual or a --commands script
+  bool manual = false;
   bool exit_at_end = false;
   bool realtime = false;
   bool lockstep = false;
@@ -323,7 +324,8 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("--femur-target", s.nav.femur_target, "The femur's IR target definition");
   c->add_option("--touch", s.nav.touch, "Fiducials to touch, in order, comma-separated (default: the recorded operator's order, else all the plan's)");
   c->add_option("--commands", s.nav.commands, "Workflow commands, one 'T_S COMMAND' per line");
-  c->add_flag("--auto-operate", s.auto_operate, "Give each stage's command as soon as it can succeed (as navigate does without a script)");
+  c->add_flag("--auto-operate", s.auto_operate, "Give each stage's command as soon as it can succeed (the default, as the window does, unless --manual or --commands)");
+  c->add_flag("--manual", s.manual, "Give no workflow command automatically: the headsets, the recording's voice and --commands give them");
   c->add_option("--out", s.nav.out, "Also write each published update (seq, states, poses) as a JSON line");
   c->add_option("--port", s.port, "OpenIGTLink port (default 18944; 0: any free port, printed)")->check(CLI::Range(0, 65535));
   c->add_option("--bind", s.bind, "Address to listen on (default 127.0.0.1; another needs --allow)");
@@ -348,6 +350,8 @@ void addServeCommand(CLI::App& app, Action& action) {
       throw CLI::ValidationError("serve", "--source: '" + s.live_source + "' is not " + devices::hl2ss::kHl2ssSpecForm);
     // Live, the sensors, targets and touches come from the scenario; the recorded pace does not apply.
     if (s.lockstep && s.sim_scenario.empty()) throw CLI::ValidationError("serve", "--lockstep applies to --sim only");
+    if (s.manual && s.auto_operate) throw CLI::ValidationError("serve", "--manual and --auto-operate contradict each other");
+    s.auto_operate = s.auto_operate || (!s.manual && s.nav.commands.empty());
     for (const char* option : {"--drill", "--sensor", "--femur-target", "--touch", "--speed"})
       if ((!s.sim_scenario.empty() || !s.live_source.empty()) && c->count(option) > 0)
         throw CLI::ValidationError("serve", std::string(option) + " does not apply to --sim or --source (the source sets it)");

@@ -314,6 +314,33 @@ TEST_F(ServeCli, DatagramsReachTheirDestination) {
   EXPECT_EQ(datagrams, 10);
 }
 
+// With nothing but the recording and the drill: serve operates the workflow itself (as the window does) and takes
+// the recorded operator's touch order, so the stream reaches green guidance; --manual leaves it in stage 4.
+TEST_F(ServeCli, ARecordingIsServedToGreenGuidanceWithoutAnyCommandGiven) {
+  TempDir work;
+  const std::string base = std::string("serve ") + rec() + " " + drillArgs() + " --drill-calibration " + drill() +
+                           " --port 0 --speed 4 --exit-at-end --out ";
+  auto states = [](const std::filesystem::path& file) {
+    int green = 0, stage6 = 0;
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) {
+      const nlohmann::json j = nlohmann::json::parse(line);
+      green += j["head"] == "green" && j["shaft"] == "green";
+      stage6 += j["stage"] == 6;
+    }
+    return std::pair(green, stage6);
+  };
+  const CliRun automatic = cli(base + (work / "auto.jsonl").string());
+  ASSERT_EQ(automatic.exit_code, 0) << automatic.output;
+  const auto [green, stage6] = states(work / "auto.jsonl");
+  EXPECT_GT(green, 20) << automatic.output;
+  EXPECT_GT(stage6, 100);
+  const CliRun manual = cli(base + (work / "manual.jsonl").string() + " --manual");
+  ASSERT_EQ(manual.exit_code, 0) << manual.output;
+  EXPECT_EQ(states(work / "manual.jsonl"), std::pair(0, 0)) << manual.output;
+  EXPECT_THAT(cli(base + "x.jsonl --manual --auto-operate").output, HasSubstr("--manual and --auto-operate contradict each other"));
+}
+
 TEST_F(ServeCli, SigtermEndsItCleanly) {
   Process serve(serveArgs() + " --duration 60");
   ASSERT_GT(servePort(serve), 0) << serve.rest();
