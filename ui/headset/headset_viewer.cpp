@@ -194,7 +194,12 @@ struct Viewer {
       writer->SetFileName(options.screenshot.c_str());
       writer->SetInputConnection(grab->GetOutputPort());
       writer->Write();
-      std::cerr << "headset: " << updates << " updates; view written to " << options.screenshot << '\n';
+      // What the picture shows, as drawn: for whoever checks it.
+      const bool fresh = client.connected() && toSeconds(Clock::now() - last_at) <= streaming::kMaxGuidanceAgeS;
+      std::cerr << "headset: " << updates << " updates; view written to " << options.screenshot << " ("
+                << (femur && femur->GetVisibility() ? "femur shown" : "no femur") << ", head "
+                << streaming::arrowStateName(last && head && head->GetVisibility() ? streaming::displayedArrowState(last->state.head, fresh, 0) : ArrowState::not_tracked)
+                << ")\n";
     }
     interactor->TerminateApp();
   }
