@@ -18,6 +18,7 @@ option(HIPNAV_BUILD_FUZZERS "Build the libFuzzer targets (needs clang; see the f
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(HipnavModule)
+include(GNUInstallDirs)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -52,6 +53,7 @@ set(HIPNAV_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 add_subdirectory(core)
 add_subdirectory(ui)
 add_subdirectory(app)
+include(HipnavPackaging)
 if(HIPNAV_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

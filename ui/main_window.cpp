@@ -3,6 +3,7 @@
 #include <QAction>
 #include <QApplication>
 #include <QCloseEvent>
+#include <QDir>
 #include <QFileDialog>
 #include <QKeySequence>
 #include <QLabel>
@@ -21,6 +22,8 @@
 #include <vtkWindowToImageFilter.h>
 #include <QtConcurrent/QtConcurrentRun>
 
+#include "base/user_dirs.h"
+#include "setup/data_dirs.h"
 #include "views/monitoring_view.h"
 #include "views/planning_view.h"
 #include "views/review_view.h"
@@ -67,12 +70,17 @@ MainWindow::~MainWindow() { loader_.waitForFinished(); }
 void MainWindow::buildMenus() {
   QMenu* file = menuBar()->addMenu(tr("&File"));
   file->addAction(tr("&Open plan…"), this, [this] {
-    const QString f = QFileDialog::getOpenFileName(this, tr("Plan"), QString::fromStdString(setup::planDir().string()), tr("Plans (*.plan.json *.json)"));
+    const std::filesystem::path folder = std::filesystem::is_directory(user_dirs::plans()) ? user_dirs::plans() : setup::planDir();
+    const QString f = QFileDialog::getOpenFileName(this, tr("Plan"), QString::fromStdString(folder.string()), tr("Plans (*.plan.json *.json)"));
     if (!f.isEmpty()) openPlan(f);
   }, QKeySequence::Open);
   recent_ = file->addMenu(tr("Open &recent"));
   file->addAction(tr("&Save plan"), this, [this] {
     if (!document_.loaded()) return;
+    if (setup::isShippedData(document_.file())) {  // the installation's plans are read-only: save a copy of one
+      savePlanAs();
+      return;
+    }
     try {
       document_.save(document_.file());
       status_->setText(tr("saved %1").arg(QString::fromStdString(document_.file().string())));
@@ -109,7 +117,8 @@ void MainWindow::buildMenus() {
   QMenu* review = menuBar()->addMenu(tr("Re&view"));
   review->addAction(tr("&Open study database…"), this, [this] {
     tabs_->setCurrentWidget(review_);
-    const QString f = QFileDialog::getOpenFileName(this, tr("Study database"), QString(), tr("SQLite (*.sqlite *.db);;All files (*)"));
+    const QString folder = std::filesystem::is_directory(user_dirs::studies()) ? QString::fromStdString(user_dirs::studies().string()) : QDir::homePath();
+    const QString f = QFileDialog::getOpenFileName(this, tr("Study database"), folder, tr("SQLite (*.sqlite *.db);;All files (*)"));
     if (!f.isEmpty()) review_->openDatabase(f);
   });
   review->addAction(tr("&Simulate a study on the plan"), this, [this] {
@@ -129,7 +138,10 @@ void MainWindow::updateRecent() {
 
 bool MainWindow::savePlanAs() {
   if (!document_.loaded()) return false;
-  const QString f = QFileDialog::getSaveFileName(this, tr("Save plan"), QString::fromStdString(document_.file().string()), tr("Plans (*.plan.json)"));
+  const std::filesystem::path suggestion = setup::userSaveLocation(document_.file());
+  std::error_code ignored;  // the dialog opens in the user's plans folder, made here the first time
+  std::filesystem::create_directories(suggestion.parent_path(), ignored);
+  const QString f = QFileDialog::getSaveFileName(this, tr("Save plan"), QString::fromStdString(suggestion.string()), tr("Plans (*.plan.json)"));
   if (f.isEmpty()) return false;
   try {
     document_.save(f.toStdString());

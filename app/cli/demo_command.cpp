@@ -4,17 +4,20 @@
 // drill from the recording, runs the navigation chain on it and compares the guidance with the truth.
 #include <iostream>
 
+#include "base/user_dirs.h"
 #include "commands.h"
 
 namespace hipnav::cli {
 
 void addDemoCommand(CLI::App& app, Action& action) {
-  static std::string out = "demo-recording";
+  static std::string out;
   CLI::App* demo = app.add_subcommand(
       "demo", "Run the built-in demo: show plans/demo.plan.json, record and navigate a simulated session");
-  demo->add_option("--out", out, "Folder for the recording and its results, replaced if it holds an earlier demo (default: demo-recording)");
+  demo->add_option("--out", out, "Folder for the recording and its results, replaced if it holds an earlier demo (default: "
+                   "$XDG_DATA_HOME/hipnav/recordings/demo, i.e. ~/.local/share/hipnav/recordings/demo)");
   demo->callback([&action] {
     action = [] {
+      if (out.empty()) out = (user_dirs::recordings() / "demo").string();
       const std::filesystem::path plan_file = planDir() / "demo.plan.json";
       std::cout << "hipnav demo: the built-in plan on the default femur\n\n";
       printMeshInfo(resourceDir() / "models" / "femur_right_mm.stl", 1.0, std::cout);

@@ -3,12 +3,13 @@
 
 #include "base/error.h"
 #include "base/log.h"
+#include "base/version.h"
 #include "commands.h"
 
 int main(int argc, char** argv) {
   using namespace hipnav;
   CLI::App app{"hipnav-cli: navigation workstation for AR-guided hip resurfacing (headless)"};
-  app.set_version_flag("--version", "hipnav-cli 0.1.0 (plan format 1)");
+  app.set_version_flag("--version", std::string("hipnav-cli ") + version() + " (plan format 1)");
   app.require_subcommand(1);
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Print debug messages");

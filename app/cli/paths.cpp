@@ -1,4 +1,5 @@
-// Where the shipped resources and plans are found (HIPNAV_RESOURCE_DIR, HIPNAV_PLAN_DIR or the source tree).
+// Where the shipped resources and plans are found (setup/data_dirs.h: HIPNAV_RESOURCE_DIR, HIPNAV_PLAN_DIR,
+// the checkout when run from the build folder, <prefix>/share/hipnav when installed).
 #include "commands.h"
 #include "setup/live_setup.h"
 

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/time.h"
+#include "base/version.h"
 #include "streaming/datagram.h"
 #include "streaming/headset_client.h"
 #include "headset/headset_viewer.h"
@@ -83,6 +84,7 @@ int runUdp(int port, long count, double timeout_s) {
 
 int main(int argc, char** argv) {
   CLI::App app{"hipnav-headset: the reference headset client of hipnav-cli serve"};
+  app.set_version_flag("--version", std::string("hipnav-headset ") + hipnav::version());
   std::string where = "127.0.0.1:18944", pair;
   std::vector<std::string> commands;
   bool headless = false;

@@ -6,6 +6,7 @@
 #include <QVTKOpenGLNativeWidget.h>
 #include <cstdio>
 
+#include "base/version.h"
 #include "main_window.h"
 #include "views/monitoring_view.h"
 #include "views/review_view.h"
@@ -40,14 +41,14 @@ int main(int argc, char** argv) {
   QApplication app(argc, argv);
   QApplication::setOrganizationName("hipnav");
   QApplication::setApplicationName("hipnav");
-  QApplication::setApplicationVersion("0.1.0");
+  QApplication::setApplicationVersion(hipnav::version());
   QCommandLineParser parser;
   parser.setApplicationDescription("hipnav navigation workstation: planning, live monitoring and review");
   parser.addHelpOption();
   parser.addVersionOption();
-  const QCommandLineOption plan({"p", "plan"}, "Plan to open (default: plans/demo.plan.json).", "FILE");
+  const QCommandLineOption plan({"p", "plan"}, "Plan to open (default: the shipped plans/demo.plan.json).", "FILE");
   const QCommandLineOption source({"s", "source"}, "Simulator scenario (.json), recording (folder or .hnrec) or a HoloLens 2 "
-                                                   "running hl2ss (hl2ss:HOST[:PORT_BASE][/ahat,vlc]) to monitor (default: the built-in navigate-ir scenario, live).", "SOURCE");
+                                                   "running hl2ss (hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]) to monitor (default: the built-in navigate-ir scenario, live).", "SOURCE");
   const QCommandLineOption drill(QStringLiteral("drill-calibration"), "Drill calibration file (default: calibrated in the "
                                  "session by the operator's pivot, spin, calibrated).", "FILE");
   const QCommandLineOption rig(QStringLiteral("rig-calibration"), "Rig calibration file (hipnav-cli calibrate marker2 ...) "

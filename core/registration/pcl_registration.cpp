@@ -25,6 +25,7 @@
 #include "base/error.h"
 #include "base/file_io.h"
 #include "base/log.h"
+#include "base/user_dirs.h"
 #include "registration/femur_model.h"
 #include "registration/global_registration.h"
 
@@ -462,11 +463,7 @@ std::shared_ptr<const FemurModel> FemurModel::prepare(const model::TriangleMesh&
   return m;
 }
 
-std::filesystem::path defaultRegistrationCache() {
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return std::filesystem::path(xdg) / "hipnav/registration";
-  if (const char* home = std::getenv("HOME"); home && *home) return std::filesystem::path(home) / ".cache/hipnav/registration";
-  return std::filesystem::temp_directory_path() / "hipnav-registration";
-}
+std::filesystem::path defaultRegistrationCache() { return user_dirs::cache() / "registration"; }
 
 void GlobalOptions::validate() const {
   if (iterations_per_attempt < 100 || attempts < 1 || min_rounds < 1 || !(time_budget_ms > 0) || !(max_see_through >= 0) || !(see_through_margin_mm > 0) ||

@@ -1,7 +1,10 @@
 # The workstation's live session set up from a scenario or a recording (the only module that knows both the
-# simulator and the navigator; trackers never see the simulator's truth).
+# simulator and the navigator; trackers never see the simulator's truth), and where the shipped data is.
 hipnav_add_module(NAME setup
-  SOURCES live_setup.cpp
+  SOURCES live_setup.cpp data_dirs.cpp
   PUBLIC_DEPS hipnav::navigation hipnav::plan hipnav::model hipnav::registration
   PRIVATE_DEPS hipnav::sim hipnav::session hipnav::robot hipnav::hl2ss nlohmann_json::nlohmann_json)
-target_compile_definitions(hipnav_setup PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+# data_dirs.cpp: the build folder's programs read the checkout; installed ones <bin>/../share/hipnav.
+file(RELATIVE_PATH hipnav_data_from_bin "${CMAKE_INSTALL_FULL_BINDIR}" "${CMAKE_INSTALL_FULL_DATADIR}/hipnav")
+set_property(SOURCE data_dirs.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}" HIPNAV_BINARY_DIR="${CMAKE_BINARY_DIR}" HIPNAV_DATA_FROM_BIN="${hipnav_data_from_bin}")

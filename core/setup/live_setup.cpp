@@ -20,11 +20,6 @@
 namespace hipnav::setup {
 namespace {
 
-std::filesystem::path fromEnvironment(const char* variable, const std::filesystem::path& fallback) {
-  const char* value = std::getenv(variable);
-  return value && *value ? std::filesystem::path(value) : fallback;
-}
-
 bool hasStream(const session::RecordingReader& reader, const std::string& name) {
   for (const session::StreamSummary& s : reader.streams())
     if (s.info.name == name) return true;
@@ -42,9 +37,6 @@ std::shared_ptr<const registration::FemurModel> prepareFemurForDepth(const model
   options.region = {anatomy.head.centre_mm, roi_radius_mm + 30.0};
   return registration::FemurModel::prepare(mesh, options, cache_dir);
 }
-
-std::filesystem::path resourceDir() { return fromEnvironment("HIPNAV_RESOURCE_DIR", std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources"); }
-std::filesystem::path planDir() { return fromEnvironment("HIPNAV_PLAN_DIR", std::filesystem::path(HIPNAV_SOURCE_DIR) / "plans"); }
 
 navigation::RigCalibration navigationRig(const sim::RigCalibration& c) {
   navigation::RigCalibration rig{c.holo_from_tof, c.holo_from_pv, c.holo_from_stereo_left, c.cam_from_cam_rgb, c.base_from_marker2, {}, c.sigma};

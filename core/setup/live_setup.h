@@ -15,6 +15,7 @@
 #include "registration/femur_model.h"
 #include "robot/robot_arm.h"
 #include "plan/plan.h"
+#include "setup/data_dirs.h"
 
 namespace hipnav::sim {
 struct RigCalibration;
@@ -29,9 +30,6 @@ void applyHandEyeCalibration(navigation::RigCalibration& rig, const std::filesys
 // The fiducials a recorded session's operator touched, in order ("touch_fiducials" in a simulator recording's
 // metadata): the navigator's order for its replay. Empty when the metadata has none (then the plan's order).
 std::vector<std::string> recordedTouchOrder(const std::string& metadata_json);
-
-std::filesystem::path resourceDir();  // HIPNAV_RESOURCE_DIR or the source tree's resources/
-std::filesystem::path planDir();      // HIPNAV_PLAN_DIR or the source tree's plans/
 
 // The femur model of a plan prepared for the depth camera's registration: the part a camera aimed at the hip sees,
 // a sphere about the femoral head of the ROI's radius + 30 mm. The descriptors are cached in `cache_dir` (empty:

@@ -24,6 +24,7 @@
 
 #include <cmath>
 
+#include "base/user_dirs.h"
 #include "guidance/workflow.h"
 #include "session/session_recorder.h"
 #include "streaming/hologram.h"
@@ -167,7 +168,8 @@ MonitoringView::MonitoringView(QWidget* parent) : QWidget(parent), scene_(std::m
   record_ = new QPushButton(tr("Start &recording"));
   connect(record_, &QPushButton::clicked, this, [this] {
     if (recorder_) stopRecording();
-    else startRecording(QString("hipnav-recording-%1").arg(QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss")));
+    else startRecording(QString::fromStdString((user_dirs::recordings() / "hipnav-recording-").string()) +
+                        QDateTime::currentDateTime().toString("yyyyMMdd-HHmmss"));
   });
   sl->addWidget(record_);
 

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# make test: install into a temporary prefix, move it to another (a relocated install), hide the checkout and the
+# build folder, and run the demo and the window from the prefix. Nothing may be written into the prefix or the
+# current directory; the demo's recording goes to the user's XDG data folder.
+#   install_test.sh BUILD_DIR SOURCE_DIR
+set -euo pipefail
+build=$(realpath "$1"); source=$(realpath "$2")
+. "$source/tests/install/hidden_checkout.sh"
+check_namespaces
+work=$(mktemp -d "${TMPDIR:-/tmp}/hipnav-install-XXXXXX")
+trap 'rm -rf "$work"' EXIT
+export HIPNAV_HIDE="$build:$source"  # the build folder first: it may lie inside the checkout
+
+cmake --install "$build" --prefix "$work/first-prefix" --strip > "$work/install.log"
+mv "$work/first-prefix" "$work/prefix"
+prefix=$work/prefix
+for f in bin/hipnav bin/hipnav-cli bin/hipnav-headset share/hipnav/resources/models/femur_right_mm.stl \
+         share/hipnav/plans/demo.plan.json share/man/man1/hipnav-cli.1.gz share/applications/hipnav.desktop; do
+  [[ -e "$prefix/$f" ]] || fail "the install lacks $f"
+done
+(cd "$prefix" && find . -type f -exec md5sum {} + | sort) > "$work/prefix.before"
+
+[[ $(run_installed "$work" ls -A "$source" "$build" | grep -cv ':$') -eq 0 ]] || fail "the checkout is not hidden"
+
+echo "== hipnav-cli demo from the relocated prefix, checkout hidden"
+run_installed "$work" "$prefix/bin/hipnav-cli" demo > "$work/demo.log" 2>&1 || { cat "$work/demo.log"; fail "hipnav-cli demo failed"; }
+tail -6 "$work/demo.log"
+recording=$work/home/.local/share/hipnav/recordings/demo
+grep -q "green where the truth is not: head 0, shaft 0 frames" "$work/demo.log" || fail "the demo's guidance was not checked against its truth"
+for f in session.hnrec truth.jsonl drill_calibration.json guidance.jsonl; do
+  [[ -s "$recording/$f" ]] || fail "the demo wrote no $f into the user's data folder $recording"
+done
+
+echo "== hipnav --quit-after from the prefix, on a virtual display"
+run_installed "$work" xvfb-run -a -s "-screen 0 1280x800x24" "$prefix/bin/hipnav" --quit-after 4 \
+  --screenshot "$work/window.png" > "$work/window.log" 2>&1 || { cat "$work/window.log"; fail "hipnav --quit-after failed"; }
+grep "hipnav: session at" "$work/window.log"
+grep -q "hipnav: error" "$work/window.log" && { cat "$work/window.log"; fail "the window reported an error"; }
+[[ -s "$work/window.png" ]] || fail "the window saved no screenshot"
+
+echo "== a data folder that is not there is named"
+if run_installed "$work" env HIPNAV_RESOURCE_DIR=/nonexistent "$prefix/bin/hipnav-cli" demo > "$work/missing.log" 2>&1; then
+  fail "hipnav-cli demo ran without its resources"
+fi
+grep -q "HIPNAV_RESOURCE_DIR=/nonexistent: not a folder" "$work/missing.log" || { cat "$work/missing.log"; fail "the missing folder was not named"; }
+
+echo "== nothing written into the prefix or the current directory"
+(cd "$prefix" && find . -type f -exec md5sum {} + | sort) > "$work/prefix.after"
+diff "$work/prefix.before" "$work/prefix.after" || fail "the programs changed their installation"
+[[ -z "$(ls -A "$work/cwd")" ]] || fail "the programs wrote into the current directory: $(ls -A "$work/cwd")"
+echo "install test passed"
