@@ -207,7 +207,6 @@ int runIrEval(const EvalOptions& o) {
 
 void addIrCommands(CLI::App& app, Action& action) {
   static TrackOptions track;
-  track.targets = {(resourceDir() / "tools/ir_target_femur.json").string(), (resourceDir() / "tools/ir_target_drill.json").string()};
   CLI::App* t = app.add_subcommand("track-ir", "Track IR marker targets in a recording's ToF frames");
   t->add_option("DIR", track.recording, "Recording folder (or its session.hnrec)")->required();
   t->add_option("--sensor", track.sensor, "tof (default) or stereo (the stereo_ir pair; poses in its left camera)")
@@ -217,7 +216,13 @@ void addIrCommands(CLI::App& app, Action& action) {
   t->add_option("--target", track.targets, "IR target definition files (default: the femur's and the drill's)");
   t->add_option("--stream", track.stream, "Stream to track (default: the first ToF stream)");
   t->add_option("--out", track.out, "Output poses, one JSON line per frame and target")->required();
-  t->callback([&action] { action = [] { return runTrackIr(track); }; });
+  t->callback([&action] {
+    action = [] {
+      if (track.targets.empty())  // found when the command runs: a missing data folder is then a message, not an abort
+        track.targets = {(resourceDir() / "tools/ir_target_femur.json").string(), (resourceDir() / "tools/ir_target_drill.json").string()};
+      return runTrackIr(track);
+    };
+  });
 
   static EvalOptions eval;
   CLI::App* e = app.add_subcommand("ir-eval", "Compare track-ir poses with a simulator recording's truth.jsonl");

@@ -1,11 +1,13 @@
 // hipnav: the workstation window. With no arguments it opens the demo plan on the built-in simulator.
 #include <QApplication>
 #include <QCommandLineParser>
+#include <QMessageBox>
 #include <QSurfaceFormat>
 #include <QTimer>
 #include <QVTKOpenGLNativeWidget.h>
 #include <cstdio>
 
+#include "base/error.h"
 #include "base/version.h"
 #include "main_window.h"
 #include "views/monitoring_view.h"
@@ -92,6 +94,18 @@ int main(int argc, char** argv) {
     }
   }
 
+  // The shipped data first: without it there is no demo plan or scenario to open, and a user who started the window
+  // from the desktop sees why in a message box rather than nothing.
+  QString plan_file = parser.value(plan);
+  try {
+    hipnav::setup::resourceDir();
+    if (plan_file.isEmpty()) plan_file = QString::fromStdString((hipnav::setup::planDir() / "demo.plan.json").string());
+  } catch (const hipnav::Error& e) {
+    std::fprintf(stderr, "hipnav: %s\n", e.what());
+    if (quit_s <= 0) QMessageBox::critical(nullptr, "hipnav", QString::fromUtf8(e.what()));
+    return 1;
+  }
+
   hipnav::ui::MainWindow window(request);
   if (serve_port >= 0) {
     QObject::connect(&window, &hipnav::ui::MainWindow::planLoaded, &window, [&window, serve_port] {
@@ -112,7 +126,7 @@ int main(int argc, char** argv) {
     QObject::connect(&window, &hipnav::ui::MainWindow::planLoaded, &window, [&window] {
       window.review().simulateStudy(window.document().plan(), window.document().anatomy());
     });
-  window.openPlan(parser.isSet(plan) ? parser.value(plan) : QString::fromStdString((hipnav::setup::planDir() / "demo.plan.json").string()));
+  window.openPlan(plan_file);
   if (quit_s > 0) {
     const QString screenshot_file = parser.isSet(screenshot) ? parser.value(screenshot) : QString();
     if (!request.lockstep) {

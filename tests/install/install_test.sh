@@ -43,6 +43,10 @@ if run_installed "$work" env HIPNAV_RESOURCE_DIR=/nonexistent "$prefix/bin/hipna
   fail "hipnav-cli demo ran without its resources"
 fi
 grep -q "HIPNAV_RESOURCE_DIR=/nonexistent: not a folder" "$work/missing.log" || { cat "$work/missing.log"; fail "the missing folder was not named"; }
+if run_installed "$work" env HIPNAV_PLAN_DIR=/nonexistent xvfb-run -a "$prefix/bin/hipnav" --quit-after 2 > "$work/missing.log" 2>&1; then
+  fail "the window ran without its plans"
+fi
+grep -q "hipnav: HIPNAV_PLAN_DIR=/nonexistent: not a folder" "$work/missing.log" || { cat "$work/missing.log"; fail "the window did not name the missing folder"; }
 
 echo "== nothing written into the prefix or the current directory"
 (cd "$prefix" && find . -type f -exec md5sum {} + | sort) > "$work/prefix.after"
