@@ -3,11 +3,13 @@
 #   make test    build and run every test
 #   make bench   build and run the benchmarks
 #   make fuzz    build the libFuzzer targets with clang and run each for 10^6 inputs
+#   make package build the Debian package build/hipnav_VERSION_ARCH.deb (apt install ./build/hipnav_*.deb)
+#   make install install under PREFIX (default /usr/local): bin/, share/hipnav/, man pages, desktop entry
 PRESET ?= default
 BUILD_DIR := build
 CLI := $(BUILD_DIR)/app/cli/hipnav-cli
 
-.PHONY: all deps configure build test demo bench fuzz clean
+.PHONY: all deps configure build test demo bench fuzz package install clean
 all: build
 
 deps:
@@ -30,6 +32,13 @@ demo: build
 
 bench: build
 	@for b in $(BUILD_DIR)/tests/benchmarks/*_bench; do $$b --benchmark_min_time=0.2; done
+
+package: build
+	@cd $(BUILD_DIR) && cpack -G DEB -B .
+
+PREFIX ?= /usr/local
+install: build
+	@cmake --install $(BUILD_DIR) --prefix $(PREFIX) --strip
 
 fuzz: deps
 	@bash scripts/fuzz.sh

@@ -14,6 +14,15 @@ install(FILES "${HIPNAV_SOURCE_DIR}/packaging/copyright" "${HIPNAV_SOURCE_DIR}/R
         DESTINATION "${CMAKE_INSTALL_DOCDIR}")
 install(DIRECTORY "${HIPNAV_SOURCE_DIR}/docs/" DESTINATION "${CMAKE_INSTALL_DOCDIR}" FILES_MATCHING PATTERN "*.md" PATTERN "*.png" PATTERN "notes" EXCLUDE)
 
+# The package's changelog, compressed as Debian policy wants it (gzip -9n: no name or time stamp inside).
+set(hipnav_changelog "${CMAKE_BINARY_DIR}/packaging/changelog.gz")
+add_custom_command(OUTPUT "${hipnav_changelog}"
+  COMMAND "${CMAKE_COMMAND}" -E make_directory "${CMAKE_BINARY_DIR}/packaging"
+  COMMAND sh -c "gzip -9n < '${HIPNAV_SOURCE_DIR}/packaging/changelog' > '${hipnav_changelog}'"
+  DEPENDS "${HIPNAV_SOURCE_DIR}/packaging/changelog" VERBATIM)
+add_custom_target(package_changelog ALL DEPENDS "${hipnav_changelog}")
+install(FILES "${hipnav_changelog}" DESTINATION "${CMAKE_INSTALL_DOCDIR}")
+
 # Man pages from --help (help2man; the window's parser runs on Qt's offscreen platform, no display needed).
 find_program(HIPNAV_HELP2MAN help2man)
 set(hipnav_programs hipnav-cli hipnav-headset)
@@ -51,11 +60,11 @@ set(CPACK_PACKAGE_VENDOR "the hipnav developers")
 set(CPACK_PACKAGE_CONTACT "the hipnav developers <hipnav@localhost>")
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "navigation workstation for AR-guided hip resurfacing")
 # The long description (the synopsis is the summary above); CPack indents it as the control file wants.
-set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "Loads a femur model and a pre-operative plan, tracks the patient and the
-drill (IR marker targets, markerless depth-camera registration, AprilTag markers),
-shows the guidance arrow, streams it to an AR headset (OpenIGTLink, hl2ss),
-records the session and reviews the drilled holes against the plan. Includes a
-simulated operating room for demonstration and testing.")
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "Loads a femur model and a pre-operative plan, tracks the patient and
+the drill (IR marker targets, markerless depth-camera registration, AprilTag
+markers), shows the guidance arrow, streams it to an AR headset (OpenIGTLink,
+hl2ss), records the session and reviews the drilled holes against the plan.
+Includes a simulated operating room for demonstration and testing.")
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)

@@ -20,6 +20,8 @@ packages=(
   openigtlink-examples
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev xvfb xauth
+  # the Debian package (make package): dependencies from the linked libraries, man pages from --help; its checks
+  dpkg-dev file help2man lintian desktop-file-utils
   # the registration benchmark's Open3D baseline
   libopen3d-dev
 )

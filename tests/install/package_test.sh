@@ -42,8 +42,13 @@ if grep -E '\.a$|/include/|_test$|_bench$|/tests/' "$work/contents"; then fail "
 grep -q "Files: usr/share/hipnav/resources/models/femur_right_mm.stl" <(dpkg-deb --fsys-tarfile "$deb" | tar -xO ./usr/share/doc/hipnav/copyright) \
   || fail "the copyright file does not attribute the femur model"
 
-echo "== the packaged programs, unpacked, checkout hidden"
 dpkg-deb -x "$deb" "$work/root"
+# Debian's own checks of the package; the maintainer address is a placeholder until the project has a real one.
+lintian --suppress-tags bogus-mail-host,bogus-mail-host-in-debian-changelog "$deb" 2>&1 | grep -v 'root privileges' > "$work/lintian.log" || true
+if grep -E '^[EW]: ' "$work/lintian.log"; then fail "lintian found errors or warnings in the package"; fi
+desktop-file-validate "$work/root/usr/share/applications/hipnav.desktop" || fail "the desktop entry is not valid"
+
+echo "== the packaged programs, unpacked, checkout hidden"
 [[ $(run_installed "$work" "$work/root/usr/bin/hipnav-cli" --version) == "hipnav-cli $(field Version) (plan format 1)" ]] || fail "hipnav-cli --version"
 run_installed "$work" "$work/root/usr/bin/hipnav-cli" plan show "$work/root/usr/share/hipnav/plans/demo.plan.json" > "$work/plan.log" 2>&1 \
   || { cat "$work/plan.log"; fail "hipnav-cli plan show on the packaged demo plan"; }
