@@ -31,6 +31,8 @@ find_package(apriltag 3 REQUIRED)
 # cairo draws the review's charts into PNG and SVG without a display.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(Cairo REQUIRED IMPORTED_TARGET cairo)
+# H.264/H.265 of the hl2ss streams (core/devices/hl2ss/video_codec.cpp only).
+pkg_check_modules(Libav REQUIRED IMPORTED_TARGET libavcodec libavutil)
 # VTK's IO modules only: rendering and Qt stay in ui/.
 find_package(VTK 9 REQUIRED COMPONENTS
   CommonCore CommonDataModel IOXML)

@@ -14,6 +14,8 @@ packages=(
   libopencv-dev libpcl-dev libapriltag-dev libembree-dev
   # recording, database, streaming
   libzstd-dev libsqlite3-dev libopenigtlink-dev
+  # H.264/H.265 of the HoloLens 2 streams (hl2ss); Debian's libavcodec carries libx264/libx265 for the emulator
+  libavcodec-dev libavutil-dev
   # review charts (PNG and SVG)
   libcairo2-dev
   # the OpenIGTLink example receiver, built for the serve interoperability test

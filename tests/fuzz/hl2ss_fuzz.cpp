@@ -49,7 +49,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 15) {
+    switch (data[0] % 18) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -85,6 +85,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         std::array<float, 16> m{};
         std::memcpy(m.data(), in.data(), std::min(in.size(), sizeof m));
         (void)hl2ss::worldFromPv(m);
+        break;
+      }
+      case 15: {  // an AHAT H.264 payload: our split, libavcodec's decoding, our unpacking of the picture
+        hl2ss::VideoDecoder decoder(hl2ss::VideoProfile::h264_main);
+        const hl2ss::AhatCodedPayload coded = hl2ss::splitAhatCodedPayload(in);
+        if (const auto picture = decoder.decode(coded.access_unit)) (void)hl2ss::ahatFrameOfPicture(*picture, coded.sensor_ticks);
+        break;
+      }
+      case 16: {
+        hl2ss::VideoDecoder decoder(hl2ss::VideoProfile::h265_main);
+        (void)hl2ss::decodeVlcCodedPayload(in, decoder);
+        break;
+      }
+      case 17: {
+        hl2ss::VideoDecoder decoder(hl2ss::VideoProfile::h264_high);
+        (void)hl2ss::decodePvCodedPayload(in, decoder);
         break;
       }
     }

@@ -2,6 +2,7 @@
 // encoder_rm_zht.cpp, viewer/hl2ss.py).
 #include "devices/hl2ss/ahat.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "base/error.h"
@@ -49,6 +50,62 @@ std::vector<std::uint8_t> encodeAhatRawPayload(const AhatFrame& f) {
   for (std::uint16_t d : f.depth_mm.data) w.u16(d >= kAhatInvalidDepth ? 0 : d);
   for (std::uint16_t a : f.active_brightness.data) w.u16(a);
   w.u64(f.sensor_ticks);
+  return std::move(w.data());
+}
+
+Yuv420Image ahatPictureOf(const AhatFrame& f) {
+  if (f.depth_mm.width != kAhatWidth || f.depth_mm.height != kAhatHeight || f.active_brightness.width != kAhatWidth ||
+      f.active_brightness.height != kAhatHeight)
+    throw InvalidInput("hl2ss AHAT picture: the images must be 512 x 512");
+  std::vector<std::uint8_t> nv12(kAhatPixels * 3 / 2);
+  for (std::size_t i = 0; i < kAhatPixels; ++i) {
+    const std::uint16_t d = f.depth_mm.data[i];
+    nv12[i] = static_cast<std::uint8_t>((d >= kAhatInvalidDepth ? 0 : d) >> 2);
+  }
+  for (std::size_t k = 0; k < kAhatPixels / 2; ++k)  // the chroma bytes: every other AB pixel
+    nv12[kAhatPixels + k] = static_cast<std::uint8_t>(std::min(255.0f, std::sqrt(static_cast<float>(f.active_brightness.data[2 * k]))));
+  return yuv420FromNv12(nv12, kAhatWidth, kAhatHeight);
+}
+
+AhatFrame ahatFrameOfPicture(const Yuv420Image& picture, std::uint64_t sensor_ticks) {
+  if (picture.width != kAhatWidth || picture.height != kAhatHeight)
+    throw InvalidInput("hl2ss AHAT picture: " + std::to_string(picture.width) + " x " + std::to_string(picture.height) + ", 512 x 512 expected");
+  AhatFrame f;
+  f.depth_mm = sensors::ImageU16(kAhatWidth, kAhatHeight);
+  f.active_brightness = sensors::ImageU16(kAhatWidth, kAhatHeight);
+  f.sensor_ticks = sensor_ticks;
+  for (std::size_t i = 0; i < kAhatPixels; ++i) f.depth_mm.data[i] = static_cast<std::uint16_t>(4 * picture.y[i]);
+  for (std::size_t j = 0; j < picture.u.size(); ++j) {  // chroma sample j: AB pixels 4j .. 4j + 3 in raster order
+    const auto u = static_cast<std::uint16_t>(picture.u[j] * picture.u[j]);
+    const auto v = static_cast<std::uint16_t>(picture.v[j] * picture.v[j]);
+    std::uint16_t* ab = f.active_brightness.data.data() + 4 * j;
+    ab[0] = ab[1] = u;
+    ab[2] = ab[3] = v;
+  }
+  return f;
+}
+
+AhatCodedPayload splitAhatCodedPayload(std::span<const std::uint8_t> payload) {
+  ByteReader r(payload, "hl2ss AHAT payload");
+  const std::uint32_t size_z = r.u32("size_z"), size_ab = r.u32("size_ab");
+  if (size_z != 0)
+    throw InvalidInput("hl2ss AHAT payload: size_z: " + std::to_string(size_z) + " bytes of Zdepth (the profile 'same' sends 0)");
+  if (size_ab == 0) throw InvalidInput("hl2ss AHAT payload: size_ab: 0 (no picture)");
+  if (payload.size() != 8 + std::size_t{size_ab} + 8)
+    throw InvalidInput("hl2ss AHAT payload: " + std::to_string(payload.size()) + " bytes, " + std::to_string(8 + std::size_t{size_ab} + 8) +
+                       " expected (sizes, the access unit, sensor ticks)");
+  AhatCodedPayload p;
+  p.access_unit = r.bytes(size_ab, "access unit");
+  p.sensor_ticks = r.u64("sensor ticks");
+  return p;
+}
+
+std::vector<std::uint8_t> encodeAhatCodedPayload(std::span<const std::uint8_t> unit, std::uint64_t sensor_ticks) {
+  ByteWriter w;
+  w.u32(0);
+  w.u32(static_cast<std::uint32_t>(unit.size()));
+  w.bytes(unit);
+  w.u64(sensor_ticks);
   return std::move(w.data());
 }
 

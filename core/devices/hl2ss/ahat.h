@@ -9,6 +9,7 @@
 #include <span>
 #include <vector>
 
+#include "devices/hl2ss/video_codec.h"
 #include "devices/hl2ss/wire.h"
 #include "sensors/frames.h"
 #include "sensors/image.h"
@@ -31,6 +32,22 @@ struct AhatFrame {
 AhatFrame decodeAhatRawPayload(std::span<const std::uint8_t> payload);
 // The server's encoding of the same (depth >= 4090 sent as 0).
 std::vector<std::uint8_t> encodeAhatRawPayload(const AhatFrame& frame);
+
+// Profile "same" + H.264/H.265: one 4:2:0 picture carries both images (encoder_rm_zht.cpp:69-103; py:1140-1174).
+// Luma = depth >> 2 (so depth arrives in 4 mm steps, 0..1020 mm), chroma = sqrt(AB) of the even pixels in raster
+// order, NV12-interleaved: U of AB columns 4k (standing for 4k and 4k+1), V of 4k+2 (for 4k+2 and 4k+3). The AB
+// image thus arrives at half the horizontal resolution, as squares of 8-bit values, and both through the codec's
+// loss. The server takes sqrt in half precision; here in single (a difference of at most one grey level).
+Yuv420Image ahatPictureOf(const AhatFrame& frame);
+AhatFrame ahatFrameOfPicture(const Yuv420Image& picture, std::uint64_t sensor_ticks);
+// The H.26x payload: u32 size_z (0), u32 size_ab, the access unit, u64 sensor ticks. The unit's bytes are not
+// copied out; they stay a view into `payload`. Throws InvalidInput naming the field.
+struct AhatCodedPayload {
+  std::span<const std::uint8_t> access_unit;
+  std::uint64_t sensor_ticks = 0;
+};
+AhatCodedPayload splitAhatCodedPayload(std::span<const std::uint8_t> payload);
+std::vector<std::uint8_t> encodeAhatCodedPayload(std::span<const std::uint8_t> access_unit, std::uint64_t sensor_ticks);
 
 // The calibration reply (mode 2): 1,048,598 f32. uv2x, uv2y: each pixel's point on the camera's unit plane (0 where
 // the device has none); extrinsics: rig to camera, a float4x4 in the row-vector convention, metres; scale (1000) and

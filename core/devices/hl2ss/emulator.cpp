@@ -28,6 +28,7 @@ struct Emulator::Client {
   bool with_pose = false;
   std::uint8_t divisor = 1;
   std::uint64_t offered = 0;  // frames offered, for the divisor
+  std::unique_ptr<VideoEncoder> encoder;  // an H.26x profile's; none for raw
   std::mutex mutex;
   std::condition_variable ready;
   struct Item {
@@ -165,22 +166,33 @@ void Emulator::serveConnection(Stream& s, net::TcpStream connection) {
     return;  // the client closes
   }
   auto client = std::make_shared<Client>();
+  VideoEncoderOptions video;
+  std::uint32_t bitrate = 0;
   if (s.port == Port::ahat) {
     const AhatRequest r = decodeAhatRequest(request);
-    if (r.profile_z != DepthProfile::same || r.profile_ab != VideoProfile::raw)
-      throw InvalidInput("the emulator serves AHAT's raw profile only (asked for " + profileName(r.profile_ab) + ")");
+    if (r.profile_z != DepthProfile::same)
+      throw InvalidInput("the emulator serves AHAT's depth profile 'same' only (not Zdepth)");
     client->divisor = r.divisor;
+    video = {r.profile_ab, kAhatWidth, kAhatHeight, 45};
+    bitrate = r.bitrate;
   } else if (s.port == Port::pv) {
     const PvRequest r = decodePvRequest(request);
-    if (r.profile != VideoProfile::raw) throw InvalidInput("the emulator serves PV's raw profile only (asked for " + profileName(r.profile) + ")");
     if (r.width != s.width || r.height != s.height)
       throw InvalidInput("the emulator serves PV at " + std::to_string(s.width) + " x " + std::to_string(s.height) + " only (asked for " +
                          std::to_string(r.width) + " x " + std::to_string(r.height) + ")");
     client->divisor = r.divisor;
+    video = {r.profile, r.width, r.height, r.framerate};
+    bitrate = r.bitrate;
   } else {
     const VlcRequest r = decodeVlcRequest(request);
-    if (r.profile != VideoProfile::raw) throw InvalidInput("the emulator serves VLC's raw profile only (asked for " + profileName(r.profile) + ")");
     client->divisor = r.divisor;
+    video = {r.profile, kVlcWidth, kVlcHeight, 30};
+    bitrate = r.bitrate;
+  }
+  if (isH26x(video.profile)) {
+    // A bitrate of a few bits/s is a raw request's placeholder; a coded stream at it would be mush: the default.
+    video.bitrate = bitrate >= 100'000 ? bitrate : 0;
+    client->encoder = std::make_unique<VideoEncoder>(video);
   }
   client->with_pose = mode == StreamMode::data_with_pose;
   client->connection = std::move(connection);
@@ -307,42 +319,59 @@ bool Emulator::waitForVoiceClients(std::size_t n, double timeout_s) const {
 }
 
 void Emulator::sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {
-  send(Port::ahat, encodeAhatRawPayload(frame), timestamp_ticks, world_from_rig);
+  send(Port::ahat, [&](VideoEncoder* e) {
+    return e ? encodeAhatCodedPayload(e->encode(ahatPictureOf(frame)), frame.sensor_ticks) : encodeAhatRawPayload(frame);
+  }, timestamp_ticks, world_from_rig);
 }
 
 void Emulator::sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig) {
-  send(camera, encodeVlcRawPayload(frame), timestamp_ticks, world_from_rig);
+  send(camera, [&](VideoEncoder* e) { return e ? encodeVlcCodedPayload(frame, *e) : encodeVlcRawPayload(frame); }, timestamp_ticks, world_from_rig);
 }
 
 void Emulator::sendPv(const sensors::ImageU8& rgb, const PvMetadata& metadata, std::uint64_t timestamp_ticks,
                       const std::optional<geometry::Rigid3>& world_from_pv) {
-  send(Port::pv, encodePvRawPayload(rgb, metadata), timestamp_ticks,
-       world_from_pv ? std::optional(*world_from_pv * windowsCameraFromCamera()) : std::nullopt);
+  send(Port::pv, [&](VideoEncoder* e) { return e ? encodePvCodedPayload(rgb, metadata, *e) : encodePvRawPayload(rgb, metadata); },
+       timestamp_ticks, world_from_pv ? std::optional(*world_from_pv * windowsCameraFromCamera()) : std::nullopt);
 }
 
-void Emulator::send(Port port, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose) {
+void Emulator::send(Port port, const PayloadOf& payload_of, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose) {
   Stream& s = stream(port);
   std::lock_guard lock(mutex_);
   if (s.fault.stall) return;
   StreamPacket packet;
   packet.timestamp_ticks = timestamp_ticks;
-  packet.payload = std::move(payload);
   std::array<float, 16> sent{};  // all zeros: not located
   if (s.fault.nan_pose) sent.fill(std::numeric_limits<float>::quiet_NaN());
   else if (pose && !s.fault.invalid_pose) sent = encodePose(*pose);
   const bool broken = s.fault.truncate || s.fault.corrupt;
-  std::shared_ptr<const std::vector<std::uint8_t>> with_pose, without_pose;
+  const auto packetOf = [&](std::vector<std::uint8_t> payload, bool with_pose) {
+    packet.payload = std::move(payload);
+    packet.pose = with_pose ? std::optional(sent) : std::nullopt;
+    std::vector<std::uint8_t> encoded = encodePacket(packet);
+    if (s.fault.corrupt)  // the payload size field (bytes 8-11) says 1 GiB
+      for (int k = 0; k < 4; ++k) encoded[8 + static_cast<std::size_t>(k)] = static_cast<std::uint8_t>((1u << 30) >> (8 * k));
+    if (s.fault.truncate) encoded.resize(encoded.size() / 2);
+    return std::make_shared<const std::vector<std::uint8_t>>(std::move(encoded));
+  };
+  std::optional<std::vector<std::uint8_t>> raw;  // made once for every raw client
+  std::shared_ptr<const std::vector<std::uint8_t>> raw_with_pose, raw_without_pose;
   dropClosed(s);
   for (auto& c : s.clients) {
     if (c->offered++ % c->divisor != 0) continue;
-    auto& bytes = c->with_pose ? with_pose : without_pose;
-    if (!bytes) {
-      packet.pose = c->with_pose ? std::optional(sent) : std::nullopt;
-      std::vector<std::uint8_t> encoded = encodePacket(packet);
-      if (s.fault.corrupt)  // the payload size field (bytes 8-11) says 1 GiB
-        for (int k = 0; k < 4; ++k) encoded[8 + static_cast<std::size_t>(k)] = static_cast<std::uint8_t>((1u << 30) >> (8 * k));
-      if (s.fault.truncate) encoded.resize(encoded.size() / 2);
-      bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(encoded));
+    std::shared_ptr<const std::vector<std::uint8_t>> bytes;
+    if (c->encoder) {
+      {
+        // A slow coded client loses frames before its encoder, never after: a unit dropped from its queue would
+        // leave the next ones referring to a picture the decoder never had.
+        std::lock_guard client_lock(c->mutex);
+        if (c->queue.size() >= kClientQueue) continue;
+      }
+      bytes = packetOf(payload_of(c->encoder.get()), c->with_pose);
+    } else {
+      auto& shared = c->with_pose ? raw_with_pose : raw_without_pose;
+      if (!raw) raw = payload_of(nullptr);
+      if (!shared) shared = packetOf(*raw, c->with_pose);
+      bytes = shared;
     }
     {
       std::lock_guard client_lock(c->mutex);

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -19,6 +20,7 @@
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
 #include "devices/hl2ss/pv.h"
+#include "devices/hl2ss/video_codec.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
@@ -63,7 +65,8 @@ class Emulator {
   std::uint16_t port(Port stream) const;  // as bound
   bool serves(Port stream) const { return streams_.count(stream) > 0; }
 
-  // To every client of the stream (every divisor-th frame), with the pose in mode 1 (nothing: the all-zero pose of
+  // To every client of the stream (every divisor-th frame), in the profile it asked for (raw, or H.264/H.265 by
+  // libx264/libx265 at its bitrate, a key frame each second), with the pose in mode 1 (nothing: the all-zero pose of
   // an unlocated frame). A client whose socket does not take the frame within 2 s is dropped.
   void sendAhat(const AhatFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
   void sendVlc(Port camera, const VlcFrame& frame, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& world_from_rig);
@@ -95,7 +98,10 @@ class Emulator {
   bool servePvControl(Stream& stream, net::TcpStream& connection, std::uint8_t first);  // true: handled (subsystem, calibration)
   void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
   void serveVoice(net::TcpStream connection, std::stop_token stop);
-  void send(Port stream, std::vector<std::uint8_t> payload, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose);
+  // A frame's payload for one client: made once for the raw-profile clients (nullptr), and by each H.26x client's
+  // own encoder (a stream's key frames and references are its connection's, as on the headset).
+  using PayloadOf = std::function<std::vector<std::uint8_t>(VideoEncoder* encoder)>;
+  void send(Port stream, const PayloadOf& payload_of, std::uint64_t timestamp_ticks, const std::optional<geometry::Rigid3>& pose);
   Stream& stream(Port port) const;
   static void dropClosed(Stream& stream);  // under mutex_
 

@@ -51,23 +51,33 @@ void writeMetadata(ByteWriter& w, const PvMetadata& m) {
 
 std::size_t pvStride(int width) { return (static_cast<std::size_t>(width) + 63) & ~static_cast<std::size_t>(63); }
 
-PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload) {
+namespace {
+
+// The metadata at the payload's end, checked; what comes before it is the image (raw) or the access unit.
+PvMetadata checkedMetadata(std::span<const std::uint8_t> payload) {
   if (payload.size() < kPvMetadataBytes)
     throw InvalidInput("hl2ss PV payload: " + std::to_string(payload.size()) + " bytes, shorter than its 80 bytes of metadata");
   ByteReader meta(payload.subspan(payload.size() - kPvMetadataBytes), "hl2ss PV metadata");
-  PvFrame f;
-  f.metadata = readMetadata(meta);
-  const PvMetadata& m = f.metadata;
+  const PvMetadata m = readMetadata(meta);
   if (m.width == 0 || m.height == 0 || m.width % 2 || m.height % 2)
     throw InvalidInput("hl2ss PV metadata: resolution: " + std::to_string(m.width) + " x " + std::to_string(m.height) + " is not an even, non-zero size");
-  const std::size_t stride = pvStride(m.width), image_bytes = stride * m.height * 3 / 2;
-  if (payload.size() - kPvMetadataBytes != image_bytes)
-    throw InvalidInput("hl2ss PV payload: " + std::to_string(payload.size() - kPvMetadataBytes) + " bytes of image, " + std::to_string(image_bytes) +
-                       " expected for raw NV12 at " + std::to_string(m.width) + " x " + std::to_string(m.height) + " (an H.26x stream?)");
   for (float v : {m.fx, m.fy})
     if (!(v > 0) || !std::isfinite(v)) throw InvalidInput("hl2ss PV metadata: focal length: must be positive and finite");
   for (float v : {m.cx, m.cy})
     if (!std::isfinite(v)) throw InvalidInput("hl2ss PV metadata: principal point: not finite");
+  return m;
+}
+
+}  // namespace
+
+PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload) {
+  PvFrame f;
+  f.metadata = checkedMetadata(payload);
+  const PvMetadata& m = f.metadata;
+  const std::size_t stride = pvStride(m.width), image_bytes = stride * m.height * 3 / 2;
+  if (payload.size() - kPvMetadataBytes != image_bytes)
+    throw InvalidInput("hl2ss PV payload: " + std::to_string(payload.size() - kPvMetadataBytes) + " bytes of image, " + std::to_string(image_bytes) +
+                       " expected for raw NV12 at " + std::to_string(m.width) + " x " + std::to_string(m.height) + " (an H.26x stream?)");
   f.rgb = sensors::ImageU8(m.width, m.height, 3);
   auto* data = const_cast<std::uint8_t*>(payload.data());
   const cv::Mat y(m.height, m.width, CV_8UC1, data, stride);
@@ -77,27 +87,60 @@ PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload) {
   return f;
 }
 
-std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata) {
+std::optional<PvFrame> decodePvCodedPayload(std::span<const std::uint8_t> payload, VideoDecoder& decoder) {
+  PvFrame f;
+  f.metadata = checkedMetadata(payload);
+  const PvMetadata& m = f.metadata;
+  if (payload.size() == kPvMetadataBytes) throw InvalidInput("hl2ss PV payload: no access unit before the metadata");
+  const std::optional<Yuv420Image> picture = decoder.decode(payload.first(payload.size() - kPvMetadataBytes));
+  if (!picture) return std::nullopt;
+  if (picture->width != m.width || picture->height != m.height)
+    throw InvalidInput("hl2ss PV payload: a " + std::to_string(picture->width) + " x " + std::to_string(picture->height) +
+                       " picture, the metadata says " + std::to_string(m.width) + " x " + std::to_string(m.height));
+  std::vector<std::uint8_t> i420 = picture->y;  // OpenCV's I420: the three planes one after the other
+  i420.insert(i420.end(), picture->u.begin(), picture->u.end());
+  i420.insert(i420.end(), picture->v.begin(), picture->v.end());
+  f.rgb = sensors::ImageU8(m.width, m.height, 3);
+  cv::Mat rgb(m.height, m.width, CV_8UC3, f.rgb.data.data());
+  cv::cvtColor(cv::Mat(m.height * 3 / 2, m.width, CV_8UC1, i420.data()), rgb, cv::COLOR_YUV2RGB_I420);
+  return f;
+}
+
+namespace {
+
+// An RGB image as the 4:2:0 picture the headset's camera hands the server (BT.601, as OpenCV converts).
+Yuv420Image pictureOfRgb(const sensors::ImageU8& rgb, const PvMetadata& metadata) {
   if (rgb.channels != 3 || rgb.width != metadata.width || rgb.height != metadata.height || rgb.width % 2 || rgb.height % 2)
     throw InvalidInput("hl2ss PV payload: the image must be RGB with the metadata's even resolution");
   const int w = rgb.width, h = rgb.height;
   cv::Mat i420;
   cv::cvtColor(cv::Mat(h, w, CV_8UC3, const_cast<std::uint8_t*>(rgb.data.data())), i420, cv::COLOR_RGB2YUV_I420);
-  const std::size_t stride = pvStride(w);
-  std::vector<std::uint8_t> nv12(stride * h * 3 / 2, 0);
+  Yuv420Image picture = makeYuv420(w, h);
   const std::uint8_t* planes = i420.ptr<std::uint8_t>();
-  const std::uint8_t* u = planes + static_cast<std::size_t>(w) * h;
-  const std::uint8_t* v = u + static_cast<std::size_t>(w / 2) * (h / 2);
-  for (int row = 0; row < h; ++row) std::copy_n(planes + static_cast<std::size_t>(row) * w, w, nv12.begin() + static_cast<std::ptrdiff_t>(row * stride));
-  for (int row = 0; row < h / 2; ++row)
-    for (int col = 0; col < w / 2; ++col) {
-      const std::size_t at = stride * h + row * stride + 2 * static_cast<std::size_t>(col);
-      nv12[at] = u[row * (w / 2) + col];
-      nv12[at + 1] = v[row * (w / 2) + col];
-    }
+  std::copy_n(planes, picture.y.size(), picture.y.begin());
+  std::copy_n(planes + picture.y.size(), picture.u.size(), picture.u.begin());
+  std::copy_n(planes + picture.y.size() + picture.u.size(), picture.v.size(), picture.v.begin());
+  return picture;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata) {
+  const Yuv420Image picture = pictureOfRgb(rgb, metadata);
+  const std::size_t w = static_cast<std::size_t>(picture.width), h = static_cast<std::size_t>(picture.height), stride = pvStride(picture.width);
+  const std::vector<std::uint8_t> packed = nv12FromYuv420(picture);  // rows of w bytes; the server's are `stride`
+  std::vector<std::uint8_t> nv12(stride * h * 3 / 2, 0);
+  for (std::size_t row = 0; row < h * 3 / 2; ++row) std::copy_n(packed.begin() + static_cast<std::ptrdiff_t>(row * w), w, nv12.begin() + static_cast<std::ptrdiff_t>(row * stride));
   ByteWriter out;
   out.data().reserve(nv12.size() + kPvMetadataBytes);
   out.bytes(nv12);
+  writeMetadata(out, metadata);
+  return std::move(out.data());
+}
+
+std::vector<std::uint8_t> encodePvCodedPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata, VideoEncoder& encoder) {
+  ByteWriter out;
+  out.bytes(encoder.encode(pictureOfRgb(rgb, metadata)));
   writeMetadata(out, metadata);
   return std::move(out.data());
 }

@@ -6,9 +6,11 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
+#include "devices/hl2ss/video_codec.h"
 #include "devices/hl2ss/wire.h"
 #include "sensors/frames.h"
 #include "sensors/image.h"
@@ -39,6 +41,10 @@ std::size_t pvStride(int width);
 PvFrame decodePvRawPayload(std::span<const std::uint8_t> payload);
 // The server's encoding of an RGB image (the emulator): to NV12 (BT.601, as OpenCV converts), then the metadata.
 std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata);
+// H.264/H.265 profiles: the access unit then the same metadata. nullopt while the decoder has no picture to show
+// (video_codec.h); throws InvalidInput as the raw decoder does, or for a picture not of the metadata's size.
+std::optional<PvFrame> decodePvCodedPayload(std::span<const std::uint8_t> payload, VideoDecoder& decoder);
+std::vector<std::uint8_t> encodePvCodedPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata, VideoEncoder& encoder);
 // Our colour frame of a PV frame: the image and the pinhole of its metadata (undistorted, as the stream gives no
 // distortion with its frames).
 sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header);

@@ -39,6 +39,14 @@ void pause(std::stop_token stop, double seconds) {
   cv.wait_for(lock, stop, std::chrono::duration<double>(seconds), [] { return false; });
 }
 
+// The hl2ss client's default bitrate (viewer/hl2ss_lnm.py:11-31): w h fps 12 / 75 for H.264, / 150 for H.265, times
+// `factor` (16 for the AHAT's depth and brightness in one picture); 1 for raw (the server refuses 0).
+std::uint32_t requestBitrate(VideoProfile profile, int width, int height, int fps, int factor) {
+  if (!isH26x(profile)) return 1;
+  const double per = profile == VideoProfile::h265_main ? 1.0 / 150 : 1.0 / 75;
+  return static_cast<std::uint32_t>(static_cast<double>(width) * height * fps * 12 * per * factor);
+}
+
 std::uint16_t portOf(const Hl2ssSourceOptions& o, Port port) {
   const auto it = o.ports.find(port);
   return it != o.ports.end() ? it->second : portNumber(port, o.port_base);
@@ -57,10 +65,18 @@ Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
   if (const auto slash = rest.find('/'); slash != std::string::npos) {
     o.ahat = o.vlc = false;
     std::stringstream list(rest.substr(slash + 1));
-    for (std::string sensor; std::getline(list, sensor, ',');) {
-      if (sensor == "ahat") o.ahat = true;
-      else if (sensor == "vlc") o.vlc = true;
-      else if (sensor == "pv") o.pv = true;
+    for (std::string item; std::getline(list, item, ',');) {
+      const auto colon = item.find(':');
+      const std::string sensor = item.substr(0, colon);
+      VideoProfile profile = VideoProfile::raw;
+      try {
+        if (colon != std::string::npos) profile = videoProfileNamed(item.substr(colon + 1));
+      } catch (const InvalidInput& e) {
+        throw InvalidInput(spec + ": " + sensor + ": " + e.what());
+      }
+      if (sensor == "ahat") o.ahat = true, o.ahat_profile = profile;
+      else if (sensor == "vlc") o.vlc = true, o.vlc_profile = profile;
+      else if (sensor == "pv") o.pv = true, o.pv_profile = profile;
       else throw InvalidInput(spec + ": the sensor '" + sensor + "' is not ahat, vlc or pv");
     }
     if (!o.ahat && !o.vlc) throw InvalidInput(spec + ": no ahat or vlc after '/' (the PV camera is placed on the rig by their poses)");
@@ -77,6 +93,26 @@ Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec) {
     o.port_base = static_cast<std::uint16_t>(value);
   }
   return o;
+}
+
+namespace {
+const std::pair<const char*, VideoProfile> kProfileNames[] = {{"raw", VideoProfile::raw},
+                                                              {"h264", VideoProfile::h264_main},
+                                                              {"h264-base", VideoProfile::h264_base},
+                                                              {"h264-high", VideoProfile::h264_high},
+                                                              {"h265", VideoProfile::h265_main}};
+}  // namespace
+
+VideoProfile videoProfileNamed(const std::string& name) {
+  for (const auto& [spelling, profile] : kProfileNames)
+    if (name == spelling) return profile;
+  throw InvalidInput("the profile '" + name + "' is not raw, h264, h264-base, h264-high or h265");
+}
+
+std::string videoProfileSpelling(VideoProfile profile) {
+  for (const auto& [spelling, p] : kProfileNames)
+    if (p == profile) return spelling;
+  return "unknown";
 }
 
 std::string rigCalibrationJson(const Hl2ssRig& rig) {
@@ -147,6 +183,8 @@ struct Hl2ssSource::Channel {
   Hl2ssStreamStatus status;
   double backoff_s = 0;
   bool calibrated = false;
+  VideoProfile profile = VideoProfile::raw;
+  std::unique_ptr<VideoDecoder> decoder;  // an H.26x stream's, new with each connection (its first unit a key frame)
   net::TcpStream connection;
   std::unique_ptr<PacketAssembler> assembler;
   std::uint64_t sequence = 0;
@@ -166,14 +204,25 @@ Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(option
   if (!options_.ahat && !options_.vlc) throw InvalidInput("hl2ss: no sensor asked for (ahat, vlc or both)");
   if (!(options_.vlc_pair_tolerance_s >= 0)) throw InvalidInput("hl2ss: vlc_pair_tolerance_s must not be negative");
   const double b = options_.first_backoff_s;
-  ahat_ = std::make_unique<Channel>("ahat", Port::ahat, encodeRequest(AhatRequest{}), options_.ahat, b);  // data with pose, raw
-  vlc_left_ = std::make_unique<Channel>("vlc left-front", Port::vlc_left_front, encodeRequest(VlcRequest{}), options_.vlc, b);
-  vlc_right_ = std::make_unique<Channel>("vlc right-front", Port::vlc_right_front, encodeRequest(VlcRequest{}), options_.vlc, b);
+  AhatRequest ahat;  // data with pose
+  ahat.profile_ab = options_.ahat_profile;
+  ahat.bitrate = requestBitrate(ahat.profile_ab, kAhatWidth, kAhatHeight, 45, 16);
+  ahat_ = std::make_unique<Channel>("ahat", Port::ahat, encodeRequest(ahat), options_.ahat, b);
+  VlcRequest vlc;
+  vlc.profile = options_.vlc_profile;
+  vlc.bitrate = requestBitrate(vlc.profile, kVlcWidth, kVlcHeight, 30, 1);
+  vlc_left_ = std::make_unique<Channel>("vlc left-front", Port::vlc_left_front, encodeRequest(vlc), options_.vlc, b);
+  vlc_right_ = std::make_unique<Channel>("vlc right-front", Port::vlc_right_front, encodeRequest(vlc), options_.vlc, b);
   PvRequest pv;
   pv.width = options_.pv_width;
   pv.height = options_.pv_height;
   pv.framerate = options_.pv_framerate;
+  pv.profile = options_.pv_profile;
+  pv.bitrate = requestBitrate(pv.profile, pv.width, pv.height, pv.framerate, 1);
   pv_ = std::make_unique<Channel>("pv", Port::pv, encodeRequest(pv), options_.pv, b);
+  ahat_->profile = ahat.profile_ab;
+  vlc_left_->profile = vlc_right_->profile = vlc.profile;
+  pv_->profile = pv.profile;
   voice_ = std::make_unique<Channel>("voice", Port::voice_input, std::vector<std::uint8_t>{}, options_.voice, b);
 }
 
@@ -302,6 +351,7 @@ void Hl2ssSource::open(Channel& c) {
   c.connection = net::TcpStream::connect(options_.host, portOf(options_, c.port), options_.connect_timeout_s);
   c.connection.sendAll(c.request, options_.connect_timeout_s);
   c.assembler = std::make_unique<PacketAssembler>(true, "hl2ss " + c.name);
+  c.decoder = isH26x(c.profile) ? std::make_unique<VideoDecoder>(c.profile) : nullptr;
   const StatusChange change(*this);
   ++c.status.connections;
   c.status.status = "connecting";
@@ -343,7 +393,15 @@ sensors::FrameHeader Hl2ssSource::noteFrame(Channel& c, std::uint64_t timestamp_
 }
 
 void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
-  AhatFrame frame = decodeAhatRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  // Throws InvalidInput: a bad packet. A coded stream's unit without a picture to show is skipped.
+  std::optional<AhatFrame> frame;
+  if (!c.decoder) {
+    frame = decodeAhatRawPayload(packet.payload);
+  } else {
+    const AhatCodedPayload coded = splitAhatCodedPayload(packet.payload);
+    if (const auto picture = c.decoder->decode(coded.access_unit)) frame = ahatFrameOfPicture(*picture, coded.sensor_ticks);
+  }
+  if (!frame) return;
   const FramePose pose = framePose(packet);
   const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
   noteRigPose(packet.timestamp_ticks, pose);
@@ -355,11 +413,13 @@ void Hl2ssSource::handleAhat(Channel& c, const StreamPacket& packet) {
   // The pose first: the trackers anchor the frame with the head pose at its instant, which is this one.
   publish("headset", std::make_shared<sensors::Frame>(
                          sensors::PoseRecord{header, "anchor", "holo", pose.world_from_rig.value_or(geometry::Rigid3()), pose.status, 0}));
-  publish("tof", std::make_shared<sensors::Frame>(tofFrameOf(std::move(frame), map, header)));
+  publish("tof", std::make_shared<sensors::Frame>(tofFrameOf(std::move(*frame), map, header)));
 }
 
 void Hl2ssSource::handleVlc(Channel& c, const StreamPacket& packet) {
-  const VlcFrame frame = decodeVlcRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  // Throws InvalidInput: a bad packet. A coded stream's unit without a picture to show is skipped.
+  const std::optional<VlcFrame> frame = c.decoder ? decodeVlcCodedPayload(packet.payload, *c.decoder) : decodeVlcRawPayload(packet.payload);
+  if (!frame) return;
   const std::size_t side = c.port == Port::vlc_left_front ? 0 : 1;
   std::shared_ptr<const VlcUprightCamera> camera;
   {
@@ -367,7 +427,7 @@ void Hl2ssSource::handleVlc(Channel& c, const StreamPacket& packet) {
     camera = vlc_camera_[side];
   }
   VlcHalf half;
-  half.image = uprightImage(frame.image, *camera);
+  half.image = uprightImage(frame->image, *camera);
   half.pose = framePose(packet);
   half.ticks = packet.timestamp_ticks;
   half.header = noteFrame(c, packet.timestamp_ticks, half.pose);
@@ -417,7 +477,9 @@ void Hl2ssSource::pairVlc(std::size_t side, VlcHalf half) {
 }
 
 void Hl2ssSource::handlePv(Channel& c, const StreamPacket& packet) {
-  PvFrame frame = decodePvRawPayload(packet.payload);  // throws InvalidInput: a bad packet
+  // Throws InvalidInput: a bad packet. A coded stream's unit without a picture to show is skipped.
+  std::optional<PvFrame> frame = c.decoder ? decodePvCodedPayload(packet.payload, *c.decoder) : decodePvRawPayload(packet.payload);
+  if (!frame) return;
   FramePose pose{std::nullopt, "ok"};
   try {
     if (packet.pose) pose.world_from_rig = worldFromPv(*packet.pose);  // the PV camera's own, not the rig's
@@ -427,7 +489,7 @@ void Hl2ssSource::handlePv(Channel& c, const StreamPacket& packet) {
   }
   const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
   if (pose.world_from_rig) placePv(packet.timestamp_ticks, *pose.world_from_rig);
-  publish("pv", std::make_shared<sensors::Frame>(colorFrameOf(std::move(frame), header)));
+  publish("pv", std::make_shared<sensors::Frame>(colorFrameOf(std::move(*frame), header)));
 }
 
 namespace {

@@ -34,6 +34,9 @@ struct Hl2ssSourceOptions {
   bool ahat = true;   // the AHAT: ToF frames
   bool vlc = false;   // the front VLC pair: IR stereo frames
   bool pv = false;    // the PV colour camera: colour frames "pv" (needs ahat or vlc: their poses place it on the rig)
+  // Each stream's profile: raw, or H.264/H.265 decoded by libavcodec (the AHAT's depth then in 4 mm steps and its
+  // active brightness at half width: ahat.h), at the hl2ss client's default bitrates.
+  VideoProfile ahat_profile = VideoProfile::raw, vlc_profile = VideoProfile::raw, pv_profile = VideoProfile::raw;
   std::uint16_t pv_width = 960, pv_height = 540;
   std::uint8_t pv_framerate = 30;
   // A left and a right frame further apart than this are not a pair (the front pair is exposed together; a frame
@@ -53,10 +56,14 @@ struct Hl2ssSourceOptions {
 };
 
 // "hl2ss:HOST[:PORT_BASE][/SENSORS]" (the sources' command-line spelling), SENSORS a comma-separated list of ahat,
-// vlc and pv (default ahat); throws InvalidInput naming what is wrong.
+// vlc and pv (default ahat), each with an optional profile after a colon: raw (default), h264 (main), h264-base,
+// h264-high or h265, e.g. hl2ss:192.168.1.7/ahat:h264,pv:h265; throws InvalidInput naming what is wrong.
 bool isHl2ssSpec(const std::string& spec);
 Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec);
-constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]";
+constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv[:PROFILE]]";
+// The profile names of the spelling above; throws InvalidInput for another.
+VideoProfile videoProfileNamed(const std::string& name);
+std::string videoProfileSpelling(VideoProfile profile);
 
 // The rig as the headset gives it: each streamed sensor's pose in the rig's frame (our holo), mm.
 struct Hl2ssRig {

@@ -44,6 +44,37 @@ std::vector<std::uint8_t> encodeVlcRawPayload(const VlcFrame& f) {
   return std::move(w.data());
 }
 
+std::optional<VlcFrame> decodeVlcCodedPayload(std::span<const std::uint8_t> payload, VideoDecoder& decoder) {
+  if (payload.size() <= kVlcMetadataBytes)
+    throw InvalidInput("hl2ss VLC payload: " + std::to_string(payload.size()) + " bytes, no access unit before the 24 bytes of metadata");
+  ByteReader r(payload.subspan(payload.size() - kVlcMetadataBytes), "hl2ss VLC metadata");
+  VlcFrame f;
+  f.sensor_ticks = r.u64("sensor ticks");
+  f.exposure = r.u64("exposure");
+  f.gain = r.u32("gain");
+  const std::optional<Yuv420Image> picture = decoder.decode(payload.first(payload.size() - kVlcMetadataBytes));
+  if (!picture) return std::nullopt;
+  if (picture->width != kVlcWidth || picture->height != kVlcHeight)
+    throw InvalidInput("hl2ss VLC payload: a " + std::to_string(picture->width) + " x " + std::to_string(picture->height) + " picture, 640 x 480 expected");
+  f.image = sensors::ImageU8(kVlcWidth, kVlcHeight);
+  f.image.data = picture->y;
+  return f;
+}
+
+std::vector<std::uint8_t> encodeVlcCodedPayload(const VlcFrame& f, VideoEncoder& encoder) {
+  if (f.image.width != kVlcWidth || f.image.height != kVlcHeight || f.image.channels != 1)
+    throw InvalidInput("hl2ss VLC payload: the image must be 640 x 480, one channel");
+  Yuv420Image picture = makeYuv420(kVlcWidth, kVlcHeight);  // grey: chroma 128, as the server's NV12
+  picture.y = f.image.data;
+  ByteWriter w;
+  w.bytes(encoder.encode(picture));
+  w.u64(f.sensor_ticks);
+  w.u64(f.exposure);
+  w.u32(f.gain);
+  w.u32(0);
+  return std::move(w.data());
+}
+
 VlcCalibration decodeVlcCalibration(std::span<const std::uint8_t> reply) {
   if (reply.size() != 4 * kVlcCalibrationFloats)
     throw InvalidInput("hl2ss VLC calibration: " + std::to_string(reply.size()) + " bytes, " + std::to_string(4 * kVlcCalibrationFloats) +

@@ -6,9 +6,11 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
+#include "devices/hl2ss/video_codec.h"
 #include "devices/hl2ss/wire.h"
 #include "sensors/frames.h"
 #include "sensors/image.h"
@@ -27,6 +29,10 @@ struct VlcFrame {
 // Raw profile: the image then sensor ticks u64, exposure u64, gain u32, reserved u32. Throws InvalidInput otherwise.
 VlcFrame decodeVlcRawPayload(std::span<const std::uint8_t> payload);
 std::vector<std::uint8_t> encodeVlcRawPayload(const VlcFrame& frame);
+// H.264/H.265 profiles: the access unit then the same 24 bytes; the image is the picture's luma. nullopt while the
+// decoder has no picture to show (video_codec.h); throws InvalidInput for a payload or unit that is wrong.
+std::optional<VlcFrame> decodeVlcCodedPayload(std::span<const std::uint8_t> payload, VideoDecoder& decoder);
+std::vector<std::uint8_t> encodeVlcCodedPayload(const VlcFrame& frame, VideoEncoder& encoder);
 
 // Calibration (mode 2): uv2x, uv2y (640 x 480 f32 each), extrinsics (rig to camera, float4x4 row-vector, m), mapx,
 // mapy, K (fx, fy, cx, cy of the undistorted virtual pinhole).
