@@ -118,42 +118,49 @@ struct EvalOptions {
   bool json = false;
 };
 
-int runIrEval(const EvalOptions& o) {
-  // The tracker's poses.
-  std::vector<tracking::ir::MeasuredPose> measured;
-  std::string target = o.target, sensor_key;
-  {
-    std::ifstream in(o.poses);
-    if (!in) throw FileError(o.poses, "cannot open");
-    std::string text;
-    for (int line_no = 1; std::getline(in, text); ++line_no) {
-      if (text.empty()) continue;
-      const std::string where = "line " + std::to_string(line_no);
-      const nlohmann::json j = parseJsonText(text, o.poses + ":" + std::to_string(line_no));
-      const JsonObjectReader r(j, o.poses, where);
-      const std::string name = r.string("target");
-      if (r.has("stream") && r.string("stream") != o.stream)
-        r.fail("stream", "the poses come from stream '" + r.string("stream") + "'; evaluate them with --stream " + r.string("stream"));
-      if (target.empty()) target = name;
-      if (name != target) continue;
-      tracking::ir::MeasuredPose m;
-      m.frame = static_cast<std::uint64_t>(r.integer("frame"));
-      m.ok = r.string("status") == "ok";
-      if (m.ok) {
-        for (const auto& [key, value] : j.items())
-          if (key.size() > 12 && key.substr(key.size() - 12) == "_from_target") sensor_key = key;
-        if (sensor_key.empty()) r.fail("status", "ok without a *_from_target pose");
-        m.sensor_from_target = geometry::readRowMajorPose(j.at(sensor_key), o.poses, r.fieldPath(sensor_key));
-      }
-      measured.push_back(m);
+// track-ir's poses of one target (the file's first when none is named), each with its frame's time.
+struct TimedPose {
+  tracking::ir::MeasuredPose pose;
+  double t_s = 0;
+};
+std::vector<TimedPose> readMeasuredPoses(const EvalOptions& o, std::string& target) {
+  std::vector<TimedPose> measured;
+  std::string sensor_key;
+  std::ifstream in(o.poses);
+  if (!in) throw FileError(o.poses, "cannot open");
+  std::string text;
+  for (int line_no = 1; std::getline(in, text); ++line_no) {
+    if (text.empty()) continue;
+    const std::string where = "line " + std::to_string(line_no);
+    const nlohmann::json j = parseJsonText(text, o.poses + ":" + std::to_string(line_no));
+    const JsonObjectReader r(j, o.poses, where);
+    const std::string name = r.string("target");
+    if (r.has("stream") && r.string("stream") != o.stream)
+      r.fail("stream", "the poses come from stream '" + r.string("stream") + "'; evaluate them with --stream " + r.string("stream"));
+    if (target.empty()) target = name;
+    if (name != target) continue;
+    TimedPose m;
+    m.pose.frame = static_cast<std::uint64_t>(r.integer("frame"));
+    m.t_s = r.number("t_s");
+    m.pose.ok = r.string("status") == "ok";
+    if (m.pose.ok) {
+      for (const auto& [key, value] : j.items())
+        if (key.size() > 12 && key.substr(key.size() - 12) == "_from_target") sensor_key = key;
+      if (sensor_key.empty()) r.fail("status", "ok without a *_from_target pose");
+      m.pose.sensor_from_target = geometry::readRowMajorPose(j.at(sensor_key), o.poses, r.fieldPath(sensor_key));
     }
+    measured.push_back(m);
   }
   if (target.empty()) throw FormatError(o.poses, "", "no poses");
-  // The truth of the same frames.
+  return measured;
+}
+
+// The simulator's truth of the target in the stream's frames, by frame time.
+std::map<double, tracking::ir::TruePose> readTruePoses(const EvalOptions& o, const std::string& target) {
   const std::filesystem::path truth_file = std::filesystem::path(o.recording) / "truth.jsonl";
   std::ifstream in(truth_file);
   if (!in) throw FileError(truth_file.string(), "cannot open (ir-eval needs a simulator recording)");
-  std::vector<tracking::ir::TruePose> truth;
+  std::map<double, tracking::ir::TruePose> truth;
   std::string text;
   for (int line_no = 1; std::getline(in, text); ++line_no) {
     if (text.empty()) continue;
@@ -171,7 +178,26 @@ int runIrEval(const EvalOptions& o) {
     t.sensor_from_target = world_from_sensor.inverse() * world_from_target;
     t.hexapod_move = r.integer("hexapod_move");
     t.settled = r.boolean("settled", true);
-    truth.push_back(t);
+    truth[r.number("t_s")] = t;
+  }
+  return truth;
+}
+
+int runIrEval(const EvalOptions& o) {
+  std::string target = o.target;
+  const std::vector<TimedPose> timed = readMeasuredPoses(o, target);
+  const std::map<double, tracking::ir::TruePose> truth_by_time = readTruePoses(o, target);
+  std::vector<tracking::ir::TruePose> truth;
+  for (const auto& [t_s, pose] : truth_by_time) truth.push_back(pose);
+  // Each pose against the truth of its frame's time (within 0.5 ms; frames are 11 ms or more apart): a capture of a
+  // live run numbers its frames from its own start.
+  std::vector<tracking::ir::MeasuredPose> measured;
+  constexpr double kToleranceS = 0.5e-3;
+  for (const TimedPose& m : timed) {
+    const auto it = truth_by_time.lower_bound(m.t_s - kToleranceS);
+    if (it == truth_by_time.end() || it->first > m.t_s + kToleranceS) continue;
+    measured.push_back(m.pose);
+    measured.back().frame = it->second.frame;
   }
   const tracking::ir::IrEvaluation e = tracking::ir::evaluateIrTracking(measured, truth);
   auto stats = [](const tracking::ir::ErrorStats& s) {

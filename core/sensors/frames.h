@@ -66,6 +66,10 @@ struct TofSensorModel {
   int height = 0;
   double rate_hz = 0;
   int reflectivity_bits = 8;  // 8: HoloLens 1 reflectivity; 16: HoloLens 2 AHAT active brightness
+  // The depth's resolution: 1 (a depth in whole mm, rounded), or the step of a coarser coding whose values are each
+  // step's low end (the AHAT's H.26x profile: 4 mm, the true depth in [d, d + 4)). Consumers take the step's middle
+  // and its spread (step^2 - 1) / 12.
+  int depth_step_mm = 1;
   bool operator==(const TofSensorModel&) const = default;
 };
 TofSensorModel hololens1ShortThrow();  // 448 x 450, 30 Hz (the depth stream may drop to 23 Hz), 8-bit

@@ -90,6 +90,8 @@ geometry::Rigid3 getPose(ByteReader& in) {
   }
 }
 
+constexpr std::uint8_t kDepthStepFollows = 0x10;  // in a ToF frame's map flag
+
 struct Encoder {
   ByteWriter& out;
   bool include_map;
@@ -102,8 +104,11 @@ struct Encoder {
     out.put(f.sensor.rate_hz);
     out.put<std::int32_t>(f.sensor.reflectivity_bits);
     const bool with_map = include_map && f.unprojection;
-    // 1: a map for depth along the optical axis, 2: for depth along the ray (docs/recording-format.md).
-    out.put<std::uint8_t>(!with_map ? 0 : f.unprojection->depth_along_ray ? 2 : 1);
+    // 1: a map for depth along the optical axis, 2: for depth along the ray; + 0x10: a depth step follows
+    // (docs/recording-format.md).
+    const std::uint8_t coarse = f.sensor.depth_step_mm != 1 ? kDepthStepFollows : 0;
+    out.put<std::uint8_t>(static_cast<std::uint8_t>((!with_map ? 0 : f.unprojection->depth_along_ray ? 2 : 1) | coarse));
+    if (coarse) out.put<std::int32_t>(f.sensor.depth_step_mm);
     if (with_map) {
       out.put(f.unprojection->valid_centre_col);
       out.put(f.unprojection->valid_centre_row);
@@ -224,8 +229,13 @@ sensors::Frame decodeFrame(sensors::StreamKind kind, ByteReader& in,
       f.sensor.height = in.get<std::int32_t>();
       f.sensor.rate_hz = in.get<double>();
       f.sensor.reflectivity_bits = in.get<std::int32_t>();
-      const auto with_map = in.get<std::uint8_t>();
+      const auto flags = in.get<std::uint8_t>();
+      const auto with_map = flags & ~kDepthStepFollows;
       if (with_map > 2) throw DecodeError("bad unprojection-map flag");
+      if (flags & kDepthStepFollows) {
+        f.sensor.depth_step_mm = in.get<std::int32_t>();
+        if (f.sensor.depth_step_mm < 2 || f.sensor.depth_step_mm > 64) throw DecodeError("depth step out of range (2-64 mm)");
+      }
       if (with_map) {
         auto map = std::make_shared<UnprojectionMap>();
         map->valid_centre_col = in.get<double>();

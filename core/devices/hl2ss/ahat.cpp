@@ -74,6 +74,7 @@ AhatFrame ahatFrameOfPicture(const Yuv420Image& picture, std::uint64_t sensor_ti
   f.depth_mm = sensors::ImageU16(kAhatWidth, kAhatHeight);
   f.active_brightness = sensors::ImageU16(kAhatWidth, kAhatHeight);
   f.sensor_ticks = sensor_ticks;
+  f.depth_step_mm = 4;
   for (std::size_t i = 0; i < kAhatPixels; ++i) f.depth_mm.data[i] = static_cast<std::uint16_t>(4 * picture.y[i]);
   for (std::size_t j = 0; j < picture.u.size(); ++j) {  // chroma sample j: AB pixels 4j .. 4j + 3 in raster order
     const auto u = static_cast<std::uint16_t>(picture.u[j] * picture.u[j]);
@@ -216,6 +217,7 @@ sensors::TofFrame tofFrameOf(AhatFrame frame, std::shared_ptr<const sensors::Unp
   sensors::TofFrame f;
   f.header = header;
   f.sensor = sensors::hololens2Ahat();
+  f.sensor.depth_step_mm = frame.depth_step_mm;
   f.reflectivity = std::move(frame.active_brightness);
   f.depth_mm = std::move(frame.depth_mm);
   f.unprojection = std::move(map);

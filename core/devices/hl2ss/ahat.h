@@ -24,6 +24,7 @@ struct AhatFrame {
   sensors::ImageU16 depth_mm;           // along the ray
   sensors::ImageU16 active_brightness;
   std::uint64_t sensor_ticks = 0;       // the sensor's own timestamp (100 ns)
+  int depth_step_mm = 1;                // 4 for the H.26x profile (sensors::TofSensorModel::depth_step_mm)
 };
 
 // The payload (after the packet header): u32 size_z, u32 size_ab, the depth data, the AB data, u64 sensor ticks.

@@ -97,6 +97,7 @@ struct VideoDecoder::State {
   std::unique_ptr<AVPacket, PacketDeleter> packet{av_packet_alloc()};
   std::unique_ptr<AVFrame, FrameDeleter> frame{av_frame_alloc()};
   std::vector<std::uint8_t> padded;  // libavcodec reads up to AV_INPUT_BUFFER_PADDING_SIZE bytes past the unit
+  bool shown = false;                // a picture came out: the stream has had its key frame
 };
 
 VideoDecoder::VideoDecoder(VideoProfile profile) : state_(std::make_unique<State>()) {
@@ -123,6 +124,8 @@ std::optional<Yuv420Image> VideoDecoder::decode(std::span<const std::uint8_t> un
   s.packet->data = s.padded.data();
   s.packet->size = static_cast<int>(unit.size());
   const int sent = avcodec_send_packet(s.context.get(), s.packet.get());
+  // Before its first key frame a stream's units refer to parameter sets the decoder has not had: nothing to show.
+  if (sent == AVERROR_INVALIDDATA && !s.shown) return std::nullopt;
   if (sent < 0 && sent != AVERROR(EAGAIN)) throw InvalidInput("video decoder: the access unit cannot be decoded: " + averror(sent));
   const int received = avcodec_receive_frame(s.context.get(), s.frame.get());
   if (received == AVERROR(EAGAIN)) return std::nullopt;
@@ -141,6 +144,7 @@ std::optional<Yuv420Image> VideoDecoder::decode(std::span<const std::uint8_t> un
   copyPlane(f.data[1], f.linesize[1], f.width / 2, f.height / 2, image.u);
   copyPlane(f.data[2], f.linesize[2], f.width / 2, f.height / 2, image.v);
   av_frame_unref(s.frame.get());
+  s.shown = true;
   return image;
 }
 

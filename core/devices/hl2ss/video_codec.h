@@ -34,8 +34,8 @@ class VideoDecoder {
   VideoDecoder& operator=(const VideoDecoder&) = delete;
 
   // One access unit in, its picture out. nullopt while the decoder has no picture to show (no key frame yet: a
-  // stream joined mid-GOP, or units lost) or when the picture is damaged (concealed by the decoder: never shown).
-  // Throws InvalidInput with libavcodec's reason when the unit cannot be decoded at all.
+  // stream joined mid-GOP) or when the picture is damaged (concealed by the decoder: never shown). Throws
+  // InvalidInput with libavcodec's reason when a unit after the first picture cannot be decoded at all.
   std::optional<Yuv420Image> decode(std::span<const std::uint8_t> access_unit);
 
  private:

@@ -82,6 +82,12 @@ double medianOf(std::vector<double> v) {
 // along + sqrt(R^2 - perp^2) on the ray. Near the silhouette that square root is steep, and a pixel's depth
 // averages its whole footprint (half a pixel, `half_pixel_mm`, either way), so such pixels weigh less: their
 // variance is the range noise plus the footprint times the slope.
+// A pixel's depth (mm, 0 = none): a coarse coding's value is its step's low end, so the step's middle.
+double depthAt(const sensors::TofFrame& frame, int r, int c) {
+  const std::uint16_t d = frame.depth_mm.at(r, c);
+  return d == 0 ? 0.0 : d + 0.5 * (frame.sensor.depth_step_mm - 1);
+}
+
 std::vector<RangeSample> rangeSamples(const sensors::TofFrame& frame, const Blob& blob, const Eigen::Vector3d& ray, double radius_mm,
                                       std::uint16_t bright, double pixel_sd_mm, double half_pixel_mm) {
   const auto& map = *frame.unprojection;
@@ -94,7 +100,7 @@ std::vector<RangeSample> rangeSamples(const sensors::TofFrame& frame, const Blob
     const int c0 = std::max(0, blob.col_min - grow), c1 = std::min(frame.depth_mm.width - 1, blob.col_max + grow);
     for (int r = r0; r <= r1; ++r)
       for (int c = c0; c <= c1; ++c) {
-        const double z = frame.depth_mm.at(r, c);
+        const double z = depthAt(frame, r, c);
         if (z <= 0 || !map.isValidPixel(r, c) || (pass == 0 && frame.reflectivity.at(r, c) < bright)) continue;
         const Eigen::Vector3d p = map.point(r, c, z);
         const double along = p.dot(ray);
@@ -120,7 +126,7 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
   const double rough_range = [&] {
     const int r = std::clamp(static_cast<int>(std::lround(centre_px.y())), 0, frame.depth_mm.height - 1);
     const int c = std::clamp(static_cast<int>(std::lround(centre_px.x())), 0, frame.depth_mm.width - 1);
-    return frame.depth_mm.at(r, c) > 0 ? map.axialDepth(r, c, frame.depth_mm.at(r, c)) / std::max(ray.z(), 1e-3) : 600.0;
+    return frame.depth_mm.at(r, c) > 0 ? map.axialDepth(r, c, depthAt(frame, r, c)) / std::max(ray.z(), 1e-3) : 600.0;
   }();
   const double prior_sd = std::max(noise.prior_range_sd_per_mm * rough_range, 0.05);
   const std::vector<RangeSample> samples = rangeSamples(frame, blob, ray, radius_mm, bright, prior_sd, 0.5 * pixel_rad * rough_range);
@@ -155,7 +161,12 @@ SphereCentre sphereCentreFromDepth(const sensors::TofFrame& frame, const Blob& b
   out.range_sd_mm = n > 1 ? std::sqrt(std::max(0.0, (sum_sq - n * mean * mean) / (n - 1))) : 0;
   // The pixels' own spread against the model's, pooled with the model (worth prior_pixels): few pixels say little.
   const double scale_sq = (noise.prior_pixels + chi2) / std::max(1e-9, noise.prior_pixels + n - 1);
-  const double along = std::sqrt(scale_sq / weights + noise.along_floor_mm * noise.along_floor_mm);
+  // A coarse depth coding's error is shared by the sphere's pixels (their depths lie within a few mm): a floor, the
+  // step's spread and, as the step comes from a lossy video codec, its loss, a quarter step (the AHAT's H.264 at the
+  // client's default bitrate: 0.84 mm mean beyond the steps, tests/core/devices/hl2ss_live_test.cpp).
+  const double step = frame.sensor.depth_step_mm;
+  const double coding_sq = step > 1 ? (step * step - 1) / 12 + (step / 4) * (step / 4) : 0.0;
+  const double along = std::sqrt(scale_sq / weights + noise.along_floor_mm * noise.along_floor_mm + coding_sq);
   const double across =
       noise.across_floor_mm + (noise.across_px + noise.across_px_per_sqrt_area / std::sqrt(std::max(1, blob.area))) * pixel_rad * range;
   out.covariance = geometry::rayCovariance(ray, along, across);
@@ -169,7 +180,7 @@ SphereCentre seedSphereCentre(const sensors::TofFrame& frame, const Blob& blob) 
   int n = 0;
   for (int r = blob.row_min; r <= blob.row_max; ++r)
     for (int c = blob.col_min; c <= blob.col_max; ++c) {
-      const double z = map.axialDepth(r, c, frame.depth_mm.at(r, c));
+      const double z = frame.depth_mm.at(r, c) > 0 ? map.axialDepth(r, c, depthAt(frame, r, c)) : 0.0;
       if (z > 0 && frame.reflectivity.at(r, c) >= defaultThreshold(frame.sensor.reflectivity_bits).low) {
         sum += z;
         ++n;

@@ -63,8 +63,8 @@ TEST_P(CodecRoundTrip, EachUnitDecodesToItsPictureInTheSameCall) {
 
 INSTANTIATE_TEST_SUITE_P(Profiles, CodecRoundTrip,
                          ::testing::Values(VideoProfile::h264_base, VideoProfile::h264_main, VideoProfile::h264_high, VideoProfile::h265_main),
-                         [](const auto& info) { return std::string(info.param == VideoProfile::h265_main ? "H265" : "H264_") +
-                                                       std::to_string(static_cast<int>(info.param)); });
+                         [](const auto& p) { return std::string(p.param == VideoProfile::h265_main ? "H265" : "H264_") +
+                                                       std::to_string(static_cast<int>(p.param)); });
 
 TEST(VideoDecoder, AStreamJoinedAfterItsKeyFrameShowsNothingUntilTheNext) {
   VideoEncoderOptions o;

@@ -40,7 +40,8 @@ struct Rig {
   // Where the headset's world is against our anchor (arbitrary: where the app started); the poses sent carry it.
   geometry::Rigid3 world_from_anchor;
 
-  explicit Rig(bool stepped_clock = false, bool voice = false, bool pv = false, double stall_s = 0.2) {
+  explicit Rig(bool stepped_clock = false, bool voice = false, bool pv = false, double stall_s = 0.2,
+               VideoProfile ahat_profile = VideoProfile::raw) {
     emulator = std::make_unique<Emulator>(EmulatorOptions{.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
     const sensors::TofFrame first = room.renderTof(0);
     emulator->addAhat(ahatCalibrationOf(*first.unprojection, room.publishedCalibration().holo_from_tof.inverse()));
@@ -54,6 +55,7 @@ struct Rig {
     o.pv = pv;
     if (pv) o.ports[Port::pv] = emulator->port(Port::pv);
     o.stall_s = stall_s;
+    o.ahat_profile = ahat_profile;
     if (stepped_clock) {
       o.clock_ns = [this] { return clock_ns.load(); };
       o.first_backoff_s = 30;  // a lost stream stays lost while the test looks (stop() ends the wait)
@@ -163,6 +165,50 @@ TEST(Hl2ssLive, TheEmulatedAhatArrivesBitForBitAndTracksAsTheSimulatorsFrames) {
   EXPECT_EQ(s.status, "ok");
   EXPECT_EQ(s.frames, 30u);
   ASSERT_TRUE(s.clock_offset_ms);  // arrival against capture: the frames were rendered long after their sim time
+}
+
+// The AHAT's H.264 profile: depth and brightness in one picture through libx264 and libavcodec. Every frame sent
+// arrives, its depth in 4 mm steps within the codec's loss; the IR tracker on it is never ok on a pose further from
+// the truth than the error it predicts for it (the figure of what the profile costs: docs/hl2ss.md).
+TEST(Hl2ssLive, TheAhatThroughH264ArrivesInFourMillimetreStepsAndItsPosesNeverBeyondTheirPredictedError) {
+  Rig rig(false, false, false, 0.2, VideoProfile::h264_main);
+  auto tof = rig.start();
+  std::vector<model::IrTargetDefinition> targets;
+  for (const auto& t : rig.scenario.ir_targets) targets.push_back(t.definition);
+  tracking::ir::TofTargetTracker live(targets), offline(targets);
+  int ok_raw = 0, ok_coded = 0;
+  double depth_error_sum = 0;
+  std::size_t depth_pixels = 0;
+  for (std::uint64_t k = 0; k < 40; ++k) {
+    const sensors::TofFrame sent = rig.send(k);
+    const auto got = tof->pop(kWait);
+    ASSERT_TRUE(got) << ahatStatus(rig.source->statuses()).reason;
+    const auto& frame = std::get<sensors::TofFrame>(*got->frame);
+    EXPECT_EQ(frame.header.sequence, k);
+    for (std::size_t i = 0; i < sent.depth_mm.data.size(); ++i)
+      if (sent.depth_mm.data[i] > 0 && sent.depth_mm.data[i] < 1020) {
+        depth_error_sum += std::abs(frame.depth_mm.data[i] - sent.depth_mm.data[i] / 4 * 4);
+        ++depth_pixels;
+        ASSERT_EQ(frame.depth_mm.data[i] % 4, 0) << "pixel " << i << " is not in 4 mm steps";
+      }
+    const sim::Truth truth = rig.room.truth(static_cast<double>(sent.header.device_time_ns) * 1e-9);
+    const auto coded = live.track(frame), raw = offline.track(sent);
+    for (std::size_t i = 0; i < coded.targets.size(); ++i) {
+      ok_raw += raw.targets[i].status == tracking::ir::TargetStatus::ok;
+      const tracking::ir::TargetPose& t = coded.targets[i];
+      if (t.status != tracking::ir::TargetStatus::ok) continue;
+      ++ok_coded;
+      const geometry::Rigid3 true_pose = truth.world_from_tof.inverse() * truth.world_from_ir_target.at(t.target);
+      EXPECT_LE(geometry::translationDistance(t.sensor_from_target, true_pose), t.predicted_error_mm)
+          << t.target << " in frame " << k << ": ok beyond its predicted error";
+    }
+  }
+  ASSERT_GT(depth_pixels, 0u);
+  EXPECT_LT(depth_error_sum / static_cast<double>(depth_pixels), 4.0) << "mean depth error beyond the 4 mm step, mm";
+  EXPECT_GT(ok_raw, 40) << "the raw frames track (the scene is seen)";
+  EXPECT_LT(ok_coded, ok_raw) << "4 mm depth steps cost the tracker nothing?";
+  std::printf("AHAT H.264: %d of %d target poses ok (raw: %d), mean depth error %.2f mm beyond the 4 mm steps\n", ok_coded,
+              static_cast<int>(2 * 40), ok_raw, depth_error_sum / static_cast<double>(depth_pixels));
 }
 
 // Stepped clock: a stream without a packet for 200 ms is lost at that instant, not a moment later.
