@@ -94,6 +94,11 @@ IrTrackingResult TofTargetTracker::track(const sensors::TofFrame& frame) {
     lostAll(problem);
     return result;
   }
+  if (frame.sensor.depth_step_mm > options_.max_depth_step_mm) {
+    lostAll("depth coded in " + std::to_string(frame.sensor.depth_step_mm) + " mm steps (a video-coded stream): too coarse to "
+            "trust the spheres' centres; stream the depth raw");
+    return result;
+  }
   const auto& map = *frame.unprojection;
   if (map_ != &map || map_owner_ != frame.unprojection) {
     map_owner_ = frame.unprojection;

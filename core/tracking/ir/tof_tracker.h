@@ -35,6 +35,10 @@ struct TofTrackerOptions {
   double min_roundness = 0.5;
   int centre_margin_px = 2;        // the box around a blob that its weighted centre looks at
   CentreNoiseModel centre_noise;   // each centre's covariance, for the pose's predicted error
+  // Frames whose depth is coded coarser than this (TofSensorModel::depth_step_mm) are refused: every target lost
+  // with the reason. The AHAT's H.264/H.265 depth (4 mm steps, and beyond 1020 mm wrapped into the near range by the
+  // server's 8-bit luma) gave a pose 555 mm off as ok in a capture (docs/hl2ss.md); raise it only to measure.
+  int max_depth_step_mm = 1;
   TargetFitOptions fit;
   void validate() const;           // throws InvalidInput
 };

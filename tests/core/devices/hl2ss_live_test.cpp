@@ -168,14 +168,17 @@ TEST(Hl2ssLive, TheEmulatedAhatArrivesBitForBitAndTracksAsTheSimulatorsFrames) {
 }
 
 // The AHAT's H.264 profile: depth and brightness in one picture through libx264 and libavcodec. Every frame sent
-// arrives, its depth in 4 mm steps within the codec's loss; the IR tracker on it is never ok on a pose further from
-// the truth than the error it predicts for it (the figure of what the profile costs: docs/hl2ss.md).
+// arrives, its depth in 4 mm steps within the codec's loss. The IR tracker refuses such frames; allowed to track
+// them (to measure what the profile costs: docs/hl2ss.md) it is never ok here on a pose further from the truth than
+// the error it predicts for it.
 TEST(Hl2ssLive, TheAhatThroughH264ArrivesInFourMillimetreStepsAndItsPosesNeverBeyondTheirPredictedError) {
   Rig rig(false, false, false, 0.2, VideoProfile::h264_main);
   auto tof = rig.start();
   std::vector<model::IrTargetDefinition> targets;
   for (const auto& t : rig.scenario.ir_targets) targets.push_back(t.definition);
-  tracking::ir::TofTargetTracker live(targets), offline(targets);
+  tracking::ir::TofTrackerOptions measuring;
+  measuring.max_depth_step_mm = 4;
+  tracking::ir::TofTargetTracker live(targets, measuring), offline(targets), guarded(targets);
   int ok_raw = 0, ok_coded = 0;
   double depth_error_sum = 0;
   std::size_t depth_pixels = 0;
@@ -193,6 +196,10 @@ TEST(Hl2ssLive, TheAhatThroughH264ArrivesInFourMillimetreStepsAndItsPosesNeverBe
       }
     const sim::Truth truth = rig.room.truth(static_cast<double>(sent.header.device_time_ns) * 1e-9);
     const auto coded = live.track(frame), raw = offline.track(sent);
+    for (const tracking::ir::TargetPose& t : guarded.track(frame).targets) {
+      EXPECT_NE(t.status, tracking::ir::TargetStatus::ok) << "a coded frame tracked by default";
+      EXPECT_NE(t.reason.find("4 mm steps"), std::string::npos) << t.reason;
+    }
     for (std::size_t i = 0; i < coded.targets.size(); ++i) {
       ok_raw += raw.targets[i].status == tracking::ir::TargetStatus::ok;
       const tracking::ir::TargetPose& t = coded.targets[i];
