@@ -46,6 +46,7 @@ inline sensors::Frame makeFrame(sensors::StreamKind kind, std::uint64_t sequence
       f.sensor = hololens1ShortThrow();
       f.sensor.width = 48;
       f.sensor.height = 45;
+      if (sequence % 3 == 1) f.sensor.depth_step_mm = 4;  // a video-coded depth's steps are recorded too
       if (!map) map = std::make_shared<UnprojectionMap>(pinholeUnprojectionMap(testIntrinsics(48, 45), 20));
       f.unprojection = map;
       f.reflectivity = randomImage<std::uint16_t>(rng, 48, 45, 1, 255);
