@@ -12,7 +12,7 @@ install(FILES "${HIPNAV_SOURCE_DIR}/packaging/hipnav.desktop" DESTINATION "${CMA
 install(FILES "${HIPNAV_SOURCE_DIR}/packaging/hipnav.svg" DESTINATION "${CMAKE_INSTALL_DATADIR}/icons/hicolor/scalable/apps")
 install(FILES "${HIPNAV_SOURCE_DIR}/packaging/copyright" "${HIPNAV_SOURCE_DIR}/README.md"
         DESTINATION "${CMAKE_INSTALL_DOCDIR}")
-install(DIRECTORY "${HIPNAV_SOURCE_DIR}/docs/" DESTINATION "${CMAKE_INSTALL_DOCDIR}" FILES_MATCHING PATTERN "*.md" PATTERN "*.png" PATTERN "notes" EXCLUDE)
+install(DIRECTORY "${HIPNAV_SOURCE_DIR}/docs/" DESTINATION "${CMAKE_INSTALL_DOCDIR}" FILES_MATCHING PATTERN "*.md" PATTERN "*.png" PATTERN "*.jpg" PATTERN "notes" EXCLUDE)
 
 # The package's changelog, compressed as Debian policy wants it (gzip -9n: no name or time stamp inside).
 set(hipnav_changelog "${CMAKE_BINARY_DIR}/packaging/changelog.gz")

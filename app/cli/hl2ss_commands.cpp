@@ -233,7 +233,7 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
   static CaptureOptions capture;
   CLI::App* rec = app.get_subcommand("rec");
   CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]) for a while");
-  c->add_option("--source", capture.source, "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv] (port base 3800, the AHAT, unless given)")->required();
+  c->add_option("--source", capture.source, std::string(devices::hl2ss::kHl2ssSpecForm) + " (port base 3800, the AHAT, raw, unless given; profiles raw, h264, h264-base, h264-high, h265)")->required();
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
   c->add_option("--stall-ms", capture.stall_ms, "A stream without a frame this long is lost and reopened (more for an emulator in lockstep on a loaded machine)")

@@ -83,7 +83,7 @@ void printServeSummary(long published, const streaming::ServerStats& st) {
 struct ServeOptions {
   NavigateOptions nav;
   std::string sim_scenario;
-  std::string live_source;  // hl2ss:HOST[:PORT_BASE][/ahat,vlc]
+  std::string live_source;  // hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv[:PROFILE]]
   int port = 18944;
   std::string bind = "127.0.0.1";
   std::string allow, udp;
@@ -314,7 +314,7 @@ void addServeCommand(CLI::App& app, Action& action) {
   CLI::App* c = app.add_subcommand("serve", "Run the navigation on a recording and stream it to headsets (OpenIGTLink, UDP) until SIGINT/SIGTERM");
   c->add_option("DIR", s.nav.recording, "Recording folder (or its session.hnrec)");
   c->add_option("--sim", s.sim_scenario, "Run this simulator scenario live (its sensors and drill calibration as the window takes them)");
-  c->add_option("--source", s.live_source, "A live headset: hl2ss:HOST[:PORT_BASE][/ahat,vlc] (a HoloLens 2 running hl2ss; docs/hl2ss.md)");
+  c->add_option("--source", s.live_source, std::string("A live headset: ") + devices::hl2ss::kHl2ssSpecForm + " (a HoloLens 2 running hl2ss; docs/hl2ss.md)");
   c->add_option("--plan", s.nav.plan, "Plan (default: plans/demo.plan.json)");
   c->add_option("--drill-calibration", s.nav.drill_calibration,
                 "Drill calibration file (default: calibrated in the session by pivot, spin, calibrated)");

@@ -23,6 +23,11 @@ std::string readFileContent(const std::filesystem::path& file) {
 
 void writeFileAtomically(const std::filesystem::path& file, const std::string& content) {
   const std::filesystem::path temporary = file.string() + ".tmp";
+  if (const std::filesystem::path folder = file.parent_path(); !folder.empty()) {
+    std::error_code ec;  // an output file names its folder: made if missing, as `--out DIR` folders are
+    std::filesystem::create_directories(folder, ec);
+    if (ec) throw FileError(folder.string(), "cannot make the folder: " + ec.message());
+  }
   {
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
     if (!out) throw FileError(temporary.string(), "cannot open for writing");

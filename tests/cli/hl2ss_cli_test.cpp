@@ -200,6 +200,7 @@ TEST(Hl2ssCli, ABadSourceIsNamed) {
   for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"openni2", "is not hl2ss:HOST[:PORT_BASE]"},
                                       {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"},
                                       {"hl2ss:127.0.0.1/lt", "the sensor 'lt' is not ahat, vlc or pv"},
+                                      {"hl2ss:127.0.0.1/ahat:h266", "ahat: the profile 'h266' is not raw, h264, h264-base, h264-high or h265"},
                                       {"hl2ss:127.0.0.1:3800/pv", "no ahat or vlc after '/' (the PV camera is placed on the rig by their poses)"}}) {
     const CliRun run = cli(std::string("rec capture --source ") + spec + " --duration 1 --out " + (dir / "rec").string());
     EXPECT_EQ(run.exit_code, 2) << spec;

@@ -1,14 +1,20 @@
 # Shared by the install tests: run a command as a user of an installed hipnav would, with the source checkout and
 # the build folder out of reach (a private mount namespace lays an empty tmpfs over them), an empty current
 # directory, a clean environment and a home folder of its own.
-#   run_installed WORK COMMAND...   (WORK/home and WORK/cwd are made; the checkout is $HIPNAV_HIDE, colon-separated)
+#   run_installed WORK COMMAND...   (WORK/home and WORK/cwd are made; what is hidden is $HIPNAV_HIDE, colon-separated)
 
-# unshare -m needs root or a user namespace; without either the test cannot hide the checkout: skipped (77).
-check_namespaces() {
+# prepare NAME BUILD_DIR SOURCE_DIR: sets build, source and a temporary work folder (removed on exit), and what
+# run_installed hides. unshare -m needs root or a user namespace; without either the test cannot hide the checkout:
+# skipped (77).
+prepare() {
   if ! unshare -m true 2>/dev/null && ! unshare -rm true 2>/dev/null; then
     echo "SKIP: no mount namespaces here (unshare -m, unshare -rm): cannot hide the checkout from the installed programs"
     exit 77
   fi
+  build=$(realpath "$2"); source=$(realpath "$3")
+  work=$(mktemp -d "${TMPDIR:-/tmp}/hipnav-$1-XXXXXX")
+  trap 'rm -rf "$work"' EXIT
+  export HIPNAV_HIDE="$build:$source"  # the build folder first: it may lie inside the checkout
 }
 
 run_installed() {

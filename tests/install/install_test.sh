@@ -4,12 +4,8 @@
 # current directory; the demo's recording goes to the user's XDG data folder.
 #   install_test.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
-build=$(realpath "$1"); source=$(realpath "$2")
-. "$source/tests/install/hidden_checkout.sh"
-check_namespaces
-work=$(mktemp -d "${TMPDIR:-/tmp}/hipnav-install-XXXXXX")
-trap 'rm -rf "$work"' EXIT
-export HIPNAV_HIDE="$build:$source"  # the build folder first: it may lie inside the checkout
+. "$(dirname "$0")/hidden_checkout.sh"
+prepare install "$@"  # build, source, work; skips (77) without mount namespaces
 
 cmake --install "$build" --prefix "$work/first-prefix" --strip > "$work/install.log"
 mv "$work/first-prefix" "$work/prefix"

@@ -4,12 +4,8 @@
 # the checkout hidden.
 #   package_test.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
-build=$(realpath "$1"); source=$(realpath "$2")
-. "$source/tests/install/hidden_checkout.sh"
-check_namespaces
-work=$(mktemp -d "${TMPDIR:-/tmp}/hipnav-package-XXXXXX")
-trap 'rm -rf "$work"' EXIT
-export HIPNAV_HIDE="$build:$source"
+. "$(dirname "$0")/hidden_checkout.sh"
+prepare package "$@"  # build, source, work; skips (77) without mount namespaces
 
 (cd "$build" && cpack -G DEB -B "$work/out" > "$work/cpack.log" 2>&1) || { cat "$work/cpack.log"; fail "cpack failed"; }
 debs=("$work"/out/hipnav_*_*.deb)

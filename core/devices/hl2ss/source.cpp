@@ -109,12 +109,6 @@ VideoProfile videoProfileNamed(const std::string& name) {
   throw InvalidInput("the profile '" + name + "' is not raw, h264, h264-base, h264-high or h265");
 }
 
-std::string videoProfileSpelling(VideoProfile profile) {
-  for (const auto& [spelling, p] : kProfileNames)
-    if (p == profile) return spelling;
-  return "unknown";
-}
-
 std::string rigCalibrationJson(const Hl2ssRig& rig) {
   nlohmann::json j = nlohmann::json::object();
   if (rig.holo_from_tof) j["holo_from_tof"] = geometry::rowMajorJson(*rig.holo_from_tof);

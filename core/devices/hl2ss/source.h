@@ -63,7 +63,6 @@ Hl2ssSourceOptions parseHl2ssSpec(const std::string& spec);
 constexpr const char* kHl2ssSpecForm = "hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv[:PROFILE]]";
 // The profile names of the spelling above; throws InvalidInput for another.
 VideoProfile videoProfileNamed(const std::string& name);
-std::string videoProfileSpelling(VideoProfile profile);
 
 // The rig as the headset gives it: each streamed sensor's pose in the rig's frame (our holo), mm.
 struct Hl2ssRig {

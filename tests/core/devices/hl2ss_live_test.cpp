@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/error.h"
 #include "devices/hl2ss/emulator.h"
 #include "devices/hl2ss/source.h"
 #include "model/ir_target.h"
@@ -165,6 +166,21 @@ TEST(Hl2ssLive, TheEmulatedAhatArrivesBitForBitAndTracksAsTheSimulatorsFrames) {
   EXPECT_EQ(s.status, "ok");
   EXPECT_EQ(s.frames, 30u);
   ASSERT_TRUE(s.clock_offset_ms);  // arrival against capture: the frames were rendered long after their sim time
+}
+
+TEST(Hl2ssSpec, EachSensorMayNameItsProfile) {
+  const Hl2ssSourceOptions o = parseHl2ssSpec("hl2ss:10.0.0.7:4800/ahat,vlc:h265,pv:h264-high");
+  EXPECT_EQ(o.host, "10.0.0.7");
+  EXPECT_EQ(o.port_base, 4800);
+  EXPECT_TRUE(o.ahat && o.vlc && o.pv);
+  EXPECT_EQ(o.ahat_profile, VideoProfile::raw);
+  EXPECT_EQ(o.vlc_profile, VideoProfile::h265_main);
+  EXPECT_EQ(o.pv_profile, VideoProfile::h264_high);
+  EXPECT_EQ(parseHl2ssSpec("hl2ss:h/ahat:h264").ahat_profile, VideoProfile::h264_main);
+  EXPECT_EQ(parseHl2ssSpec("hl2ss:h/ahat:h264-base").ahat_profile, VideoProfile::h264_base);
+  EXPECT_EQ(parseHl2ssSpec("hl2ss:h/ahat:raw").ahat_profile, VideoProfile::raw);
+  EXPECT_THROW(parseHl2ssSpec("hl2ss:h/ahat:"), InvalidInput);
+  EXPECT_THROW(parseHl2ssSpec("hl2ss:h/vlc:H264"), InvalidInput);
 }
 
 // The AHAT's H.264 profile: depth and brightness in one picture through libx264 and libavcodec. Every frame sent
