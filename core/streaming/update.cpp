@@ -64,6 +64,15 @@ std::optional<StreamUpdate> parseStateJson(const std::string& text) {
   return u;
 }
 
+std::array<double, 3> arrowColour(ArrowState state) {
+  switch (state) {
+    case ArrowState::green: return {0.1, 0.85, 0.2};
+    case ArrowState::red: return {0.9, 0.1, 0.1};
+    case ArrowState::not_tracked: break;
+  }
+  return {0.55, 0.55, 0.55};
+}
+
 ArrowState displayedArrowState(ArrowState received, bool connected, double age_s) {
   if (!connected || !(age_s >= 0 && age_s <= kMaxGuidanceAgeS)) return ArrowState::not_tracked;
   return received;

@@ -1,6 +1,7 @@
 // What the workstation streams to the headset per guidance update, in our own types (no OpenIGTLink here).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -36,6 +37,8 @@ struct StreamUpdate {
 // connection, is shown not tracked (grey), never the last green.
 inline constexpr double kMaxGuidanceAgeS = 0.2;
 ArrowState displayedArrowState(ArrowState received, bool connected, double age_s);
+// The colour every view gives a state (the window, the reference headset, the headset's own scene): RGB in 0..1.
+std::array<double, 3> arrowColour(ArrowState state);
 
 // The STRING message "GuidanceState" body: one JSON object (see docs/streaming.md).
 std::string stateJson(const StreamUpdate& update);

@@ -11,6 +11,8 @@
 #include <vtkTransform.h>
 #include <vtkTransformPolyDataFilter.h>
 
+#include "streaming/hologram.h"
+
 namespace hipnav::ui {
 
 vtkSmartPointer<vtkPolyData> toPolyData(const model::TriangleMesh& mesh, const std::vector<int>& triangles) {
@@ -102,13 +104,6 @@ vtkSmartPointer<vtkPolyData> drillShape() {
   return shape->GetOutput();
 }
 
-std::array<double, 3> indicatorColour(guidance::Indicator indicator) {
-  switch (indicator) {
-    case guidance::Indicator::green: return {0.1, 0.85, 0.2};
-    case guidance::Indicator::red: return {0.9, 0.1, 0.1};
-    case guidance::Indicator::not_tracked: break;
-  }
-  return {0.55, 0.55, 0.55};
-}
+std::array<double, 3> indicatorColour(guidance::Indicator indicator) { return streaming::arrowColour(streaming::arrowState(indicator)); }
 
 }  // namespace hipnav::ui

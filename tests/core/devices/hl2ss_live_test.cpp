@@ -9,6 +9,7 @@
 #include <atomic>
 #include <iostream>
 #include <map>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -477,6 +478,9 @@ TEST(Hl2ssLive, AFrontFrameWithoutItsPartnerIsDroppedAndTheNextPairComes) {
   rig.waitForFrames(0, 1);
   rig.send(31, {Port::vlc_right_front});
   rig.waitForFrames(1, 1);
+  // The frame is counted before it is paired: wait for the pairing (the bound is on a hang, not a pace).
+  const auto deadline = std::chrono::steady_clock::now() + kWait;
+  while (rig.source->unpairedVlcFrames() < 1 && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
   EXPECT_EQ(rig.source->unpairedVlcFrames(), 1u);
   const sensors::StereoIrFrame sent = rig.send(31, {Port::vlc_left_front});
   const auto got = stereo->pop(kWait);

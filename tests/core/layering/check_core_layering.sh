@@ -37,5 +37,12 @@ if hits=$(grep -rnE '#include\s*[<"]igtl' "$source_dir/core" | grep -v '^'"$sour
   status=1
 fi
 
-[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV/OpenIGTLink ($# binaries)"
+# FFmpeg stays inside the hl2ss video codec's .cpp (core/devices/hl2ss/video_codec.h is ours).
+if hits=$(grep -rnE '#include\s*[<"]lib(avcodec|avutil|avformat|swscale)/' "$source_dir/core" | grep -v '^'"$source_dir"'/core/devices/hl2ss/video_codec\.cpp:'); then
+  echo "FAIL: FFmpeg headers outside core/devices/hl2ss/video_codec.cpp:"
+  echo "$hits"
+  status=1
+fi
+
+[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV/OpenIGTLink/FFmpeg ($# binaries)"
 exit $status
