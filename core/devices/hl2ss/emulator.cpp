@@ -88,9 +88,15 @@ void Emulator::addPv(int width, int height) {
 
 void Emulator::addVoice() { voice_ = true; }
 
+void Emulator::addUnityScene(std::function<void(const UnityScene&)> on_batch) {
+  unity_ = true;
+  on_unity_batch_ = std::move(on_batch);
+}
+
 std::uint16_t Emulator::port(Port stream_port) const {
   if (stream_port == Port::remote_configuration) return rc_listener_ ? rc_listener_->port() : 0;
   if (stream_port == Port::voice_input) return voice_listener_ ? voice_listener_->port() : 0;
+  if (stream_port == Port::unity_message_queue) return unity_listener_ ? unity_listener_->port() : 0;
   return stream(stream_port).listener ? stream(stream_port).listener->port() : 0;
 }
 
@@ -106,10 +112,12 @@ void Emulator::start() {
   for (auto& [port, s] : streams_) s->listener = std::make_unique<net::TcpListener>(options_.bind_address, portOf(port));
   rc_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::remote_configuration));
   if (voice_) voice_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::voice_input));
+  if (unity_) unity_listener_ = std::make_unique<net::TcpListener>(options_.bind_address, portOf(Port::unity_message_queue));
   started_ = true;
   for (auto& [port, s] : streams_) threads_.emplace_back([this, st = s.get()](std::stop_token stop) { acceptLoop(*st, stop); });
   threads_.emplace_back([this](std::stop_token stop) { acceptSessions(*rc_listener_, &Emulator::serveRemoteConfiguration, stop); });
   if (voice_) threads_.emplace_back([this](std::stop_token stop) { acceptSessions(*voice_listener_, &Emulator::serveVoice, stop); });
+  if (unity_) threads_.emplace_back([this](std::stop_token stop) { acceptSessions(*unity_listener_, &Emulator::serveUnity, stop); });
 }
 
 void Emulator::acceptSessions(net::TcpListener& listener, void (Emulator::*serve)(net::TcpStream, std::stop_token), std::stop_token stop) {
@@ -298,6 +306,54 @@ void Emulator::serveVoice(net::TcpStream connection, std::stop_token stop) {
   std::erase(voice_clients_, client);
 }
 
+// Commands in, one u32 answer each out, as hl2ss/hl2ss/ipc_mq.cpp and the plugin do. The plugin applies a display
+// list within one frame; a batch is what the client sent, seen once no display list is open.
+void Emulator::serveUnity(net::TcpStream connection, std::stop_token stop) {
+  std::vector<std::uint8_t> pending;
+  std::array<std::uint8_t, 65536> chunk{};
+  const auto dropped = [this, drops = unity_drops_.load()] { return unity_drops_.load() != drops; };
+  try {
+    while (!stop.stop_requested() && !dropped()) {
+      const std::size_t got = connection.receiveSome(chunk, kPollS);
+      if (got == 0) {
+        if (connection.peerClosed()) break;
+        continue;
+      }
+      pending.insert(pending.end(), chunk.begin(), chunk.begin() + static_cast<std::ptrdiff_t>(got));
+      ByteWriter answers;
+      std::size_t used = 0;
+      {
+        std::lock_guard lock(mutex_);
+        for (std::size_t size = 0; (size = unityCommandSize(std::span(pending).subspan(used))) != 0 && pending.size() - used >= size; used += size)
+          answers.u32(unity_scene_.apply(decodeUnityCommand(std::span(pending).subspan(used, size))));
+        if (used > 0 && !unity_scene_.inDisplayList()) {
+          ++unity_batches_;
+          if (on_unity_batch_) on_unity_batch_(unity_scene_);
+        }
+      }
+      pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(used));
+      if (!answers.data().empty()) {
+        changed_.notify_all();
+        connection.sendAll(answers.data(), kSendTimeoutS);
+      }
+    }
+  } catch (const std::exception& e) {  // the client went, or sent a command over 16 MiB
+    log::info(std::string("hl2ss emulator: Unity scene client gone: ") + e.what());
+  }
+  std::lock_guard lock(mutex_);
+  (void)unity_scene_.apply({static_cast<std::uint32_t>(UnityCommandId::disconnect), {}});  // as the server tells the plugin
+}
+
+UnityScene Emulator::unityScene() const {
+  std::lock_guard lock(mutex_);
+  return unity_scene_;
+}
+
+bool Emulator::waitForUnityBatches(std::size_t n, double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return unity_batches_ >= n; });
+}
+
 void Emulator::say(const std::string& phrase, std::uint64_t start_ticks) {
   std::lock_guard lock(mutex_);
   for (auto& c : voice_clients_) {
@@ -384,6 +440,11 @@ void Emulator::send(Port port, const PayloadOf& payload_of, std::uint64_t timest
 }
 
 void Emulator::disconnectClients(Port port) {
+  if (port == Port::unity_message_queue) {  // each Unity session ends at its next poll
+    std::lock_guard lock(mutex_);
+    ++unity_drops_;
+    return;
+  }
   Stream& s = stream(port);
   std::lock_guard lock(mutex_);
   for (auto& c : s.clients) c->close();

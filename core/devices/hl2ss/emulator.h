@@ -20,6 +20,7 @@
 #include "base/tcp.h"
 #include "devices/hl2ss/ahat.h"
 #include "devices/hl2ss/pv.h"
+#include "devices/hl2ss/unity_scene.h"
 #include "devices/hl2ss/video_codec.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
@@ -59,6 +60,10 @@ class Emulator {
   void addPv(int width, int height);
   // Voice input (port 3815): say() recognises a phrase for every client that registered it.
   void addVoice();
+  // The Unity message queue (port 3816) with the plugin's remote scene (unity_scene.h): each command applied and
+  // answered as the plugin does; `on_batch` sees the scene after each batch the client sent (outside a display list),
+  // under the emulator's lock (keep it short: --scene-out writes one line).
+  void addUnityScene(std::function<void(const UnityScene&)> on_batch = {});
   // Listens on every added stream's port and the remote configuration's; throws net::NetworkError.
   void start();
   void stop();
@@ -79,7 +84,12 @@ class Emulator {
   std::size_t voiceClients() const;
   bool waitForVoiceClients(std::size_t n, double timeout_s) const;
 
-  // Closes every client connection of a stream (a dropped stream; the client reconnects).
+  // The Unity scene now, and a wait for its n-th applied batch since start() (false on timeout).
+  UnityScene unityScene() const;
+  bool waitForUnityBatches(std::size_t n, double timeout_s) const;
+
+  // Closes every client connection of a stream (a dropped stream; the client reconnects); for the Unity message
+  // queue, every session (the headset app restarting).
   void disconnectClients(Port stream);
   void setFault(Port stream, const StreamFault& fault);
   // Frame clients connected now (a client that closed its end no longer counts).
@@ -98,6 +108,7 @@ class Emulator {
   bool servePvControl(Stream& stream, net::TcpStream& connection, std::uint8_t first);  // true: handled (subsystem, calibration)
   void serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop);
   void serveVoice(net::TcpStream connection, std::stop_token stop);
+  void serveUnity(net::TcpStream connection, std::stop_token stop);
   // A frame's payload for one client: made once for the raw-profile clients (nullptr), and by each H.26x client's
   // own encoder (a stream's key frames and references are its connection's, as on the headset).
   using PayloadOf = std::function<std::vector<std::uint8_t>(VideoEncoder* encoder)>;
@@ -110,6 +121,12 @@ class Emulator {
   std::unique_ptr<net::TcpListener> rc_listener_;
   std::unique_ptr<net::TcpListener> voice_listener_;
   bool voice_ = false;
+  std::unique_ptr<net::TcpListener> unity_listener_;
+  bool unity_ = false;
+  std::function<void(const UnityScene&)> on_unity_batch_;
+  UnityScene unity_scene_;          // under mutex_
+  std::size_t unity_batches_ = 0;   // under mutex_
+  std::atomic<std::uint64_t> unity_drops_{0};  // disconnectClients(unity_message_queue) ends the sessions
   struct VoiceClient {
     std::vector<std::string> phrases;
     std::vector<VoiceResult> pending;

@@ -18,11 +18,7 @@ namespace {
 // drilling direction, 80 mm long, the head the last 15 mm, 2 mm radius. Unity's cylinder is 2 m long along its y.
 constexpr double kShaftFromMm = -80, kShaftToMm = -15, kRadiusMm = 2, kHeadDiameterMm = 8, kTextBehindMm = 110;
 
-geometry::Rigid3 alongZ(double z_mm) {
-  geometry::Rigid3 t = geometry::Rigid3::Identity();
-  t.translation() = Eigen::Vector3d(0, 0, z_mm);
-  return t;
-}
+geometry::Rigid3 alongZ(double z_mm) { return geometry::Rigid3::translation(Eigen::Vector3d(0, 0, z_mm)); }
 
 std::string spokenStage(const streaming::StreamUpdate& u) {
   std::string name = u.stage_name;
@@ -43,7 +39,7 @@ std::string errorsText(const streaming::StreamUpdate& u, bool stale) {
 
 UnityTransform unityTransformOf(const geometry::Rigid3& a, const std::array<float, 3>& scale_m) {
   // Mirror z: p' = S p, R' = S R S with S = diag(1, 1, -1); R''s quaternion is R's with x and y negated.
-  const Eigen::Quaterniond q(a.rotation());
+  const Eigen::Quaterniond& q = a.rotation();
   UnityTransform t;
   t.position = {static_cast<float>(a.translation().x() / 1000), static_cast<float>(a.translation().y() / 1000),
                 static_cast<float>(-a.translation().z() / 1000)};
@@ -63,9 +59,9 @@ UnityCommandBuffer hologramBatch(const streaming::StreamUpdate& u, const Hologra
   const bool placed = u.anchor_from_arrow.has_value();
   if (placed) {
     const geometry::Rigid3& arrow = *u.anchor_from_arrow;
-    const Eigen::AngleAxisd y_to_z(M_PI / 2, Eigen::Vector3d::UnitX());  // the cylinder's y along the arrow's z
-    geometry::Rigid3 shaft = arrow * alongZ((kShaftFromMm + kShaftToMm) / 2);
-    shaft.linear() = shaft.linear() * y_to_z.toRotationMatrix();
+    // The cylinder's y along the arrow's z: a quarter turn about x.
+    const geometry::Rigid3 shaft = arrow * alongZ((kShaftFromMm + kShaftToMm) / 2) *
+                                   geometry::Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX())), Eigen::Vector3d::Zero());
     const float half_length_m = static_cast<float>((kShaftToMm - kShaftFromMm) / 2 / 1000), width_m = static_cast<float>(2 * kRadiusMm / 1000);
     b.setWorldTransform(keys.shaft, unityTransformOf(shaft, {width_m, half_length_m, width_m}));
     const float head_m = static_cast<float>(kHeadDiameterMm / 1000);
