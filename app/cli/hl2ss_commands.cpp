@@ -1,11 +1,15 @@
 // hipnav-cli hl2ss-emulate (a simulated HoloLens 2 on the hl2ss ports) and rec capture (a live source into a
 // recording). docs/hl2ss.md.
+#include <chrono>
 #include <csignal>
+#include <fstream>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
+#include "base/log.h"
 #include "commands.h"
 #include "devices/hl2ss/emulator.h"
 #include "devices/hl2ss/source.h"
@@ -24,7 +28,7 @@ constexpr std::uint64_t kFiletimeOfUnixEpoch = 116444736000000000ull;  // 100 ns
 std::atomic<bool> interrupted{false};
 
 struct EmulateOptions {
-  std::string scenario, bind = "127.0.0.1", out;
+  std::string scenario, bind = "127.0.0.1", out, scene_out;
   int port_base = hl2ss::kDefaultPortBase;
   double duration = 0;
   bool lockstep = false;
@@ -65,6 +69,19 @@ void addSensors(hl2ss::Emulator& emulator, const sim::SimSource& source, const s
   emulator.addVoice();
 }
 
+// --scene-out: the plugin's scene after each applied batch, one JSON line (unity_scene.h), timed from the start.
+std::function<void(const hl2ss::UnityScene&)> sceneWriter(const std::string& file) {
+  if (file.empty()) return {};
+  auto out = std::make_shared<std::ofstream>(file);
+  if (!*out) throw FileError(file, "cannot open for writing");
+  const auto started = std::chrono::steady_clock::now();
+  return [out, started, file](const hl2ss::UnityScene& scene) {
+    const double t_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    *out << scene.json(t_s) << '\n' << std::flush;
+    if (!*out) log::warning("hl2ss-emulate: --scene-out " + file + ": write failed");
+  };
+}
+
 std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& sensors) {
   std::ostringstream os;
   if (sensors.ahat) os << "AHAT on port " << emulator.port(hl2ss::Port::ahat) << ", ";
@@ -72,7 +89,7 @@ std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& senso
                       << emulator.port(hl2ss::Port::vlc_right_front) << ", ";
   if (sensors.pv) os << "PV on " << emulator.port(hl2ss::Port::pv) << ", ";
   os << "remote configuration on " << emulator.port(hl2ss::Port::remote_configuration) << ", voice input on "
-     << emulator.port(hl2ss::Port::voice_input);
+     << emulator.port(hl2ss::Port::voice_input) << ", Unity scene on " << emulator.port(hl2ss::Port::unity_message_queue);
   return os.str();
 }
 
@@ -119,6 +136,7 @@ int runEmulate(const EmulateOptions& o) {
   const std::uint64_t utc_offset = utcOffsetNow();
   hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
   addSensors(emulator, source, scenario, sensors);
+  emulator.addUnityScene(sceneWriter(o.scene_out));
   emulator.start();
   std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": " << banner(emulator, sensors) << "; "
             << scenario.duration_s << " s (Ctrl-C ends it)" << std::endl;
@@ -226,6 +244,7 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
   e->add_option("--bind", emulate.bind, "IPv4 address to listen on")->capture_default_str();
   e->add_option("--port-base", emulate.port_base, "The first port (hl2ss: 3800); every port moves with it")->capture_default_str()->check(CLI::Range(1, 65535 - 21));
   e->add_option("--out", emulate.out, "Also write the simulator's recording and truth.jsonl of the run here");
+  e->add_option("--scene-out", emulate.scene_out, "Write the Unity scene (port 3816) after every applied command batch, one JSON line each");
   e->add_option("--duration", emulate.duration, "Seconds to serve (default: the scenario's)")->check(CLI::PositiveNumber);
   e->add_flag("--lockstep", emulate.lockstep, "Serve every frame in order, behind real time if rendering cannot keep up (default: frames a slow renderer misses are lost)");
   e->callback([&action] { action = [] { return runEmulate(emulate); }; });

@@ -15,6 +15,7 @@
 #include "base/error.h"
 #include "base/time.h"
 #include "commands.h"
+#include "devices/hl2ss/hologram_sink.h"
 #include "devices/hl2ss/source.h"
 #include "geometry/pose_json.h"
 #include "guidance/guidance.h"
@@ -84,6 +85,7 @@ struct ServeOptions {
   NavigateOptions nav;
   std::string sim_scenario;
   std::string live_source;  // hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv[:PROFILE]]
+  std::string hologram;     // hl2ss (the --source headset) or hl2ss:HOST[:PORT_BASE]: the arrow in its Unity scene
   int port = 18944;
   std::string bind = "127.0.0.1";
   std::string allow, udp;
@@ -117,6 +119,28 @@ streaming::ServerOptions serverOptions(const ServeOptions& o, const plan::Loaded
 
 int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded);
 
+// --hologram: the arrow in the headset's own Unity scene (the hl2ss plugin's message queue), beside OpenIGTLink.
+std::unique_ptr<devices::hl2ss::HologramSink> hologramSink(const ServeOptions& o) {
+  if (o.hologram.empty()) return nullptr;
+  const std::string spec = o.hologram == "hl2ss" ? o.live_source : o.hologram;
+  if (spec.empty()) throw InvalidInput("--hologram hl2ss: names the --source headset, and there is none (give hl2ss:HOST[:PORT_BASE])");
+  const devices::hl2ss::Hl2ssSourceOptions where = devices::hl2ss::parseHl2ssSpec(spec);
+  devices::hl2ss::HologramSinkOptions options;
+  options.host = where.host;
+  options.port = devices::hl2ss::portNumber(devices::hl2ss::Port::unity_message_queue, where.port_base);
+  auto sink = std::make_unique<devices::hl2ss::HologramSink>(options);
+  sink->start();
+  std::cout << "serve: the hologram into the Unity scene on " << options.host << ":" << options.port << std::endl;
+  return sink;
+}
+
+void printHologramSummary(const devices::hl2ss::HologramSink* sink) {
+  if (!sink) return;
+  const devices::hl2ss::HologramSinkStatus s = sink->status();
+  std::cout << "serve: hologram: " << s.batches << " scene updates, " << s.connections << " connection(s), " << s.refused
+            << " commands refused; " << s.status << (s.reason.empty() ? "" : " (" + s.reason + ")") << '\n';
+}
+
 int runServe(ServeOptions o) {
   const plan::LoadedPlan loaded =
       plan::loadPlan(o.nav.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.nav.plan));
@@ -130,6 +154,7 @@ int runServe(ServeOptions o) {
   std::optional<std::ofstream> out = openUpdateLog(o.nav.out);
 
   streaming::Server server(serverOptions(o, loaded));
+  const std::unique_ptr<devices::hl2ss::HologramSink> sink = hologramSink(o);
   const geometry::Rigid3 femur_from_arrow = streaming::femurFromArrow(target.entry_mm, target.direction);
 
   std::signal(SIGINT, onStopSignal);
@@ -164,6 +189,7 @@ int runServe(ServeOptions o) {
     // The network thread failed (its sockets are closed): stop rather than go on serving nobody.
     if (server.failed()) throw Error("serve: streaming stopped: " + server.failure());
     const std::uint64_t seq = server.publish(s);
+    if (sink) sink->publish(s);
     if (out) writeUpdateLine(*out, seq, t, s);
     ++published;
     last_publish = Clock::now();
@@ -220,6 +246,7 @@ int runServe(ServeOptions o) {
   }
   server.stop();
   printServeSummary(published, server.stats());
+  printHologramSummary(sink.get());
   if (out && !out->flush()) throw FileError(o.nav.out, "write failed");
   return kExitOk;
 }
@@ -236,11 +263,13 @@ int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
   request.rig_calibration = o.nav.rig_calibration;
   request.auto_operate = o.auto_operate;
   request.lockstep = o.lockstep;
+  if (!o.live_source.empty()) request.touch_fiducials = splitList(o.nav.touch);  // the lab's protocol (a live operator)
   setup::OpenedSession opened = setup::openSession(request, loaded.plan);
   navigation::LiveSession& session = *opened.session;
   const std::vector<TimedCommand> script = o.nav.commands.empty() ? std::vector<TimedCommand>{} : readCommands(o.nav.commands);
   std::optional<std::ofstream> out = openUpdateLog(o.nav.out);
   streaming::Server server(serverOptions(o, loaded));
+  const std::unique_ptr<devices::hl2ss::HologramSink> sink = hologramSink(o);
   const geometry::Rigid3 femur_from_arrow = streaming::femurFromArrow(target.entry_mm, target.direction);
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
@@ -274,6 +303,7 @@ int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
                                                                      snap.session_s, snap.anchor_from_femur, snap.anchor_from_drill,
                                                                      femur_from_arrow);
     const std::uint64_t seq = server.publish(update);
+    if (sink) sink->publish(update);
     if (out) writeUpdateLine(*out, seq, snap.session_s, update);
     ++published;
     return snap.newest_frame_age_ms;
@@ -305,6 +335,7 @@ int runServeLive(const ServeOptions& o, const plan::LoadedPlan& loaded) {
   session.stop();
   server.stop();
   printServeSummary(published, server.stats());
+  printHologramSummary(sink.get());
   if (out && !out->flush()) throw FileError(o.nav.out, "write failed");
   return kExitOk;
 }
@@ -331,6 +362,8 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("--bind", s.bind, "Address to listen on (default 127.0.0.1; another needs --allow)");
   c->add_option("--allow", s.allow, "Headset IPv4 addresses allowed to connect, comma-separated (default: loopback only)");
   c->add_option("--udp", s.udp, "Datagram destinations HOST:PORT, comma-separated");
+  c->add_option("--hologram", s.hologram, "Also keep the arrow in a HoloLens 2's own scene through the hl2ss plugin: hl2ss (the "
+                "--source headset) or hl2ss:HOST[:PORT_BASE] (docs/hl2ss.md)");
   c->add_option("--max-clients", s.max_clients, "Most clients at once (default 4)")->check(CLI::Range(1, 64));
   c->add_option("--pairing-code", s.pairing_code, "Pairing code (default: a random 6-digit code, printed)");
   c->add_option("--rate-hz", s.rate_hz, "Most guidance updates per second (default 60)")->check(CLI::Range(1.0, 1000.0));
@@ -348,12 +381,13 @@ void addServeCommand(CLI::App& app, Action& action) {
       throw CLI::ValidationError("serve", "give a recording DIR, --sim SCENARIO or --source hl2ss:HOST (one of them)");
     if (!s.live_source.empty() && !devices::hl2ss::isHl2ssSpec(s.live_source))
       throw CLI::ValidationError("serve", "--source: '" + s.live_source + "' is not " + devices::hl2ss::kHl2ssSpecForm);
-    // Live, the sensors, targets and touches come from the scenario; the recorded pace does not apply.
+    // Live, the sensors, targets and touches come from the scenario (a headset's touch order may be given); the
+    // recorded pace does not apply.
     if (s.lockstep && s.sim_scenario.empty()) throw CLI::ValidationError("serve", "--lockstep applies to --sim only");
     if (s.manual && s.auto_operate) throw CLI::ValidationError("serve", "--manual and --auto-operate contradict each other");
     s.auto_operate = s.auto_operate || (!s.manual && s.nav.commands.empty());
     for (const char* option : {"--drill", "--sensor", "--femur-target", "--touch", "--speed"})
-      if ((!s.sim_scenario.empty() || !s.live_source.empty()) && c->count(option) > 0)
+      if ((!s.sim_scenario.empty() || (!s.live_source.empty() && std::string(option) != "--touch")) && c->count(option) > 0)
         throw CLI::ValidationError("serve", std::string(option) + " does not apply to --sim or --source (the source sets it)");
     action = [] { return runServe(s); };
   });

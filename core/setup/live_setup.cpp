@@ -175,6 +175,7 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   options.cube = model::loadMarker(resourceDir() / "tools/drill_cube.json");
   options.marker2 = model::loadMarker(resourceDir() / "tools/marker2.json");
   SourceSetup s = openSource(request.source, request, options);
+  if (!request.touch_fiducials.empty()) options.touch_fiducials = request.touch_fiducials;
   OpenedSession opened;
   opened.description = s.description;
   opened.push_camera = s.push_camera;

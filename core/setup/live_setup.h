@@ -59,6 +59,9 @@ struct SessionRequest {
   // A rig calibration file (format hipnav-rig-calibration: calibrate marker2, ...) applied over the source's.
   std::filesystem::path rig_calibration;
   bool auto_operate = true;  // give each stage's command as soon as it can succeed
+  // The order in which the operator touches the fiducials. Empty: a scenario's operator's, a recording's (its
+  // metadata), else the plan's. A live headset's operator follows the lab's protocol: give it here.
+  std::vector<std::string> touch_fiducials;
   double speed = 1.0;        // replay speed
   // A scenario in lockstep: the simulator renders every frame in simulated-time order, never ahead of the wall
   // clock, and each only once the navigator is done with the one before (one frame in flight: what the workstation

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <vector>
@@ -161,6 +162,44 @@ TEST(Hl2ssCli, ACaptureOfTheFrontPairNavigatesAsTheSimulatorsRecordingAgainstThe
   EXPECT_EQ(e["shaft_agree"], e["shaft_checked"]) << eval.output;
   EXPECT_LT(e["position_error_diff_mean_mm"].get<double>(), 0.3) << eval.output;
   EXPECT_THAT(navigate.output, ::testing::ContainsRegex("head and shaft green in [1-9][0-9]+")) << navigate.output;
+}
+
+// The hologram on the headset: serve keeps the emulated plugin's Unity scene in step with the guidance. The arrow is
+// green in the scene exactly while the numbers it shows are within the thresholds, the stages are spoken, and once
+// the headset's frames stop the arrow turns grey.
+TEST(Hl2ssCli, ServeKeepsTheArrowInTheHeadsetsSceneGreenOnlyWithinTheThresholds) {
+  TempDir dir;
+  const std::string base = std::to_string(portBase() + 9);
+  Process emulator(std::string(HIPNAV_CLI) + " hl2ss-emulate " + (sourceDir() / "resources/scenarios/hl2ss-vlc.json").string() +
+                   " --port-base " + base + " --scene-out " + (dir / "scene.jsonl").string());
+  const auto banner = emulator.line();
+  ASSERT_TRUE(banner) << emulator.rest();
+  EXPECT_THAT(*banner, HasSubstr("Unity scene on " + std::to_string(portBase() + 9 + 16)));
+  const CliRun serve = cli("serve --source hl2ss:127.0.0.1:" + base + "/vlc --touch F01,F06,F09,F03 --hologram hl2ss --port 0 --duration 33");
+  ASSERT_EQ(serve.exit_code, 0) << serve.output;
+  EXPECT_EQ(emulator.wait(), 0) << emulator.rest();
+  EXPECT_THAT(serve.output, ::testing::ContainsRegex("hologram: [0-9]+ scene updates, 1 connection\\(s\\), 0 commands refused"));
+  std::ifstream in(dir / "scene.jsonl");
+  int batches = 0, green = 0;
+  nlohmann::json last;
+  for (std::string line; std::getline(in, line); ++batches) {
+    last = nlohmann::json::parse(line);
+    std::map<std::string, nlohmann::json> by_type;
+    for (const auto& o : last["objects"]) by_type[o["type"].get<std::string>()] = o;
+    ASSERT_EQ(by_type.size(), 3u) << line;
+    const bool head_green = by_type["sphere"]["active"].get<bool>() && by_type["sphere"]["rgba"][1].get<double>() > 0.8;
+    const bool shaft_green = by_type["cylinder"]["active"].get<bool>() && by_type["cylinder"]["rgba"][1].get<double>() > 0.8;
+    if (!head_green && !shaft_green) continue;
+    double tip = 0, axis = 0;
+    ASSERT_EQ(std::sscanf(by_type["text"]["text"].get<std::string>().c_str(), "tip %lf mm  axis %lf deg", &tip, &axis), 2) << line;
+    if (head_green) EXPECT_LE(tip, 3.0) << line;
+    if (shaft_green) EXPECT_LE(axis, 2.5) << line;
+    green += head_green && shaft_green;
+  }
+  EXPECT_GT(green, 100) << batches << " batches";
+  for (const auto& o : last["objects"])
+    if (o["type"] != "text") EXPECT_NEAR(o["rgba"][1].get<double>(), 0.55, 1e-6) << "the arrow is not grey once the frames stopped: " << last.dump();
+  EXPECT_THAT(last["spoken"].dump(), HasSubstr("Stage 6: navigate"));
 }
 
 // The AHAT and the PV: the capture records the PV's frames with their own intrinsics and places the PV on the rig
