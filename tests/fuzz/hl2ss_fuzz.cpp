@@ -12,6 +12,7 @@
 #include "base/error.h"
 #include "devices/hl2ss/ahat.h"
 #include "devices/hl2ss/pv.h"
+#include "devices/hl2ss/unity_scene.h"
 #include "devices/hl2ss/vlc.h"
 #include "devices/hl2ss/voice.h"
 #include "devices/hl2ss/wire.h"
@@ -49,7 +50,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 18) {
+    switch (data[0] % 19) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -101,6 +102,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       case 17: {
         hl2ss::VideoDecoder decoder(hl2ss::VideoProfile::h264_high);
         (void)hl2ss::decodePvCodedPayload(in, decoder);
+        break;
+      }
+      case 18: {  // a client's Unity commands, applied to the emulated plugin's scene as its server reads them
+        hl2ss::UnityScene scene;
+        for (std::size_t used = 0, size = 0; (size = hl2ss::unityCommandSize(in.subspan(used))) != 0 && in.size() - used >= size; used += size)
+          (void)scene.apply(hl2ss::decodeUnityCommand(in.subspan(used, size)));
+        (void)scene.json(0);
         break;
       }
     }
