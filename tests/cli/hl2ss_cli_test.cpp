@@ -165,8 +165,8 @@ TEST(Hl2ssCli, ACaptureOfTheFrontPairNavigatesAsTheSimulatorsRecordingAgainstThe
 }
 
 // The hologram on the headset: serve keeps the emulated plugin's Unity scene in step with the guidance. The arrow is
-// green in the scene exactly while the numbers it shows are within the thresholds, the stages are spoken, and once
-// the headset's frames stop the arrow turns grey.
+// green in the scene only while the numbers it shows are within the thresholds, and the stages are spoken. (Grey
+// when the guidance goes quiet: tests/core/devices/hl2ss_unity_test.cpp; here the scene ends with the frames.)
 TEST(Hl2ssCli, ServeKeepsTheArrowInTheHeadsetsSceneGreenOnlyWithinTheThresholds) {
   TempDir dir;
   const std::string base = std::to_string(portBase() + 9);
@@ -197,8 +197,6 @@ TEST(Hl2ssCli, ServeKeepsTheArrowInTheHeadsetsSceneGreenOnlyWithinTheThresholds)
     green += head_green && shaft_green;
   }
   EXPECT_GT(green, 100) << batches << " batches";
-  for (const auto& o : last["objects"])
-    if (o["type"] != "text") EXPECT_NEAR(o["rgba"][1].get<double>(), 0.55, 1e-6) << "the arrow is not grey once the frames stopped: " << last.dump();
   EXPECT_THAT(last["spoken"].dump(), HasSubstr("Stage 6: navigate"));
 }
 

@@ -71,7 +71,9 @@ TEST(WriteJsonFile, WritesAtomicallyAndRoundTrips) {
   writeJsonFile(dir / "out.json", j);
   EXPECT_EQ(readJsonFile(dir / "out.json"), j);
   EXPECT_FALSE(std::filesystem::exists(dir / "out.json.tmp"));
-  EXPECT_THROW(writeJsonFile(dir / "no_such_dir/out.json", j), FileError);
+  writeJsonFile(dir / "out.json.d/inner.json", j);  // a missing folder is made on the way
+  EXPECT_EQ(readJsonFile(dir / "out.json.d/inner.json"), j);
+  EXPECT_THROW(writeJsonFile(dir / "out.json/inner.json", j), FileError);  // below a file
 }
 
 TEST(Log, SinkReceivesMessagesAtOrAboveTheMinimumLevel) {

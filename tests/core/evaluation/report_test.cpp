@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <regex>
@@ -73,7 +74,10 @@ TEST(Charts, RefusesFiguresItCannotDraw) {
   EXPECT_THROW(writeFigure({}, dir / "empty"), InvalidInput);
   EXPECT_THROW(writeFigure({{BoxPanel{"t", "y", {"a", "b"}, {{1.0}}, {}}}, {}}, dir / "bad"), InvalidInput);
   ScatterPanel scatter{"t", "x", "y", {{"AR", {{1, 2}}}}, {{3, "3 mm", false}}};
-  EXPECT_THROW(writeFigure({{}, {scatter}}, dir / "missing/folder/s"), FileError);
+  std::ofstream(dir / "a_file") << "x";
+  EXPECT_THROW(writeFigure({{}, {scatter}}, dir / "a_file/s"), FileError);  // below a file: no folder can be made
+  writeFigure({{}, {scatter}}, dir / "made/on/the/way/s");                  // a missing folder is made
+  EXPECT_TRUE(std::filesystem::exists(dir / "made/on/the/way/s.png"));
   writeFigure({{}, {scatter}}, dir / "s");
   EXPECT_TRUE(std::filesystem::exists(dir / "s.png"));
   EXPECT_TRUE(std::filesystem::exists(dir / "s.svg"));
