@@ -48,7 +48,7 @@ void BM_AhatToHeadsetScene(benchmark::State& state) {
     frames.push_back(room.renderTof(static_cast<std::uint64_t>(k)));
     poses.push_back(room.headsetPoseAt(static_cast<double>(frames.back().header.device_time_ns) * 1e-9, static_cast<std::uint64_t>(k)).dst_from_src);
   }
-  Emulator emulator(EmulatorOptions{.port_base = 0});
+  Emulator emulator(EmulatorOptions{.port_base = 0, .utc_offset_ticks = 133'000'000'000'000'000ull});  // late 2022
   emulator.addAhat(ahatCalibrationOf(*frames[0].unprojection, room.publishedCalibration().holo_from_tof.inverse()));
   emulator.addUnityScene();
   emulator.start();
@@ -118,6 +118,10 @@ void BM_AhatToHeadsetScene(benchmark::State& state) {
   }
   stop = true;
   workstation.join();
+  state.counters["published"] = static_cast<double>(sink_publish_ms.size());
+  state.counters["source_frames"] = static_cast<double>(source.statuses().at(0).frames);
+  if (source.statuses().at(0).status != "ok" || sink.status().status != "ok")
+    state.SetLabel("ahat " + source.statuses().at(0).status + " (" + source.statuses().at(0).reason + "), sink " + sink.status().status + " (" + sink.status().reason + ")");
   state.counters["p50_ms"] = percentile(latency_ms, 0.5);
   state.counters["p99_ms"] = percentile(latency_ms, 0.99);
   state.counters["max_ms"] = percentile(latency_ms, 1.0);
