@@ -15,6 +15,7 @@
 #include "devices/hl2ss/source.h"
 #include "geometry/pose_json.h"
 #include "session/recording.h"
+#include "setup/emulated_headset.h"
 #include "sim/scenario.h"
 #include "sim/sim_source.h"
 
@@ -40,35 +41,6 @@ std::uint64_t utcOffsetNow() {
   return static_cast<std::uint64_t>(unix_ns / 100) + kFiletimeOfUnixEpoch;
 }
 
-// What the scenario's headset has that a HoloLens 2 running hl2ss serves: its AHAT, its front VLC pair, its PV.
-struct EmulatedSensors {
-  bool ahat = false, vlc = false, pv = false;
-};
-
-EmulatedSensors emulatedSensors(const sim::Scenario& scenario, const std::string& file) {
-  EmulatedSensors e{scenario.tof.enabled && scenario.tof.sensor == "hololens2", scenario.stereo.enabled && scenario.stereo.sensor == "hololens2"};
-  if (!e.ahat && !e.vlc)
-    throw InvalidInput(file + ": the emulator serves a HoloLens 2's AHAT (tof.sensor hololens2) or its front VLC pair (stereo.sensor "
-                       "hololens2); the scenario's ToF is " + (scenario.tof.enabled ? "a " + scenario.tof.sensor : std::string("off")) +
-                       ", its stereo pair " + (scenario.stereo.enabled ? "a " + scenario.stereo.sensor : std::string("off")));
-  e.pv = scenario.pv_camera.enabled;
-  return e;
-}
-
-void addSensors(hl2ss::Emulator& emulator, const sim::SimSource& source, const sim::Scenario& scenario, const EmulatedSensors& sensors) {
-  const auto& calibration = source.calibration();
-  if (sensors.ahat) emulator.addAhat(hl2ss::ahatCalibrationOf(*source.tofUnprojection(), calibration.holo_from_tof.inverse()));
-  if (sensors.vlc) {
-    const geometry::Rigid3 left_from_holo = calibration.holo_from_stereo_left.inverse();
-    // The simulator's right camera: the baseline along the left's +x.
-    const geometry::Rigid3 right_from_holo = geometry::Rigid3::translation({-scenario.stereo.baseline_mm, 0, 0}) * left_from_holo;
-    emulator.addVlc(hl2ss::Port::vlc_left_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), left_from_holo, hl2ss::Port::vlc_left_front));
-    emulator.addVlc(hl2ss::Port::vlc_right_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), right_from_holo, hl2ss::Port::vlc_right_front));
-  }
-  if (sensors.pv) emulator.addPv(scenario.pv_camera.width, scenario.pv_camera.height);
-  emulator.addVoice();
-}
-
 // --scene-out: the plugin's scene after each applied batch, one JSON line (unity_scene.h), timed from the start.
 std::function<void(const hl2ss::UnityScene&)> sceneWriter(const std::string& file) {
   if (file.empty()) return {};
@@ -82,7 +54,7 @@ std::function<void(const hl2ss::UnityScene&)> sceneWriter(const std::string& fil
   };
 }
 
-std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& sensors) {
+std::string banner(const hl2ss::Emulator& emulator, const setup::EmulatedSensors& sensors) {
   std::ostringstream os;
   if (sensors.ahat) os << "AHAT on port " << emulator.port(hl2ss::Port::ahat) << ", ";
   if (sensors.vlc) os << "VLC left-front on " << emulator.port(hl2ss::Port::vlc_left_front) << " and right-front on "
@@ -93,49 +65,19 @@ std::string banner(const hl2ss::Emulator& emulator, const EmulatedSensors& senso
   return os.str();
 }
 
-// Sends one simulator frame the headset would stream; the operator's spoken command is heard when the simulator
-// says it. Counts what went out.
-struct EmulatedCounts {
-  std::uint64_t ahat = 0, vlc = 0, pv = 0, said = 0;
-};
-void serveFrame(hl2ss::Emulator& emulator, const sim::SimSource& source, std::uint64_t utc_offset, const std::string& stream,
-                const sensors::Frame& frame, EmulatedCounts& counts) {
-  auto ticksOf = [](const sensors::FrameHeader& h) { return static_cast<std::uint64_t>(h.device_time_ns / 100); };
-  auto poseOf = [&](const sensors::FrameHeader& h) { return source.headsetPoseAt(static_cast<double>(h.device_time_ns) * 1e-9, h.sequence).dst_from_src; };
-  if (const auto* tof = std::get_if<sensors::TofFrame>(&frame); tof && emulator.serves(hl2ss::Port::ahat)) {
-    emulator.sendAhat(hl2ss::ahatFrameOf(*tof), ticksOf(tof->header), poseOf(tof->header));
-    ++counts.ahat;
-  } else if (const auto* stereo = std::get_if<sensors::StereoIrFrame>(&frame); stereo && emulator.serves(hl2ss::Port::vlc_left_front)) {
-    const auto pose = poseOf(stereo->header);
-    for (const auto& [port, image] : {std::pair{hl2ss::Port::vlc_left_front, &stereo->left}, {hl2ss::Port::vlc_right_front, &stereo->right}})
-      emulator.sendVlc(port, {hl2ss::sidewaysImage(*image, port), ticksOf(stereo->header), 0, 0}, ticksOf(stereo->header), pose);
-    ++counts.vlc;
-  } else if (const auto* pv = std::get_if<sensors::ColorFrame>(&frame); pv && stream == "pv" && emulator.serves(hl2ss::Port::pv)) {
-    // The PV's own pose, as the headset's tracker places it: the head's pose and the device's (factory) placement.
-    emulator.sendPv(pv->rgb, hl2ss::pvMetadataOf(pv->intrinsics), ticksOf(pv->header), poseOf(pv->header) * source.calibration().holo_from_pv);
-    ++counts.pv;
-  } else if (const auto* event = std::get_if<sensors::EventRecord>(&frame); event && event->type == "command") {
-    const nlohmann::json j = nlohmann::json::parse(event->json, nullptr, false);
-    if (j.is_object() && j.contains("command") && j["command"].is_string()) {
-      emulator.say(j["command"].get<std::string>(), utc_offset + ticksOf(event->header));
-      ++counts.said;
-    }
-  }
-}
-
 int runEmulate(const EmulateOptions& o) {
   sim::LoadedScenario loaded = sim::loadScenario(o.scenario, resourceDir());
   for (const auto& w : loaded.warnings) std::cerr << "warning: " << w << '\n';
   sim::Scenario& scenario = loaded.scenario;
   if (o.duration > 0) scenario.duration_s = o.duration;
-  const EmulatedSensors sensors = emulatedSensors(scenario, o.scenario);
+  const setup::EmulatedSensors sensors = setup::emulatedSensors(scenario, o.scenario);
   // Live, a sensor that falls behind loses frames, as a real one does; in lockstep every frame is served, in
   // simulated-time order, never before its time: behind real time when rendering cannot keep up (the frames' own
   // clock does not see it), so a capture is the same on a loaded machine.
   sim::SimSource source(scenario, {.realtime = !o.lockstep, .duration_s = scenario.duration_s, .paced = o.lockstep});
   const std::uint64_t utc_offset = utcOffsetNow();
   hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
-  addSensors(emulator, source, scenario, sensors);
+  setup::addEmulatedSensors(emulator, source, scenario, sensors);
   emulator.addUnityScene(sceneWriter(o.scene_out));
   emulator.start();
   std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": " << banner(emulator, sensors) << "; "
@@ -146,14 +88,14 @@ int runEmulate(const EmulateOptions& o) {
   std::signal(SIGINT, [](int) { interrupted = true; });
   auto queue = source.subscribeAll(64, sensors::Overflow::block);
   source.start();
-  EmulatedCounts counts;
+  setup::EmulatedCounts counts;
   while (!interrupted) {
     auto item = queue->pop(std::chrono::milliseconds(200));
     if (!item) {
       if (queue->closed() && queue->size() == 0) break;
       continue;
     }
-    serveFrame(emulator, source, utc_offset, item->stream, *item->frame, counts);
+    setup::sendEmulatedFrame(emulator, source, utc_offset, item->stream, *item->frame, counts);
     if (recorder) recorder->append(*item);
   }
   std::signal(SIGINT, SIG_DFL);

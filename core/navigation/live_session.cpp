@@ -133,6 +133,14 @@ SessionSnapshot LiveSession::snapshot() {
   return s;
 }
 
+SessionSnapshot LiveSession::judgedSnapshot() {
+  {
+    std::lock_guard lock(navigator_mutex_);
+    if (first_frame_) refreshLocked(judgedNowLocked());
+  }
+  return snapshot();
+}
+
 TimePoint LiveSession::wallNow() const {
   if (options_.clock) return options_.clock();
   if (!options_.frame_clock) return Clock::now();

@@ -110,6 +110,9 @@ class LiveSession {
   // whose frames stopped turns not tracked instead of keeping its last green.
   // Ages are judged again at the moment of reading: nothing in it is older than the plan's max pose age then.
   SessionSnapshot snapshot();
+  // The state judged now after the frame being processed (waits for the navigator): for a caller that steps the
+  // clock and has waited for the frames it sent (tests).
+  SessionSnapshot judgedSnapshot();
   std::vector<LogLine> takeLog();
   double maxPoseAgeMs() const { return max_pose_age_ms_; }
   // For a recorder to subscribe to (it receives the frames from then on).

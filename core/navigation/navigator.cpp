@@ -145,7 +145,12 @@ std::vector<AnchoredTracking::Processed> Navigator::process(const std::string& s
   // While the drill is being calibrated its marker's corners are found at full resolution.
   tracking_.setFullResolutionTags(drill_calibrator_.phase() != DrillCalibrator::Phase::idle);
   std::vector<AnchoredTracking::Processed> done = tracking_.process(stream, frame);
-  if (frame) latest_ = std::max(latest_, hostTime(sensors::headerOf(*frame)));
+  if (frame) {
+    // The first frame sets it: a device's host times may be below zero (its clock years behind ours).
+    const TimePoint host = hostTime(sensors::headerOf(*frame));
+    latest_ = frames_seen_ ? std::max(latest_, host) : host;
+    frames_seen_ = true;
+  }
   collectDrillPoses(done);
   if (depthPath()) {
     // The headset's sightings of the markers that align (marker2) and link (marker1) the robot with the anchor.

@@ -160,6 +160,7 @@ class Navigator {
   AnchoredTracking tracking_;
   guidance::Workflow workflow_;
   TimePoint latest_{};
+  bool frames_seen_ = false;
   double processing_ms_ = 0;
   // Registration by touching fiducials.
   std::vector<Eigen::Vector3d> fiducials_mm_;  // the plan's, in touch order

@@ -114,7 +114,9 @@ SourceSetup openRecording(const std::filesystem::path& path, const SessionReques
 // what the headset says of itself.
 SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, navigation::NavigatorOptions& options) {
   if (request.lockstep) throw InvalidInput(spec + ": lockstep is for a simulator scenario, not a live headset");
-  const devices::hl2ss::Hl2ssSourceOptions o = devices::hl2ss::parseHl2ssSpec(spec);
+  devices::hl2ss::Hl2ssSourceOptions o = devices::hl2ss::parseHl2ssSpec(spec);
+  o.clock_ns = request.clock_ns;
+  if (request.adjust_headset) request.adjust_headset(o);
   devices::hl2ss::Hl2ssDeviceInfo info;
   try {
     info = devices::hl2ss::fetchHl2ssDeviceInfo(o);
@@ -208,6 +210,8 @@ OpenedSession openSession(const SessionRequest& request, const plan::Plan& plan)
   auto navigator = std::make_unique<navigation::Navigator>(plan, rig, options);
   navigation::LiveSessionOptions session_options;
   session_options.auto_operate = request.auto_operate;
+  if (request.clock_ns)
+    session_options.clock = [clock_ns = request.clock_ns] { return TimePoint(std::chrono::duration_cast<Duration>(std::chrono::nanoseconds(clock_ns()))); };
   if (request.lockstep) {
     session_options.frame_clock = true;
     session_options.lossless = true;

@@ -20,6 +20,9 @@
 namespace hipnav::sim {
 struct RigCalibration;
 }
+namespace hipnav::devices::hl2ss {
+struct Hl2ssSourceOptions;
+}
 
 namespace hipnav::setup {
 
@@ -69,6 +72,11 @@ struct SessionRequest {
   // (LiveSessionOptions::lossless, frame_clock). Real time on a machine that keeps up, slow motion on one that does
   // not, the same session either way: for tests and demos on loaded machines. Not for a recording.
   bool lockstep = false;
+  // Tests of a live headset: the steady clock (ns) that the session and the device judge ages by, stepped by the
+  // test (empty: the steady clock), and changes to the headset's options parsed from `source` (an emulator's ports
+  // chosen by the system, its voice off).
+  std::function<std::int64_t()> clock_ns;
+  std::function<void(devices::hl2ss::Hl2ssSourceOptions&)> adjust_headset;
 };
 
 struct OpenedSession {

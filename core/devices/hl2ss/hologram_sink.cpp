@@ -117,8 +117,15 @@ void HologramSink::publish(const streaming::StreamUpdate& update) {
     std::lock_guard lock(mutex_);
     pending_ = update;
     last_publish_ns_ = now();
+    ++published_;
   }
   changed_.notify_all();
+}
+
+bool HologramSink::waitDelivered(double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  const std::uint64_t wanted = published_;
+  return delivered_changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return delivered_ >= wanted; });
 }
 
 HologramSinkStatus HologramSink::status() const {
@@ -185,6 +192,7 @@ void HologramSink::serve(std::stop_token stop) {
   while (!stop.stop_requested()) {
     streaming::StreamUpdate update;
     bool stale = false;
+    std::uint64_t taken = 0;  // the publish() count the update is the newest of (0: the stale grey)
     {
       std::unique_lock lock(mutex_);
       for (;;) {
@@ -192,6 +200,7 @@ void HologramSink::serve(std::stop_token stop) {
         if (pending_) {
           update = std::move(*pending_);
           pending_.reset();
+          taken = published_;
           break;
         }
         const std::int64_t age = now() - last_publish_ns_;
@@ -214,6 +223,8 @@ void HologramSink::serve(std::stop_token stop) {
     std::lock_guard lock(mutex_);
     ++status_.batches;
     status_.refused += refused;
+    delivered_ = std::max(delivered_, taken);
+    delivered_changed_.notify_all();
   }
 }
 

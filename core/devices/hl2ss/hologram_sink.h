@@ -60,6 +60,9 @@ class HologramSink {
   // The latest update wins: a batch in flight is never followed by more than one (the newest). Never blocks on the
   // network.
   void publish(const streaming::StreamUpdate& update);
+  // Blocks until the newest update published so far is in the headset's scene (the plugin answered its batch), or
+  // timeout_s passes; false on timeout. For tests that check the scene after each update.
+  bool waitDelivered(double timeout_s) const;
   HologramSinkStatus status() const;
 
  private:
@@ -72,6 +75,8 @@ class HologramSink {
   std::condition_variable_any changed_;
   std::optional<streaming::StreamUpdate> pending_;  // under mutex_
   std::int64_t last_publish_ns_ = 0;                // under mutex_
+  std::uint64_t published_ = 0, delivered_ = 0;      // under mutex_: publish() calls, and the newest one shown
+  mutable std::condition_variable delivered_changed_;
   HologramSinkStatus status_;                       // under mutex_
   std::jthread thread_;
 };

@@ -170,7 +170,7 @@ struct Hl2ssSource::StatusChange {
 
 struct Hl2ssSource::Channel {
   Channel(std::string n, Port p, std::vector<std::uint8_t> r, bool on, double backoff)
-      : name(n), port(p), request(std::move(r)), status{n, on ? "connecting" : "off", "", 0, 0, 0, 0, std::nullopt, std::nullopt}, backoff_s(backoff) {}
+      : name(n), port(p), request(std::move(r)), status{n, on ? "connecting" : "off", on ? "not connected yet" : "not asked for", 0, 0, 0, 0, std::nullopt, std::nullopt}, backoff_s(backoff) {}
   std::string name;
   Port port;
   std::vector<std::uint8_t> request;
@@ -192,7 +192,7 @@ struct Hl2ssSource::VlcHalf {
   FramePose pose;
 };
 
-Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(options)) {
+Hl2ssSource::Hl2ssSource(Hl2ssSourceOptions options) : options_(std::move(options)), stepped_clock_(static_cast<bool>(options_.clock_ns)) {
   if (!options_.clock_ns) options_.clock_ns = steadyNs;
   if (!(options_.stall_s > 0)) throw InvalidInput("hl2ss: stall_s must be positive");
   if (!options_.ahat && !options_.vlc) throw InvalidInput("hl2ss: no sensor asked for (ahat, vlc or both)");
@@ -233,6 +233,7 @@ std::vector<sensors::StreamInfo> Hl2ssSource::streams() const {
 }
 
 std::int64_t Hl2ssSource::now() const { return options_.clock_ns(); }
+std::int64_t Hl2ssSource::stallNs() const { return std::llround(options_.stall_s * 1e9); }
 
 std::vector<Hl2ssSource::Channel*> Hl2ssSource::sensorChannels() const {
   std::vector<Channel*> channels;
@@ -262,7 +263,7 @@ std::vector<Hl2ssStreamStatus> Hl2ssSource::statusesLocked() const {
   for (const Channel* c : sensorChannels()) {
     Hl2ssStreamStatus s = c->status;
     // Judged now, not when the loop last looked: a stalled stream is lost the moment stall_s has passed.
-    if (s.status == "ok" && s.last_packet_ns && now() - *s.last_packet_ns > static_cast<std::int64_t>(options_.stall_s * 1e9)) {
+    if (s.status == "ok" && s.last_packet_ns && now() - *s.last_packet_ns >= stallNs()) {
       s.status = "lost";
       s.reason = "no frame for " + std::to_string((now() - *s.last_packet_ns) / 1'000'000) + " ms";
     }
@@ -354,7 +355,14 @@ void Hl2ssSource::open(Channel& c) {
 }
 
 void Hl2ssSource::waitBackoff(Channel& c, std::stop_token stop) {
-  pause(stop, c.backoff_s);
+  if (stepped_clock_) {
+    // The backoff in the test's time: a reconnection never comes before the clock says (5 ms looks, as it does not
+    // move on its own).
+    const std::int64_t until = now() + static_cast<std::int64_t>(c.backoff_s * 1e9);
+    while (!stop.stop_requested() && now() < until) pause(stop, 0.005);
+  } else {
+    pause(stop, c.backoff_s);
+  }
   c.backoff_s = std::min(c.backoff_s * 2, options_.max_backoff_s);
 }
 
@@ -538,7 +546,7 @@ void Hl2ssSource::receive(Channel& c, std::stop_token stop) {
       std::lock_guard lock(mutex_);
       last = c.status.last_packet_ns.value_or(now());
     }
-    if (now() - last > static_cast<std::int64_t>(options_.stall_s * 1e9))
+    if (now() - last >= stallNs())
       throw net::NetworkError("no frame for " + std::to_string((now() - last) / 1'000'000) + " ms");
   }
 }

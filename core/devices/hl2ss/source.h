@@ -42,7 +42,7 @@ struct Hl2ssSourceOptions {
   // A left and a right frame further apart than this are not a pair (the front pair is exposed together; a frame
   // whose partner was lost waits for none).
   double vlc_pair_tolerance_s = 0.004;
-  double stall_s = 0.2;                 // a stream without a packet this long is lost
+  double stall_s = 0.2;                 // a stream without a packet this long (or longer) is lost
   double connect_timeout_s = 1.0;
   double first_backoff_s = 0.1, max_backoff_s = 2.0;  // between reconnection attempts, doubling
   // Voice input (port 3815): the workflow's phrases registered, what is recognised published on "voice" as the
@@ -51,7 +51,7 @@ struct Hl2ssSourceOptions {
   bool voice = true;
   double voice_poll_s = 0.1;
   std::uint32_t max_voice_confidence = 1;
-  // The workstation's steady clock (ns) that stamps arrivals and judges stalls; tests step their own.
+  // The workstation's steady clock (ns) that stamps arrivals and judges stalls and backoffs; tests step their own.
   std::function<std::int64_t()> clock_ns;
 };
 
@@ -133,6 +133,7 @@ class Hl2ssSource final : public sensors::Source {
   // A frame's pose: none when the headset could not locate itself (all zeros), never the last one reused.
   static FramePose framePose(const StreamPacket& packet);
   std::int64_t now() const;
+  std::int64_t stallNs() const;  // a stream silent this long (or longer) is lost
   std::vector<Hl2ssStreamStatus> statusesLocked() const;  // under mutex_
   std::vector<Channel*> sensorChannels() const;
   void runStream(Channel& channel, std::stop_token stop);
@@ -154,6 +155,7 @@ class Hl2ssSource final : public sensors::Source {
   void publishVoice(const VoiceResult& result);
 
   Hl2ssSourceOptions options_;
+  bool stepped_clock_ = false;  // the options' own clock: the backoff waits for it
   std::unique_ptr<Channel> ahat_, vlc_left_, vlc_right_, pv_, voice_;
   mutable std::mutex mutex_;  // statuses, calibration
   mutable std::condition_variable changed_;  // notified when a status or the calibration changes

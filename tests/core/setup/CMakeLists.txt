@@ -1,1 +1,4 @@
 hipnav_add_test(NAME setup SOURCES data_dirs_test.cpp DEPS hipnav::setup hipnav::base)
+# A HoloLens 2's stream faults through the emulator, the session and the hologram (on a stepped clock).
+hipnav_add_test(NAME setup/headset_faults SOURCES headset_faults_test.cpp
+  DEPS hipnav::setup hipnav::hl2ss hipnav::sim hipnav::streaming nlohmann_json::nlohmann_json LABELS integration)
