@@ -138,7 +138,7 @@ std::vector<AnchoredTracking::Processed> AnchoredTracking::process(const std::st
     base_from_ee_ = robot->base_from_ee;
     statuses_["robot"] = {"robot", "ok", "", 0, hostTime(robot->header)};
   } else if (usesFrame(stream, *frame)) {
-    for (const auto& [name, ready] : wait_.admit(stream, frame, head_.latest())) run(name, *ready);
+    for (const auto& [name, ready] : wait_.admit(stream, frame, head_record_ns_)) run(name, *ready);
   }
   return done;
 }
@@ -173,6 +173,8 @@ void AnchoredTracking::setAnchored(const std::string& name, const std::optional<
 void AnchoredTracking::processHeadset(const sensors::PoseRecord& pose) {
   SourceStatus& s = statuses_["headset"];
   s = {"headset", "ok", "", 0, hostTime(pose.header)};
+  // Good or not, the head's state at this instant is known: a frame of it need not wait for another.
+  head_record_ns_ = std::max(head_record_ns_.value_or(pose.header.device_time_ns), pose.header.device_time_ns);
   if (pose.status != "ok") {
     s.status = pose.status;
     head_.clear();  // the head poses around a lost one cannot be interpolated across it

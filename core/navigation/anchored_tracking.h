@@ -124,6 +124,7 @@ class AnchoredTracking {
   geometry::FrameGraph graph_;
   HeadPoseHistory head_;
   std::optional<Eigen::Matrix4d> last_head_pose_;  // the last one received, to spot a stuck head tracker
+  std::optional<std::int64_t> head_record_ns_;     // the newest head pose record's time, located or not
   std::map<std::string, SourceStatus> statuses_;
   FreezeDetector freeze_;
   std::optional<geometry::Rigid3> base_from_ee_;

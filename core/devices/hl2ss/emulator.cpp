@@ -54,6 +54,7 @@ struct Emulator::Stream {
   std::unique_ptr<net::TcpListener> listener;
   std::vector<std::shared_ptr<Client>> clients;  // under the emulator's mutex
   std::size_t accepted = 0;
+  std::uint64_t queued = 0;  // frames queued for a client (one per client)
   StreamFault fault;
   int width = 0, height = 0;      // PV: the resolution served
   bool pv_subsystem = false;      // PV: started by a client (under the emulator's mutex)
@@ -434,6 +435,7 @@ void Emulator::send(Port port, const PayloadOf& payload_of, std::uint64_t timest
       c->queue.push_back({bytes, broken});
       if (c->queue.size() > kClientQueue) c->queue.pop_front();
     }
+    ++s.queued;
     c->ready.notify_one();
   }
   if (broken) s.fault.truncate = s.fault.corrupt = false;  // once; the client reconnects to a sound stream
@@ -462,6 +464,12 @@ std::size_t Emulator::clients(Port port) const {
   std::lock_guard lock(mutex_);
   dropClosed(s);
   return s.clients.size();
+}
+
+std::uint64_t Emulator::framesQueued(Port port) const {
+  const Stream& s = stream(port);
+  std::lock_guard lock(mutex_);
+  return s.queued;
 }
 
 bool Emulator::waitForAccepted(Port port, std::size_t n, double timeout_s) const {

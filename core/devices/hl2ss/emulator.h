@@ -94,6 +94,8 @@ class Emulator {
   void setFault(Port stream, const StreamFault& fault);
   // Frame clients connected now (a client that closed its end no longer counts).
   std::size_t clients(Port stream) const;
+  // Frames queued for the stream's clients since start(), one per client (a test knows which frame can arrive).
+  std::uint64_t framesQueued(Port stream) const;
   // Blocks until the stream has accepted its n-th frame client since start() (reconnections count), or timeout_s
   // passes; false on timeout.
   bool waitForAccepted(Port stream, std::size_t n, double timeout_s) const;

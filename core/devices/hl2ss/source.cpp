@@ -126,9 +126,14 @@ std::uint64_t fetchUtcOffset(const Hl2ssSourceOptions& options) {
 }
 
 std::vector<std::uint8_t> fetchCalibration(const Hl2ssSourceOptions& options, Port port, std::size_t floats) {
-  net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, port), options.connect_timeout_s);
-  calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
-  return calibration.receiveExactly(floats * 4, kCalibrationTimeoutS);
+  try {
+    net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, port), options.connect_timeout_s);
+    calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
+    return calibration.receiveExactly(floats * 4, kCalibrationTimeoutS);
+  } catch (const net::NetworkError& e) {
+    const char* sensor = port == Port::ahat ? "AHAT" : port == Port::vlc_left_front ? "VLC left-front" : "VLC right-front";
+    throw net::NetworkError(std::string("the ") + sensor + " calibration (" + std::to_string(floats * 4) + " bytes): " + e.what());
+  }
 }
 
 VlcUprightCamera fetchVlcCamera(const Hl2ssSourceOptions& options, Port port) {

@@ -138,9 +138,11 @@ class HeadsetRun {
       }
       if (!std::holds_alternative<sensors::StereoIrFrame>(*item->frame)) continue;
       before_send(t_s);
-      const bool deliverable = !stalled && emulator_.clients(Port::vlc_left_front) > 0 && emulator_.clients(Port::vlc_right_front) > 0;
       const std::uint64_t connections = leftStatus().connections;
+      const std::uint64_t left = emulator_.framesQueued(Port::vlc_left_front), right = emulator_.framesQueued(Port::vlc_right_front);
       sendEmulatedFrame(emulator_, sim_, kUtcOffsetTicks, item->stream, *item->frame, counts_);
+      // On its way to the source when both cameras' frames went to a client.
+      const bool deliverable = emulator_.framesQueued(Port::vlc_left_front) > left && emulator_.framesQueued(Port::vlc_right_front) > right;
       Step step;
       step.t_ns = header.device_time_ns;
       step.t_s = t_s;
@@ -150,8 +152,6 @@ class HeadsetRun {
     }
     return std::nullopt;
   }
-
-  bool stalled = false;  // the test's stall: nothing is sent, nothing can arrive
 
  private:
   const hl2ss::Hl2ssSource& headset() const { return dynamic_cast<const hl2ss::Hl2ssSource&>(opened_.session->source()); }
@@ -226,7 +226,7 @@ TEST_P(HeadsetFault, NeverGreenOnALostOrDoubtfulStreamAndRecovers) {
       injected = true;
       switch (fault) {
         case Fault::kill: run.emulator().disconnectClients(Port::vlc_left_front); break;
-        case Fault::stall: run.emulator().setFault(Port::vlc_left_front, {.stall = true}), run.stalled = true; break;
+        case Fault::stall: run.emulator().setFault(Port::vlc_left_front, {.stall = true}); break;
         case Fault::truncate: run.emulator().setFault(Port::vlc_left_front, {.truncate = true}); break;
         case Fault::corrupt: run.emulator().setFault(Port::vlc_left_front, {.corrupt = true}); break;
         case Fault::nan_pose: run.emulator().setFault(Port::vlc_left_front, {.nan_pose = true}); break;
@@ -236,7 +236,6 @@ TEST_P(HeadsetFault, NeverGreenOnALostOrDoubtfulStreamAndRecovers) {
     if (injected && !cleared && t_s >= kFaultAtS + kStallS) {  // the persistent faults end after 2 s
       cleared = true;
       run.emulator().setFault(Port::vlc_left_front, {});
-      run.stalled = false;
     }
   };
   while (auto step = run.next(inject)) steps.push_back(*step);
@@ -266,11 +265,33 @@ TEST_P(HeadsetFault, NeverGreenOnALostOrDoubtfulStreamAndRecovers) {
   EXPECT_TRUE(green_after) << nameOf(fault) << ": never green again after the fault";
   const bool loses_stream = fault != Fault::nan_pose && fault != Fault::unlocated;
   EXPECT_EQ(grey_after_fault, loses_stream) << nameOf(fault);
+  if (!loses_stream) {
+    // A frame whose head pose is NaN or unlocated cannot be placed: grey at once, the arrow taken off the headset.
+    const std::string named = fault == Fault::nan_pose ? "headset: bad_frame" : "headset: not_located";
+    for (const Step& s : steps) {
+      if (s.t_s < kFaultAtS || s.t_s >= kFaultAtS + kStallS) continue;
+      EXPECT_FALSE(s.guidance_green || s.scene_green || s.arrow_shown) << nameOf(fault) << ": shown at " << s.t_s << " s";
+      EXPECT_NE(s.guidance_reason.find(named), std::string::npos) << nameOf(fault) << " at " << s.t_s << " s: " << s.guidance_reason;
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Faults, HeadsetFault,
                          ::testing::Values(Fault::kill, Fault::stall, Fault::truncate, Fault::corrupt, Fault::nan_pose, Fault::unlocated),
                          [](const ::testing::TestParamInfo<Fault>& p) { return std::string(nameOf(p.param)); });
+
+// A calibration reply 4 bytes short: the session is refused before it starts, naming the headset and the reply.
+TEST(HeadsetCalibration, AShortReplyRefusesTheSession) {
+  HeadsetRun run;
+  run.emulator().setFault(Port::vlc_right_front, {.short_calibration = true});
+  try {
+    run.open();
+    FAIL() << "a session on a short calibration";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("hl2ss:127.0.0.1/vlc"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("VLC right-front calibration (4915280 bytes)"), std::string::npos) << e.what();
+  }
+}
 
 }  // namespace
 }  // namespace hipnav::setup
