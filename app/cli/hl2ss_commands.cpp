@@ -36,6 +36,7 @@ struct EmulateOptions {
 };
 
 // The device's QPC clock starts at the simulation's t = 0, which is now: the offset makes its ticks today's UTC.
+// (Before the scenario starts the device answers with now: its clock reads 0.)
 std::uint64_t utcOffsetNow() {
   const auto unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
   return static_cast<std::uint64_t>(unix_ns / 100) + kFiletimeOfUnixEpoch;
@@ -75,18 +76,23 @@ int runEmulate(const EmulateOptions& o) {
   // simulated-time order, never before its time: behind real time when rendering cannot keep up (the frames' own
   // clock does not see it), so a capture is the same on a loaded machine.
   sim::SimSource source(scenario, {.realtime = !o.lockstep, .duration_s = scenario.duration_s, .paced = o.lockstep});
-  const std::uint64_t utc_offset = utcOffsetNow();
-  hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base), .utc_offset_ticks = utc_offset});
+  hl2ss::Emulator emulator({.bind_address = o.bind, .port_base = static_cast<std::uint16_t>(o.port_base)});
   setup::addEmulatedSensors(emulator, source, scenario, sensors);
   emulator.addUnityScene(sceneWriter(o.scene_out));
   emulator.start();
   std::cout << "hl2ss-emulate: " << scenario.name << " as a HoloLens 2 on " << o.bind << ": " << banner(emulator, sensors) << "; "
-            << scenario.duration_s << " s (Ctrl-C ends it)" << std::endl;
+            << scenario.duration_s << " s from the first client (Ctrl-C ends it)" << std::endl;
   std::unique_ptr<SimRecorder> recorder;
   if (!o.out.empty()) recorder = std::make_unique<SimRecorder>(source, scenario, o.scenario, o.out, "hipnav-cli hl2ss-emulate");
   interrupted = false;
   std::signal(SIGINT, [](int) { interrupted = true; });
   auto queue = source.subscribeAll(64, sensors::Overflow::block);
+  // The scenario starts when a workstation is there (the operator waits for it): one started later sees it whole,
+  // the operator's first words included. The device's clock starts with it.
+  while (!interrupted && !emulator.waitForFirstClient(0.2)) {
+  }
+  const std::uint64_t utc_offset = utcOffsetNow();
+  emulator.setUtcOffsetTicks(utc_offset);
   source.start();
   setup::EmulatedCounts counts;
   while (!interrupted) {

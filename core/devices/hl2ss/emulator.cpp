@@ -255,13 +255,13 @@ void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_tok
       if (command == kGetApplicationVersion) {
         for (std::uint16_t v : options_.version) reply.u16(v);
       } else if (command == kGetUtcOffset) {
-        reply.u64(options_.utc_offset_ticks);
+        reply.u64(utcOffsetTicks());
       } else if (command == kGetCurrentTime) {
         const std::uint32_t source = ByteReader(connection.receiveExactly(4, kSendTimeoutS), "time source").u32("source");
         const auto now = std::chrono::system_clock::now().time_since_epoch();
         const std::uint64_t unix_ticks = static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(now).count() / 100);
         const std::uint64_t utc = unix_ticks + 116444736000000000ull;  // FILETIME
-        reply.u64(source == 0 ? utc - options_.utc_offset_ticks : utc);
+        reply.u64(source == 0 ? utc - utcOffsetTicks() : utc);
       } else {
         log::warning("hl2ss emulator: remote configuration command " + std::to_string(command) + " is not emulated; closing");
         return;
@@ -464,6 +464,29 @@ std::size_t Emulator::clients(Port port) const {
   std::lock_guard lock(mutex_);
   dropClosed(s);
   return s.clients.size();
+}
+
+void Emulator::setUtcOffsetTicks(std::uint64_t ticks) {
+  std::lock_guard lock(mutex_);
+  options_.utc_offset_ticks = ticks;
+}
+
+std::uint64_t Emulator::utcOffsetTicks() const {
+  std::lock_guard lock(mutex_);
+  if (options_.utc_offset_ticks != 0) return options_.utc_offset_ticks;
+  // Not set: the device's clock reads 0 now.
+  const auto unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+  return static_cast<std::uint64_t>(unix_ns / 100) + 116444736000000000ull;
+}
+
+bool Emulator::waitForFirstClient(double timeout_s) const {
+  std::unique_lock lock(mutex_);
+  return changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] {
+    if (!voice_clients_.empty()) return true;
+    for (const auto& [port, s] : streams_)
+      if (s->accepted > 0) return true;
+    return false;
+  });
 }
 
 std::uint64_t Emulator::framesQueued(Port port) const {

@@ -31,7 +31,9 @@ namespace hipnav::devices::hl2ss {
 struct EmulatorOptions {
   std::string bind_address = "127.0.0.1";
   std::uint16_t port_base = kDefaultPortBase;  // 0: every port chosen by the system (tests)
-  std::uint64_t utc_offset_ticks = 0;          // what the remote configuration reports: QPC to FILETIME, 100 ns
+  // What the remote configuration reports: QPC to FILETIME, 100 ns; 0: now's FILETIME until setUtcOffsetTicks()
+  // (the device's clock reads 0 until then).
+  std::uint64_t utc_offset_ticks = 0;
   std::array<std::uint16_t, 4> version = {1, 0, 34, 0};  // the application version it reports (hl2ss 1.0.34.0)
 };
 
@@ -94,6 +96,13 @@ class Emulator {
   void setFault(Port stream, const StreamFault& fault);
   // Frame clients connected now (a client that closed its end no longer counts).
   std::size_t clients(Port stream) const;
+  // The device's clock (QPC) against UTC as the remote configuration reports it: set when the device's clock is
+  // zeroed (the scenario starts); a client asks it when it connects.
+  void setUtcOffsetTicks(std::uint64_t ticks);
+  std::uint64_t utcOffsetTicks() const;
+  // Blocks until a client has opened a sensor stream or registered for voice input (false on timeout): what the
+  // emulator waits for before its scenario starts.
+  bool waitForFirstClient(double timeout_s) const;
   // Frames queued for the stream's clients since start(), one per client (a test knows which frame can arrive).
   std::uint64_t framesQueued(Port stream) const;
   // Blocks until the stream has accepted its n-th frame client since start() (reconnections count), or timeout_s
