@@ -1,12 +1,15 @@
 // The stream as OpenIGTLink messages (libOpenIGTLink does the packing, the CRC and the byte order), and a reader
 // that takes OpenIGTLink messages out of a byte stream with limits: the header's sizes are checked before
-// anything is allocated, the body's CRC before it is used. No OpenIGTLink type appears here.
+// anything is allocated, the body's CRC before it is used. Both speak protocol 3's framing as well (header
+// version 2: extended header, content, metadata), which Debian's libOpenIGTLink 1.11 does not: it packs and
+// unpacks the content, the framing is ours (docs/streaming.md). No OpenIGTLink type appears here.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -19,6 +22,13 @@ namespace hipnav::streaming {
 using Bytes = std::vector<std::uint8_t>;
 
 constexpr std::size_t kIgtlHeaderBytes = 58;
+constexpr std::size_t kIgtlExtendedHeaderBytes = 12;  // protocol 3
+
+// How messages are framed: header version 1 (OpenIGTLink protocols 1 and 2, what every receiver reads), or header
+// version 2 (protocol 3: the extended header with a message id, the content, then metadata key-value pairs).
+enum class IgtlFraming { v1, v3 };
+// A protocol-3 message's metadata, in order (values written as US-ASCII, MIBenum 3).
+using IgtlMetadata = std::vector<std::pair<std::string, std::string>>;
 // Device names (docs/streaming.md).
 inline constexpr const char* kFemurToAnchor = "FemurToAnchor";
 inline constexpr const char* kDrillToAnchor = "DrillToAnchor";
@@ -31,11 +41,17 @@ inline constexpr const char* kArrowModelName = "ArrowModel";   // POLYDATA, arro
 inline constexpr const char* kCommandName = "Command";         // STRING from the headset
 
 // POLYDATA of a triangle mesh (float32 points in mm, one polygon per triangle).
-Bytes encodeMeshMessage(const std::string& device_name, const model::TriangleMesh& mesh, double timestamp_s);
+Bytes encodeMeshMessage(const std::string& device_name, const model::TriangleMesh& mesh, double timestamp_s,
+                        IgtlFraming framing = IgtlFraming::v1);
 // STRING (US-ASCII/UTF-8 as MIBenum 3) with the given device name.
-Bytes encodeStringMessage(const std::string& device_name, const std::string& text, double timestamp_s);
-// One update: a TRANSFORM per present pose, one TDATA with the present poses, the GuidanceState STRING.
-Bytes encodeUpdateMessages(const StreamUpdate& update);
+Bytes encodeStringMessage(const std::string& device_name, const std::string& text, double timestamp_s,
+                          IgtlFraming framing = IgtlFraming::v1);
+// One update: a TRANSFORM per present pose, one TDATA with the present poses, the GuidanceState STRING. In
+// protocol 3 each carries its metadata (docs/streaming.md): MRMLNodeName, TransformStatus, the arrow's states.
+Bytes encodeUpdateMessages(const StreamUpdate& update, IgtlFraming framing = IgtlFraming::v1);
+// One whole version-1 message in protocol 3's framing: header version 2, the extended header (12 bytes,
+// `message_id`), the same content, the metadata; the body size and the CRC cover all of it.
+Bytes reframeAsVersion3(std::span<const std::uint8_t> v1_message, std::uint32_t message_id, const IgtlMetadata& metadata);
 
 // Rewrites the CRC field of each whole message at the start of data (walking the headers' body sizes) to match
 // its body; returns how many. For tests and the fuzzer, which corrupt bodies on purpose.
@@ -47,7 +63,10 @@ struct IgtlMessage {
   std::string type;         // "TRANSFORM", "STRING", "TDATA", "POLYDATA", "STATUS", or anything else (body skipped)
   std::string device_name;
   double timestamp_s = 0;
-  std::size_t body_bytes = 0;
+  std::size_t body_bytes = 0;  // the whole body (protocol 3: with the extended header and the metadata)
+  int header_version = 1;      // 2: protocol 3
+  std::uint32_t message_id = 0;  // protocol 3's
+  IgtlMetadata metadata;         // protocol 3's, in order
   std::optional<Eigen::Matrix4d> matrix;
   std::vector<std::pair<std::string, Eigen::Matrix4d>> tracking;
   std::optional<std::string> text;

@@ -2,10 +2,12 @@
 #include "streaming/igtl_codec.h"
 
 #include <algorithm>
+#include <functional>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "base/error.h"
 #include "model/primitives.h"
 #include "streaming/command.h"
 #include "streaming/hologram.h"
@@ -225,16 +227,148 @@ TEST(IgtlCodec, TheBufferStaysBoundedWhenItNeverEndsOnAMessageBoundary) {
   EXPECT_LE(largest, 2 * one.size());  // was 2000 messages' worth before the fix
 }
 
-TEST(IgtlCodec, Version2HeadersAreRefusedWithAReason) {
-  Bytes bytes = encodeStringMessage(kCommandName, "next", 0);
-  bytes[0] = 0;
-  bytes[1] = 2;
+// Protocol 3's framing written out field by field from the specification (Documents/Protocol/index.md and
+// igtl_header.h of OpenIGTLink 94244fe), with its own CRC-64 (ECMA-182, as igtl_util.c computes it): what a
+// version-3 sender puts on the wire, made without the code under test.
+std::uint64_t specCrc64(const std::vector<std::uint8_t>& bytes, std::size_t from) {
+  std::uint64_t crc = 0;
+  for (std::size_t i = from; i < bytes.size(); ++i) {
+    crc ^= static_cast<std::uint64_t>(bytes[i]) << 56;
+    for (int k = 0; k < 8; ++k) crc = (crc & (1ULL << 63)) ? (crc << 1) ^ 0x42F0E1EBA9EA3693ULL : crc << 1;
+  }
+  return crc;
+}
+void put(std::vector<std::uint8_t>& out, std::uint64_t v, int bytes) {
+  for (int i = bytes - 1; i >= 0; --i) out.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+}
+void putText(std::vector<std::uint8_t>& out, const std::string& text, std::size_t field) {
+  for (std::size_t i = 0; i < field; ++i) out.push_back(i < text.size() ? static_cast<std::uint8_t>(text[i]) : 0);
+}
+std::vector<std::uint8_t> specStringMessage(const std::string& device, const std::string& text, std::uint32_t id,
+                                            const std::vector<std::pair<std::string, std::string>>& metadata) {
+  std::vector<std::uint8_t> content;
+  put(content, 3, 2);  // MIBenum US-ASCII
+  put(content, text.size(), 2);
+  content.insert(content.end(), text.begin(), text.end());
+  std::vector<std::uint8_t> meta_header, meta;
+  put(meta_header, metadata.size(), 2);
+  for (const auto& [k, v] : metadata) {
+    put(meta_header, k.size(), 2);
+    put(meta_header, 3, 2);
+    put(meta_header, v.size(), 4);
+    meta.insert(meta.end(), k.begin(), k.end());
+    meta.insert(meta.end(), v.begin(), v.end());
+  }
+  std::vector<std::uint8_t> body;
+  put(body, 12, 2);
+  put(body, meta_header.size(), 2);
+  put(body, meta.size(), 4);
+  put(body, id, 4);
+  body.insert(body.end(), content.begin(), content.end());
+  body.insert(body.end(), meta_header.begin(), meta_header.end());
+  body.insert(body.end(), meta.begin(), meta.end());
+  std::vector<std::uint8_t> message;
+  put(message, 2, 2);  // header version 2: protocol 3
+  putText(message, "STRING", 12);
+  putText(message, device, 20);
+  put(message, 0, 8);  // no timestamp
+  put(message, body.size(), 8);
+  put(message, specCrc64(body, 0), 8);
+  message.insert(message.end(), body.begin(), body.end());
+  return message;
+}
+
+TEST(IgtlCodec, AProtocol3MessageIsReadWithItsIdAndMetadata) {
+  const auto bytes = specStringMessage("Command", "next", 7, {{"MRMLNodeName", "Command"}, {"Sender", "headset 2"}});
   MessageReader reader;
   reader.feed(bytes.data(), bytes.size());
   const ReadResult r = reader.next();
-  EXPECT_EQ(r.status, ReadStatus::fatal);
-  EXPECT_THAT(r.error, HasSubstr("version 2"));
-  EXPECT_THAT(r.error, HasSubstr("not supported"));
+  ASSERT_EQ(r.status, ReadStatus::message) << r.error;
+  EXPECT_EQ(r.message.type, "STRING");
+  EXPECT_EQ(r.message.device_name, "Command");
+  EXPECT_EQ(r.message.header_version, 2);
+  EXPECT_EQ(r.message.message_id, 7u);
+  EXPECT_EQ(r.message.text, "next");
+  EXPECT_EQ(r.message.metadata, (IgtlMetadata{{"MRMLNodeName", "Command"}, {"Sender", "headset 2"}}));
+  EXPECT_EQ(parseCommand(*r.message.text).kind, ParsedCommand::Kind::workflow);
+}
+
+TEST(IgtlCodec, Protocol3FramingIsTheSpecificationsByteForByte) {
+  const IgtlMetadata metadata = {{"MRMLNodeName", "CommandReply"}, {"InReplyTo", "7"}};
+  const Bytes v1 = encodeStringMessage(kReplyName, "{\"accepted\":true}", 0);
+  EXPECT_EQ(reframeAsVersion3(v1, 99, metadata), specStringMessage(kReplyName, "{\"accepted\":true}", 99, metadata));
+  EXPECT_THROW(reframeAsVersion3(std::span(v1).first(40), 1, {}), InvalidInput);
+}
+
+TEST(IgtlCodec, AProtocol3UpdateCarriesTheSameContentAndItsMetadata) {
+  const StreamUpdate u = sampleUpdate();
+  const Bytes v1_bytes = encodeUpdateMessages(u), v3_bytes = encodeUpdateMessages(u, IgtlFraming::v3);
+  MessageReader v1_reader(ReaderLimits{.max_body_bytes = 1 << 16}), v3_reader(ReaderLimits{.max_body_bytes = 1 << 16});
+  v1_reader.feed(v1_bytes.data(), v1_bytes.size());
+  v3_reader.feed(v3_bytes.data(), v3_bytes.size());
+  const std::vector<IgtlMessage> a = readAll(v1_reader), b = readAll(v3_reader);
+  ASSERT_EQ(a.size(), 5u);
+  ASSERT_EQ(b.size(), 5u);
+  auto meta = [](const IgtlMessage& m, const std::string& key) {
+    for (const auto& [k, v] : m.metadata)
+      if (k == key) return v;
+    return std::string("(none)");
+  };
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(a[i].header_version, 1);
+    EXPECT_TRUE(a[i].metadata.empty());
+    EXPECT_EQ(b[i].header_version, 2);
+    EXPECT_EQ(b[i].type, a[i].type);
+    EXPECT_EQ(b[i].device_name, a[i].device_name);
+    EXPECT_EQ(b[i].timestamp_s, a[i].timestamp_s);
+    EXPECT_EQ(b[i].matrix, a[i].matrix);
+    EXPECT_EQ(b[i].text, a[i].text);
+    EXPECT_EQ(meta(b[i], "MRMLNodeName"), a[i].device_name);
+    if (i > 0) EXPECT_GT(b[i].message_id, b[i - 1].message_id);
+  }
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(meta(b[i], "TransformStatus"), "OK");
+  EXPECT_EQ(meta(b[2], "GuidanceHead"), "green");
+  EXPECT_EQ(meta(b[2], "GuidanceShaft"), "red");
+  EXPECT_EQ(meta(b[3], "DrillToAnchorIndex"), "1");
+  EXPECT_EQ(b[3].tracking, a[3].tracking);
+  EXPECT_EQ(meta(b[4], "Stage"), "navigate");
+}
+
+TEST(IgtlCodec, ABadProtocol3FramingIsRejectedWithTheReasonAndTheStreamStaysInStep) {
+  const auto good = specStringMessage("Command", "status", 1, {{"MRMLNodeName", "Command"}});
+  struct Case {
+    const char* why;
+    std::function<void(std::vector<std::uint8_t>&)> spoil;
+  } cases[] = {
+      {"does not fit", [](auto& m) { m[58 + 1] = 11; }},                       // extended header of 11 bytes
+      {"does not fit", [](auto& m) { m[58 + 7] = 0xff; }},                     // metadata beyond the body
+      {"metadata header of", [](auto& m) { m[m.size() - 19 - 10 + 1] = 2; }},  // 2 pairs announced, 1 there
+      {"not printable", [](auto& m) { m[m.size() - 19] = 0x01; }},              // a control character in the key
+      {"no room", [](auto& m) {
+         m.resize(58 + 8);
+         m[42 + 7] = 8;
+       }},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::uint8_t> bad = good;
+    c.spoil(bad);
+    refreshCrcs(bad.data(), bad.size());
+    std::vector<std::uint8_t> stream = bad;
+    stream.insert(stream.end(), good.begin(), good.end());
+    MessageReader reader;
+    reader.feed(stream.data(), stream.size());
+    const ReadResult r = reader.next();
+    EXPECT_EQ(r.status, ReadStatus::rejected) << c.why;
+    EXPECT_THAT(r.error, HasSubstr(c.why));
+    const ReadResult next = reader.next();
+    ASSERT_EQ(next.status, ReadStatus::message) << c.why << ": " << next.error;
+    EXPECT_EQ(next.message.text, "status");
+  }
+  std::vector<std::uint8_t> v4 = good;
+  v4[1] = 4;
+  MessageReader reader;
+  reader.feed(v4.data(), v4.size());
+  EXPECT_EQ(reader.next().status, ReadStatus::fatal);
 }
 
 TEST(Command, PairAndWorkflowCommandsAreRecognisedAndTheRestRefused) {
