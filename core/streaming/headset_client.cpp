@@ -106,6 +106,8 @@ std::optional<HeadsetUpdate> HeadsetClient::receiveUpdate(double timeout_s) {
   for (;;) {
     std::optional<IgtlMessage> m = receive(std::max(0.0, toSeconds(deadline - Clock::now())));
     if (!m) return std::nullopt;
+    if (m->header_version == 2) building_.metadata[m->device_name] = m->metadata;
+    building_.header_version = std::max(building_.header_version, m->header_version);
     if (m->type == "POLYDATA") {
       ++models_;
       model_points_[m->device_name] = m->polydata_points;
@@ -148,7 +150,7 @@ std::optional<HeadsetUpdate> HeadsetClient::receiveUpdate(double timeout_s) {
 
 bool HeadsetClient::send(const std::string& command) {
   if (fd_ < 0) return false;
-  const Bytes bytes = encodeStringMessage(kCommandName, command, toSeconds(Clock::now().time_since_epoch()));
+  const Bytes bytes = encodeStringMessage(kCommandName, command, toSeconds(Clock::now().time_since_epoch()), framing_);
   std::size_t sent = 0;
   while (sent < bytes.size()) {
     const ssize_t n = ::send(fd_, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL | MSG_DONTWAIT);

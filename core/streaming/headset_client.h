@@ -18,6 +18,8 @@ struct HeadsetUpdate {
   StreamUpdate state;                           // from the GuidanceState JSON (poses filled from the transforms)
   std::map<std::string, Eigen::Matrix4d> transforms;  // by device name (FemurToAnchor, ...)
   std::size_t tracking_elements = 0;            // in the TDATA message of the update
+  int header_version = 1;                       // the highest of its messages' (2: protocol 3)
+  std::map<std::string, IgtlMetadata> metadata;  // protocol 3: each message's, by device name
 };
 
 class HeadsetClient {
@@ -36,8 +38,10 @@ class HeadsetClient {
   std::optional<IgtlMessage> receive(double timeout_s);
   // The next complete update; models, replies and other messages seen on the way are kept below.
   std::optional<HeadsetUpdate> receiveUpdate(double timeout_s);
-  // Sends a STRING "Command" message (blocking until written or failed).
+  // Sends a STRING "Command" message (blocking until written or failed), in the framing set (protocol 1 by
+  // default; a server answers a client that speaks protocol 3 in it).
   bool send(const std::string& command);
+  void setFraming(IgtlFraming framing) { framing_ = framing; }
   void close();
 
   std::size_t modelsReceived() const { return models_; }
@@ -49,6 +53,7 @@ class HeadsetClient {
 
  private:
   int fd_ = -1;
+  IgtlFraming framing_ = IgtlFraming::v1;
   MessageReader reader_{ReaderLimits{.max_body_bytes = 64u << 20, .max_string_bytes = 1u << 16, .decode_meshes = true}};
   std::map<std::string, model::TriangleMesh> meshes_;
   std::string error_;

@@ -130,6 +130,7 @@ struct Client {
   int logs_suppressed = 0;
   std::uint64_t updates_sent = 0;
   std::uint64_t updates_skipped = 0;
+  IgtlFraming framing = IgtlFraming::v1;  // what it is answered in: the protocol it speaks (or the server's)
 };
 
 }  // namespace
@@ -153,6 +154,8 @@ void ServerOptions::validate() const {
   if (!(stall_timeout_s > 0)) throw InvalidInput("stall_timeout_s must be positive");
   if (max_message_bytes < 64) throw InvalidInput("max_message_bytes must be at least 64");
   if (socket_send_buffer_bytes < 0) throw InvalidInput("socket_send_buffer_bytes must not be negative");
+  if (openigtlink_version != 0 && openigtlink_version != 1 && openigtlink_version != 3)
+    throw InvalidInput("--openigtlink-version: " + std::to_string(openigtlink_version) + " is not auto, 1 or 3");
   for (const std::string& d : udp_destinations) resolveDestination(d);
 }
 
@@ -170,7 +173,7 @@ struct Server::Impl {
   std::string code;
   std::vector<sockaddr_in> udp_destinations;
   std::vector<in_addr> allowed;
-  std::shared_ptr<const Bytes> models;  // POLYDATA femur + arrow
+  std::shared_ptr<const Bytes> models[2];  // POLYDATA femur + arrow, in each framing
   std::thread thread;
   std::atomic<bool> running{true};
   std::atomic<bool> failed{false};
@@ -214,7 +217,7 @@ struct Server::Impl {
 
   void notice(Client& c, const std::string& device, const std::string& text) {
     if (c.queue.size() - c.queued_updates >= kMaxQueuedReplies) return;
-    enqueue(c, std::make_shared<const Bytes>(encodeStringMessage(device, text, 0)), false);
+    enqueue(c, std::make_shared<const Bytes>(encodeStringMessage(device, text, 0, c.framing)), false);
   }
 
   void answer(Client& c, const std::string& command, bool accepted, const std::string& message) {
@@ -338,7 +341,8 @@ struct Server::Impl {
       c.address = address;
       c.reader = MessageReader(ReaderLimits{.max_body_bytes = options.max_message_bytes, .max_string_bytes = kMaxCommandBytes * 4});
       c.last_progress = now;
-      if (models) enqueue(c, models, false);
+      if (options.openigtlink_version == 3) c.framing = IgtlFraming::v3;
+      if (const auto& m = models[static_cast<int>(c.framing)]) enqueue(c, m, false);
       notice(c, kReplyName,
              replyJson("connect", true, "hipnav streaming protocol 1; watching; send 'pair CODE' to command"));
       log::info("streaming: client " + address + " connected");
@@ -348,6 +352,11 @@ struct Server::Impl {
   }
 
   void handleMessage(Client& c, const IgtlMessage& m, TimePoint now) {
+    // A client that speaks protocol 3 is answered in it from this message on (auto).
+    if (m.header_version == 2 && c.framing == IgtlFraming::v1 && options.openigtlink_version == 0) {
+      c.framing = IgtlFraming::v3;
+      log::info("streaming: " + c.address + " speaks OpenIGTLink protocol 3: answered in it");
+    }
     if (m.type != "STRING" || !m.text) {
       log::debug("streaming: ignored " + m.type + " from " + c.address);
       return;
@@ -432,9 +441,11 @@ struct Server::Impl {
     if (u.sequence <= last_distributed) return false;
     last_distributed = u.sequence;
     bool network_thread_needed = false;
-    auto bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u));
+    std::shared_ptr<const Bytes> encoded[2];  // each framing made once, when a client needs it
     for (auto& [id, c] : clients) {
       if (c.fd < 0 || c.closing) continue;
+      std::shared_ptr<const Bytes>& bytes = encoded[static_cast<int>(c.framing)];
+      if (!bytes) bytes = std::make_shared<const Bytes>(encodeUpdateMessages(u, c.framing));
       const bool was_idle = c.queue.empty();
       // Latest wins: an update not yet started is replaced (the one being written, models and replies stay).
       for (auto it = c.queue.begin(); it != c.queue.end();) {
@@ -503,7 +514,7 @@ struct Server::Impl {
   void snapshotClients() {
     std::vector<ClientInfo> infos;
     for (const auto& [id, c] : clients)
-      infos.push_back({c.id, c.address, c.paired, c.updates_sent, c.updates_skipped, c.queued_bytes});
+      infos.push_back({c.id, c.address, c.paired, c.updates_sent, c.updates_skipped, c.queued_bytes, c.framing == IgtlFraming::v3 ? 3 : 1});
     std::lock_guard lock(mutex);
     client_infos = std::move(infos);
   }
@@ -590,13 +601,15 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
     std::random_device random;
     s.code = std::to_string(100000 + random() % 900000);
   }
-  Bytes models;
-  for (const auto& [name, mesh] : {std::pair{kFemurModelName, &s.options.femur_model}, std::pair{kArrowModelName, &s.options.arrow_model}})
-    if (!mesh->triangles.empty()) {
-      const Bytes m = encodeMeshMessage(name, *mesh, 0);
-      models.insert(models.end(), m.begin(), m.end());
-    }
-  if (!models.empty()) s.models = std::make_shared<const Bytes>(std::move(models));
+  for (const IgtlFraming framing : {IgtlFraming::v1, IgtlFraming::v3}) {
+    Bytes models;
+    for (const auto& [name, mesh] : {std::pair{kFemurModelName, &s.options.femur_model}, std::pair{kArrowModelName, &s.options.arrow_model}})
+      if (!mesh->triangles.empty()) {
+        const Bytes m = encodeMeshMessage(name, *mesh, 0, framing);
+        models.insert(models.end(), m.begin(), m.end());
+      }
+    if (!models.empty()) s.models[static_cast<int>(framing)] = std::make_shared<const Bytes>(std::move(models));
+  }
 
   s.listen_fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   if (s.listen_fd < 0) throw Error(systemError("streaming: socket"));

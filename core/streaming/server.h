@@ -41,6 +41,9 @@ struct ServerOptions {
   // inside each send (streaming_bench), less to remote headsets. False: publish() only queues and wakes the network thread, which
   // puts a thread hand-over on the latency (up to milliseconds on a loaded or virtual machine).
   bool send_on_publish = true;
+  // The OpenIGTLink framing each client is answered in: 0 (auto) protocol 1's header version 1 until the client sends
+  // a protocol-3 message (header version 2), then protocol 3 with its metadata; 1 or 3: every client in that one.
+  int openigtlink_version = 0;
   // Sent as POLYDATA on connect (empty meshes are not sent).
   model::TriangleMesh femur_model;  // femur frame, mm
   model::TriangleMesh arrow_model;  // arrow frame, mm
@@ -61,6 +64,7 @@ struct ClientInfo {
   std::uint64_t updates_sent = 0;     // queued and written
   std::uint64_t updates_skipped = 0;  // replaced by a newer update before any byte of it was sent
   std::size_t queued_bytes = 0;
+  int openigtlink_protocol = 1;  // 1 (header version 1) or 3, what it is answered in
 };
 
 struct ServerStats {

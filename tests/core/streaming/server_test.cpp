@@ -99,6 +99,71 @@ TEST(Server, AClientGetsTheModelsThenEachUpdate) {
   EXPECT_EQ(client.modelPoints().at(kArrowModelName), makeArrowMesh().vertices.size());
 }
 
+std::string metadataValue(const IgtlMetadata& metadata, const std::string& key) {
+  for (const auto& [k, v] : metadata)
+    if (k == key) return v;
+  return "(none)";
+}
+
+// OpenIGTLink protocol 3 (3D Slicer 5, the HoloLens receivers): a client that speaks it is answered in it, with the
+// metadata; a protocol-1 client beside it stays as it is.
+TEST(Server, EachClientIsAnsweredInTheProtocolItSpeaks) {
+  Server server(localOptions());
+  HeadsetClient v1_client, v3_client;
+  ASSERT_FALSE(v1_client.connect("127.0.0.1", server.port()));
+  ASSERT_FALSE(v3_client.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 2; }));
+  v3_client.setFraming(IgtlFraming::v3);
+  ASSERT_TRUE(v3_client.send("status"));
+  std::optional<IgtlMessage> reply;
+  int models_in_protocol_1 = 0;  // sent at connect, before it spoke: protocol 1 (every receiver reads it)
+  for (int i = 0; i < 100 && !reply; ++i)
+    if (auto m = v3_client.receive(0.3)) {
+      models_in_protocol_1 += m->type == "POLYDATA" && m->header_version == 1;
+      if (m->device_name == kReplyName && m->text && m->text->find("status") != std::string::npos) reply = m;
+    }
+  ASSERT_TRUE(reply) << v3_client.lastError();
+  EXPECT_EQ(reply->header_version, 2);
+  EXPECT_EQ(metadataValue(reply->metadata, "MRMLNodeName"), kReplyName);
+  ASSERT_TRUE(waitFor([&] {
+    const auto c = server.clients();
+    return std::count_if(c.begin(), c.end(), [](const ClientInfo& i) { return i.openigtlink_protocol == 3; }) == 1;
+  }));
+  server.publish(update(1));
+  const std::optional<HeadsetUpdate> a = v1_client.receiveUpdate(30), b = v3_client.receiveUpdate(30);
+  ASSERT_TRUE(a) << v1_client.lastError();
+  ASSERT_TRUE(b) << v3_client.lastError();
+  EXPECT_EQ(a->header_version, 1);
+  EXPECT_TRUE(a->metadata.empty());
+  EXPECT_EQ(b->header_version, 2);
+  EXPECT_EQ(b->state.sequence, a->state.sequence);
+  EXPECT_EQ(b->state.position_error_mm, a->state.position_error_mm);
+  EXPECT_EQ(b->transforms, a->transforms);
+  EXPECT_EQ(metadataValue(b->metadata.at(kFemurToAnchor), "TransformStatus"), "OK");
+  EXPECT_EQ(metadataValue(b->metadata.at(kStateName), "GuidanceShaft"), "green");
+  EXPECT_EQ(v1_client.modelsReceived(), 2u);
+  EXPECT_EQ(models_in_protocol_1, 2);
+}
+
+// --openigtlink-version 3: a receiver that never sends (a HoloLens app that only listens) gets protocol 3 from the
+// first byte, the models included.
+TEST(Server, AServerSetToProtocol3AnswersEveryClientInIt) {
+  ServerOptions o = localOptions();
+  o.openigtlink_version = 3;
+  Server server(o);
+  HeadsetClient client;
+  ASSERT_FALSE(client.connect("127.0.0.1", server.port()));
+  ASSERT_TRUE(waitFor([&] { return server.clients().size() == 1; }));
+  server.publish(update(1));
+  const std::optional<HeadsetUpdate> u = client.receiveUpdate(30);
+  ASSERT_TRUE(u) << client.lastError();
+  EXPECT_EQ(u->header_version, 2);
+  EXPECT_EQ(client.modelsReceived(), 2u);
+  EXPECT_EQ(client.modelPoints().at(kFemurModelName), model::makeSphere(20.0).vertices.size());
+  o.openigtlink_version = 2;
+  EXPECT_THROW(o.validate(), InvalidInput);
+}
+
 // send_on_publish: each client's socket has taken the update when publish() returns (the server's latency sample
 // is recorded before it returns); a network thread's turn at the same moment hands the update over instead, rarely.
 TEST(Server, TheUpdateIsOnEveryClientsSocketWhenPublishReturns) {
