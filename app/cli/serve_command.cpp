@@ -101,6 +101,7 @@ struct ServeOptions {
   bool exit_at_end = false;
   bool realtime = false;
   bool lockstep = false;
+  std::string openigtlink_version = "auto";
 };
 
 streaming::ServerOptions serverOptions(const ServeOptions& o, const plan::LoadedPlan& loaded) {
@@ -112,6 +113,7 @@ streaming::ServerOptions serverOptions(const ServeOptions& o, const plan::Loaded
   so.max_clients = o.max_clients;
   so.pairing_code = o.pairing_code;
   so.realtime_network_thread = o.realtime;
+  so.openigtlink_version = o.openigtlink_version == "auto" ? 0 : std::stoi(o.openigtlink_version);
   if (loaded.model) so.femur_model = *loaded.model;
   so.arrow_model = streaming::makeArrowMesh();
   return so;
@@ -365,6 +367,10 @@ void addServeCommand(CLI::App& app, Action& action) {
   c->add_option("--hologram", s.hologram, "Also keep the arrow in a HoloLens 2's own scene through the hl2ss plugin: hl2ss (the "
                 "--source headset) or hl2ss:HOST[:PORT_BASE] (docs/hl2ss.md)");
   c->add_option("--max-clients", s.max_clients, "Most clients at once (default 4)")->check(CLI::Range(1, 64));
+  c->add_option("--openigtlink-version", s.openigtlink_version,
+                "OpenIGTLink framing: auto (default: protocol 1 until a client speaks protocol 3, then that client in 3), 1 or 3 "
+                "(every client, listeners included)")
+      ->check(CLI::IsMember({"auto", "1", "3"}));
   c->add_option("--pairing-code", s.pairing_code, "Pairing code (default: a random 6-digit code, printed)");
   c->add_option("--rate-hz", s.rate_hz, "Most guidance updates per second (default 60)")->check(CLI::Range(1.0, 1000.0));
   c->add_option("--speed", s.speed, "Replay speed factor (default 1: the recorded pace)")->check(CLI::Range(0.01, 100.0));

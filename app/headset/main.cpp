@@ -91,6 +91,7 @@ int main(int argc, char** argv) {
   long count = 10;
   double timeout_s = 10;
   int udp_port = 0;
+  int protocol = 1;
   std::string screenshot;
   app.add_option("HOST[:PORT]", where, "Server (default 127.0.0.1:18944)");
   app.add_flag("--headless", headless, "No window: print each update as a JSON line (default: the VTK window)");
@@ -103,6 +104,9 @@ int main(int argc, char** argv) {
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--screenshot", screenshot, "Window mode: write the view to this PNG after --count updates, then exit");
   app.add_option("--udp", udp_port, "Receive the UDP datagrams on this port instead")->check(CLI::Range(1, 65535));
+  app.add_option("--openigtlink", protocol, "Headless: speak OpenIGTLink protocol 1 (default) or 3 (header version 2 with metadata: the "
+                 "server answers in it); each update's line then has its metadata")
+      ->check(CLI::IsMember({1, 3}));
   CLI11_PARSE(app, argc, argv);
   if (udp_port) return runUdp(udp_port, count, timeout_s);
 
@@ -136,6 +140,9 @@ int main(int argc, char** argv) {
     std::cerr << "headset: " << *error << '\n';
     return 1;
   }
+  if (protocol == 3) client.setFraming(IgtlFraming::v3);
+  // Protocol 3 is announced by speaking it: a status request when nothing else is said.
+  if (protocol == 3 && pair.empty() && commands.empty()) client.send("status");
   if (!pair.empty()) client.send("pair " + pair);
   for (const std::string& c : commands) client.send(c);
   long received = 0;
@@ -146,6 +153,11 @@ int main(int argc, char** argv) {
     if (!u) break;
     nlohmann::json j = updateJson(u->state);
     j["tdata_elements"] = u->tracking_elements;
+    if (protocol == 3) {
+      j["header_version"] = u->header_version;
+      for (const auto& [device, metadata] : u->metadata)
+        for (const auto& [key, value] : metadata) j["metadata"][device][key] = value;
+    }
     std::cout << j.dump() << std::endl;
     ++received;
   }

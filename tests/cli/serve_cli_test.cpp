@@ -237,6 +237,41 @@ TEST_F(ServeCli, TheHeadlessHeadsetPairsCommandsAndPrintsUpdates) {
   EXPECT_THAT(paired_output, HasSubstr("2 models"));
 }
 
+// OpenIGTLink protocol 3 beside protocol 1 on one server: the headset that speaks 3 gets header version 2 with the
+// metadata a v3 receiver reads, while libOpenIGTLink's own example receiver (version 1) still parses every message.
+TEST_F(ServeCli, AProtocol3HeadsetAndAProtocol1ReceiverAreEachAnsweredInTheirOwn) {
+  ASSERT_STRNE(HIPNAV_IGTL_RECEIVE_CLIENT, "") << "install openigtlink-examples (scripts/install-deps.sh)";
+  Process serve(serveArgs() + " --auto-operate --speed 3 --wait-clients 2 --exit-at-end");
+  const int port = servePort(serve);
+  ASSERT_GT(port, 0) << serve.rest();
+  Process receiver(std::string(HIPNAV_IGTL_RECEIVE_CLIENT) + " 127.0.0.1 " + std::to_string(port));
+  Process headset(std::string(HIPNAV_HEADSET) + " --headless --openigtlink 3 --count 300 --timeout 60 127.0.0.1:" + std::to_string(port));
+  const std::string headset_output = headset.rest();
+  EXPECT_EQ(headset.wait(), 0) << headset_output;
+  int receiver_matrices = 0;
+  while (const auto l = receiver.line()) receiver_matrices += l->rfind("=====", 0) == 0;
+  EXPECT_EQ(receiver.wait(), 0);
+  const std::string serve_output = serve.rest();
+  EXPECT_EQ(serve.wait(), 0) << serve_output;
+  EXPECT_GT(receiver_matrices, 100);
+  std::istringstream in(headset_output);
+  int updates = 0, with_femur = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    const nlohmann::json j = nlohmann::json::parse(line);
+    ++updates;
+    EXPECT_EQ(j["header_version"], 2) << line;
+    EXPECT_EQ(j["metadata"]["GuidanceState"]["MRMLNodeName"], "GuidanceState") << line;
+    EXPECT_EQ(j["metadata"]["GuidanceState"]["GuidanceHead"], j["head"]) << line;
+    if (j["metadata"].contains("FemurToAnchor")) {
+      ++with_femur;
+      EXPECT_EQ(j["metadata"]["FemurToAnchor"]["TransformStatus"], "OK") << line;
+    }
+  }
+  EXPECT_EQ(updates, 300);
+  EXPECT_GT(with_femur, 0);  // once the femur is registered (half way)
+}
+
 // Pixels of the headset's view by what they show: the femur's bone colour (warm: red over blue), the arrow's green.
 struct ViewPixels {
   int bone = 0, green = 0;
