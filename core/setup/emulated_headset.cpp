@@ -30,7 +30,7 @@ void addEmulatedSensors(hl2ss::Emulator& emulator, const sim::SimSource& source,
     emulator.addVlc(hl2ss::Port::vlc_left_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), left_from_holo, hl2ss::Port::vlc_left_front));
     emulator.addVlc(hl2ss::Port::vlc_right_front, hl2ss::vlcCalibrationOf(source.stereoIntrinsics(), right_from_holo, hl2ss::Port::vlc_right_front));
   }
-  if (sensors.pv) emulator.addPv(scenario.pv_camera.width, scenario.pv_camera.height);
+  if (sensors.pv) emulator.addPv(scenario.pv_camera.width, scenario.pv_camera.height, hl2ss::pvCalibrationOf(source.pvIntrinsics()));
   emulator.addVoice();
 }
 

@@ -110,6 +110,20 @@ SourceSetup openRecording(const std::filesystem::path& path, const SessionReques
   return s;
 }
 
+// The PV's place on the rig comes with its first frames (the device's tracker poses it and the rig): the source
+// runs until it is in (the session's start() then finds it running), so that the navigator has it from the start.
+geometry::Rigid3 placePv(devices::hl2ss::Hl2ssSource& source, const std::string& spec) {
+  constexpr double kPlacementWaitS = 10;
+  source.start();
+  if (!source.waitForRig([](const devices::hl2ss::Hl2ssRig& r) { return r.holo_from_pv.has_value(); }, kPlacementWaitS)) {
+    std::string streams;
+    for (const auto& st : source.statuses()) streams += "; " + st.name + ": " + st.status + (st.reason.empty() ? "" : " (" + st.reason + ")");
+    source.stop();
+    throw InvalidInput(spec + ": the PV was not placed on the rig within 10 s (its frames and the rig's poses place it)" + streams);
+  }
+  return *source.rig().holo_from_pv;
+}
+
 // A HoloLens 2 through hl2ss: its AHAT (or, asked for alone, its front VLC pair) tracks the IR targets; the rig is
 // what the headset says of itself.
 SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, navigation::NavigatorOptions& options) {
@@ -125,11 +139,14 @@ SourceSetup openHeadset(const std::string& spec, const SessionRequest& request, 
   }
   SourceSetup s;
   s.name = spec;
-  s.rig = navigation::parseRigCalibration(nlohmann::json::parse(devices::hl2ss::rigCalibrationJson(info.rig)), spec);
+  auto source = std::make_unique<devices::hl2ss::Hl2ssSource>(o);
+  devices::hl2ss::Hl2ssRig rig = info.rig;
+  if (o.pv) rig.holo_from_pv = placePv(*source, spec);
+  s.rig = navigation::parseRigCalibration(nlohmann::json::parse(devices::hl2ss::rigCalibrationJson(rig)), spec);
   s.ir_sensor = true;
   options.ir_sensor = o.ahat ? navigation::IrSensor::tof : navigation::IrSensor::stereo;
   options.drill_target = model::loadIrTarget(resourceDir() / "tools/ir_target_drill.json");
-  s.source = std::make_unique<devices::hl2ss::Hl2ssSource>(o);
+  s.source = std::move(source);
   s.description = "HoloLens 2: " + spec;
   return s;
 }

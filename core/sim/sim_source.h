@@ -42,6 +42,7 @@ class SimSource : public sensors::Source {
   sensors::PoseRecord headsetPoseAt(double t_s, std::uint64_t sequence) const { return room_.headsetPoseAt(t_s, sequence); }
   std::shared_ptr<const sensors::UnprojectionMap> tofUnprojection() const { return room_.tofUnprojection(); }
   const sensors::PinholeIntrinsics& stereoIntrinsics() const { return room_.stereoIntrinsics(); }
+  const sensors::PinholeIntrinsics& pvIntrinsics() const { return room_.pvIntrinsics(); }
   // The arm the workstation commands (scenario robot.control "workstation"), else nothing.
   std::shared_ptr<robot::RobotArm> liveArm() const { return room_.liveArm(); }
   std::uint64_t skippedFrames() const { return skipped_.load(); }

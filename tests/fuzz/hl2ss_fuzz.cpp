@@ -50,7 +50,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size == 0) return 0;
   const std::span<const std::uint8_t> in(data + 1, size - 1);
   try {
-    switch (data[0] % 19) {
+    switch (data[0] % 20) {
       case 0: (void)hl2ss::decodeAhatRequest(in), (void)hl2ss::ahatRequestSize(in); break;
       case 1: (void)hl2ss::decodeVlcRequest(in), (void)hl2ss::vlcRequestSize(in); break;
       case 2: (void)hl2ss::decodePvRequest(in), (void)hl2ss::pvRequestSize(in); break;
@@ -111,6 +111,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         (void)scene.json(0);
         break;
       }
+      case 19: (void)hl2ss::pvDistortionOf(hl2ss::decodePvCalibration(in)); break;  // the PV's mode-2 reply
     }
   } catch (const hipnav::Error&) {
   }

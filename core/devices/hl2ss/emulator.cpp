@@ -79,11 +79,12 @@ void Emulator::addVlc(Port camera, const VlcCalibration& calibration) {
   streams_[camera] = std::move(s);
 }
 
-void Emulator::addPv(int width, int height) {
+void Emulator::addPv(int width, int height, const PvCalibration& calibration) {
   auto s = std::make_unique<Stream>();
   s->port = Port::pv;
   s->width = width;
   s->height = height;
+  s->calibration = encodePvCalibration(calibration);
   streams_[Port::pv] = std::move(s);
 }
 
@@ -238,12 +239,21 @@ bool Emulator::servePvControl(Stream& s, net::TcpStream& connection, std::uint8_
     s.pv_subsystem = (first & 0x04) != 0;
     return true;
   }
+  bool running = false;
+  {
+    std::lock_guard lock(mutex_);
+    running = s.pv_subsystem;
+  }
+  if (!running) return true;  // the server closes a stream or a calibration asked for before the subsystem runs
   if ((first & 3) == static_cast<std::uint8_t>(StreamMode::calibration)) {
-    log::warning("hl2ss emulator: the PV calibration (mode 2) is not served; clients take each frame's intrinsics");
+    // The video format it is asked in (width, height, frame rate), then the calibration of the camera.
+    (void)connection.receiveExactly(5, kSendTimeoutS);
+    std::vector<std::uint8_t> reply = s.calibration;
+    if (s.fault.short_calibration) reply.resize(reply.size() - 4);
+    connection.sendAll(reply, kSendTimeoutS);
     return true;
   }
-  std::lock_guard lock(mutex_);
-  return !s.pv_subsystem;  // the server closes a stream asked for before the subsystem runs, without a word
+  return false;
 }
 
 void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_token stop) {

@@ -1,8 +1,8 @@
 // A HoloLens 2 running hl2ss, emulated on the hl2ss ports (offset by port_base - 3800): each stream answers the
-// requests the published server answers (modes 0, 1 and 2, profile raw), the remote configuration channel
+// requests the published server answers (modes 0, 1 and 2, profiles raw and H.26x), the remote configuration channel
 // answers its version and clock queries, and frames pushed in are sent to every client of their stream, each with
 // the pose in mode 1. What feeds it (the simulator: `hipnav-cli hl2ss-emulate`) is the caller's; faults can be
-// injected per stream for the tests. Requests it cannot serve (H.26x, Zdepth) close the connection, logged.
+// injected per stream for the tests. Requests it cannot serve (the AHAT's Zdepth) close the connection, logged.
 #pragma once
 
 #include <atomic>
@@ -57,9 +57,9 @@ class Emulator {
   // Before start(): the sensors served, with what their calibration request answers.
   void addAhat(const AhatCalibration& calibration);
   void addVlc(Port camera, const VlcCalibration& calibration);
-  // The PV camera at this resolution: its stream opens once a client has started the PV subsystem (as the server's
-  // does); its calibration request (mode 2) is not served (closed, logged): clients take each frame's intrinsics.
-  void addPv(int width, int height);
+  // The PV camera at this resolution: its stream and its calibration (mode 2, answered with `calibration`) open once
+  // a client has started the PV subsystem, as the server's do.
+  void addPv(int width, int height, const PvCalibration& calibration);
   // Voice input (port 3815): say() recognises a phrase for every client that registered it.
   void addVoice();
   // The Unity message queue (port 3816) with the plugin's remote scene (unity_scene.h): each command applied and

@@ -145,9 +145,60 @@ std::vector<std::uint8_t> encodePvCodedPayload(const sensors::ImageU8& rgb, cons
   return std::move(out.data());
 }
 
-sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header) {
+sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header, const std::array<double, 5>& distortion) {
   const PvMetadata& m = frame.metadata;
-  return {header, std::move(frame.rgb), {m.width, m.height, m.fx, m.fy, m.cx, m.cy, {}}};
+  return {header, std::move(frame.rgb), {m.width, m.height, m.fx, m.fy, m.cx, m.cy, distortion}};
+}
+
+PvCalibration decodePvCalibration(std::span<const std::uint8_t> reply) {
+  if (reply.size() != 4 * kPvCalibrationFloats)
+    throw InvalidInput("hl2ss PV calibration: " + std::to_string(reply.size()) + " bytes, " + std::to_string(4 * kPvCalibrationFloats) +
+                       " expected (focal length, principal point, distortion, projection, extrinsics, MF intrinsics and extrinsics)");
+  ByteReader r(reply, "hl2ss PV calibration");
+  PvCalibration c;
+  const std::pair<const char*, std::span<float>> fields[] = {
+      {"focal length", c.focal_length}, {"principal point", c.principal_point}, {"radial distortion", c.radial},
+      {"tangential distortion", c.tangential}, {"projection", c.projection}, {"extrinsics", c.extrinsics},
+      {"MF intrinsics", c.intrinsics_mf}, {"MF extrinsics", c.extrinsics_mf}};
+  for (const auto& [name, values] : fields)
+    for (float& v : values) {
+      v = r.f32(name);
+      if (!std::isfinite(v)) throw InvalidInput(std::string("hl2ss PV calibration: ") + name + ": not finite");
+    }
+  if (!(c.focal_length[0] > 0 && c.focal_length[1] > 0))
+    throw InvalidInput("hl2ss PV calibration: focal length: " + std::to_string(c.focal_length[0]) + ", " +
+                       std::to_string(c.focal_length[1]) + " (must be positive)");
+  return c;
+}
+
+std::vector<std::uint8_t> encodePvCalibration(const PvCalibration& c) {
+  ByteWriter w;
+  for (const std::span<const float> values : {std::span<const float>(c.focal_length), std::span<const float>(c.principal_point),
+                                              std::span<const float>(c.radial), std::span<const float>(c.tangential),
+                                              std::span<const float>(c.projection), std::span<const float>(c.extrinsics),
+                                              std::span<const float>(c.intrinsics_mf), std::span<const float>(c.extrinsics_mf)})
+    w.f32s(values);
+  return w.data();
+}
+
+std::array<double, 5> pvDistortionOf(const PvCalibration& c) {
+  return {c.radial[0], c.radial[1], c.tangential[0], c.tangential[1], c.radial[2]};
+}
+
+PvCalibration pvCalibrationOf(const sensors::PinholeIntrinsics& k) {
+  PvCalibration c;
+  c.focal_length = {static_cast<float>(k.fx), static_cast<float>(k.fy)};
+  c.principal_point = {static_cast<float>(k.cx), static_cast<float>(k.cy)};
+  const auto& d = k.distortion;  // k1 k2 p1 p2 k3
+  c.radial = {static_cast<float>(d[0]), static_cast<float>(d[1]), static_cast<float>(d[4])};
+  c.tangential = {static_cast<float>(d[2]), static_cast<float>(d[3])};
+  // The pinhole as a row-vector projection (x y z 1) -> (fx x + cx z, fy y + cy z, z, 1), as hl2ss_3dcv writes its
+  // intrinsics; identity extrinsics and MF pose (position 0, quaternion x y z w = 0 0 0 1).
+  c.projection = {c.focal_length[0], 0, 0, 0, 0, c.focal_length[1], 0, 0, c.principal_point[0], c.principal_point[1], 1, 0, 0, 0, 0, 1};
+  c.extrinsics = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  c.intrinsics_mf = {c.focal_length[0], c.focal_length[1], c.principal_point[0], c.principal_point[1]};
+  c.extrinsics_mf = {0, 0, 0, 0, 0, 0, 1};
+  return c;
 }
 
 PvMetadata pvMetadataOf(const sensors::PinholeIntrinsics& k) {

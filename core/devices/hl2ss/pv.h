@@ -45,9 +45,34 @@ std::vector<std::uint8_t> encodePvRawPayload(const sensors::ImageU8& rgb, const 
 // (video_codec.h); throws InvalidInput as the raw decoder does, or for a picture not of the metadata's size.
 std::optional<PvFrame> decodePvCodedPayload(std::span<const std::uint8_t> payload, VideoDecoder& decoder);
 std::vector<std::uint8_t> encodePvCodedPayload(const sensors::ImageU8& rgb, const PvMetadata& metadata, VideoEncoder& encoder);
-// Our colour frame of a PV frame: the image and the pinhole of its metadata (undistorted, as the stream gives no
-// distortion with its frames).
-sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header);
+// The PV calibration (mode 2: the request names the video format, the server opens the camera in it and answers
+// once a frame has come; the PV subsystem must run), as stream_pv.cpp's PV_Mode2 lays it out (hl2ss 9a70fad2): the
+// focal length and principal point (pixels), Windows' CameraIntrinsics radial (k1 k2 k3) and tangential (p1 p2)
+// distortion (the Brown-Conrady model OpenCV uses, on the image as sent), the undistorted projection and the
+// extrinsics (4 x 4, row vectors), and the Media Foundation pinhole intrinsics and extrinsics (position, then a
+// quaternion) they come from. 52 float32. The per-frame metadata has the focal length and principal point only:
+// the distortion comes from here.
+struct PvCalibration {
+  std::array<float, 2> focal_length{}, principal_point{};
+  std::array<float, 3> radial{};
+  std::array<float, 2> tangential{};
+  std::array<float, 16> projection{}, extrinsics{};
+  std::array<float, 4> intrinsics_mf{};
+  std::array<float, 7> extrinsics_mf{};
+  bool operator==(const PvCalibration&) const = default;
+};
+constexpr std::size_t kPvCalibrationFloats = 52;
+// Throws InvalidInput naming the field: a reply not of 208 bytes, a value not finite, a focal length not positive.
+PvCalibration decodePvCalibration(std::span<const std::uint8_t> reply);
+std::vector<std::uint8_t> encodePvCalibration(const PvCalibration& calibration);
+// Its distortion in our order (k1 k2 p1 p2 k3).
+std::array<double, 5> pvDistortionOf(const PvCalibration& calibration);
+// The emulator's: the pinhole and its distortion, its projection, a camera at the Media Foundation origin.
+PvCalibration pvCalibrationOf(const sensors::PinholeIntrinsics& intrinsics);
+
+// Our colour frame of a PV frame: the image, the pinhole of its metadata, and the distortion of the PV calibration
+// (none until it came).
+sensors::ColorFrame colorFrameOf(PvFrame frame, const sensors::FrameHeader& header, const std::array<double, 5>& distortion = {});
 PvMetadata pvMetadataOf(const sensors::PinholeIntrinsics& intrinsics);  // the emulator's
 
 // The PV frame pose: world_from_pv in our camera convention (+y down, looking along +z), from the Windows camera's

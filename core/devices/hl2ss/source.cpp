@@ -125,13 +125,20 @@ std::uint64_t fetchUtcOffset(const Hl2ssSourceOptions& options) {
   return ByteReader(rc.receiveExactly(8, kCalibrationTimeoutS), "remote configuration UTC offset").u64("offset");
 }
 
-std::vector<std::uint8_t> fetchCalibration(const Hl2ssSourceOptions& options, Port port, std::size_t floats) {
+// The server processes one connection of a stream at a time: the subsystem's start is its own connection.
+void startPvSubsystem(const Hl2ssSourceOptions& options) {
+  net::TcpStream control = net::TcpStream::connect(options.host, portOf(options, Port::pv), options.connect_timeout_s);
+  control.sendAll(startPvSubsystemRequest(), options.connect_timeout_s);
+}
+
+std::vector<std::uint8_t> fetchCalibration(const Hl2ssSourceOptions& options, Port port, std::size_t floats,
+                                           const std::vector<std::uint8_t>& request = calibrationRequest()) {
   try {
     net::TcpStream calibration = net::TcpStream::connect(options.host, portOf(options, port), options.connect_timeout_s);
-    calibration.sendAll(calibrationRequest(), kCalibrationTimeoutS);
+    calibration.sendAll(request, kCalibrationTimeoutS);
     return calibration.receiveExactly(floats * 4, kCalibrationTimeoutS);
   } catch (const net::NetworkError& e) {
-    const char* sensor = port == Port::ahat ? "AHAT" : port == Port::vlc_left_front ? "VLC left-front" : "VLC right-front";
+    const char* sensor = port == Port::ahat ? "AHAT" : port == Port::vlc_left_front ? "VLC left-front" : port == Port::pv ? "PV" : "VLC right-front";
     throw net::NetworkError(std::string("the ") + sensor + " calibration (" + std::to_string(floats * 4) + " bytes): " + e.what());
   }
 }
@@ -327,7 +334,16 @@ void Hl2ssSource::configureClock() {
 
 void Hl2ssSource::calibrate(Channel& c) {
   configureClock();
-  if (c.port == Port::pv) return;  // each frame carries its intrinsics
+  if (c.port == Port::pv) {
+    // Each frame carries its focal length and principal point (autofocus moves them); the distortion is the
+    // calibration's, asked with the subsystem running (it answers nothing otherwise).
+    startPvSubsystem(options_);
+    const PvCalibration calibration = decodePvCalibration(
+        fetchCalibration(options_, Port::pv, kPvCalibrationFloats, pvCalibrationRequest(options_.pv_width, options_.pv_height, options_.pv_framerate)));
+    const StatusChange change(*this);
+    pv_distortion_ = pvDistortionOf(calibration);
+    return;
+  }
   if (c.port == Port::ahat) {
     const AhatCalibration calibration = decodeAhatCalibration(fetchCalibration(options_, Port::ahat, kAhatCalibrationFloats));
     auto map = std::make_shared<const sensors::UnprojectionMap>(ahatUnprojection(calibration));
@@ -344,10 +360,7 @@ void Hl2ssSource::calibrate(Channel& c) {
 }
 
 void Hl2ssSource::open(Channel& c) {
-  if (c.port == Port::pv) {  // the PV stream answers only once the subsystem runs (the server processes one connection at a time)
-    net::TcpStream control = net::TcpStream::connect(options_.host, portOf(options_, Port::pv), options_.connect_timeout_s);
-    control.sendAll(startPvSubsystemRequest(), options_.connect_timeout_s);
-  }
+  if (c.port == Port::pv) startPvSubsystem(options_);  // the PV stream answers only once the subsystem runs
   c.connection = net::TcpStream::connect(options_.host, portOf(options_, c.port), options_.connect_timeout_s);
   c.connection.sendAll(c.request, options_.connect_timeout_s);
   c.assembler = std::make_unique<PacketAssembler>(true, "hl2ss " + c.name);
@@ -496,7 +509,12 @@ void Hl2ssSource::handlePv(Channel& c, const StreamPacket& packet) {
   }
   const sensors::FrameHeader header = noteFrame(c, packet.timestamp_ticks, pose);
   if (pose.world_from_rig) placePv(packet.timestamp_ticks, *pose.world_from_rig);
-  publish("pv", std::make_shared<sensors::Frame>(colorFrameOf(std::move(*frame), header)));
+  std::array<double, 5> distortion;
+  {
+    std::lock_guard lock(mutex_);
+    distortion = pv_distortion_;
+  }
+  publish("pv", std::make_shared<sensors::Frame>(colorFrameOf(std::move(*frame), header, distortion)));
 }
 
 namespace {

@@ -162,6 +162,7 @@ class Hl2ssSource final : public sensors::Source {
   std::mutex clock_mutex_;                   // the first stream to open asks the remote configuration
   std::optional<std::uint64_t> utc_offset_ticks_;
   std::shared_ptr<const sensors::UnprojectionMap> ahat_map_;
+  std::array<double, 5> pv_distortion_{};  // the PV calibration's (k1 k2 p1 p2 k3)
   std::shared_ptr<const VlcUprightCamera> vlc_camera_[2];  // left-front, right-front (with their maps: shared, not copied per frame)
   Hl2ssRig rig_;
   std::deque<std::pair<std::uint64_t, geometry::Rigid3>> rig_poses_;  // the last second's located rig poses

@@ -32,6 +32,13 @@ using ::testing::HasSubstr;
 constexpr auto kWait = std::chrono::seconds(10);  // a bound on a hang, never a pace
 constexpr std::uint64_t kUtcOffsetTicks = 133'000'000'000'000'000ull;  // QPC 0 is late 2022 in FILETIME
 
+// The PV's pinhole with a distortion as a HoloLens 2's PV calibration gives it (the simulator renders none): what the
+// headset's mode-2 reply carries and each frame's intrinsics must then have.
+sensors::PinholeIntrinsics pvWithDistortion(sensors::PinholeIntrinsics k) {
+  k.distortion = {-0.0521, 0.0213, 0.0011, -0.0007, 0.0034};
+  return k;
+}
+
 // A scenario whose headset has a HoloLens 2 AHAT, and an emulator serving that sensor with the simulator's calibration.
 struct Rig {
   sim::Scenario scenario = sim::loadScenario(sourceDir() / "resources/scenarios/pv-calibration.json", sourceDir() / "resources").scenario;
@@ -48,7 +55,7 @@ struct Rig {
     const sensors::TofFrame first = room.renderTof(0);
     emulator->addAhat(ahatCalibrationOf(*first.unprojection, room.publishedCalibration().holo_from_tof.inverse()));
     if (voice) emulator->addVoice();
-    if (pv) emulator->addPv(scenario.pv_camera.width, scenario.pv_camera.height);
+    if (pv) emulator->addPv(scenario.pv_camera.width, scenario.pv_camera.height, pvCalibrationOf(pvWithDistortion(room.pvIntrinsics())));
     emulator->start();
     Hl2ssSourceOptions o;
     o.ports = {{Port::ahat, emulator->port(Port::ahat)}, {Port::remote_configuration, emulator->port(Port::remote_configuration)}};
@@ -358,7 +365,12 @@ TEST(Hl2ssLive, PvFramesArriveWithTheirIntrinsicsAndThePvIsPlacedOnTheRig) {
     const auto got = pv->pop(kWait);
     ASSERT_TRUE(got) << rig.source->statuses().at(1).reason;
     const auto& frame = std::get<sensors::ColorFrame>(*got->frame);
-    EXPECT_EQ(frame.intrinsics, sent.intrinsics);
+    sensors::PinholeIntrinsics expected = sent.intrinsics;
+    expected.distortion = pvDistortionOf(pvCalibrationOf(pvWithDistortion(sent.intrinsics)));  // float32 on the wire
+    EXPECT_EQ(frame.intrinsics, expected);
+    EXPECT_NEAR(frame.intrinsics.distortion[0], -0.0521, 1e-7) << "the calibration's distortion, in our k1 k2 p1 p2 k3 order";
+    EXPECT_NEAR(frame.intrinsics.distortion[2], 0.0011, 1e-7);
+    EXPECT_NEAR(frame.intrinsics.distortion[4], 0.0034, 1e-7);
     EXPECT_EQ(frame.header.device_time_ns, sent.header.device_time_ns / 100 * 100);
     double diff = 0;
     for (std::size_t i = 0; i < sent.rgb.data.size(); ++i) diff += std::abs(int(sent.rgb.data[i]) - int(frame.rgb.data[i]));

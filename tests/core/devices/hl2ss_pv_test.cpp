@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include "base/error.h"
 #include "core/devices/hl2ss_test_bytes.h"
@@ -104,6 +106,43 @@ TEST(Hl2ssPv, BadPayloadsNameTheField) {
   no_focal.insert(no_focal.end(), 192, 0);
   metadata(no_focal, 0, 700, 1, 1, 2, 2);
   expectError(no_focal, "focal length: must be positive and finite");
+}
+
+// The mode-2 reply, 52 float32 in PV_Mode2's order; the distortion into ours (k1 k2 p1 p2 k3).
+TEST(Hl2ssPv, TheCalibrationIsFiftyTwoFloatsAndGivesTheDistortion) {
+  PvCalibration c;
+  c.focal_length = {1470.5f, 1469.25f};
+  c.principal_point = {955.5f, 510.75f};
+  c.radial = {-0.05f, 0.02f, 0.003f};
+  c.tangential = {0.001f, -0.0007f};
+  c.extrinsics_mf = {0, 0, 0, 0, 0, 0, 1};
+  const Bytes bytes = encodePvCalibration(c);
+  ASSERT_EQ(bytes.size(), 208u);
+  float first[9];
+  std::memcpy(first, bytes.data(), sizeof first);  // little-endian, as the host here
+  EXPECT_EQ(first[0], 1470.5f);
+  EXPECT_EQ(first[3], 510.75f);
+  EXPECT_EQ(first[4], -0.05f);  // radial k1 after the principal point
+  EXPECT_EQ(first[7], 0.001f);  // then tangential p1
+  EXPECT_EQ(decodePvCalibration(bytes), c);
+  const auto d = pvDistortionOf(c);
+  EXPECT_EQ(d, (std::array<double, 5>{-0.05f, 0.02f, 0.001f, -0.0007f, 0.003f}));
+  auto expectError = [](const Bytes& b, const std::string& what) {
+    try {
+      decodePvCalibration(b);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const InvalidInput& e) {
+      EXPECT_THAT(e.what(), HasSubstr(what));
+    }
+  };
+  expectError(Bytes(bytes.begin(), bytes.end() - 4), "204 bytes, 208 expected");
+  Bytes nan = bytes;
+  const float q = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(nan.data() + 4 * 30, &q, 4);
+  expectError(nan, "extrinsics: not finite");
+  PvCalibration no_focal = c;
+  no_focal.focal_length[1] = 0;
+  expectError(encodePvCalibration(no_focal), "focal length");
 }
 
 // A PV pose as sent: a Windows camera (+y up, looking along -z) 0.5 m up, turned 90 degrees about the world's y.

@@ -12,6 +12,7 @@
 #include <atomic>
 #include <iostream>
 #include <stop_token>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -24,6 +25,8 @@
 #include "setup/live_setup.h"
 #include "sim/scenario.h"
 #include "sim/sim_source.h"
+#include "navigation/calibration.h"
+#include "geometry/rigid3.h"
 #include "streaming/hologram.h"
 #include "support/temp_dir.h"
 
@@ -279,6 +282,42 @@ TEST_P(HeadsetFault, NeverGreenOnALostOrDoubtfulStreamAndRecovers) {
 INSTANTIATE_TEST_SUITE_P(Faults, HeadsetFault,
                          ::testing::Values(Fault::kill, Fault::stall, Fault::truncate, Fault::corrupt, Fault::nan_pose, Fault::unlocated),
                          [](const ::testing::TestParamInfo<Fault>& p) { return std::string(nameOf(p.param)); });
+
+// With its PV asked for, the session starts with the PV already placed on the rig (its first frames and the rig's
+// poses place it, as `rec capture` waits for it): the navigator has holo_from_pv from its first frame on, and with
+// it the PV calibration's distortion in every PV frame.
+TEST(HeadsetPv, TheSessionStartsWithThePvPlacedOnTheRig) {
+  sim::Scenario scenario = sim::loadScenario(sourceDir() / "resources/scenarios/hl2ss-cube.json", sourceDir() / "resources").scenario;
+  sim::SimSource sim(scenario, {.realtime = false});
+  hl2ss::Emulator emulator({.port_base = 0, .utc_offset_ticks = kUtcOffsetTicks});
+  addEmulatedSensors(emulator, sim, scenario, emulatedSensors(scenario, "hl2ss-cube"));
+  emulator.start();
+  auto frames = sim.subscribeAll(64, sensors::Overflow::block);
+  std::jthread feeder([&](std::stop_token stop) {  // the headset streams from its first client on
+    while (!stop.stop_requested() && !emulator.waitForFirstClient(0.05)) {
+    }
+    sim.start();
+    EmulatedCounts counts;
+    while (!stop.stop_requested())
+      if (auto item = frames->pop(std::chrono::milliseconds(50))) sendEmulatedFrame(emulator, sim, kUtcOffsetTicks, item->stream, *item->frame, counts);
+  });
+  SessionRequest request;
+  request.source = "hl2ss:127.0.0.1/ahat,pv";
+  request.touch_fiducials = scenario.drill.touch_fiducials;
+  request.adjust_headset = [&](hl2ss::Hl2ssSourceOptions& o) {
+    for (Port p : {Port::ahat, Port::pv, Port::remote_configuration}) o.ports[p] = emulator.port(p);
+    o.voice = false;
+    o.stall_s = 60;  // fed as fast as the simulator renders, not at the sensors' rates
+  };
+  const OpenedSession opened = openSession(request, plan::loadPlan(sourceDir() / "plans/demo.plan.json").plan);
+  const navigation::RigCalibration rig = navigation::rigCalibrationFromMetadata(opened.recording_metadata_json, "the session");
+  EXPECT_FALSE(rig.missing.count("holo_from_pv"));
+  const geometry::Rigid3& published = sim.calibration().holo_from_pv;
+  EXPECT_LT(geometry::translationDistance(rig.holo_from_pv, published), 0.1) << "the head pose's noise, averaged";
+  EXPECT_LT(geometry::rotationDistance(rig.holo_from_pv, published) * 180 / M_PI, 0.02);
+  opened.session->stop();
+  feeder.request_stop();
+}
 
 // A calibration reply 4 bytes short: the session is refused before it starts, naming the headset and the reply.
 TEST(HeadsetCalibration, AShortReplyRefusesTheSession) {
