@@ -124,6 +124,8 @@ class HeadsetRun {
         .port = emulator_.port(Port::unity_message_queue), .clock_ns = [this] { return clock_ns_.load(); }});
     sink_->start();
     opened_.session->start();
+    // Both cameras' streams open before the first frame: none is sent to one alone.
+    for (Port p : {Port::vlc_left_front, Port::vlc_right_front}) ASSERT_TRUE(emulator_.waitForAccepted(p, 1, kWaitS));
     sim_.start();
   }
 
@@ -166,7 +168,7 @@ class HeadsetRun {
   }
 
   // The sent frame through the source and the navigator; false when its stream failed first (a connection the source
-  // gave up while the frame was on its way).
+  // closed while the frame was on its way). A stream judged lost for its age alone may still be reading it.
   bool awaitFrame(std::int64_t ticks, std::uint64_t connections) {
     sensors::Source& source = opened_.session->source();
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(kWaitS);
@@ -179,8 +181,9 @@ class HeadsetRun {
         EXPECT_TRUE(opened_.session->waitProcessed(published, never.get_token()));
         return true;
       }
-      const hl2ss::Hl2ssStreamStatus left = leftStatus();
-      if ((left.status != "ok" && left.status != "connecting") || left.connections != connections) return false;
+      if (leftStatus().connections != connections || emulator_.clients(Port::vlc_left_front) == 0 ||
+          emulator_.clients(Port::vlc_right_front) == 0)
+        return false;
     }
     ADD_FAILURE() << "a deliverable frame at " << ticks << " ticks never arrived";
     return false;
@@ -264,6 +267,11 @@ TEST_P(HeadsetFault, NeverGreenOnALostOrDoubtfulStreamAndRecovers) {
     if (s.t_s < kFaultAtS) was_green_before |= s.guidance_green && s.scene_green;
     if (s.t_s > kFaultAtS + kStallS + 0.5) green_after |= s.guidance_green && s.scene_green && s.left_status == "ok";
   }
+  if (::testing::Test::HasFailure())  // what led to it, for the log
+    for (const Step& s : steps)
+      if (s.t_s < 1.0 || (s.t_s > kFaultAtS - 0.1 && s.t_s < kFaultAtS + 0.5))
+        std::cout << nameOf(fault) << " " << s.t_s << " s: delivered " << s.delivered << ", green " << s.guidance_green << s.scene_green
+                  << ", streams not ok [" << s.not_ok << "], guidance: " << s.guidance_reason << '\n';
   EXPECT_TRUE(was_green_before) << nameOf(fault) << ": never green before the fault (the test proves nothing)";
   EXPECT_TRUE(green_after) << nameOf(fault) << ": never green again after the fault";
   const bool loses_stream = fault != Fault::nan_pose && fault != Fault::unlocated;
