@@ -55,6 +55,9 @@ int main(int argc, char** argv) {
                                  "session by the operator's pivot, spin, calibrated).", "FILE");
   const QCommandLineOption rig(QStringLiteral("rig-calibration"), "Rig calibration file (hipnav-cli calibrate marker2 ...) "
                                "applied over the source's own.", "FILE");
+  const QCommandLineOption touch(QStringLiteral("touch"), "Fiducials the operator touches to register the femur, in order, "
+                                 "comma-separated (default: a scenario's operator's, a recording's, else the plan's): a live "
+                                 "headset's operator follows the lab's protocol.", "F01,F06,...");
   const QCommandLineOption manual(QStringLiteral("manual"), "Do not give the workflow commands automatically (the demo gives them).");
   const QCommandLineOption quit_after(QStringLiteral("quit-after"), "End cleanly (exit code 0) after this many seconds "
                                       "(with --lockstep: of the session's simulated time).", "SECONDS");
@@ -64,7 +67,7 @@ int main(int argc, char** argv) {
   const QCommandLineOption tab(QStringLiteral("tab"), "Show this tab first: monitoring, planning or review.", "NAME");
   const QCommandLineOption simulate_study(QStringLiteral("simulate-study"), "Fill the review with a study simulated on the plan (3 groups x 30 trials).");
   const QCommandLineOption serve(QStringLiteral("serve"), "Stream the session to headsets on this OpenIGTLink port (0: any free one), on 127.0.0.1.", "PORT");
-  parser.addOptions({plan, source, drill, rig, manual, quit_after, lockstep, screenshot, tab, simulate_study, serve});
+  parser.addOptions({plan, source, drill, rig, touch, manual, quit_after, lockstep, screenshot, tab, simulate_study, serve});
   parser.process(app);
 
   hipnav::setup::SessionRequest request;
@@ -73,6 +76,7 @@ int main(int argc, char** argv) {
   request.rig_calibration = parser.value(rig).toStdString();
   request.auto_operate = !parser.isSet(manual);
   request.lockstep = parser.isSet(lockstep);
+  for (const QString& name : parser.value(touch).split(',', Qt::SkipEmptyParts)) request.touch_fiducials.push_back(name.trimmed().toStdString());
   bool ok = true;
   const double quit_s = parser.isSet(quit_after) ? parser.value(quit_after).toDouble(&ok) : 0;
   if (!ok || quit_s < 0) {
