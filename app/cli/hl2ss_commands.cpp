@@ -24,8 +24,6 @@ namespace {
 
 namespace hl2ss = devices::hl2ss;
 
-constexpr std::uint64_t kFiletimeOfUnixEpoch = 116444736000000000ull;  // 100 ns from 1601 to 1970
-
 std::atomic<bool> interrupted{false};
 
 struct EmulateOptions {
@@ -34,13 +32,6 @@ struct EmulateOptions {
   double duration = 0;
   bool lockstep = false;
 };
-
-// The device's QPC clock starts at the simulation's t = 0, which is now: the offset makes its ticks today's UTC.
-// (Before the scenario starts the device answers with now: its clock reads 0.)
-std::uint64_t utcOffsetNow() {
-  const auto unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-  return static_cast<std::uint64_t>(unix_ns / 100) + kFiletimeOfUnixEpoch;
-}
 
 // --scene-out: the plugin's scene after each applied batch, one JSON line (unity_scene.h), timed from the start.
 std::function<void(const hl2ss::UnityScene&)> sceneWriter(const std::string& file) {
@@ -91,7 +82,8 @@ int runEmulate(const EmulateOptions& o) {
   // the operator's first words included. The device's clock starts with it.
   while (!interrupted && !emulator.waitForFirstClient(0.2)) {
   }
-  const std::uint64_t utc_offset = utcOffsetNow();
+  // The device's QPC clock starts with the scenario (t = 0 is now): the offset makes its ticks today's UTC.
+  const std::uint64_t utc_offset = hl2ss::filetimeNow();
   emulator.setUtcOffsetTicks(utc_offset);
   source.start();
   setup::EmulatedCounts counts;

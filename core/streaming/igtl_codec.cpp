@@ -283,14 +283,21 @@ Bytes encodeMeshMessage(const std::string& device_name, const model::TriangleMes
   return out;
 }
 
-Bytes encodeStringMessage(const std::string& device_name, const std::string& text, double timestamp_s, IgtlFraming framing) {
+namespace {
+void appendString(Bytes& out, const std::string& device_name, const std::string& text, double timestamp_s, IgtlFraming framing,
+                  const IgtlMetadata& metadata = {}) {
   igtl::StringMessage::Pointer message = igtl::StringMessage::New();
   message->SetDeviceName(device_name.c_str());
   message->SetEncoding(kMibUsAscii);
   message->SetString(text.c_str());
   setStamp(message, timestamp_s);
+  append(out, message, framing, metadata);
+}
+}  // namespace
+
+Bytes encodeStringMessage(const std::string& device_name, const std::string& text, double timestamp_s, IgtlFraming framing) {
   Bytes out;
-  append(out, message, framing);
+  appendString(out, device_name, text, timestamp_s, framing);
   return out;
 }
 
@@ -325,15 +332,9 @@ Bytes encodeUpdateMessages(const StreamUpdate& update, IgtlFraming framing) {
     tdata->AddTrackingDataElement(element);
   }
   if (tdata->GetNumberOfTrackingDataElements() > 0) append(out, tdata, framing, element_indices);
-  igtl::StringMessage::Pointer state = igtl::StringMessage::New();
-  state->SetDeviceName(kStateName);
-  state->SetEncoding(kMibUsAscii);
-  const std::string json = stateJson(update);
-  state->SetString(json.c_str());
-  setStamp(state, update.timestamp_s);
   IgtlMetadata state_metadata = arrow_states;
   state_metadata.emplace_back("Stage", update.stage_name);
-  append(out, state, framing, state_metadata);
+  appendString(out, kStateName, stateJson(update), update.timestamp_s, framing, state_metadata);
   return out;
 }
 

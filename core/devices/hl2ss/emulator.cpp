@@ -268,9 +268,7 @@ void Emulator::serveRemoteConfiguration(net::TcpStream connection, std::stop_tok
         reply.u64(utcOffsetTicks());
       } else if (command == kGetCurrentTime) {
         const std::uint32_t source = ByteReader(connection.receiveExactly(4, kSendTimeoutS), "time source").u32("source");
-        const auto now = std::chrono::system_clock::now().time_since_epoch();
-        const std::uint64_t unix_ticks = static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(now).count() / 100);
-        const std::uint64_t utc = unix_ticks + 116444736000000000ull;  // FILETIME
+        const std::uint64_t utc = filetimeNow();
         reply.u64(source == 0 ? utc - utcOffsetTicks() : utc);
       } else {
         log::warning("hl2ss emulator: remote configuration command " + std::to_string(command) + " is not emulated; closing");
@@ -484,9 +482,7 @@ void Emulator::setUtcOffsetTicks(std::uint64_t ticks) {
 std::uint64_t Emulator::utcOffsetTicks() const {
   std::lock_guard lock(mutex_);
   if (options_.utc_offset_ticks != 0) return options_.utc_offset_ticks;
-  // Not set: the device's clock reads 0 now.
-  const auto unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-  return static_cast<std::uint64_t>(unix_ns / 100) + 116444736000000000ull;
+  return filetimeNow();  // not set: the device's clock reads 0 now
 }
 
 bool Emulator::waitForFirstClient(double timeout_s) const {

@@ -2,6 +2,7 @@
 #include "devices/hl2ss/wire.h"
 
 #include <Eigen/Core>
+#include <chrono>
 #include <cmath>
 
 #include "base/error.h"
@@ -251,8 +252,16 @@ std::array<float, 16> encodePose(const geometry::Rigid3& world_from_rig) {
   return m;
 }
 
+namespace {
+constexpr std::uint64_t kUnixEpochInFiletime = 116444736000000000ULL;  // 1970-01-01 in 100 ns since 1601
+}
+
+std::uint64_t filetimeNow() {
+  const auto unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+  return static_cast<std::uint64_t>(unix_ns / 100) + kUnixEpochInFiletime;
+}
+
 std::int64_t unixNanosecondsOfTicks(std::uint64_t ticks, std::uint64_t utc_offset_ticks) {
-  constexpr std::uint64_t kUnixEpochInFiletime = 116444736000000000ULL;  // 1970-01-01 in 100 ns since 1601
   const std::uint64_t filetime = ticks + utc_offset_ticks;
   if (filetime < ticks || filetime < kUnixEpochInFiletime || filetime - kUnixEpochInFiletime > 9'000'000'000'000'000'000ULL / 100)
     throw InvalidInput("hl2ss time: " + std::to_string(ticks) + " ticks with the UTC offset " + std::to_string(utc_offset_ticks) +

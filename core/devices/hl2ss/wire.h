@@ -145,5 +145,7 @@ std::array<float, 16> encodePose(const geometry::Rigid3& world_from_rig);
 // (100 ns, FILETIME epoch 1601).
 constexpr std::int64_t kTicksPerSecond = 10'000'000;
 std::int64_t unixNanosecondsOfTicks(std::uint64_t ticks, std::uint64_t utc_offset_ticks);
+// The system clock now as FILETIME (100 ns since 1601): the UTC offset of a device clock that reads 0 now.
+std::uint64_t filetimeNow();
 
 }  // namespace hipnav::devices::hl2ss
