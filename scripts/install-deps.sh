@@ -16,6 +16,8 @@ packages=(
   libzstd-dev libsqlite3-dev libopenigtlink-dev
   # H.264/H.265 of the HoloLens 2 streams (hl2ss); Debian's libavcodec carries libx264/libx265 for the emulator
   libavcodec-dev libavutil-dev
+  # depth cameras (Xtion, Astra, Structure Sensor) and .oni files through OpenNI2 (core/devices/openni2)
+  libopenni2-dev
   # review charts (PNG and SVG)
   libcairo2-dev
   # the OpenIGTLink example receiver, built for the serve interoperability test

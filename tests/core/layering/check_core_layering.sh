@@ -44,5 +44,12 @@ if hits=$(grep -rnE '#include\s*[<"]lib(avcodec|avutil|avformat|swscale)/' "$sou
   status=1
 fi
 
-[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV/OpenIGTLink/FFmpeg ($# binaries)"
+# OpenNI2 stays inside core/devices/openni2's .cpp files (its headers are ours).
+if hits=$(grep -rnE '#include\s*[<"](OpenNI\.h|Oni[A-Za-z]*\.h|Driver/Oni)' "$source_dir/core" | grep -v '^'"$source_dir"'/core/devices/openni2/[a-z_/]*\.cpp:'); then
+  echo "FAIL: OpenNI2 headers outside core/devices/openni2's .cpp files:"
+  echo "$hits"
+  status=1
+fi
+
+[ $status -eq 0 ] && echo "ok: core links no Qt or VTK rendering and its headers hide VTK/PCL/OpenCV/OpenIGTLink/FFmpeg/OpenNI2 ($# binaries)"
 exit $status
