@@ -41,6 +41,9 @@ void addReviewCommands(CLI::App& app, Action& action);
 void addRegisterCommands(CLI::App& app, Action& action);
 void addServeCommand(CLI::App& app, Action& action);
 void addHl2ssCommands(CLI::App& app, Action& action);
+void addOpenni2Commands(CLI::App& app, Action& action);  // after addRecordingCommands (it adds rec import)
+// rec capture of an OpenNI2 camera or .oni file (spec: devices::openni2::isOpenni2Spec).
+int runOpenni2Capture(const std::string& spec, const std::string& out, double duration_s, double stall_ms, const std::string& calibration);
 
 // The folders the product ships (the source tree's, unless HIPNAV_RESOURCE_DIR / HIPNAV_PLAN_DIR say otherwise).
 std::filesystem::path resourceDir();

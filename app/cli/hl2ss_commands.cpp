@@ -11,6 +11,7 @@
 #include "base/error.h"
 #include "base/log.h"
 #include "commands.h"
+#include "devices/openni2/source.h"
 #include "devices/hl2ss/emulator.h"
 #include "devices/hl2ss/source.h"
 #include "geometry/pose_json.h"
@@ -108,7 +109,7 @@ int runEmulate(const EmulateOptions& o) {
 }
 
 struct CaptureOptions {
-  std::string source, out;
+  std::string source, out, camera_calibration;
   double duration = 10;
   double stall_ms = 200;
 };
@@ -191,13 +192,23 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
 
   static CaptureOptions capture;
   CLI::App* rec = app.get_subcommand("rec");
-  CLI::App* c = rec->add_subcommand("capture", "Record a live source (hl2ss:HOST[:PORT_BASE][/ahat,vlc,pv]) for a while");
-  c->add_option("--source", capture.source, std::string(devices::hl2ss::kHl2ssSpecForm) + " (port base 3800, the AHAT, raw, unless given; profiles raw, h264, h264-base, h264-high, h265)")->required();
+  CLI::App* c = rec->add_subcommand("capture", "Record a live source (a HoloLens 2 through hl2ss, a depth camera through OpenNI2) for a while");
+  c->add_option("--source", capture.source, std::string(devices::hl2ss::kHl2ssSpecForm) + " (port base 3800, the AHAT, raw, unless given; profiles raw, h264, h264-base, h264-high, h265), or " +
+                                                devices::openni2::kOpenni2SpecForm + " (docs/openni2.md)")->required();
+  c->add_option("--camera-calibration", capture.camera_calibration, "OpenNI2: the camera's intrinsics and cam_from_cam_rgb (hipnav-depth-camera-calibration); default: its fields of view");
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
   c->add_option("--stall-ms", capture.stall_ms, "A stream without a frame this long is lost and reopened (more for an emulator in lockstep on a loaded machine)")
       ->capture_default_str()->check(CLI::Range(10.0, 60000.0));
-  c->callback([&action] { action = [] { return runCapture(capture); }; });
+  c->callback([&action] {
+    if (!devices::openni2::isOpenni2Spec(capture.source) && !capture.camera_calibration.empty())
+      throw CLI::ValidationError("rec capture", "--camera-calibration is for a depth camera through OpenNI2");
+    action = [] {
+      if (devices::openni2::isOpenni2Spec(capture.source))
+        return runOpenni2Capture(capture.source, capture.out, capture.duration, capture.stall_ms, capture.camera_calibration);
+      return runCapture(capture);
+    };
+  });
 }
 
 }  // namespace hipnav::cli

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   cli::addRegisterCommands(app, action);
   cli::addServeCommand(app, action);
   cli::addHl2ssCommands(app, action);
+  cli::addOpenni2Commands(app, action);
   cli::addDemoCommand(app, action);
 
   try {

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "devices/openni2/oni_file.h"
 #include "session/export.h"
 #include "session/recording.h"
 
@@ -76,13 +77,30 @@ void addRecordingCommands(CLI::App& app, Action& action) {
   info->add_flag("--json", info_json, "Print JSON instead of text");
   info->callback([&action] { action = [] { return recInfo(info_path, info_json); }; });
 
-  static std::string export_path, export_stream, export_out;
-  CLI::App* exp = rec->add_subcommand("export", "Write one stream as PNG/TIFF/PCD/CSV files");
+  static std::string export_path, export_stream, export_out, export_oni;
+  static devices::openni2::OniExportOptions oni_options;
+  CLI::App* exp = rec->add_subcommand("export", "Write one stream as PNG/TIFF/PCD/CSV files, or the depth and colour streams as an OpenNI2 recording");
   exp->add_option("DIR", export_path, "Recording folder (or its session.hnrec)")->required();
-  exp->add_option("--stream", export_stream, "Stream name (see rec info)")->required();
-  exp->add_option("--out", export_out, "Output folder")->required();
+  exp->add_option("--stream", export_stream, "Stream name (see rec info)");
+  exp->add_option("--out", export_out, "Output folder");
+  exp->add_option("--oni", export_oni, "Instead: the depth and colour streams into this .oni file, through OpenNI2's own Recorder");
+  exp->add_option("--depth-stream", oni_options.depth_stream, "With --oni: the depth stream")->capture_default_str();
+  exp->add_option("--color-stream", oni_options.color_stream, "With --oni: the colour stream")->capture_default_str();
+  exp->add_flag("--lossy-color", oni_options.lossy_color, "With --oni: OpenNI2's JPEG for colour (default: raw RGB, lossless)");
   exp->callback([&action] {
+    if (export_oni.empty() && (export_stream.empty() || export_out.empty()))
+      throw CLI::ValidationError("rec export", "give --stream and --out (files), or --oni FILE");
+    if (!export_oni.empty() && (!export_stream.empty() || !export_out.empty()))
+      throw CLI::ValidationError("rec export", "--oni writes the depth and colour streams: no --stream or --out with it");
     action = [] {
+      if (!export_oni.empty()) {
+        const auto summary = devices::openni2::exportOni(export_path, export_oni, oni_options);
+        std::cout << "exported";
+        for (const auto& [stream, n] : summary.frames) std::cout << ' ' << n << " frames of '" << stream << "'";
+        std::cout << " into " << export_oni << " (" << megabytes(summary.bytes) << ", OpenNI2's Recorder"
+                  << (summary.padding_repaired ? "; its zero padding cut" : "") << ")\n";
+        return kExitOk;
+      }
       const session::ExportSummary summary = session::exportStream(export_path, export_stream, export_out);
       for (const auto& w : summary.warnings) std::cout << "warning: " << w << '\n';
       std::cout << "exported " << summary.frames << " frames of '" << export_stream << "' as " << summary.files

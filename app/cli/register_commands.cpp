@@ -14,6 +14,7 @@
 #include "base/error.h"
 #include "base/json_reader.h"
 #include "commands.h"
+#include "devices/openni2/source.h"
 #include "geometry/pose_json.h"
 #include "plan/plan.h"
 #include "registration/femur_tracker.h"
@@ -29,6 +30,9 @@ constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
 
 struct RegisterOptions {
   std::string recording;
+  std::string source;              // instead of a recording: a live depth camera (openni2[:URI] or FILE.oni)
+  double duration_s = 10;          // of the live camera's clock
+  std::string camera_calibration;  // its intrinsics (default: its fields of view)
   std::string plan;
   std::string out;
   std::string roi;  // X,Y,Z,R in the camera frame (mm)
@@ -84,6 +88,54 @@ registration::RoiSphere parseRoi(const std::string& text) {
   return roi;
 }
 
+// The depth frames register reads: a recording's stream in order, or every frame a live camera gives for
+// duration_s of its own clock (a lossless subscription: a camera faster than the tracking loses frames at the
+// device, counted there, never in between).
+struct DepthFrames {
+  std::string name;
+  std::function<sensors::FramePtr()> next;  // null at the end
+  std::function<void()> finish = [] {};     // throws what stopped a live camera
+};
+
+DepthFrames openDepthFrames(const RegisterOptions& o) {
+  if (o.source.empty()) {
+    auto reader = std::make_shared<session::RecordingReader>(session::RecordingReader::open(o.recording));
+    return {o.recording, [reader, stream = o.stream]() -> sensors::FramePtr {
+              while (auto record = reader->next())
+                if (record->stream == stream) return record->frame;
+              return nullptr;
+            }};
+  }
+  devices::openni2::Openni2SourceOptions options = devices::openni2::parseOpenni2Spec(o.source);
+  options.color = false;
+  if (!o.camera_calibration.empty()) options.calibration = devices::openni2::loadDepthCameraCalibration(o.camera_calibration);
+  auto source = std::make_shared<devices::openni2::Openni2Source>(options);
+  auto queue = source->subscribe("depth", 4, sensors::Overflow::block);
+  source->start();
+  auto first_ns = std::make_shared<std::optional<std::int64_t>>();
+  DepthFrames frames{o.source, [source, queue, first_ns, duration_ns = std::int64_t(o.duration_s * 1e9)]() -> sensors::FramePtr {
+                       for (;;) {
+                         auto item = queue->pop(std::chrono::seconds(1));
+                         if (!item) {
+                           if (queue->closed() && queue->size() == 0) return nullptr;
+                           continue;  // a camera that stalls: its status says so; --duration counts its clock
+                         }
+                         const std::int64_t t = sensors::headerOf(*item->frame).device_time_ns;
+                         if (!*first_ns) *first_ns = t;
+                         if (t - **first_ns >= duration_ns) return nullptr;
+                         return item->frame;
+                       }
+                     }};
+  frames.finish = [source, spec = o.source] {
+    source->stop();
+    if (source->state() == sensors::SourceState::failed) throw Error(spec + ": " + source->failureMessage());
+    for (const auto& s : source->statuses())
+      std::cout << s.name << ": " << s.frames << " frames, " << s.dropped << " dropped by the device, " << s.openings
+                << " opening" << (s.openings == 1 ? "" : "s") << '\n';
+  };
+  return frames;
+}
+
 int runRegister(const RegisterOptions& o) {
   const plan::LoadedPlan loaded = plan::loadPlan(o.plan.empty() ? planDir() / "demo.plan.json" : std::filesystem::path(o.plan));
   const registration::RoiSphere roi = parseRoi(o.roi);
@@ -102,20 +154,20 @@ int runRegister(const RegisterOptions& o) {
   std::vector<std::pair<double, geometry::Rigid3>> flange;
   std::optional<geometry::Rigid3> previous_base_from_cam;
   if (!o.hand_eye.empty()) {
+    if (!o.source.empty()) throw InvalidInput("--hand-eye follows a recording's robot stream: a live camera alone has none");
     ee_from_cam = robot::loadHandEyeCalibration(o.hand_eye);
     flange = readFlangePoses(o.recording);
     if (flange.empty()) throw InvalidInput(o.recording + ": --hand-eye given, but the recording has no robot stream");
   }
 
-  session::RecordingReader reader = session::RecordingReader::open(o.recording);
+  DepthFrames input = openDepthFrames(o);
   std::ofstream out(o.out);
   if (!out) throw FileError(o.out, "cannot open for writing");
   int frames = 0, valid = 0, globals = 0, global_ok = 0;
   double time_sum = 0, time_max = 0, global_ms_sum = 0;
   std::string last_state;
-  while (auto record = reader.next()) {
-    if (record->stream != o.stream) continue;
-    const auto* depth = std::get_if<sensors::DepthFrame>(record->frame.get());
+  while (const sensors::FramePtr frame = input.next()) {
+    const auto* depth = std::get_if<sensors::DepthFrame>(frame.get());
     if (!depth) continue;
     double camera_moved_mm = 0;
     if (ee_from_cam) {
@@ -164,7 +216,8 @@ int runRegister(const RegisterOptions& o) {
     }
   }
   if (!out.flush()) throw FileError(o.out, "write failed");
-  if (frames == 0) throw InvalidInput(o.recording + ": no '" + o.stream + "' depth frames");
+  input.finish();
+  if (frames == 0) throw InvalidInput(input.name + ": no '" + o.stream + "' depth frames");
   std::cout << std::fixed << std::setprecision(1) << "register: " << frames << " depth frames into " << o.out << "; pose valid in "
             << valid << " (" << 100.0 * valid / frames << " %); global registration " << global_ok << "/" << globals
             << " (mean " << (globals ? global_ms_sum / globals : 0) << " ms); time per frame mean " << time_sum / frames
@@ -275,8 +328,12 @@ int runRegEval(const RegEvalOptions& o) {
 
 void addRegisterCommands(CLI::App& app, Action& action) {
   static RegisterOptions reg;
-  CLI::App* r = app.add_subcommand("register", "Markerless femur registration and tracking on a recording's depth frames");
-  r->add_option("DIR", reg.recording, "Recording folder (or its session.hnrec)")->required();
+  CLI::App* r = app.add_subcommand("register", "Markerless femur registration and tracking on a recording's depth frames, or a live camera's");
+  CLI::Option* dir = r->add_option("DIR", reg.recording, "Recording folder (or its session.hnrec)");
+  CLI::Option* source = r->add_option("--source", reg.source, std::string("Instead: a live depth camera, ") + devices::openni2::kOpenni2SpecForm + " (docs/openni2.md)");
+  dir->excludes(source);
+  r->add_option("--duration", reg.duration_s, "With --source: seconds of the camera's clock")->capture_default_str()->check(CLI::PositiveNumber);
+  r->add_option("--camera-calibration", reg.camera_calibration, "With --source: the camera's intrinsics (hipnav-depth-camera-calibration); default: its fields of view");
   r->add_option("--plan", reg.plan, "Plan (its femur model); default: the demo plan");
   r->add_option("--out", reg.out, "Poses, one JSON line per depth frame")->required();
   r->add_option("--roi", reg.roi, "Region of interest X,Y,Z,R in the depth camera's frame (mm), e.g. 0,0,700,70")->required();
@@ -287,7 +344,10 @@ void addRegisterCommands(CLI::App& app, Action& action) {
   r->add_option("--hand-eye", reg.hand_eye,
                 "Hand-eye calibration (calibrate hand-eye --out): follow the robot-held camera's motion from the recording's "
                 "robot stream, so tracking goes on while the arm moves");
-  r->callback([&action] { action = [] { return runRegister(reg); }; });
+  r->callback([&action] {
+    if (reg.recording.empty() == reg.source.empty()) throw CLI::ValidationError("register", "give a recording DIR or --source (one of them)");
+    action = [] { return runRegister(reg); };
+  });
 
   static RegEvalOptions eval;
   CLI::App* e = app.add_subcommand("reg-eval", "Compare register's poses with a simulator recording's truth.jsonl");

@@ -1,7 +1,8 @@
 // Openni2Source: OpenNI2's Device and VideoStreams on the source's thread. Known defects of Debian's OpenNI2 2.2
 // worked around here (docs/notes/openni2-driver.md): files play at speed -1 (manual: one frame per wait; speed 0
-// drops frames) with repeat off and are closed at their last frame (the player spins a core after EOF); seek is
-// never called (it segfaults); readFrame is reached only through waitForAnyStream (it blocks forever otherwise).
+// drops frames) with repeat off and are closed at their last frame (the player spins a core after the end); seek is
+// never called (it segfaults); readFrame is reached only through waitForAnyStream (it blocks forever otherwise); a
+// file's device is closed as closeStreamsAndDevice says.
 #include "devices/openni2/source.h"
 
 #include <OpenNI.h>
@@ -104,8 +105,9 @@ struct Openni2Source::Channel {
   openni::VideoStream stream;
   sensors::PinholeIntrinsics intrinsics;
   double rate_hz = 0;
-  int frame_count = -1;  // files: the number of frames, when the file states it
+  int frame_count = -1;  // files: the number of frames, when the file states it (else <= 0)
   int read_in_opening = 0;
+  bool ended = false;    // files: the stream's last frame was read
   std::optional<int> last_index;        // the device's frame index of the last frame (this opening)
   std::uint64_t sequence_base = 0;      // sequence = base + index - 1, kept increasing across openings
   std::optional<std::uint64_t> last_sequence;
@@ -150,8 +152,7 @@ Openni2Source::Openni2Source(Openni2SourceOptions options) : options_(std::move(
 
 Openni2Source::~Openni2Source() {
   stopAndJoin();
-  for (auto& c : channels_) c->stream.destroy();
-  device_->device.close();
+  closeStreamsAndDevice();
   openni::OpenNI::removeDeviceDisconnectedListener(device_.get());
   openni::OpenNI::removeDeviceStateChangedListener(device_.get());
   device_.reset();
@@ -300,6 +301,7 @@ void Openni2Source::openDevice() {
     c->status.reason = "open, waiting for the first frame";
     c->opened_ns = t;
     c->read_in_opening = 0;
+    c->ended = false;
     c->last_index.reset();
     c->offsets_ms.clear();
     c->pace_origin.reset();
@@ -307,12 +309,20 @@ void Openni2Source::openDevice() {
   changed_.notify_all();
 }
 
-void Openni2Source::closeDevice(const std::string& status, const std::string& reason) {
-  for (auto& c : channels_) {
-    c->stream.stop();
-    c->stream.destroy();
-  }
+// Debian's file player tears down badly (docs/openni2.md): it walks its streams without a lock on its own thread,
+// and a frame it is delivering when the device closes is released into the core's deleted sensor. So: the streams
+// stopped (the player then drops every frame it reads before delivering it), a pause for a delivery already on its
+// way to finish, the device closed (its thread joined), and only then the streams destroyed (a stream of a closed
+// device is destroyed without touching it: Core/OniStream.cpp, ~VideoStream).
+void Openni2Source::closeStreamsAndDevice() {
+  for (auto& c : channels_) c->stream.stop();
+  if (info_.file) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   device_->device.close();
+  for (auto& c : channels_) c->stream.destroy();
+}
+
+void Openni2Source::closeDevice(const std::string& status, const std::string& reason) {
+  closeStreamsAndDevice();
   std::lock_guard lock(mutex_);
   for (auto& c : channels_) {
     c->status.status = status;
@@ -325,13 +335,13 @@ void Openni2Source::closeDevice(const std::string& status, const std::string& re
 bool Openni2Source::fileEnded() const {
   if (!info_.file) return false;
   if (device_->ended) return true;
-  return std::all_of(channels_.begin(), channels_.end(), [](const auto& c) { return c->frame_count > 0 && c->read_in_opening >= c->frame_count; });
+  return std::all_of(channels_.begin(), channels_.end(), [](const auto& c) { return c->ended; });
 }
 
 bool Openni2Source::readOne(std::stop_token stop) {
   std::vector<openni::VideoStream*> streams;
   for (auto& c : channels_)
-    if (c->frame_count < 0 || c->read_in_opening < c->frame_count) streams.push_back(&c->stream);
+    if (!c->ended) streams.push_back(&c->stream);
   if (streams.empty()) return false;
   int ready = -1;
   if (openni::OpenNI::waitForAnyStream(streams.data(), int(streams.size()), &ready, options_.wait_ms) != openni::STATUS_OK) return false;
@@ -341,7 +351,12 @@ bool Openni2Source::readOne(std::stop_token stop) {
   openni::VideoFrameRef frame;
   if (!channel || channel->stream.readFrame(&frame) != openni::STATUS_OK || !frame.isValid()) return false;
   Channel& c = *channel;
+  if (info_.file && c.last_index && frame.getFrameIndex() <= *c.last_index) {
+    c.ended = true;  // the player started the file again
+    return true;
+  }
   ++c.read_in_opening;
+  if (info_.file && c.frame_count > 0 && c.read_in_opening >= c.frame_count) c.ended = true;
 
   // Files, paced: each frame at its recorded time after the first (the player itself runs at speed -1).
   if (info_.file && options_.paced) {

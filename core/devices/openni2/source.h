@@ -95,6 +95,7 @@ class Openni2Source final : public sensors::Source {
   std::vector<Openni2StreamStatus> statusesLocked() const;
   void openDevice();
   void closeDevice(const std::string& status, const std::string& reason);
+  void closeStreamsAndDevice();
   bool readOne(std::stop_token stop);  // false: nothing arrived within wait_ms
   void judgeStalls();
   bool fileEnded() const;

@@ -129,9 +129,11 @@ TEST(OniExport, PlaysBackInOpenni2sOwnPlayer) {
     }
     EXPECT_EQ(read["depth"], 30);
     EXPECT_EQ(read["color"], 30);
+    depth.stop();
+    color.stop();
+    device.close();  // before the streams are destroyed: the player's thread walks them unlocked (source.cpp)
     depth.destroy();
     color.destroy();
-    device.close();
   }
   releaseOpenni2();
 }
