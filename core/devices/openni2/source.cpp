@@ -228,9 +228,10 @@ void Openni2Source::openDevice() {
   }
   const bool first = channels_.empty();
   auto add = [&](const char* name, openni::SensorType sensor) {
+    const bool had = std::any_of(channels_.begin(), channels_.end(), [&](const auto& c) { return c->sensor == sensor; });
     if (!device_->device.hasSensor(sensor)) {
-      if (first) return;
-      throw Error(std::string("openni2: the device came back without its ") + name + " sensor");
+      if (had) throw Error(std::string("openni2: the device came back without its ") + name + " sensor");
+      return;
     }
     if (first) {
       channels_.push_back(std::make_unique<Channel>());
