@@ -12,6 +12,7 @@
 #include <array>
 #include <cstring>
 #include <fstream>
+#include <mutex>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -90,6 +91,9 @@ bool repairOniPadding(const std::filesystem::path& oni) {
 }
 
 OniExportSummary exportOni(const std::filesystem::path& recording, const std::filesystem::path& oni, const OniExportOptions& options) {
+  // One export at a time: OpenNI2's depth codec compresses through one static table (XnStreamCompression.cpp).
+  static std::mutex one_recorder;
+  std::lock_guard lock(one_recorder);
   if (std::filesystem::exists(oni)) throw FileError(oni.string(), "exists (an export replaces nothing)");
   const std::filesystem::path folder = recordingFolder(recording);
   std::map<std::string, std::uint64_t> expected;
