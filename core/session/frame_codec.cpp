@@ -5,15 +5,13 @@
 #include <limits>
 
 #include "base/error.h"
+#include "session/image_coding.h"
 
 namespace hipnav::session::detail {
 namespace {
 
 using namespace hipnav::sensors;
 
-constexpr int kMaxImageSide = 8192;
-constexpr int kMaxChannels = 4;
-constexpr size_t kMaxImageBytes = 32u << 20;
 constexpr size_t kMaxName = 256;
 constexpr size_t kMaxJson = 1u << 20;
 constexpr std::uint32_t kMaxJoints = 64;
@@ -95,6 +93,10 @@ constexpr std::uint8_t kDepthStepFollows = 0x10;  // in a ToF frame's map flag
 struct Encoder {
   ByteWriter& out;
   bool include_map;
+  const StreamCoding& coding;
+
+  void putU16(const ImageU16& image) { coding.image == ImageCoding::delta16 ? putDelta16(image, out) : putImage(image, out); }
+  void putColour(const ImageU8& image) { coding.image == ImageCoding::jpeg ? putJpeg(image, coding.jpeg_quality, out) : putImage(image, out); }
 
   void operator()(const TofFrame& f) {
     putHeader(f.header, out);
@@ -116,8 +118,8 @@ struct Encoder {
       putImage(f.unprojection->u, out);
       putImage(f.unprojection->v, out);
     }
-    putImage(f.reflectivity, out);
-    putImage(f.depth_mm, out);
+    putU16(f.reflectivity);
+    putU16(f.depth_mm);
   }
   void operator()(const StereoIrFrame& f) {
     putHeader(f.header, out);
@@ -129,12 +131,12 @@ struct Encoder {
   }
   void operator()(const DepthFrame& f) {
     putHeader(f.header, out);
-    putImage(f.depth_mm, out);
+    putU16(f.depth_mm);
     putIntrinsics(f.intrinsics, out);
   }
   void operator()(const ColorFrame& f) {
     putHeader(f.header, out);
-    putImage(f.rgb, out);
+    putColour(f.rgb);
     putIntrinsics(f.intrinsics, out);
   }
   void operator()(const RobotState& f) {
@@ -214,11 +216,11 @@ struct Checker {
 
 void checkEncodable(const sensors::Frame& frame) { std::visit(Checker{}, frame); }
 
-void encodeFrame(const sensors::Frame& frame, bool include_map, ByteWriter& out) {
-  std::visit(Encoder{out, include_map}, frame);
+void encodeFrame(const sensors::Frame& frame, bool include_map, const StreamCoding& coding, ByteWriter& out) {
+  std::visit(Encoder{out, include_map, coding}, frame);
 }
 
-sensors::Frame decodeFrame(sensors::StreamKind kind, ByteReader& in,
+sensors::Frame decodeFrame(sensors::StreamKind kind, const StreamCoding& coding, ByteReader& in,
                            std::shared_ptr<const sensors::UnprojectionMap>& stream_map) {
   switch (kind) {
     case StreamKind::tof: {
@@ -248,8 +250,8 @@ sensors::Frame decodeFrame(sensors::StreamKind kind, ByteReader& in,
       }
       if (!stream_map) throw DecodeError("ToF frame without an unprojection map earlier in its chunk");
       f.unprojection = stream_map;
-      f.reflectivity = getImage<std::uint16_t>(in);
-      f.depth_mm = getImage<std::uint16_t>(in);
+      f.reflectivity = coding.image == ImageCoding::delta16 ? getDelta16(in) : getImage<std::uint16_t>(in);
+      f.depth_mm = coding.image == ImageCoding::delta16 ? getDelta16(in) : getImage<std::uint16_t>(in);
       return f;
     }
     case StreamKind::stereo_ir: {
@@ -265,14 +267,14 @@ sensors::Frame decodeFrame(sensors::StreamKind kind, ByteReader& in,
     case StreamKind::depth: {
       DepthFrame f;
       f.header = getHeader(in);
-      f.depth_mm = getImage<std::uint16_t>(in);
+      f.depth_mm = coding.image == ImageCoding::delta16 ? getDelta16(in) : getImage<std::uint16_t>(in);
       f.intrinsics = getIntrinsics(in);
       return f;
     }
     case StreamKind::color: {
       ColorFrame f;
       f.header = getHeader(in);
-      f.rgb = getImage<std::uint8_t>(in);
+      f.rgb = coding.image == ImageCoding::jpeg ? getJpeg(in) : getImage<std::uint8_t>(in);
       f.intrinsics = getIntrinsics(in);
       return f;
     }

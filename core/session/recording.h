@@ -19,8 +19,19 @@
 
 namespace hipnav::session {
 
-constexpr int kRecordingFormatVersion = 1;
+constexpr int kRecordingFormatVersion = 2;  // written; versions 1 and 2 are read
 constexpr const char* kRecordingFileName = "session.hnrec";
+
+// How a stream's images are stored (its declaration says; docs/recording-format.md): raw rows; uint16 images
+// (depth, ToF) as row deltas in byte planes, lossless and tighter under zstd; colour images as JPEG (lossy).
+enum class ImageCoding : std::uint8_t { raw = 0, delta16 = 1, jpeg = 2 };
+const char* imageCodingName(ImageCoding coding);
+std::optional<ImageCoding> imageCodingNamed(const std::string& name);
+struct StreamCoding {
+  ImageCoding image = ImageCoding::raw;
+  int jpeg_quality = 0;  // 1..100 with jpeg
+  bool operator==(const StreamCoding&) const = default;
+};
 
 struct RecordingOptions {
   double chunk_duration_s = 0.25;             // a chunk spans at most this much of its records' host time and is
@@ -30,6 +41,11 @@ struct RecordingOptions {
   int zstd_level = 1;                         // 1 keeps up with all sensors on 2 cores (see the benchmark)
   size_t max_pending_chunks = 8;              // chunks waiting for compression before append() waits
   std::string metadata_json = "{}";           // stored in the file header (scenario, plan, operator, ...)
+  // Images: depth and ToF streams as row deltas (lossless; false: raw rows, as format version 1 stored them), colour
+  // streams raw or, with color_jpeg_quality in 1..100, as JPEG of that quality (lossy; IR and depth never are).
+  bool depth_delta = true;
+  int color_jpeg_quality = 0;
+  StreamCoding codingFor(sensors::StreamKind kind) const;
   void validate() const;                      // throws InvalidInput
 };
 
@@ -74,6 +90,7 @@ class RecordingWriter {
   struct StreamState {
     std::uint16_t id = 0;
     sensors::StreamInfo info;
+    StreamCoding coding;
     std::shared_ptr<const sensors::UnprojectionMap> map_in_chunk;  // written in the open chunk (kept alive, so a
                                                                    // new map never shares a freed one's address)
   };
@@ -92,7 +109,7 @@ class RecordingWriter {
   std::condition_variable wake_;
   std::condition_variable written_;
   std::map<std::string, StreamState> streams_;
-  std::vector<sensors::StreamInfo> undeclared_;  // declared since the last chunk was sealed
+  std::vector<std::string> undeclared_;  // streams declared since the last chunk was sealed
   std::unique_ptr<PendingChunk> open_chunk_;
   std::deque<std::unique_ptr<PendingChunk>> pending_;
   std::uint64_t sealed_ = 0, written_count_ = 0;
@@ -107,6 +124,7 @@ class RecordingWriter {
 struct StreamSummary {
   std::uint16_t id = 0;
   sensors::StreamInfo info;
+  StreamCoding coding;
   std::uint64_t frames = 0;
   std::int64_t first_host_time_ns = 0;
   std::int64_t last_host_time_ns = 0;

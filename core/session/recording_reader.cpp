@@ -67,8 +67,8 @@ struct RecordingReader::State {
     if (head.compare(0, 8, std::string(detail::kFileMagic, 8)) != 0) formatError("not a hipnav recording (bad magic)");
     ByteReader r(std::string_view(head).substr(8));
     version = static_cast<int>(r.get<std::uint32_t>());
-    if (version != kRecordingFormatVersion)
-      formatError("recording format version " + std::to_string(version) + " is not supported (this hipnav reads " +
+    if (version < 1 || version > kRecordingFormatVersion)
+      formatError("recording format version " + std::to_string(version) + " is not supported (this hipnav reads 1 to " +
                   std::to_string(kRecordingFormatVersion) + ")");
     const auto json_length = r.get<std::uint32_t>();
     if (json_length > detail::kMaxHeaderJson || 16 + json_length + 4 > size) formatError("file header is corrupt");
@@ -78,6 +78,27 @@ struct RecordingReader::State {
     std::memcpy(&crc, stored_crc.data(), 4);
     if (crc != detail::crc32(readAt(8, 8 + json_length))) formatError("file header checksum mismatch");
     data_start = 16 + json_length + 4;
+  }
+
+  // A declaration's image coding (version 2; version 1 stored every image raw), checked against the stream's kind.
+  StreamCoding codingOf(const nlohmann::json& s, const sensors::StreamInfo& info) const {
+    StreamCoding coding;
+    if (!s.contains("coding")) return coding;
+    if (version < 2) throw DecodeError("stream '" + info.name + "' declares a coding, which format version 1 has not");
+    const auto image = s["coding"].is_string() ? imageCodingNamed(s["coding"].get<std::string>()) : std::nullopt;
+    if (!image) throw DecodeError("stream '" + info.name + "' has an unknown coding " + s["coding"].dump());
+    using K = sensors::StreamKind;
+    const bool fits = *image == ImageCoding::raw || (*image == ImageCoding::delta16 && (info.kind == K::depth || info.kind == K::tof)) ||
+                      (*image == ImageCoding::jpeg && info.kind == K::color);
+    if (!fits) throw DecodeError("stream '" + info.name + "' (" + sensors::streamKindName(info.kind) + ") cannot be coded " + imageCodingName(*image));
+    coding.image = *image;
+    if (*image == ImageCoding::jpeg) {
+      const auto quality = s.value("jpeg_quality", nlohmann::json());
+      if (!quality.is_number_integer() || quality.get<int>() < 1 || quality.get<int>() > 100)
+        throw DecodeError("stream '" + info.name + "' is JPEG without a jpeg_quality in 1..100");
+      coding.jpeg_quality = quality.get<int>();
+    }
+    return coding;
   }
 
   void declareStreams(const std::string& json_text, std::uint64_t offset) {
@@ -102,6 +123,7 @@ struct RecordingReader::State {
         }
       if (!known) throw DecodeError("unknown stream kind '" + kind + "'");
       if (s.contains("rate_hz") && s["rate_hz"].is_number()) summary.info.nominal_rate_hz = s["rate_hz"].get<double>();
+      summary.coding = codingOf(s, summary.info);
       streams.emplace(summary.id, summary);
     }
   }
@@ -136,7 +158,7 @@ struct RecordingReader::State {
       if (length > r.remaining()) throw DecodeError("record is truncated");
       const size_t start = r.position();
       ByteReader body(raw.data() + start, length);
-      auto frame = std::make_shared<sensors::Frame>(detail::decodeFrame(it->second.info.kind, body, maps[id]));
+      auto frame = std::make_shared<sensors::Frame>(detail::decodeFrame(it->second.info.kind, it->second.coding, body, maps[id]));
       if (body.remaining() != 0) throw DecodeError("record has " + std::to_string(body.remaining()) + " extra bytes");
       r.skip(length);
       records.push_back({it->second.info.name, std::move(frame)});

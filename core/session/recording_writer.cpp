@@ -30,8 +30,7 @@ struct RecordingWriter::PendingChunk {
   std::uint32_t records = 0;
   std::int64_t first_time = 0, last_time = 0;
   std::chrono::steady_clock::time_point opened = std::chrono::steady_clock::now();
-  std::vector<sensors::StreamInfo> declarations;  // streams first seen in this chunk, with their ids
-  std::vector<std::uint16_t> declaration_ids;
+  nlohmann::json declarations = nlohmann::json::array();  // streams first seen in this chunk
   std::map<std::uint16_t, StreamCount> per_stream;
 };
 
@@ -55,14 +54,12 @@ void writeAll(int fd, const std::string& bytes, const std::filesystem::path& fil
   }
 }
 
-std::string streamsJson(const std::vector<sensors::StreamInfo>& streams, const std::vector<std::uint16_t>& ids) {
-  nlohmann::json list = nlohmann::json::array();
-  for (size_t i = 0; i < streams.size(); ++i)
-    list.push_back({{"id", ids[i]},
-                    {"name", streams[i].name},
-                    {"kind", sensors::streamKindName(streams[i].kind)},
-                    {"rate_hz", streams[i].nominal_rate_hz}});
-  return nlohmann::json{{"streams", list}}.dump();
+// A stream's declaration (docs/recording-format.md): its id, name, kind, rate and, for images not stored raw, how.
+nlohmann::json declarationJson(std::uint16_t id, const sensors::StreamInfo& info, const StreamCoding& coding) {
+  nlohmann::json j = {{"id", id}, {"name", info.name}, {"kind", sensors::streamKindName(info.kind)}, {"rate_hz", info.nominal_rate_hz}};
+  if (coding.image != ImageCoding::raw) j["coding"] = imageCodingName(coding.image);
+  if (coding.image == ImageCoding::jpeg) j["jpeg_quality"] = coding.jpeg_quality;
+  return j;
 }
 
 }  // namespace
@@ -75,7 +72,15 @@ void RecordingOptions::validate() const {
   if (zstd_level < 1 || zstd_level > 19) throw InvalidInput("recording: zstd_level must be in [1, 19]");
   if (max_pending_chunks == 0) throw InvalidInput("recording: max_pending_chunks must be >= 1");
   if (!nlohmann::json::accept(metadata_json)) throw InvalidInput("recording: metadata_json is not valid JSON");
+  if (color_jpeg_quality < 0 || color_jpeg_quality > 100) throw InvalidInput("recording: color_jpeg_quality must be in [1, 100] (0: raw)");
   if (metadata_json.size() > detail::kMaxHeaderJson) throw InvalidInput("recording: metadata_json is over 1 MiB");
+}
+
+StreamCoding RecordingOptions::codingFor(sensors::StreamKind kind) const {
+  using K = sensors::StreamKind;
+  if ((kind == K::depth || kind == K::tof) && depth_delta) return {ImageCoding::delta16, 0};
+  if (kind == K::color && color_jpeg_quality > 0) return {ImageCoding::jpeg, color_jpeg_quality};
+  return {};
 }
 
 RecordingWriter::RecordingWriter(const std::filesystem::path& dir, RecordingOptions options)
@@ -122,7 +127,8 @@ RecordingWriter::StreamState& RecordingWriter::streamLocked(const std::string& n
   StreamState state;
   state.id = static_cast<std::uint16_t>(streams_.size());
   state.info = {name, kind, rate_hz};
-  undeclared_.push_back(state.info);
+  state.coding = options_.codingFor(kind);
+  undeclared_.push_back(name);
   return streams_.emplace(name, state).first->second;
 }
 
@@ -152,7 +158,7 @@ bool RecordingWriter::append(const std::string& stream, const sensors::Frame& fr
     w.put(state.id);
     w.put(static_cast<std::uint8_t>(frame.index()));
     w.put<std::uint32_t>(0);
-    detail::encodeFrame(frame, include_map, w);
+    detail::encodeFrame(frame, include_map, state.coding, w);
   } catch (...) {
     chunk.raw.resize(record_start);  // a failed append leaves the chunk as it was
     throw;
@@ -181,9 +187,9 @@ bool RecordingWriter::append(const std::string& stream, const sensors::Frame& fr
 void RecordingWriter::sealLocked() {
   if (!open_chunk_ && undeclared_.empty()) return;
   if (!open_chunk_) open_chunk_ = std::make_unique<PendingChunk>();
-  for (const auto& info : undeclared_) {
-    open_chunk_->declarations.push_back(info);
-    open_chunk_->declaration_ids.push_back(streams_.at(info.name).id);
+  for (const auto& name : undeclared_) {
+    const StreamState& state = streams_.at(name);
+    open_chunk_->declarations.push_back(declarationJson(state.id, state.info, state.coding));
   }
   undeclared_.clear();
   for (auto& [_, state] : streams_) state.map_in_chunk.reset();  // the next chunk must carry its own maps
@@ -244,7 +250,7 @@ void RecordingWriter::writeChunk(PendingChunk& chunk) {
   };
 
   if (!chunk.declarations.empty()) {
-    const std::string json = streamsJson(chunk.declarations, chunk.declaration_ids);
+    const std::string json = nlohmann::json{{"streams", chunk.declarations}}.dump();
     addChunk(ChunkType::streams, Compression::none, json, static_cast<std::uint32_t>(json.size()), {});
   }
   if (chunk.records > 0) {

@@ -54,7 +54,7 @@ TEST(Recording, RoundTripsEveryFrameTypeBitForBit) {
   RecordingReader reader = RecordingReader::open(dir.path());
   EXPECT_TRUE(reader.health().closed_cleanly);
   EXPECT_FALSE(reader.health().damaged());
-  EXPECT_EQ(reader.formatVersion(), 1);
+  EXPECT_EQ(reader.formatVersion(), 2);
   EXPECT_EQ(reader.metadataJson(), R"({"scenario":"unit test"})");
   EXPECT_GT(reader.chunkCount(), 3u);
   ASSERT_EQ(reader.streams().size(), 8u);
@@ -224,12 +224,12 @@ TEST(Recording, ForeignAndFutureFilesAreRefusedClearly) {
   }
   writeMixed(dir / "rec", 1);
   std::string bytes = readFile(dir / "rec" / kRecordingFileName);
-  bytes[8] = 2;  // format version 2
+  bytes[8] = 3;  // format version 3
   try {
     RecordingReader::openBytes(bytes, "future");
     FAIL();
   } catch (const FormatError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("format version 2 is not supported"));
+    EXPECT_THAT(e.what(), HasSubstr("format version 3 is not supported (this hipnav reads 1 to 2)"));
   }
   EXPECT_THROW(RecordingReader::open(dir / "nothing"), FileError);
 }
