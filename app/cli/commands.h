@@ -43,7 +43,10 @@ void addServeCommand(CLI::App& app, Action& action);
 void addHl2ssCommands(CLI::App& app, Action& action);
 void addOpenni2Commands(CLI::App& app, Action& action);  // after addRecordingCommands (it adds rec import)
 // rec capture of an OpenNI2 camera or .oni file (spec: devices::openni2::isOpenni2Spec).
-int runOpenni2Capture(const std::string& spec, const std::string& out, double duration_s, double stall_ms, const std::string& calibration);
+int runOpenni2Capture(const std::string& spec, const std::string& out, double duration_s, double stall_ms, const std::string& calibration,
+                      int color_jpeg_quality);
+// --color-jpeg Q: the colour streams stored as JPEG of quality Q (1..100) instead of raw (docs/recording-format.md).
+CLI::Option* addColorJpegOption(CLI::App& command, int& quality);
 
 // The folders the product ships (the source tree's, unless HIPNAV_RESOURCE_DIR / HIPNAV_PLAN_DIR say otherwise).
 std::filesystem::path resourceDir();
@@ -52,8 +55,9 @@ std::filesystem::path planDir();
 // A simulator's frames into a recording with its truth.jsonl, as `sim` writes them (also `hl2ss-emulate --out`).
 class SimRecorder {
  public:
+  // color_jpeg_quality: 1..100 stores the colour streams as JPEG of that quality (0: raw, lossless).
   SimRecorder(const sim::SimSource& source, const sim::Scenario& scenario, const std::string& scenario_file,
-              const std::string& out_dir, const std::string& made_by);
+              const std::string& out_dir, const std::string& made_by, int color_jpeg_quality = 0);
   ~SimRecorder();
   double append(const sensors::StreamFrame& item);  // returns the frame's simulated time
   void close();
@@ -68,7 +72,7 @@ class SimRecorder {
 };
 
 // Shared by the demo.
-int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override);
+int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override, int color_jpeg_quality = 0);
 int recInfo(const std::string& path, bool as_json);
 
 struct DrillCalibrationOptions {

@@ -110,6 +110,7 @@ int runEmulate(const EmulateOptions& o) {
 
 struct CaptureOptions {
   std::string source, out, camera_calibration;
+  int color_jpeg = 0;
   double duration = 10;
   double stall_ms = 200;
 };
@@ -150,6 +151,7 @@ int runCapture(const CaptureOptions& o) {
     return kExitFailure;
   }
   session::RecordingOptions recording;
+  recording.color_jpeg_quality = o.color_jpeg;
   recording.metadata_json = nlohmann::json{{"source", "hipnav-cli rec capture"},
                                            {"device", o.source},
                                            {"utc_offset_ticks", *source.utcOffsetTicks()},
@@ -195,6 +197,7 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
   CLI::App* c = rec->add_subcommand("capture", "Record a live source (a HoloLens 2 through hl2ss, a depth camera through OpenNI2) for a while");
   c->add_option("--source", capture.source, std::string(devices::hl2ss::kHl2ssSpecForm) + " (port base 3800, the AHAT, raw, unless given; profiles raw, h264, h264-base, h264-high, h265), or " +
                                                 devices::openni2::kOpenni2SpecForm + " (docs/openni2.md)")->required();
+  addColorJpegOption(*c, capture.color_jpeg);
   c->add_option("--camera-calibration", capture.camera_calibration, "OpenNI2: the camera's intrinsics and cam_from_cam_rgb (hipnav-depth-camera-calibration); default: its fields of view");
   c->add_option("--duration", capture.duration, "Seconds to record")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--out", capture.out, "Output recording folder (must not hold a recording)")->required();
@@ -205,7 +208,7 @@ void addHl2ssCommands(CLI::App& app, Action& action) {
       throw CLI::ValidationError("rec capture", "--camera-calibration is for a depth camera through OpenNI2");
     action = [] {
       if (devices::openni2::isOpenni2Spec(capture.source))
-        return runOpenni2Capture(capture.source, capture.out, capture.duration, capture.stall_ms, capture.camera_calibration);
+        return runOpenni2Capture(capture.source, capture.out, capture.duration, capture.stall_ms, capture.camera_calibration, capture.color_jpeg);
       return runCapture(capture);
     };
   });

@@ -57,12 +57,14 @@ std::string captureMetadata(const openni2::Openni2DeviceInfo& info, const std::s
 
 }  // namespace
 
-int runOpenni2Capture(const std::string& spec, const std::string& out, double duration_s, double stall_ms, const std::string& calibration) {
+int runOpenni2Capture(const std::string& spec, const std::string& out, double duration_s, double stall_ms, const std::string& calibration,
+                      int color_jpeg_quality) {
   openni2::Openni2SourceOptions options = openni2::parseOpenni2Spec(spec);
   options.stall_s = stall_ms * 1e-3;
   options.calibration = calibrationFrom(calibration);
   openni2::Openni2Source source(options);
   session::RecordingOptions recording;
+  recording.color_jpeg_quality = color_jpeg_quality;
   recording.metadata_json = captureMetadata(source.deviceInfo(), spec);
   session::RecordingWriter writer(out, recording);
   for (const auto& stream : source.streams()) writer.addStream(stream);

@@ -17,6 +17,12 @@ std::string megabytes(std::uint64_t bytes) {
   return os.str();
 }
 
+// "raw", "delta16", "jpeg q90".
+std::string codingName(const session::StreamCoding& coding) {
+  return std::string(session::imageCodingName(coding.image)) +
+         (coding.image == session::ImageCoding::jpeg ? " q" + std::to_string(coding.jpeg_quality) : "");
+}
+
 }  // namespace
 
 int recInfo(const std::string& path, bool as_json) {
@@ -31,6 +37,7 @@ int recInfo(const std::string& path, bool as_json) {
                          {"frames", s.frames},
                          {"rate_hz", s.measuredRateHz()},
                          {"nominal_rate_hz", s.info.nominal_rate_hz},
+                         {"coding", codingName(s.coding)},
                          {"first_host_time_ns", s.first_host_time_ns},
                          {"last_host_time_ns", s.last_host_time_ns}});
     const nlohmann::json out = {{"file", path},
@@ -55,13 +62,13 @@ int recInfo(const std::string& path, bool as_json) {
             << "  metadata   " << reader.metadataJson() << "\n\n"
             << "  " << std::left << std::setw(16) << "stream" << std::setw(11) << "kind" << std::right
             << std::setw(9) << "frames" << std::setw(11) << "rate Hz" << std::setw(12) << "first s" << std::setw(12)
-            << "last s" << '\n';
+            << "last s" << "  coding" << '\n';
   for (const auto& s : reader.streams())
     std::cout << "  " << std::left << std::setw(16) << s.info.name << std::setw(11)
               << sensors::streamKindName(s.info.kind) << std::right << std::setw(9) << s.frames << std::setw(11)
               << std::setprecision(2) << s.measuredRateHz() << std::setw(12) << std::setprecision(3)
               << static_cast<double>(s.first_host_time_ns - reader.startTimeNs()) * 1e-9 << std::setw(12)
-              << static_cast<double>(s.last_host_time_ns - reader.startTimeNs()) * 1e-9 << '\n';
+              << static_cast<double>(s.last_host_time_ns - reader.startTimeNs()) * 1e-9 << "  " << codingName(s.coding) << '\n';
   for (const auto& w : health.warnings) std::cout << "warning: " << w << '\n';
   return kExitOk;
 }

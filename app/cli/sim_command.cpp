@@ -66,9 +66,10 @@ nlohmann::json truthLine(const sim::Truth& truth, const std::string& stream, std
 }  // namespace
 
 SimRecorder::SimRecorder(const sim::SimSource& source, const sim::Scenario& scenario, const std::string& scenario_file,
-                         const std::string& out_dir, const std::string& made_by)
+                         const std::string& out_dir, const std::string& made_by, int color_jpeg_quality)
     : source_(source), out_dir_(out_dir) {
   session::RecordingOptions options;
+  options.color_jpeg_quality = color_jpeg_quality;
   options.metadata_json = nlohmann::json{{"source", made_by},
                                          {"scenario", scenario.name},
                                          {"scenario_file", scenario_file},
@@ -106,13 +107,18 @@ std::string SimRecorder::summary() const {
   return text;
 }
 
-int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override) {
+CLI::Option* addColorJpegOption(CLI::App& command, int& quality) {
+  return command.add_option("--color-jpeg", quality, "Store the colour streams as JPEG of this quality (1-100; lossy, a tenth of the size at 90); default: raw")
+      ->check(CLI::Range(1, 100));
+}
+
+int runSim(const std::string& scenario_file, const std::string& out_dir, double duration_override, int color_jpeg_quality) {
   sim::LoadedScenario loaded = sim::loadScenario(scenario_file, resourceDir());
   for (const auto& w : loaded.warnings) std::cerr << "warning: " << w << '\n';
   sim::Scenario& scenario = loaded.scenario;
   if (duration_override > 0) scenario.duration_s = duration_override;
   sim::SimSource source(scenario, {/*realtime=*/false, scenario.duration_s});
-  SimRecorder recorder(source, scenario, scenario_file, out_dir, "hipnav-cli sim");
+  SimRecorder recorder(source, scenario, scenario_file, out_dir, "hipnav-cli sim", color_jpeg_quality);
 
   const bool progress = ::isatty(STDERR_FILENO) != 0;
   const auto start = std::chrono::steady_clock::now();
@@ -146,11 +152,13 @@ int runSim(const std::string& scenario_file, const std::string& out_dir, double 
 void addSimCommand(CLI::App& app, Action& action) {
   static std::string scenario, out;
   static double duration = 0;
+  static int color_jpeg = 0;
   CLI::App* sim = app.add_subcommand("sim", "Render a simulator scenario into a recording with ground truth");
   sim->add_option("SCENARIO", scenario, "Scenario file (.json), e.g. resources/scenarios/demo.json")->required();
   sim->add_option("--out", out, "Output recording folder (must not hold a recording)")->required();
   sim->add_option("--duration", duration, "Seconds to simulate (default: the scenario's)")->check(CLI::PositiveNumber);
-  sim->callback([&action] { action = [] { return runSim(scenario, out, duration); }; });
+  addColorJpegOption(*sim, color_jpeg);
+  sim->callback([&action] { action = [] { return runSim(scenario, out, duration, color_jpeg); }; });
 }
 
 }  // namespace hipnav::cli

@@ -96,6 +96,7 @@ struct Encoder {
   const StreamCoding& coding;
 
   void putU16(const ImageU16& image) { coding.image == ImageCoding::delta16 ? putDelta16(image, out) : putImage(image, out); }
+  void putF32(const ImageF32& image) { coding.image == ImageCoding::delta16 ? putDelta32(image, out) : putImage(image, out); }
   void putColour(const ImageU8& image) { coding.image == ImageCoding::jpeg ? putJpeg(image, coding.jpeg_quality, out) : putImage(image, out); }
 
   void operator()(const TofFrame& f) {
@@ -115,8 +116,8 @@ struct Encoder {
       out.put(f.unprojection->valid_centre_col);
       out.put(f.unprojection->valid_centre_row);
       out.put(f.unprojection->valid_radius_px);
-      putImage(f.unprojection->u, out);
-      putImage(f.unprojection->v, out);
+      putF32(f.unprojection->u);
+      putF32(f.unprojection->v);
     }
     putU16(f.reflectivity);
     putU16(f.depth_mm);
@@ -244,8 +245,8 @@ sensors::Frame decodeFrame(sensors::StreamKind kind, const StreamCoding& coding,
         map->valid_centre_row = in.get<double>();
         map->valid_radius_px = in.get<double>();
         map->depth_along_ray = with_map == 2;
-        map->u = getImage<float>(in);
-        map->v = getImage<float>(in);
+        map->u = coding.image == ImageCoding::delta16 ? getDelta32(in) : getImage<float>(in);
+        map->v = coding.image == ImageCoding::delta16 ? getDelta32(in) : getImage<float>(in);
         stream_map = std::move(map);
       }
       if (!stream_map) throw DecodeError("ToF frame without an unprojection map earlier in its chunk");

@@ -3,7 +3,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cstring>
+#include <type_traits>
 #include <vector>
 
 #include "base/error.h"
@@ -56,33 +58,84 @@ std::optional<ImageCoding> imageCodingNamed(const std::string& name) {
 
 namespace hipnav::session::detail {
 
+namespace {
+
+// The left neighbour of the same channel; a row's first value from the one above, the very first from 0. (MED, the
+// JPEG-LS predictor, stored the simulator's depth 8 % larger and ToF no smaller: the noise dominates.)
+template <typename T>
+T predicted(const T* p, std::size_t i, std::size_t row, std::size_t channels) {
+  return i % row >= channels ? p[i - channels] : i >= row ? p[i - row] : T(0);
+}
+
+// Residuals modulo 2^bits, zigzagged (0, -1, 1, -2, ... -> 0, 1, 2, 3, ...: a small residual of either sign has
+// zero high bytes), as byte planes (lowest first).
+template <typename T>
+T zigzag(T residual) {
+  using S = std::make_signed_t<T>;
+  const S r = static_cast<S>(residual);
+  return static_cast<T>((static_cast<T>(r) << 1) ^ static_cast<T>(r >> (8 * sizeof(T) - 1)));
+}
+template <typename T>
+T unzigzag(T z) {
+  return static_cast<T>((z >> 1) ^ static_cast<T>(-static_cast<T>(z & 1)));
+}
+
+template <typename T>
+std::vector<std::uint8_t> residualPlanes(const T* p, std::size_t n, std::size_t row, std::size_t channels) {
+  std::vector<std::uint8_t> planes(sizeof(T) * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const T residual = zigzag(static_cast<T>(p[i] - predicted(p, i, row, channels)));
+    for (std::size_t b = 0; b < sizeof(T); ++b) planes[b * n + i] = static_cast<std::uint8_t>(residual >> (8 * b));
+  }
+  return planes;
+}
+
+template <typename T>
+void fromResidualPlanes(const std::vector<std::uint8_t>& planes, T* p, std::size_t n, std::size_t row, std::size_t channels) {
+  for (std::size_t i = 0; i < n; ++i) {
+    T z = 0;
+    for (std::size_t b = 0; b < sizeof(T); ++b) z = static_cast<T>(z | (T(planes[b * n + i]) << (8 * b)));
+    p[i] = static_cast<T>(predicted(p, i, row, channels) + unzigzag(z));
+  }
+}
+
+}  // namespace
+
 void putDelta16(const sensors::ImageU16& image, ByteWriter& out) {
   putSize(image.width, image.height, image.channels, out);
-  const std::size_t n = image.data.size(), row = static_cast<std::size_t>(image.width) * image.channels;
-  std::vector<std::uint8_t> planes(2 * n);
-  const std::uint16_t* p = image.data.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    // Left neighbour (same channel), or the pixel above at a row's start.
-    const std::uint16_t prediction = i % row >= static_cast<std::size_t>(image.channels) ? p[i - image.channels] : i >= row ? p[i - row] : 0;
-    const auto residual = static_cast<std::uint16_t>(p[i] - prediction);
-    planes[i] = static_cast<std::uint8_t>(residual & 0xFF);
-    planes[n + i] = static_cast<std::uint8_t>(residual >> 8);
-  }
+  const auto planes = residualPlanes(image.data.data(), image.data.size(), std::size_t(image.width) * image.channels, std::size_t(image.channels));
   out.bytes(planes.data(), planes.size());
 }
 
 sensors::ImageU16 getDelta16(ByteReader& in) {
   const ImageSize s = getSize(in, 2);
-  const std::size_t n = s.count(), row = static_cast<std::size_t>(s.width) * s.channels;
+  const std::size_t n = s.count();
   if (2 * n > in.remaining()) throw DecodeError("image data is truncated");
   std::vector<std::uint8_t> planes(2 * n);
   in.bytes(planes.data(), planes.size());
   sensors::ImageU16 image(s.width, s.height, s.channels);
-  std::uint16_t* p = image.data.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint16_t prediction = i % row >= static_cast<std::size_t>(s.channels) ? p[i - s.channels] : i >= row ? p[i - row] : 0;
-    p[i] = static_cast<std::uint16_t>(prediction + (planes[i] | (planes[n + i] << 8)));
-  }
+  fromResidualPlanes(planes, image.data.data(), n, std::size_t(s.width) * s.channels, std::size_t(s.channels));
+  return image;
+}
+
+void putDelta32(const sensors::ImageF32& image, ByteWriter& out) {
+  putSize(image.width, image.height, image.channels, out);
+  std::vector<std::uint32_t> bits(image.data.size());
+  std::memcpy(bits.data(), image.data.data(), bits.size() * 4);
+  const auto planes = residualPlanes(bits.data(), bits.size(), std::size_t(image.width) * image.channels, std::size_t(image.channels));
+  out.bytes(planes.data(), planes.size());
+}
+
+sensors::ImageF32 getDelta32(ByteReader& in) {
+  const ImageSize s = getSize(in, 4);
+  const std::size_t n = s.count();
+  if (4 * n > in.remaining()) throw DecodeError("image data is truncated");
+  std::vector<std::uint8_t> planes(4 * n);
+  in.bytes(planes.data(), planes.size());
+  std::vector<std::uint32_t> bits(n);
+  fromResidualPlanes(planes, bits.data(), n, std::size_t(s.width) * s.channels, std::size_t(s.channels));
+  sensors::ImageF32 image(s.width, s.height, s.channels);
+  std::memcpy(image.data.data(), bits.data(), n * 4);
   return image;
 }
 

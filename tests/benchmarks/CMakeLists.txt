@@ -6,7 +6,8 @@ function(hipnav_add_benchmark name)
 endfunction()
 
 hipnav_add_benchmark(geometry hipnav::geometry)
-hipnav_add_benchmark(recording hipnav::session)
+hipnav_add_benchmark(recording hipnav::session hipnav::sim)
+target_compile_definitions(recording_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
 hipnav_add_benchmark(sim hipnav::sim)
 target_compile_definitions(sim_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
 # OpenCV's blob detectors as the baselines of our IR pipeline (benchmark only).

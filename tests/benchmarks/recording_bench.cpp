@@ -6,6 +6,8 @@
 #include <random>
 
 #include "session/recording.h"
+#include "sim/sim_source.h"
+#include "sim/scenario.h"
 
 namespace hipnav::session {
 namespace {
@@ -81,6 +83,54 @@ void BM_RecordSensorMix(benchmark::State& state) {
   state.counters["compression"] = static_cast<double>(raw) / static_cast<double>(std::max<std::uint64_t>(stored, 1));
 }
 BENCHMARK(BM_RecordSensorMix)->Arg(1)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One second of the seed's full stream set, rendered by the simulator: the headset's ToF (HoloLens 1 short throw
+// 448x450 at 30 Hz, or HoloLens 2 AHAT 512x512 at 45 Hz) and PV camera (960x540, 30 Hz) and poses, the robot-held
+// depth camera (640x480, 30 Hz) and its colour camera (640x480, 30 Hz), the robot's state. The same frames for
+// every coding.
+std::vector<sensors::StreamFrame> renderSeedSecond(const std::string& headset) {
+  sim::Scenario scenario = sim::defaultScenario(std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources");
+  scenario.tof.sensor = headset;
+  scenario.stereo.enabled = false;
+  scenario.color_camera.rate_hz = 30;
+  scenario.duration_s = 1.0;
+  sim::SimSource source(scenario, {/*realtime=*/false, 1.0});
+  auto queue = source.subscribeAll(16, sensors::Overflow::block);
+  source.start();
+  std::vector<sensors::StreamFrame> all;
+  while (auto item = queue->pop(std::chrono::seconds(60))) all.push_back(std::move(*item));
+  source.stop();
+  return all;
+}
+const std::vector<sensors::StreamFrame>& seedSecond(bool hololens2) {
+  static const std::vector<sensors::StreamFrame> hl1 = renderSeedSecond("hololens1"), hl2 = renderSeedSecond("hololens2");
+  return hololens2 ? hl2 : hl1;
+}
+
+// Args: coding (0 = format version 1's storage, raw images; 1 = depth and ToF as row deltas, lossless, the default;
+// 2 and 3 = deltas and colour as JPEG at quality 90 and 80), headset (1: HoloLens 1 ToF; 2: HoloLens 2 AHAT).
+void BM_RecordSeedStreams(benchmark::State& state) {
+  const auto& frames = seedSecond(state.range(1) == 2);
+  const auto dir = std::filesystem::temp_directory_path() / ("hipnav_bench_seed_" + std::to_string(::getpid()));
+  std::uint64_t seconds = 0, stored = 0;
+  for (auto _ : state) {
+    std::filesystem::remove_all(dir);
+    RecordingOptions options;
+    options.depth_delta = state.range(0) >= 1;
+    options.color_jpeg_quality = state.range(0) == 2 ? 90 : state.range(0) == 3 ? 80 : 0;
+    RecordingWriter writer(dir, options);
+    for (const auto& item : frames) writer.append(item.stream, *item.frame);
+    writer.close();
+    stored += writer.statistics().stored_bytes;
+    ++seconds;
+  }
+  std::filesystem::remove_all(dir);
+  state.SetItemsProcessed(static_cast<std::int64_t>(seconds * frames.size()));
+  state.counters["x_realtime"] = benchmark::Counter(static_cast<double>(seconds), benchmark::Counter::kIsRate);
+  state.counters["MB_per_s_of_data"] = static_cast<double>(stored) / static_cast<double>(seconds) / 1e6;
+  state.counters["frames_per_s_of_data"] = static_cast<double>(frames.size());
+}
+BENCHMARK(BM_RecordSeedStreams)->ArgsProduct({{0, 1, 2, 3}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace hipnav::session

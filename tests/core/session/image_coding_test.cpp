@@ -92,7 +92,8 @@ TEST(ImageCoding, DepthAsDeltasComesBackBitForBitAndStoresSmaller) {
   }
   std::size_t i = 0;
   while (auto r = reader.next()) {
-    if (r->stream == "depth") EXPECT_TRUE(std::get<sensors::DepthFrame>(*r->frame).depth_mm == frames().depth[i++].depth_mm);
+    if (r->stream != "depth") continue;
+    EXPECT_TRUE(std::get<sensors::DepthFrame>(*r->frame).depth_mm == frames().depth[i++].depth_mm);
   }
   EXPECT_EQ(i, frames().depth.size());
   EXPECT_LT(delta_bytes, raw_bytes);
@@ -106,7 +107,8 @@ TEST(ImageCoding, ColourAsJpegKeepsItsQualityAndTheImage) {
   const std::uint64_t jpeg_bytes = record(jpeg_dir.path(), options);
   RecordingReader reader = RecordingReader::open(jpeg_dir.path());
   for (const auto& s : reader.streams()) {
-    if (s.info.name == "color") EXPECT_EQ(s.coding, (StreamCoding{ImageCoding::jpeg, 90}));
+    if (s.info.name != "color") continue;
+    EXPECT_EQ(s.coding, (StreamCoding{ImageCoding::jpeg, 90}));
   }
   std::size_t i = 0;
   while (auto r = reader.next()) {
