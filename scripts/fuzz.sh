@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 runs=${1:-1000000}
 shift || true
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(mesh vtp plan recording measurements streaming calibration hl2ss)
+[[ ${#targets[@]} -gt 0 ]] || targets=(mesh vtp plan recording measurements streaming calibration hl2ss openni2)
 
 need=()
 for p in clang libclang-rt-14-dev; do

@@ -39,3 +39,6 @@ target_compile_definitions(streaming_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_S
 hipnav_add_benchmark(robot hipnav::robot)
 hipnav_add_benchmark(hl2ss hipnav::hl2ss hipnav::sim hipnav::ir_tracking hipnav::streaming)
 target_compile_definitions(hl2ss_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")
+# Capture through OpenNI2 (the simulator's camera) while the markerless tracking runs.
+hipnav_add_benchmark(openni2 hipnav::openni2 hipnav::session hipnav::setup hipnav::registration hipnav::plan)
+target_compile_definitions(openni2_bench PRIVATE HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}")

@@ -1,6 +1,6 @@
 # Fuzz targets. With clang and HIPNAV_BUILD_FUZZERS they link libFuzzer (make fuzz); every build also links them
 # with a plain driver that replays the kept corpus under CTest, so a fixed crash stays fixed.
-set(HIPNAV_FUZZ_TARGETS mesh vtp plan recording measurements streaming calibration hl2ss)
+set(HIPNAV_FUZZ_TARGETS mesh vtp plan recording measurements streaming calibration hl2ss openni2)
 # vtp is the mesh target compiled for VTP input.
 set(vtp_fuzz_source mesh_fuzz.cpp)
 set(vtp_fuzz_definitions HIPNAV_FUZZ_VTP)
@@ -12,6 +12,7 @@ set(measurements_fuzz_deps hipnav::evaluation)
 set(streaming_fuzz_deps hipnav::streaming)
 set(calibration_fuzz_deps hipnav::navigation)
 set(hl2ss_fuzz_deps hipnav::hl2ss)
+set(openni2_fuzz_deps hipnav::openni2 hipnav::openni2_cameras)
 
 foreach(name IN LISTS HIPNAV_FUZZ_TARGETS)
   set(source ${name}_fuzz.cpp)

@@ -54,22 +54,31 @@ sensors::PinholeIntrinsics readIntrinsics(const JsonObjectReader& r) {
 
 }  // namespace
 
-DepthCameraCalibration loadDepthCameraCalibration(const std::filesystem::path& file) {
-  const nlohmann::json root = readJsonFile(file);
-  const JsonObjectReader r(root, file.string());
-  if (r.string("format") != "hipnav-depth-camera-calibration")
-    r.fail("format", "expected \"hipnav-depth-camera-calibration\"");
+namespace {
+
+DepthCameraCalibration calibrationOf(const nlohmann::json& root, const std::string& name) {
+  const JsonObjectReader r(root, name);
+  if (r.string("format") != "hipnav-depth-camera-calibration") r.fail("format", "expected \"hipnav-depth-camera-calibration\"");
   if (r.integer("version") != kDepthCameraCalibrationVersion)
     r.fail("version", "version " + std::to_string(r.integer("version")) + " is not supported (this hipnav reads " +
                           std::to_string(kDepthCameraCalibrationVersion) + ")");
   DepthCameraCalibration calibration;
   if (auto depth = r.optionalObject("depth")) calibration.depth = readIntrinsics(*depth);
   if (auto color = r.optionalObject("color")) calibration.color = readIntrinsics(*color);
-  if (r.has("cam_from_cam_rgb"))
-    calibration.cam_from_cam_rgb = geometry::readRowMajorPose(r.array("cam_from_cam_rgb"), file.string(), "cam_from_cam_rgb");
+  if (r.has("cam_from_cam_rgb")) calibration.cam_from_cam_rgb = geometry::readRowMajorPose(r.array("cam_from_cam_rgb"), name, "cam_from_cam_rgb");
   if (!calibration.depth && !calibration.color && !calibration.cam_from_cam_rgb)
-    throw FormatError(file.string(), "", "gives neither depth nor color intrinsics nor cam_from_cam_rgb");
+    throw FormatError(name, "", "gives neither depth nor color intrinsics nor cam_from_cam_rgb");
   return calibration;
+}
+
+}  // namespace
+
+DepthCameraCalibration loadDepthCameraCalibration(const std::filesystem::path& file) {
+  return calibrationOf(readJsonFile(file), file.string());
+}
+
+DepthCameraCalibration parseDepthCameraCalibration(const std::string& text, const std::string& name) {
+  return calibrationOf(parseJsonText(text, name), name);
 }
 
 void saveDepthCameraCalibration(const DepthCameraCalibration& calibration, const std::filesystem::path& file) {

@@ -32,6 +32,8 @@ struct DepthCameraCalibration {
 };
 // Throws FileError / FormatError naming the file and the field.
 DepthCameraCalibration loadDepthCameraCalibration(const std::filesystem::path& file);
+// The same from JSON text; `name` names it in errors.
+DepthCameraCalibration parseDepthCameraCalibration(const std::string& text, const std::string& name);
 void saveDepthCameraCalibration(const DepthCameraCalibration& calibration, const std::filesystem::path& file);
 
 struct Openni2SourceOptions {
