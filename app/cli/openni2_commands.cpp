@@ -40,17 +40,12 @@ int runDevices() {
   return kExitOk;
 }
 
-nlohmann::json intrinsicsJson(const sensors::PinholeIntrinsics& k) {
-  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
-          {"distortion_k1_k2_p1_p2_k3", k.distortion}};
-}
-
 // The recording's metadata: the camera, its intrinsics, and the depth path's rig calibration as far as known.
 std::string captureMetadata(const openni2::Openni2DeviceInfo& info, const std::string& spec) {
   nlohmann::json metadata = {{"source", "hipnav-cli rec capture"}, {"device", spec}, {"device_uri", info.uri},
                              {"device_name", info.vendor + " " + info.name}, {"depth_registered_to_color", info.depth_registered_to_color}};
-  if (info.depth_intrinsics) metadata["depth_intrinsics"] = intrinsicsJson(*info.depth_intrinsics);
-  if (info.color_intrinsics) metadata["color_intrinsics"] = intrinsicsJson(*info.color_intrinsics);
+  if (info.depth_intrinsics) metadata["depth_intrinsics"] = openni2::intrinsicsJson(*info.depth_intrinsics);
+  if (info.color_intrinsics) metadata["color_intrinsics"] = openni2::intrinsicsJson(*info.color_intrinsics);
   if (info.cam_from_cam_rgb) metadata["calibration"] = {{"cam_from_cam_rgb", geometry::rowMajorJson(*info.cam_from_cam_rgb)}};
   return metadata.dump();
 }

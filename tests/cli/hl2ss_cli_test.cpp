@@ -237,7 +237,8 @@ TEST(Hl2ssCli, TheEmulatorServesOnlyAHololens2sSensors) {
 
 TEST(Hl2ssCli, ABadSourceIsNamed) {
   TempDir dir;
-  for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"openni2", "is not hl2ss:HOST[:PORT_BASE]"},
+  for (const auto& [spec, message] : {std::pair{"hl2ss:", "is not hl2ss:HOST[:PORT_BASE]"}, {"kinect", "is not hl2ss:HOST[:PORT_BASE]"},
+                                      {"openni2", "cannot open any device"},  // a depth camera, and none is plugged in
                                       {"hl2ss:127.0.0.1:99999", "the port base '99999' is not a number from 1 to 65514"},
                                       {"hl2ss:127.0.0.1/lt", "the sensor 'lt' is not ahat, vlc or pv"},
                                       {"hl2ss:127.0.0.1/ahat:h266", "ahat: the profile 'h266' is not raw, h264, h264-base, h264-high or h265"},

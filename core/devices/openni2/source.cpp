@@ -28,11 +28,6 @@ std::int64_t steadyNowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-nlohmann::json intrinsicsJson(const sensors::PinholeIntrinsics& k) {
-  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
-          {"distortion_k1_k2_p1_p2_k3", k.distortion}};
-}
-
 sensors::PinholeIntrinsics readIntrinsics(const JsonObjectReader& r) {
   sensors::PinholeIntrinsics k;
   k.width = r.integer("width");
@@ -72,6 +67,11 @@ DepthCameraCalibration calibrationOf(const nlohmann::json& root, const std::stri
 }
 
 }  // namespace
+
+nlohmann::json intrinsicsJson(const sensors::PinholeIntrinsics& k) {
+  return {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy},
+          {"distortion_k1_k2_p1_p2_k3", k.distortion}};
+}
 
 DepthCameraCalibration loadDepthCameraCalibration(const std::filesystem::path& file) {
   return calibrationOf(readJsonFile(file), file.string());

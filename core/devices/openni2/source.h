@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "geometry/rigid3.h"
 #include "sensors/source.h"
 
@@ -35,6 +37,8 @@ DepthCameraCalibration loadDepthCameraCalibration(const std::filesystem::path& f
 // The same from JSON text; `name` names it in errors.
 DepthCameraCalibration parseDepthCameraCalibration(const std::string& text, const std::string& name);
 void saveDepthCameraCalibration(const DepthCameraCalibration& calibration, const std::filesystem::path& file);
+// One camera's intrinsics as the file states them (width, height, fx, fy, cx, cy, distortion_k1_k2_p1_p2_k3).
+nlohmann::json intrinsicsJson(const sensors::PinholeIntrinsics& k);
 
 struct Openni2SourceOptions {
   std::string uri;                 // empty: the first device OpenNI2 lists; else a device URI or an .oni file

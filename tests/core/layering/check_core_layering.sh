@@ -45,7 +45,7 @@ if hits=$(grep -rnE '#include\s*[<"]lib(avcodec|avutil|avformat|swscale)/' "$sou
 fi
 
 # OpenNI2 stays inside core/devices/openni2's .cpp files (its headers are ours).
-if hits=$(grep -rnE '#include\s*[<"](OpenNI\.h|Oni[A-Za-z]*\.h|Driver/Oni)' "$source_dir/core" | grep -v '^'"$source_dir"'/core/devices/openni2/[a-z_/]*\.cpp:'); then
+if hits=$(grep -rnE '#include\s*[<"](OpenNI\.h|Oni[A-Za-z]*\.h|Driver/Oni)' "$source_dir/core" | grep -v '^'"$source_dir"'/core/devices/openni2/[a-z0-9_/]*\.cpp:'); then
   echo "FAIL: OpenNI2 headers outside core/devices/openni2's .cpp files:"
   echo "$hits"
   status=1
