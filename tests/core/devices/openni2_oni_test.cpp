@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <thread>
 
 #include "base/error.h"
 #include "devices/openni2/oni_file.h"
@@ -129,9 +130,11 @@ TEST(OniExport, PlaysBackInOpenni2sOwnPlayer) {
     }
     EXPECT_EQ(read["depth"], 30);
     EXPECT_EQ(read["color"], 30);
+    // Closed as Openni2Source closes a file (source.cpp, closeStreamsAndDevice): Debian's player races otherwise.
     depth.stop();
     color.stop();
-    device.close();  // before the streams are destroyed: the player's thread walks them unlocked (source.cpp)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    device.close();
     depth.destroy();
     color.destroy();
   }
