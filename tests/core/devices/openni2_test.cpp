@@ -172,10 +172,11 @@ TEST(Openni2Source, ACalibrationFileWinsOverTheFieldsOfView) {
       Error);
 }
 
-// Unplugged at 1 s, back 0.5 s later: lost with the reason, reopened, frames going on after the unplugged span.
+// Unplugged at 1 s, back 2 s later (of wall time: long beside the waits, which are bounds on a hang): lost with the
+// reason, reopened, frames going on after the unplugged span.
 TEST(Openni2Source, AnUnpluggedCameraIsLostThenReopenedWhenItComesBack) {
   hipnav::testing::TempDir dir;
-  Openni2SourceOptions options = parseOpenni2Spec("openni2:" + simUri(writeScenario(dir), "pace=manual&unplug_at=1&replug_after=0.5"));
+  Openni2SourceOptions options = parseOpenni2Spec("openni2:" + simUri(writeScenario(dir), "pace=manual&unplug_at=1&replug_after=2"));
   options.color = false;
   options.reopen_interval_s = 0.05;
   Openni2Source source(options);
@@ -191,15 +192,15 @@ TEST(Openni2Source, AnUnpluggedCameraIsLostThenReopenedWhenItComesBack) {
   source.stop();
   ASSERT_GE(sequences.size(), 31u);
   for (std::size_t i = 0; i < 30; ++i) EXPECT_EQ(sequences[i], i);  // 0 .. 29: before 1 s
-  EXPECT_EQ(sequences[30], 45u) << "the first frame at or after 1.5 s";
+  EXPECT_EQ(sequences[30], 90u) << "the first frame at or after 3 s";
 }
 
-// A stream that stalls for 0.5 s at 1 s: lost once 200 ms have passed on the source's clock since its last frame
-// (not 199 ms), ok again with the first frame after the stall.
+// A stream that stalls at 1 s (for 3 s of wall time, long beside the checks, which step the source's clock): lost
+// once 200 ms have passed on that clock since its last frame (not 199 ms), ok again with the first frame after.
 TEST(Openni2Source, AStalledStreamIsLostAfterTwoHundredMillisecondsOnItsClock) {
   hipnav::testing::TempDir dir;
   std::atomic<std::int64_t> clock{5'000'000'000};
-  Openni2SourceOptions options = parseOpenni2Spec("openni2:" + simUri(writeScenario(dir), "pace=manual&stall_at=1&stall_for=0.5"));
+  Openni2SourceOptions options = parseOpenni2Spec("openni2:" + simUri(writeScenario(dir), "pace=manual&stall_at=1&stall_for=3"));
   options.color = false;
   options.clock_ns = [&clock] { return clock.load(); };
   Openni2Source source(options);
@@ -210,7 +211,7 @@ TEST(Openni2Source, AStalledStreamIsLostAfterTwoHundredMillisecondsOnItsClock) {
     ASSERT_TRUE(item);
     EXPECT_EQ(sensors::headerOf(*item->frame).sequence, i);
   }
-  EXPECT_FALSE(queue->pop(std::chrono::milliseconds(100))) << "a frame inside the stall";
+  EXPECT_EQ(queue->size(), 0u) << "a frame inside the stall";
   EXPECT_EQ(source.statuses()[0].status, "ok");
   clock += 199'000'000;
   EXPECT_EQ(source.statuses()[0].status, "ok");
@@ -220,9 +221,9 @@ TEST(Openni2Source, AStalledStreamIsLostAfterTwoHundredMillisecondsOnItsClock) {
   EXPECT_EQ(source.deviceStatuses()[0].status, "lost");
   auto after = queue->pop(std::chrono::seconds(20));
   ASSERT_TRUE(after);
-  EXPECT_EQ(sensors::headerOf(*after->frame).sequence, 45u) << "the first frame at or after 1.5 s";
+  EXPECT_EQ(sensors::headerOf(*after->frame).sequence, 120u) << "the first frame at or after 4 s";
   EXPECT_EQ(source.statuses()[0].status, "ok");
-  EXPECT_EQ(source.statuses()[0].dropped, 15u);
+  EXPECT_EQ(source.statuses()[0].dropped, 90u);
   source.stop();
 }
 
