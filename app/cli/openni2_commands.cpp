@@ -104,6 +104,7 @@ void addOpenni2Commands(CLI::App& app, Action& action) {
   i->callback([&action] {
     action = [] {
       const openni2::OniImportSummary summary = openni2::importOni(import_file, import_out, calibrationFrom(import_calibration));
+      for (const auto& w : summary.warnings) std::cout << "warning: " << w << '\n';
       std::cout << "rec import: " << import_file << " (" << summary.device << ") into " << import_out << ":";
       for (const auto& [stream, n] : summary.frames) std::cout << ' ' << n << ' ' << stream;
       std::cout << " frames\n";

@@ -27,6 +27,14 @@ for f in session.hnrec truth.jsonl drill_calibration.json guidance.jsonl; do
   [[ -s "$recording/$f" ]] || fail "the demo wrote no $f into the user's data folder $recording"
 done
 
+echo "== the simulator's depth camera through OpenNI2 from the prefix (its driver in the prefix's private folder)"
+run_installed "$work" "$prefix/bin/hipnav-cli" devices > "$work/devices.log" 2>&1 || { cat "$work/devices.log"; fail "hipnav-cli devices failed"; }
+grep -q "libHipnavSim.so.0" "$work/devices.log" || { cat "$work/devices.log"; fail "the installed OpenNI2 folder lacks the simulator's driver"; }
+grep -q "not available" "$work/devices.log" && { cat "$work/devices.log"; fail "the simulator's camera is not available installed"; }
+run_installed "$work" "$prefix/bin/hipnav-cli" register --source "openni2:hipnav-sim://$prefix/share/hipnav/resources/scenarios/register-depth.json?pace=manual" \
+  --duration 1 --roi 0,0,700,70 --out "$work/home/live.jsonl" > "$work/register.log" 2>&1 || { cat "$work/register.log"; fail "register on the simulator's camera failed"; }
+grep -q "register: 30 depth frames" "$work/register.log" || { cat "$work/register.log"; fail "register did not read the camera's 30 frames"; }
+
 echo "== hipnav --quit-after from the prefix, on a virtual display"
 run_installed "$work" xvfb-run -a -s "-screen 0 1280x800x24" "$prefix/bin/hipnav" --quit-after 4 \
   --screenshot "$work/window.png" > "$work/window.log" 2>&1 || { cat "$work/window.log"; fail "hipnav --quit-after failed"; }

@@ -32,9 +32,13 @@ hipnav_add_module(NAME openni2_cameras
   SOURCES sim_driver/virtual_camera.cpp sim_driver/sim_camera.cpp sim_driver/recording_camera.cpp
   PUBLIC_DEPS hipnav::base hipnav::session
   PRIVATE_DEPS hipnav::sim ${CMAKE_DL_LIBS})
+# Installed, the plugin finds the resources relative to itself (a relocated install keeps working).
+set(HIPNAV_OPENNI2_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/hipnav/openni2")
+file(RELATIVE_PATH resources_from_driver "${CMAKE_INSTALL_PREFIX}/${HIPNAV_OPENNI2_INSTALL_DIR}/OpenNI2/Drivers"
+     "${CMAKE_INSTALL_FULL_DATADIR}/hipnav/resources")
 set_property(SOURCE sim_driver/sim_camera.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   HIPNAV_SOURCE_DIR="${HIPNAV_SOURCE_DIR}" HIPNAV_BINARY_DIR="${CMAKE_BINARY_DIR}"
-  HIPNAV_INSTALLED_RESOURCE_DIR="${CMAKE_INSTALL_FULL_DATADIR}/hipnav/resources")
+  HIPNAV_RESOURCES_FROM_DRIVER="${resources_from_driver}")
 add_library(hipnav_openni2_sim_driver MODULE sim_driver/driver.cpp)
 target_include_directories(hipnav_openni2_sim_driver PRIVATE "${OPENNI2_INCLUDE_DIR}" "${HIPNAV_SOURCE_DIR}/core")
 target_link_libraries(hipnav_openni2_sim_driver PRIVATE hipnav::openni2_cameras)
@@ -55,3 +59,24 @@ hipnav_add_module(NAME openni2
   PRIVATE_DEPS hipnav::openni2_cameras hipnav::session nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 # Whatever links the camera path can open the simulator's camera: the driver is built first.
 add_dependencies(hipnav_openni2 hipnav_openni2_sim_driver)
+
+# Installed: the same private folder under <prefix>/<libdir>/hipnav/openni2, which the programs' RUNPATH names
+# relative to themselves.
+install(TARGETS hipnav_openni2_sim_driver LIBRARY DESTINATION "${HIPNAV_OPENNI2_INSTALL_DIR}/OpenNI2/Drivers")
+set(openni2_links "libOpenNI2.so.0=${openni2_real}")
+foreach(driver OniFile PS1080 PSLink)
+  if(EXISTS "${openni2_system_dir}/OpenNI2/Drivers/lib${driver}.so.0")
+    list(APPEND openni2_links "OpenNI2/Drivers/lib${driver}.so.0=${openni2_system_dir}/OpenNI2/Drivers/lib${driver}.so.0")
+  endif()
+endforeach()
+install(CODE "
+  foreach(link ${openni2_links})
+    string(REPLACE \"=\" \";\" parts \"\${link}\")
+    list(GET parts 0 name)
+    list(GET parts 1 target)
+    set(at \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${HIPNAV_OPENNI2_INSTALL_DIR}/\${name}\")
+    get_filename_component(folder \"\${at}\" DIRECTORY)
+    file(MAKE_DIRECTORY \"\${folder}\")
+    file(CREATE_LINK \"\${target}\" \"\${at}\" SYMBOLIC)
+  endforeach()")
+set(HIPNAV_OPENNI2_INSTALL_RPATH "$ORIGIN/../${HIPNAV_OPENNI2_INSTALL_DIR}" CACHE INTERNAL "RUNPATH of installed programs linking hipnav::openni2")

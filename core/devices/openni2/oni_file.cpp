@@ -209,6 +209,8 @@ OniImportSummary importOni(const std::filesystem::path& oni, const std::filesyst
   source->stop();
   writer.close();
   if (source->state() == sensors::SourceState::failed) throw FileError(oni.string(), source->failureMessage());
+  for (const auto& s : source->statuses())
+    if (s.status != "finished") summary.warnings.push_back(oni.string() + ": " + s.name + " " + s.status + ": " + s.reason);
   if (summary.frames.empty()) throw FileError(oni.string(), "OpenNI2 played no frame of it");
   return summary;
 }

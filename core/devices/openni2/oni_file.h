@@ -8,6 +8,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "devices/openni2/source.h"
 
@@ -40,6 +41,7 @@ bool repairOniPadding(const std::filesystem::path& oni);
 struct OniImportSummary {
   std::map<std::string, std::uint64_t> frames;
   std::string device;  // the recorded device's name, as the file states it
+  std::vector<std::string> warnings;  // a stream that ended before the file's frame count (what was read is kept)
 };
 // Plays `oni` through OpenNI2's player frame by frame (none dropped) into a new recording in `out`. Intrinsics
 // from the file's fields of view unless `calibration` gives them. Throws Error / FileError: a file OpenNI2 cannot

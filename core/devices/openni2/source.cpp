@@ -437,15 +437,20 @@ void Openni2Source::judgeStalls() {
   {
     std::lock_guard lock(mutex_);
     for (auto& c : channels_) {
+      if (c->ended) continue;
       const std::optional<std::int64_t> since = c->status.last_frame_ns && c->opened_ns && *c->status.last_frame_ns >= *c->opened_ns
                                                     ? c->status.last_frame_ns
                                                     : c->opened_ns;
       if (!since) continue;
       const double silent_s = double(t - *since) * 1e-9;
-      if (silent_s >= options_.reopen_after_stall_s && !info_.file) reopen = true;
+      if (silent_s >= options_.reopen_after_stall_s) reopen = true;
     }
   }
-  if (reopen) closeDevice("lost", "no frame for " + std::to_string(int(options_.reopen_after_stall_s * 1000)) + " ms: reopening the device");
+  if (!reopen) return;
+  const std::string silent = "no frame for " + std::to_string(int(options_.reopen_after_stall_s * 1000)) + " ms";
+  // A file that stops before its frame count (cut short, a frame lost by the player) ends there, said so.
+  if (info_.file) closeDevice("lost", silent + " before the file's last frame: it is cut short or damaged");
+  else closeDevice("lost", silent + ": reopening the device");
 }
 
 void Openni2Source::run(std::stop_token stop) {

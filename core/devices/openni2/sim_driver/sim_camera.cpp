@@ -49,16 +49,15 @@ double secondsValue(const std::string& key, const std::string& value, const std:
   return x;
 }
 
-// The data folder beside this plugin: the build tree's checkout, or the installed share/hipnav.
+// The data folder beside this plugin: the build tree's checkout, or the installed share/hipnav relative to it.
 std::filesystem::path defaultResources() {
   if (const char* value = std::getenv("HIPNAV_RESOURCE_DIR"); value && *value) return value;
   Dl_info info{};
-  if (dladdr(reinterpret_cast<const void*>(&defaultResources), &info) != 0 && info.dli_fname) {
-    const std::filesystem::path self = std::filesystem::weakly_canonical(info.dli_fname);
-    const auto relative = self.lexically_relative(std::filesystem::weakly_canonical(HIPNAV_BINARY_DIR));
-    if (!relative.empty() && *relative.begin() != "..") return std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources";
-  }
-  return HIPNAV_INSTALLED_RESOURCE_DIR;
+  if (dladdr(reinterpret_cast<const void*>(&defaultResources), &info) == 0 || !info.dli_fname) return {};
+  const std::filesystem::path self = std::filesystem::weakly_canonical(info.dli_fname);
+  const auto relative = self.lexically_relative(std::filesystem::weakly_canonical(HIPNAV_BINARY_DIR));
+  if (!relative.empty() && *relative.begin() != "..") return std::filesystem::path(HIPNAV_SOURCE_DIR) / "resources";
+  return (self.parent_path() / HIPNAV_RESOURCES_FROM_DRIVER).lexically_normal();
 }
 
 int sensorIndex(CameraSensor sensor) { return sensor == CameraSensor::depth ? 0 : 1; }
