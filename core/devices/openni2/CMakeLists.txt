@@ -45,8 +45,12 @@ target_link_libraries(hipnav_openni2_sim_driver PRIVATE hipnav::openni2_cameras)
 target_compile_options(hipnav_openni2_sim_driver PRIVATE ${HIPNAV_WARNINGS} -Wno-unused-parameter)
 # Only the 33 entry points libOpenNI2 looks up are exported: the simulator inside stays the plugin's own, apart from
 # the one in the program that loads it.
-target_link_options(hipnav_openni2_sim_driver PRIVATE
-  "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/sim_driver/exports.map" -Wl,--no-undefined)
+target_link_options(hipnav_openni2_sim_driver PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/sim_driver/exports.map")
+# Every symbol resolved at link time, as libOpenNI2's RTLD_NOW needs; not with sanitizers, whose runtime the
+# program that loads the plugin carries.
+if(NOT CMAKE_CXX_FLAGS MATCHES "-fsanitize")
+  target_link_options(hipnav_openni2_sim_driver PRIVATE -Wl,--no-undefined)
+endif()
 set_target_properties(hipnav_openni2_sim_driver PROPERTIES
   OUTPUT_NAME HipnavSim PREFIX lib SUFFIX .so.0
   LIBRARY_OUTPUT_DIRECTORY "${openni2_drivers}"

@@ -1,6 +1,6 @@
 // The simulator's depth camera (and a recording's frames) as an OpenNI2 device: a driver plugin (libHipnavSim.so.0)
-// that libOpenNI2 loads from its Drivers folder, serving a VirtualCamera's frames through OpenNI2's OniDriverAPI (Driver/OniDriverAPI.h of
-// libopenni2-dev 2.2.0.33). Followed: the API's header and OpenNI2's own drivers as examples of its contract
+// that libOpenNI2 loads from its Drivers folder, serving a VirtualCamera's frames through OpenNI2's OniDriverAPI
+// (Driver/OniDriverAPI.h of libopenni2-dev 2.2.0.33). Followed: the API's header and OpenNI2's own drivers as examples of its contract
 // (structureio/OpenNI2 ca2cdcf: Source/Drivers/DummyDevice/DummyDevice.cpp for the device and stream classes,
 // Source/Drivers/OniFile/PlayerDevice.cpp for tryManualTrigger's one frame per request); docs/notes/openni2-driver.md
 // has what the core expects of a driver and where. No exception may cross into libOpenNI2: each entry point catches.
